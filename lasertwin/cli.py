@@ -19,7 +19,7 @@ __all__ = ["main", "build_parser"]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .bench import BENCHMARKS
+    from .benchmarks import BENCHMARKS
     from .tissue import TISSUE_NAMES
     from .twin import CONTROLLERS
 
@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
 
             return run_sweep_from_args(args)
         if args.command == "bench":
-            from .bench import dump, get_benchmark
+            from .benchmarks import dump, get_benchmark
 
             figures = get_benchmark(args.name)(quick=args.quick)
             if args.json:

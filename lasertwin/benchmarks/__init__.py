@@ -28,7 +28,7 @@ BENCHMARKS: dict[str, str] = {
 
 def get_benchmark(name: str) -> Callable[..., dict[str, Any]]:
     """The benchmark function registered as ``name``."""
-    from . import _validate as check
+    from .. import _validate as check
 
     check.choice("benchmark", name, tuple(BENCHMARKS))
     module, func = BENCHMARKS[name].split(":")
