@@ -6,7 +6,7 @@ parameter, the value it got and the range it allows.  Code that catches ``ValueE
 
 from __future__ import annotations
 
-__all__ = ["LaserTwinError", "ParameterError", "UnreachableError", "CameraError"]
+__all__ = ["LaserTwinError", "ParameterError", "UnreachableError", "CameraError", "ControllerLoadError"]
 
 
 class LaserTwinError(Exception):
@@ -32,6 +32,15 @@ class UnreachableError(LaserTwinError, ValueError):
 
 class CameraError(LaserTwinError, RuntimeError):
     """The thermal camera cannot provide the requested measurement (e.g. the spot is out of view)."""
+
+
+class ControllerLoadError(LaserTwinError, ValueError):
+    """A plug-in controller cannot be loaded or reproduced (file or class missing, no ``update``,
+    rejected parameters, source file changed since its hash was recorded); ``reason`` says which."""
+
+    def __init__(self, message: str, reason: str) -> None:
+        self.reason = reason
+        super().__init__(message)
 
 
 def _short(value: object) -> str:
