@@ -1,0 +1,53 @@
+"""Heating a region of interest by scanning the beam in 3-D (the paper's future work).
+
+One concept per module:
+
+* :mod:`.geometry`: :class:`Region`, a disc or a star-shaped polygon, specimen frame [m].
+* :mod:`.scan`: :class:`RingScan`, closed rings about the centroid visited out and back under
+  the robot's limits; a ring's dwell share is a distribution knob.
+* :mod:`.measurement`: :class:`RegionCamera`, the camera's region, annulus and margin masks.
+* :mod:`.defocus`: today's controller, :class:`RoiController`: the paper's MRAC on the region
+  mean through d_f at constant laser power, and per-ring dwell adaptation.
+* :mod:`.laser`: :class:`LaserConfig`, the laser's power limits and slew rate (power as an
+  actuator).
+* :mod:`.planner`: :class:`RegionPlanner`: the ring powers, dwell shares and spot size chosen by
+  bounded least squares on the linear model (superposed modal-solver responses), re-planned
+  over a receding horizon on the camera image.
+* :mod:`.metrics`, :mod:`.pictures`: the clinician's figures, dose maps, comparison figures.
+* :mod:`.trial`: one closed-loop region trial on the full twin.
+* :mod:`.cli`: ``lasertwin roi`` and ``lasertwin bench roi``.
+"""
+
+from __future__ import annotations
+
+from .cli import add_roi_arguments, run_benchmark, run_roi_from_args, run_roi_study
+from .defocus import RoiControlConfig, RoiController
+from .geometry import Region
+from .measurement import RegionCamera, RegionMeasurement
+from .metrics import goal_met, roi_metrics, summary
+from .pictures import write_dose_png
+from .scan import RingScan, ScanConfig
+from .trial import RoiConfig, RoiResult, RoiTrial, roi_grid, run_roi_trial
+
+__all__ = [
+    "Region",
+    "ScanConfig",
+    "RoiControlConfig",
+    "RoiConfig",
+    "RingScan",
+    "RegionMeasurement",
+    "RegionCamera",
+    "RoiController",
+    "RoiResult",
+    "RoiTrial",
+    "roi_grid",
+    "roi_metrics",
+    "goal_met",
+    "summary",
+    "run_roi_trial",
+    "run_roi_study",
+    "write_dose_png",
+    "add_roi_arguments",
+    "run_roi_from_args",
+    "run_benchmark",
+]
