@@ -209,18 +209,18 @@ def test_example_configs_are_valid(capsys):
 
 
 def test_core_import_does_not_need_ray():
-    code = "import sys, lasertwin.sweep as s; assert 'ray' not in sys.modules; print(s._choose_backend('process', None))"
+    code = "import sys, lasertwin.sweep.backends as s; assert 'ray' not in sys.modules; print(s.choose_backend('process', None))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "process"
 
 
 def test_auto_backend_falls_back_to_the_process_pool(monkeypatch):
-    import lasertwin.sweep as sweep
+    import lasertwin.sweep.backends as backends
 
-    monkeypatch.setattr(sweep, "_ray_available", lambda: False)
-    assert sweep._choose_backend("auto", None) == "process"
+    monkeypatch.setattr(backends, "ray_available", lambda: False)
+    assert backends.choose_backend("auto", None) == "process"
     with pytest.raises(ParameterError, match="address"):
-        sweep._choose_backend("process", "ray://head:10001")
+        backends.choose_backend("process", "ray://head:10001")
 
 
 # -------------------------------------------------------------------------- table and resume

@@ -1,0 +1,156 @@
+"""Where trials run: in this process, a local process pool, or Ray."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import socket
+import time
+from typing import Any, Callable, Iterator
+
+from .. import _validate as check
+from ..exceptions import LaserTwinError, ParameterError
+from .plan import SweepTrial
+from .table import METRIC_COLUMNS
+
+__all__ = ["BACKENDS", "Outcomes", "RUNNERS", "execute", "choose_backend", "ray_available", "import_ray"]
+
+BACKENDS = ("auto", "ray", "process", "serial")
+
+# -------------------------------------------------------------------------------------- running
+def execute(trial: SweepTrial) -> dict[str, Any]:
+    """Run one trial in a worker; never raises (an exception becomes status "error")."""
+    from ..study import TrialSpec, _worker
+
+    t0 = time.perf_counter()
+    out: dict[str, Any] = {m: math.nan for m in METRIC_COLUMNS}
+    try:
+        _, result = _worker(TrialSpec(trial.tissue, trial.replicate, trial.config))
+        out.update({m: float(result.metrics.get(m, math.nan)) for m in METRIC_COLUMNS})
+        event = getattr(result, "interlock", None)
+        out.update(status=result.status, error="", loop_time_s=float(result.wall_time_s),
+                   interlock=f"{event['reason']} at {event['time_s']:.2f} s" if event else "")
+    except Exception as err:  # noqa: BLE001 - a failing trial is a result, the sweep goes on
+        out.update(status="error", error=f"{type(err).__name__}: {err}", loop_time_s=math.nan, interlock="")
+    out["wall_time_s"] = time.perf_counter() - t0
+    out["host"] = socket.gethostname()
+    return out
+
+
+def _error_outcome(err: BaseException) -> dict[str, Any]:
+    out: dict[str, Any] = {m: math.nan for m in METRIC_COLUMNS}
+    out.update(status="error", error=f"{type(err).__name__}: {err}", loop_time_s=math.nan, wall_time_s=math.nan,
+               host="", interlock="")
+    return out
+
+
+Outcomes = Iterator[tuple[SweepTrial, dict[str, Any]]]
+
+
+def _run_serial(trials: list[SweepTrial], workers: int, address: str | None) -> Outcomes:
+    for trial in trials:
+        yield trial, execute(trial)
+
+
+def _run_process(trials: list[SweepTrial], workers: int, address: str | None) -> Outcomes:
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    pending = iter(trials)
+    pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(trials))))
+    running: dict[Any, SweepTrial] = {}
+    finished = False
+    try:
+        for trial in itertools.islice(pending, 2 * workers):
+            running[pool.submit(execute, trial)] = trial
+        while running:
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in done:
+                trial = running.pop(fut)
+                try:
+                    outcome = fut.result()
+                except Exception as err:  # noqa: BLE001 - a dead worker process
+                    outcome = _error_outcome(err)
+                for nxt in itertools.islice(pending, 1):
+                    running[pool.submit(execute, nxt)] = nxt
+                yield trial, outcome
+        finished = True
+    finally:
+        if not finished:
+            # Interrupted (or the caller stopped early): the trials in flight are lost anyway
+            # (they rerun next time), so do not wait up to a trial's length for them.
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise LaserTwinError("backend 'ray' needs Ray: pip install 'lasertwin[ray]'") from None
+    return ray
+
+
+def _run_ray(trials: list[SweepTrial], workers: int, address: str | None) -> Outcomes:
+    ray = import_ray()
+    started = False
+    if not ray.is_initialized():
+        try:
+            if address:
+                ray.init(address=address)
+            else:
+                # "local": a new instance on this machine, even if a cluster started with
+                # `ray start` is running here (address=None would join that one).
+                ray.init(address="local", num_cpus=workers, include_dashboard=False)
+        except (ConnectionError, RuntimeError, ValueError, ImportError, TimeoutError) as err:
+            raise LaserTwinError(f"cannot start or reach Ray (address {address or 'local'}): {err}") from err
+        started = True
+    try:
+        # max_retries: Ray retries a task only when its worker process dies; exceptions of the
+        # trial itself are caught inside execute.
+        remote = ray.remote(num_cpus=1, max_retries=2)(execute)
+        window = 2 * max(workers, int(ray.cluster_resources().get("CPU", workers)))
+        pending = iter(trials)
+        running: dict[Any, SweepTrial] = {}
+        for trial in itertools.islice(pending, window):
+            running[remote.remote(trial)] = trial
+        try:
+            while running:
+                done, _ = ray.wait(list(running), num_returns=1)
+                for ref in done:
+                    trial = running.pop(ref)
+                    try:
+                        outcome = ray.get(ref)
+                    except Exception as err:  # noqa: BLE001 - RayTaskError, WorkerCrashedError, ...
+                        outcome = _error_outcome(err)
+                    for nxt in itertools.islice(pending, 1):
+                        running[remote.remote(nxt)] = nxt
+                    yield trial, outcome
+        finally:
+            for ref in running:
+                ray.cancel(ref, force=True)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def ray_available() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("ray") is not None
+
+
+def choose_backend(backend: str, address: str | None) -> str:
+    check.choice("backend", backend, BACKENDS)
+    if address and backend not in ("auto", "ray"):
+        raise ParameterError("address", address, "only with backend 'ray' (or 'auto')")
+    if backend == "auto":
+        return "ray" if (address or ray_available()) else "process"
+    return backend
+
+
+RUNNERS: dict[str, Callable[[list[SweepTrial], int, str | None], Outcomes]] = {
+    "serial": _run_serial, "process": _run_process, "ray": _run_ray,
+}
+
+

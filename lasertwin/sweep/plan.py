@@ -1,0 +1,131 @@
+"""Planning: every trial of a sweep is a pure function of the sweep file and its name."""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .. import _validate as check
+from ..config import replace_path, strip_optional
+from ..exceptions import ParameterError
+from ..tissue import TISSUE_NAMES, Tissue, get_tissue, sample_specimen
+from ..twin import TrialConfig
+from .spec import SweepSpec, resolve_key
+
+__all__ = ["SweepTrial", "plan_sweep", "plan_trial", "find_trial"]
+
+# ----------------------------------------------------------------------------------------- plan
+@dataclass(frozen=True)
+class SweepTrial:
+    """One planned trial: where it sits in the sweep, its swept values and its full config."""
+
+    index: int
+    tissue: str
+    grid_index: int
+    draw_index: int
+    replicate: int
+    values: tuple[tuple[str, Any], ...]
+    config: TrialConfig
+
+    @property
+    def trial_id(self) -> str:
+        return f"{self.tissue}/g{self.grid_index}/d{self.draw_index}/k{self.replicate}"
+
+    @property
+    def point_id(self) -> str:
+        return f"{self.tissue}/g{self.grid_index}/d{self.draw_index}"
+
+
+def _apply(cfg: TrialConfig, section: str, key: str, value: Any) -> TrialConfig:
+    try:
+        return replace_path(cfg, tuple(key.split(".")), value)
+    except ParameterError as err:
+        raise ParameterError(f"[{section}] {key}", value, err.allowed, f"{err}") from None
+    except (TypeError, ValueError) as err:
+        raise ParameterError(f"[{section}] {key}", value, "a value its dataclass accepts", str(err)) from None
+
+
+def _replicate_seeds(spec: SweepSpec, tissue: str, replicate: int) -> tuple[Tissue, int]:
+    seq = np.random.SeedSequence(spec.seed, spawn_key=(0, TISSUE_NAMES.index(tissue), replicate))
+    specimen_seq, camera_seq = seq.spawn(2)
+    if spec.specimen == "sample":
+        specimen = sample_specimen(tissue, np.random.default_rng(specimen_seq))
+    else:
+        specimen = get_tissue(tissue)
+    return specimen, int(camera_seq.generate_state(1, dtype=np.uint32)[0])
+
+
+def _draw(spec: SweepSpec, draw_index: int) -> list[tuple[str, Any]]:
+    out = []
+    for key, dist in spec.random:
+        rng = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(1, draw_index, zlib.crc32(key.encode()))))
+        integer = strip_optional(resolve_key(key, "random").hint)[0] is int
+        out.append((key, dist.sample(rng, integer=integer)))
+    return out
+
+
+def _grid_values(spec: SweepSpec, grid_index: int) -> list[tuple[str, Any]]:
+    idx = np.unravel_index(grid_index, spec.grid_shape) if spec.grid else ()
+    return [(key, values[int(i)]) for (key, values), i in zip(spec.grid, idx)]
+
+
+def _build(spec: SweepSpec, tissue: str, grid_index: int, draw_index: int, replicate: int, index: int,
+           cache: dict | None = None) -> SweepTrial:
+    specimen, camera_seed = _replicate_seeds(spec, tissue, replicate)
+    cfg = TrialConfig(specimen=specimen, seed=camera_seed)
+    for key, value in spec.base:
+        cfg = _apply(cfg, "base", key, value)
+    grid = _grid_values(spec, grid_index)
+    drawn = cache[draw_index] if cache is not None and draw_index in cache else _draw(spec, draw_index)
+    if cache is not None:
+        cache[draw_index] = drawn
+    for key, value in grid:
+        cfg = _apply(cfg, "grid", key, value)
+    for key, value in drawn:
+        cfg = _apply(cfg, "random", key, value)
+    return SweepTrial(index, tissue, grid_index, draw_index, replicate, tuple(grid + drawn), cfg)
+
+
+def plan_sweep(spec: SweepSpec) -> list[SweepTrial]:
+    """Every trial of the sweep, in plan order (tissue, grid point, draw, replicate), each config
+    built and so validated: ParameterError naming the key before anything runs."""
+    trials = []
+    cache: dict[int, list] = {}
+    draws = max(spec.draws, 1)
+    index = 0
+    for tissue in spec.tissues:
+        for g in range(spec.n_grid):
+            for d in range(draws):
+                for k in range(spec.trials_per_point):
+                    trials.append(_build(spec, tissue, g, d, k, index, cache))
+                    index += 1
+    return trials
+
+
+def plan_trial(spec: SweepSpec, tissue: str, grid_index: int, draw_index: int, replicate: int) -> SweepTrial:
+    """One trial of the sweep, built alone (equal to its entry in :func:`plan_sweep`)."""
+    check.choice("tissue", tissue, spec.tissues)
+    for name, value, n in (("grid_index", grid_index, spec.n_grid), ("draw_index", draw_index, max(spec.draws, 1)),
+                           ("replicate", replicate, spec.trials_per_point)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value < n:
+            raise ParameterError(name, value, f"an integer in [0, {n - 1}]")
+    draws = max(spec.draws, 1)
+    index = ((spec.tissues.index(tissue) * spec.n_grid + grid_index) * draws + draw_index) * spec.trials_per_point + replicate
+    return _build(spec, tissue, int(grid_index), int(draw_index), int(replicate), int(index))
+
+
+def find_trial(spec: SweepSpec, trial_id: str) -> SweepTrial:
+    """The trial named ``<tissue>/g<i>/d<j>/k<r>``."""
+    try:
+        tissue, g, d, k = trial_id.split("/")
+        if g[0] != "g" or d[0] != "d" or k[0] != "k":
+            raise ValueError
+        gi, di, ki = int(g[1:]), int(d[1:]), int(k[1:])
+    except (ValueError, IndexError, AttributeError):
+        raise ParameterError("trial", trial_id, "a trial name <tissue>/g<grid>/d<draw>/k<replicate>") from None
+    return plan_trial(spec, tissue, gi, di, ki)
+
+
