@@ -16,49 +16,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-rr = pytest.importorskip("rerun")
-mujoco = pytest.importorskip("mujoco")
-from rerun.chunk import RrdReader  # noqa: E402
+import mujoco
+import rerun as rr
+from rerun.chunk import RrdReader
 
-from lasertwin import layout, viz  # noqa: E402
-from lasertwin.bioheat import Grid  # noqa: E402
-from lasertwin.camera import DETECTOR_SHAPE_PX, CameraConfig, ThermalCamera  # noqa: E402
-from lasertwin.exceptions import ParameterError  # noqa: E402
-from lasertwin.tissue import get_tissue  # noqa: E402
-
-try:  # the real containers when the loop module imports; same fields otherwise
-    from lasertwin.twin import Snapshot, TrialConfig, TrialResult
-except ImportError:  # pragma: no cover - only while twin.py is being written
-    from dataclasses import dataclass, field
-    from types import SimpleNamespace
-
-    @dataclass(frozen=True)
-    class Snapshot:  # type: ignore[no-redef]
-        time_s: float
-        surface_c: np.ndarray
-        section_c: np.ndarray
-        frame: object
-        qpos: np.ndarray
-        tip_position_m: np.ndarray
-        tip_rotation: np.ndarray
-        spot_centre_m: np.ndarray
-        spot_radius_m: float
-
-    @dataclass
-    class TrialResult:  # type: ignore[no-redef]
-        config: object
-        series: dict
-        metrics: dict
-        wall_time_s: float
-        status: str
-        timings_s: dict
-        snapshots: list = field(default_factory=list)
-
-    def TrialConfig(**kw):  # type: ignore[no-redef]
-        base = dict(specimen=get_tissue("gelatin"), controller="adaptive", seed=0, camera=CameraConfig(),
-                    profile=SimpleNamespace(target_c=50.0, ramp_s=1.0, hold_s=2.0), robot=None, grid=None)
-        base.update(kw)
-        return SimpleNamespace(**base)
+from lasertwin import layout, viz
+from lasertwin import robot as robot_module
+from lasertwin.bioheat import Grid
+from lasertwin.camera import DETECTOR_SHAPE_PX, CameraConfig, ThermalCamera
+from lasertwin.exceptions import ParameterError
+from lasertwin.tissue import get_tissue
+from lasertwin.twin import Profile, Snapshot, TrialConfig, TrialResult
 
 
 # A 7-joint toy arm: l1 turns about z at (0, 0, 0.2); l2 sits 0.2 m along l1's x.  The tetrahedron
@@ -145,14 +113,7 @@ def make_result(controller: str = "adaptive", snap_every: int = SNAP_EVERY, drop
             tip_position_m=np.array([0.5, 0.0, 0.02 + s["d_f_actual_m"][k]]), tip_rotation=np.diag([1.0, -1.0, -1.0]),
             spot_centre_m=np.array([1e-3 * i, -5e-4]), spot_radius_m=float(s["spot_radius_m"][k]),
         ))
-    profile_kw = {}
-    try:
-        from lasertwin.twin import Profile
-
-        profile_kw = {"profile": Profile(target_c=50.0, ramp_s=1.0, hold_s=2.0)}
-    except ImportError:  # pragma: no cover
-        pass
-    config = TrialConfig(controller=controller, grid=GRID, **profile_kw)
+    config = TrialConfig(controller=controller, grid=GRID, profile=Profile(target_c=50.0, ramp_s=1.0, hold_s=2.0))
     return TrialResult(config=config, series=s, metrics={"rmse_measured_k": 0.05}, wall_time_s=0.1, status="ok",
                        timings_s={}, snapshots=snaps)
 
@@ -497,9 +458,9 @@ def _rerun_cli() -> str | None:
     return str(venv_bin) if venv_bin.is_file() else shutil.which("rerun")
 
 
-@pytest.mark.skipif(_rerun_cli() is None, reason="no rerun CLI installed")
 def test_rerun_rrd_verify_accepts_the_recording(recorded):
     _, path, _ = recorded
+    assert _rerun_cli() is not None, "rerun-sdk (a declared dependency) installs the rerun command"
     out = subprocess.run([_rerun_cli(), "rrd", "verify", "--check-footers", "true", str(path)],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stdout + out.stderr
@@ -545,11 +506,7 @@ def test_streaming_recorder_disabled_and_aborted(tmp_path, monkeypatch):
 
 
 def test_the_panda_is_drawn_from_its_mujoco_model(tmp_path):
-    robot = pytest.importorskip("lasertwin.robot")
-    try:
-        model = robot.load_model()
-    except Exception as err:  # pragma: no cover - robot helper's work in progress
-        pytest.skip(f"Panda model does not load: {err}")
+    model = robot_module.load_model()
     result = make_result(snap_every=100, drop=())
     data = read(viz.record_trial(result, tmp_path / "p.rrd", robot_model=model))
     links = [f"/world/robot/panda_link{i}" for i in range(1, 8)] + ["/world/robot/panda_hand"]
