@@ -677,6 +677,10 @@ class ThermalCamera:
         self._spot_key: tuple[float, float] | None = None
         self._spot_value: tuple[np.ndarray, float, float] = (np.zeros(2), 0.0, 0.0)
 
+    def radiometry(self) -> tuple[Any, Any, Any, np.ndarray]:
+        """The camera's own tables, for renderers of a few pixels (lasertwin.reduced_camera): (T [degC] -> detector radiance, detector radiance -> reading [degC], T -> reading without blur or None if the reading is T, the 1-D blur kernel)."""
+        return self._to_detector, self._from_detector, self._reading, self._kernel
+
     # -- geometry ------------------------------------------------------------------------------
 
     @property

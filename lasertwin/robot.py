@@ -79,6 +79,7 @@ __all__ = [
     "FRANKA_MAX_SPEED_M_PER_S",
     "FRANKA_MAX_ACCEL_M_PER_S2",
     "panda_urdf_path",
+    "trapezoid_advance",
     "build_spec",
     "load_model",
     "build_pinocchio_model",
@@ -610,6 +611,9 @@ def _trapezoid_advance(e: float, u: float, a: float, vmax: float, tau: float) ->
         s = tau - t1 - t2
         return d1 + v_peak * t2 + v_peak * s - 0.5 * a * s * s, v_peak - a * s
     return e, 0.0
+
+
+trapezoid_advance = _trapezoid_advance  # public: the kinematic arm surrogate follows the same profile
 
 
 # ----------------------------------------------------------------------------------------------
