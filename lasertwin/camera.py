@@ -579,6 +579,10 @@ def _blur_kernel(sigma_px: float, box: bool) -> np.ndarray:
     return w / w.sum()
 
 
+#: Pixel-to-grid maps of the last cameras built (ThermalCamera._cached_mapping).
+_MAPPINGS: OrderedDict[tuple, tuple] = OrderedDict()
+
+
 class ThermalCamera:
     """The A655sc at a fixed pose, looking at a fixed solver grid.
 
@@ -670,7 +674,7 @@ class ThermalCamera:
         s = config.footprint_subsamples
         self._kernel = _blur_kernel(config.blur_sigma_px, box=(s == 1))
         self._margin = (self._kernel.size - 1) // 2
-        self._build_mapping(s)
+        self._cached_mapping(s)
         self._roi_cache: OrderedDict[tuple, tuple] = OrderedDict()
         self._fit_cache: OrderedDict[tuple, tuple] = OrderedDict()
         self._pending: list[Frame] = []
@@ -712,6 +716,22 @@ class ThermalCamera:
         pts = self.position_m + np.where(hit, t, 0.0)[..., None] * d
         xy = self.plane.to_specimen(pts)[..., :2]
         return xy, hit
+
+    def _cached_mapping(self, s: int) -> None:
+        """The pixel-to-grid map, shared (read-only) by cameras of the same geometry: a study or
+        an environment builds the same camera for every trial, and the map is its costly part."""
+        key = (self.config, s, self.position_m.tobytes(), self.rotation.tobytes(), self.plane.origin_m.tobytes(),
+               self.plane.rotation.tobytes(), self.x_centres_m.tobytes(), self.y_centres_m.tobytes())
+        names = ("plane_xy_m", "on_specimen", "_map_row0", "_idx", "_w", "_bg_w")
+        if key not in _MAPPINGS:
+            self._build_mapping(s)
+            for name in ("_idx", "_w", "_bg_w"):
+                getattr(self, name).flags.writeable = False
+            _MAPPINGS[key] = tuple(getattr(self, n) for n in names)
+            while len(_MAPPINGS) > 2:  # ~20 MB each
+                _MAPPINGS.popitem(last=False)
+        for name, value in zip(names, _MAPPINGS[key]):
+            setattr(self, name, value)
 
     def _build_mapping(self, s: int) -> None:
         rows, cols = DETECTOR_SHAPE_PX
