@@ -97,9 +97,15 @@ def test_saturation_does_not_wind_the_coefficients_up():
     # once the request stays above the limit, the coefficients stop moving in the windup direction
     late = snaps[int(60 / DT):]
     assert np.ptp(late, axis=0).max() < 1e-9
-    # and the request, although saturated, is not far above what can be delivered
+    # Eq. 3's initial coefficients ask 24 kW/m^2 at the first frame, above the 5 kW/m^2 that can be
+    # delivered, and the plant stays below the model, so every update pushes up into the limit:
+    # the coefficients never leave their initial values, and the request is theirs exactly
+    # (a_T T + a_r r with T = 21 + b u_max / a_p = 31 degC, r = 50 degC)
+    np.testing.assert_array_equal(snaps, np.tile(np.array(ctrl.config.initial), (len(snaps), 1)))
     m = ControllerInput(150.0, 31.0, 0.0, 50.0)
-    assert ctrl.update(m, limits) < 50 * limits.high_w_per_m2
+    a_t, _, a_r = ctrl.config.initial
+    assert ctrl.update(m, limits) == pytest.approx((a_t * 31.0 + a_r * 50.0) * 1e3, rel=1e-12)
+    np.testing.assert_array_equal(ctrl.coefficients, np.array(ctrl.config.initial))
 
 
 def test_dead_zone_ignores_camera_noise():

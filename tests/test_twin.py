@@ -59,12 +59,26 @@ def test_paper_initial_values_on_gelatin_give_a_sensible_first_second(robot):
     first = s["time_s"] <= 1.0
     t_true = s["t_true_c"][first]
     assert np.all(np.isfinite(t_true))
-    # heating, but bounded: Eq. 3 in our units asks ~24 kW/m^2 at 21 degC, which a semi-infinite
-    # body turns into ~2 I sqrt(t/(pi kappa c_v)) ~ 17 K in the first second at most.
-    i0 = (0.152 * 21.0 + 21.0) * 1e3
-    bound = 2 * i0 * math.sqrt(1.0 / (math.pi * 0.57 * 4.2e6))
-    rise = t_true.max() - cfg.specimen.initial_temperature_c
-    assert 0.5 < rise < 1.05 * bound + 1.0
+    # The first second against the semi-infinite body under the delivered peak irradiance I(t) (the
+    # series' own record of the light, per tick): surface rise D[I](t) = sum_j I_j 2 (sqrt(t - t_j)
+    # - sqrt(t - t_j - dt)) / sqrt(pi kappa c_v) (Duhamel).  The spot (radius > 5 mm) is far wider
+    # than the 1 mm diffusion length, so this is the centre's rise but for two losses, each bounded:
+    # the top face's convection, at most h max(rise) D[1](t), and the absorption below the surface,
+    # which lowers the surface by at most I / (mu_a kappa).  The solver's grid adds < 1 %.
+    sp = cfg.specimen
+    kappa, cv = sp.conductivity_w_per_m_k, sp.heat_capacity_j_per_m3_k
+    dt = 0.01
+    t, irr = s["time_s"][first], s["i_delivered_w_per_m2"][first]
+    rise = t_true - sp.initial_temperature_c
+    lag = t[:, None] - t[None, :]  # t_n - t_j
+    kernel = 2.0 * (np.sqrt(np.clip(lag, 0.0, None)) - np.sqrt(np.clip(lag - dt, 0.0, None))) / math.sqrt(math.pi * kappa * cv)
+    duhamel = kernel @ irr
+    d_one = 2.0 * np.sqrt(t / (math.pi * kappa * cv))
+    from lasertwin.bioheat import EFFECTIVE_SURFACE_H_W_PER_M2_K as h
+
+    assert np.all(rise <= 1.01 * duhamel + 1e-9)
+    lower = 0.99 * duhamel - h * rise.max() * d_one - irr.max() / (sp.absorption_per_m * kappa)
+    assert np.all(rise >= lower)
     assert res.status == "ok"
 
 
@@ -98,11 +112,13 @@ def test_the_robot_follows_the_controller(robot):
     lo, hi = robot.focus_range_m
     assert np.all(s["d_f_actual_m"] >= lo - 1e-3) and np.all(s["d_f_actual_m"] <= hi + 1e-3)
     assert np.nanmax(np.abs(np.diff(s["d_f_actual_m"]))) <= 0.3 * 0.01 * 1.05  # 0.3 m/s over 10 ms
-    # the delivered intensity is the beam's at the actual distance (Fresnel-reduced)
+    # the delivered intensity is the beam's at the actual distance, less the Fresnel reflectance
+    # (normal incidence: the fibre is held vertical, the tilt's O(theta^2) change of R is < 1e-7)
+    from lasertwin.optics import normal_reflectance
+
     beam = res.config.beam
-    k = len(s["time_s"]) - 1
-    expected = beam.peak_intensity_w_per_m2(s["d_f_actual_m"][k])
-    assert 0.95 * expected < s["i_delivered_w_per_m2"][k] <= expected
+    expected = beam.peak_intensity_w_per_m2(s["d_f_actual_m"]) * (1.0 - normal_reflectance())
+    np.testing.assert_allclose(s["i_delivered_w_per_m2"], expected, rtol=1e-7)
 
 
 def test_metrics_from_a_known_series():
