@@ -6,7 +6,8 @@ parameter, the value it got and the range it allows.  Code that catches ``ValueE
 
 from __future__ import annotations
 
-__all__ = ["LaserTwinError", "ParameterError", "UnreachableError", "CameraError", "ControllerLoadError"]
+__all__ = ["LaserTwinError", "ParameterError", "UnreachableError", "CameraError", "ControllerLoadError", "OutputError",
+           "Interrupted"]
 
 
 class LaserTwinError(Exception):
@@ -41,6 +42,21 @@ class ControllerLoadError(LaserTwinError, ValueError):
     def __init__(self, message: str, reason: str) -> None:
         self.reason = reason
         super().__init__(message)
+
+
+class OutputError(LaserTwinError):
+    """An output folder or a results file in it cannot be used: it holds another run's results, a
+    resume file is corrupted (truncated JSON, a row that does not parse, a directory where a file
+    should be), or another run holds its lock.  The message names the file and what to do."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM arrived (a KeyboardInterrupt, so code that stops on Ctrl-C stops on
+    either); ``signum`` says which.  The command line exits with 128 + signum."""
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        super().__init__(signum)
 
 
 def _short(value: object) -> str:

@@ -368,12 +368,27 @@ def test_summary_ranks_runaways_first_and_quantiles_use_ok_trials(tmp_path):
     assert q["n"] == 1 and q["q05"] == q["q95"] == rows[0]["rmse_measured_k"]
 
 
-def test_one_sweep_at_a_time_per_folder(tmp_path):
-    import fcntl
-
+def test_one_sweep_at_a_time_per_folder_and_a_stale_lock_is_taken_over(tmp_path, caplog):
     spec = parse_sweep(small())
-    with open(tmp_path / ".lock", "w") as fh:  # as a running sweep holds it
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        with pytest.raises(LaserTwinError, match="another sweep is running"):
+    # A running sweep: another process holds the folder's record lock.
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import fcntl, os, sys, time; fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT); "
+         "os.write(fd, f'{os.getpid()} host 0'.encode()); fcntl.lockf(fd, fcntl.LOCK_EX); print('held', flush=True); "
+         "time.sleep(60)", str(tmp_path / ".lock")], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(LaserTwinError, match=f"another sweep is running into .*pid {holder.pid}"):
             run_sweep(spec, tmp_path, backend="serial", progress=False)
-    assert not (tmp_path / "trials.csv").exists()
+        assert not (tmp_path / "trials.csv").exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    # Its owner is gone (killed: no clean-up ran), the file still names it: the next run takes
+    # the lock over, says so, and runs.
+    import socket
+
+    (tmp_path / ".lock").write_text(f"{holder.pid} {socket.gethostname()} 0\n")
+    with caplog.at_level("WARNING", logger="lasertwin.sweep"):
+        out = run_sweep(spec, tmp_path, backend="serial", limit=1, progress=False, plot=False)
+    assert out.ran == 1 and f"stale lock of sweep pid {holder.pid}" in caplog.text
+    assert (tmp_path / ".lock").read_text() == ""  # a clean end leaves no owner behind

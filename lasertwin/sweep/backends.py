@@ -6,18 +6,19 @@ import itertools
 import math
 import socket
 import time
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterable, Iterator
 
 from .. import _validate as check
 from ..exceptions import LaserTwinError, ParameterError
 from .plan import SweepTrial
+from .processes import stop_pool, worker_pool
 from .table import METRIC_COLUMNS
 
 __all__ = ["BACKENDS", "Outcomes", "RUNNERS", "execute", "choose_backend", "ray_available", "import_ray"]
 
 BACKENDS = ("auto", "ray", "process", "serial")
 
-# -------------------------------------------------------------------------------------- running
+
 def execute(trial: SweepTrial) -> dict[str, Any]:
     """Run one trial in a worker; never raises (an exception becomes status "error")."""
     from ..study import TrialSpec, _worker
@@ -47,16 +48,18 @@ def _error_outcome(err: BaseException) -> dict[str, Any]:
 Outcomes = Iterator[tuple[SweepTrial, dict[str, Any]]]
 
 
-def _run_serial(trials: list[SweepTrial], workers: int, address: str | None) -> Outcomes:
+def _run_serial(trials: Iterable[SweepTrial], workers: int, address: str | None) -> Outcomes:
     for trial in trials:
         yield trial, execute(trial)
 
 
-def _run_process(trials: list[SweepTrial], workers: int, address: str | None) -> Outcomes:
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+def _run_process(trials: Iterable[SweepTrial], workers: int, address: str | None) -> Outcomes:
+    """A pool of ``workers`` processes that die with this one (:mod:`.processes`); about two
+    trials per worker in flight."""
+    from concurrent.futures import FIRST_COMPLETED, wait
 
     pending = iter(trials)
-    pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(trials))))
+    pool = worker_pool(max(1, workers))
     running: dict[Any, SweepTrial] = {}
     finished = False
     try:
@@ -75,12 +78,9 @@ def _run_process(trials: list[SweepTrial], workers: int, address: str | None) ->
                 yield trial, outcome
         finished = True
     finally:
-        if not finished:
-            # Interrupted (or the caller stopped early): the trials in flight are lost anyway
-            # (they rerun next time), so do not wait up to a trial's length for them.
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                proc.terminate()
-        pool.shutdown(wait=True, cancel_futures=True)
+        # Interrupted, failed or stopped early: the trials in flight are lost anyway (they rerun
+        # next time), so the workers are terminated, not waited for.
+        stop_pool(pool, finished)
 
 
 def import_ray():
@@ -91,7 +91,7 @@ def import_ray():
     return ray
 
 
-def _run_ray(trials: list[SweepTrial], workers: int, address: str | None) -> Outcomes:
+def _run_ray(trials: Iterable[SweepTrial], workers: int, address: str | None) -> Outcomes:
     ray = import_ray()
     started = False
     if not ray.is_initialized():
@@ -149,7 +149,7 @@ def choose_backend(backend: str, address: str | None) -> str:
     return backend
 
 
-RUNNERS: dict[str, Callable[[list[SweepTrial], int, str | None], Outcomes]] = {
+RUNNERS: dict[str, Callable[[Iterable[SweepTrial], int, str | None], Outcomes]] = {
     "serial": _run_serial, "process": _run_process, "ray": _run_ray,
 }
 

@@ -3,19 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
-from .plan import plan_sweep
+from .._io import check_output_dir
+from ..exceptions import ParameterError
+from .backends import BACKENDS
+from .plan import check_plan, find_trial
 from .report import format_summary
 from .run import rerun_trial, run_sweep
 from .spec import load_sweep
 from .table import TABLE_NAME
-from .backends import BACKENDS
 
-__all__ = ["add_sweep_arguments", "run_sweep_from_args"]
+__all__ = ["add_sweep_arguments", "check_sweep_args", "run_sweep_from_args"]
 
-# ------------------------------------------------------------------------------------------ CLI
+
 def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``lasertwin sweep``."""
     parser.add_argument("config", help="sweep TOML file (see experiments/sweep_*.toml)")
@@ -34,17 +37,34 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plot", action="store_true", help="no rmse.png")
 
 
+def check_sweep_args(args: argparse.Namespace) -> None:
+    """Check the flags of ``lasertwin sweep`` (ParameterError naming the flag) before any work."""
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError("--workers", args.workers, "an integer >= 1", "leave --workers out for all cores")
+    if args.limit is not None and args.limit < 0:
+        raise ParameterError("--limit", args.limit, "an integer >= 0")
+    if args.out is not None:
+        check_output_dir(args.out, "--out")
+
+
 def run_sweep_from_args(args: argparse.Namespace) -> int:
-    """``lasertwin sweep``: 0 when done (failed trials are recorded, not fatal), 130 if interrupted.
-    Bad input raises ParameterError (a LaserTwinError) before any trial starts."""
+    """``lasertwin sweep``: 0 when done (failed trials are recorded, not fatal), 128 + the
+    signal's number if interrupted (130 SIGINT, 143 SIGTERM).  Bad input raises ParameterError
+    (a LaserTwinError) before any trial starts; an unusable output folder OutputError."""
+    check_sweep_args(args)
     spec = load_sweep(args.config)
     out = Path(args.out) if args.out else Path("results") / "sweep" / spec.name
     if args.dry_run:
-        trials = plan_sweep(spec)
-        print(f"sweep {spec.name}: {spec.n_points} points x {spec.trials_per_point} = {len(trials)} trials; "
-              f"swept: {', '.join(spec.swept_keys) or '(nothing)'}; config OK")
+        built = check_plan(spec)
+        checked = (f"all {built} configs built and valid" if built == spec.n_trials else
+                   f"{built} of {spec.n_trials} configs built and valid, covering every tissue, grid value, draw and "
+                   "replicate; the rest are built as they run")
+        print(f"sweep {spec.name}: {spec.n_points} points x {spec.trials_per_point} = {spec.n_trials} trials; "
+              f"swept: {', '.join(spec.swept_keys) or '(nothing)'}; config OK ({checked})")
         return 0
+    check_output_dir(out, "--out")
     if args.rerun:
+        find_trial(spec, args.rerun)  # a bad name fails before the trial runs
         result = rerun_trial(spec, args.rerun, out)
         print(f"{args.rerun}: status {result.status}; " + ", ".join(f"{k} {v:.4g}" for k, v in result.metrics.items()))
         print(f"wrote {out / 'rerun' / (args.rerun.replace('/', '_') + '.csv')}")
@@ -56,10 +76,10 @@ def run_sweep_from_args(args: argparse.Namespace) -> int:
     rate = outcome.summary["last_run"]["trials_per_minute"]
     print(f"ran {outcome.ran} trial(s) on {outcome.backend} in {outcome.wall_time_s:.1f} s"
           + (f" ({rate:.1f} trials/min)" if rate else "") + f", skipped {outcome.skipped} already done, "
-          f"{outcome.failed} failed; wrote {out}/{TABLE_NAME}, summary.json" + ("" if args.no_plot else ", rmse.png"))
+          f"{outcome.failed} failed; wrote {out}/{TABLE_NAME}, summary.json" + ("" if args.no_plot or outcome.interrupted else ", rmse.png"))
     if outcome.interrupted:
-        print("interrupted: run the same command again to finish (done trials are kept)", file=sys.stderr)
-        return 130
+        name = signal.Signals(outcome.interrupted).name
+        print(f"lasertwin: interrupted ({name}): run the same command again to finish (done trials are kept)",
+              file=sys.stderr)
+        return 128 + outcome.interrupted
     return 0
-
-

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Container, Iterator
 
 import numpy as np
 
@@ -15,7 +15,10 @@ from ..tissue import TISSUE_NAMES, Tissue, get_tissue, sample_specimen
 from ..twin import TrialConfig
 from .spec import SweepSpec, resolve_key
 
-__all__ = ["SweepTrial", "plan_sweep", "plan_trial", "find_trial"]
+__all__ = [
+    "FULL_CHECK_TRIALS", "SweepTrial", "plan_sweep", "iter_plan", "check_plan", "plan_trial", "find_trial",
+    "trial_id_of",
+]
 
 # ----------------------------------------------------------------------------------------- plan
 @dataclass(frozen=True)
@@ -89,20 +92,84 @@ def _build(spec: SweepSpec, tissue: str, grid_index: int, draw_index: int, repli
     return SweepTrial(index, tissue, grid_index, draw_index, replicate, tuple(grid + drawn), cfg)
 
 
+#: Sweeps of at most this many trials have every config built before the first trial runs.
+FULL_CHECK_TRIALS = 5_000
+#: Draws cached while planning (a draw's values repeat at every grid point).
+_DRAW_CACHE = 100_000
+
+
+def _coordinates(spec: SweepSpec, index: int) -> tuple[str, int, int, int]:
+    rest, k = divmod(index, spec.trials_per_point)
+    rest, d = divmod(rest, max(spec.draws, 1))
+    t, g = divmod(rest, spec.n_grid)
+    return spec.tissues[t], g, d, k
+
+
+def trial_id_of(spec: SweepSpec, index: int) -> str:
+    """The name of trial ``index`` (plan order), computed without building its config."""
+    tissue, g, d, k = _coordinates(spec, index)
+    return f"{tissue}/g{g}/d{d}/k{k}"
+
+
+def iter_plan(spec: SweepSpec, skip: Container[int] = ()) -> Iterator[SweepTrial]:
+    """The trials of the sweep in plan order, each built (and so validated) only when reached;
+    the indices in ``skip`` are passed over without building them."""
+    cache: dict[int, list] | None = {} if max(spec.draws, 1) <= _DRAW_CACHE else None
+    for index in range(spec.n_trials):
+        if index in skip:
+            continue
+        tissue, g, d, k = _coordinates(spec, index)
+        yield _build(spec, tissue, g, d, k, index, cache)
+
+
 def plan_sweep(spec: SweepSpec) -> list[SweepTrial]:
     """Every trial of the sweep, in plan order (tissue, grid point, draw, replicate), each config
-    built and so validated: ParameterError naming the key before anything runs."""
-    trials = []
-    cache: dict[int, list] = {}
+    built and so validated: ParameterError naming the key before anything runs.  Holds every
+    config in memory: for a large sweep use :func:`iter_plan` and :func:`check_plan`."""
+    return list(iter_plan(spec))
+
+
+def _covering_indices(spec: SweepSpec, cap: int) -> list[int]:
+    """Trial indices that between them use every tissue, every value of every grid key, every
+    draw and every replicate (the first ``cap`` of them)."""
     draws = max(spec.draws, 1)
-    index = 0
-    for tissue in spec.tissues:
-        for g in range(spec.n_grid):
-            for d in range(draws):
-                for k in range(spec.trials_per_point):
-                    trials.append(_build(spec, tissue, g, d, k, index, cache))
-                    index += 1
-    return trials
+    shape = spec.grid_shape
+
+    def index(t: int, g: int, d: int, k: int) -> int:
+        return ((t * spec.n_grid + g) * draws + d) * spec.trials_per_point + k
+
+    out: dict[int, None] = {}
+    for t in range(len(spec.tissues)):
+        out[index(t, 0, 0, 0)] = None
+    for axis, n in enumerate(shape):
+        for i in range(n):
+            coords = [0] * len(shape)
+            coords[axis] = i
+            out[index(0, int(np.ravel_multi_index(coords, shape)), 0, 0)] = None
+            if len(out) >= cap:
+                return list(out)[:cap]
+    for d in range(min(draws, cap)):
+        out[index(0, 0, d, 0)] = None
+    for k in range(min(spec.trials_per_point, cap)):
+        out[index(0, 0, 0, k)] = None
+    return list(out)[:cap]
+
+
+def check_plan(spec: SweepSpec, full: int = FULL_CHECK_TRIALS) -> int:
+    """Build trial configs to validate the sweep; ParameterError naming the key on a bad one.
+
+    A sweep of at most ``full`` trials has every config built.  A larger one has ``full``
+    configs built that between them use every tissue, every value of every grid key, every draw
+    and every replicate (as far as ``full`` allows), so its cost does not grow with the grid's
+    size; a combination invalid only together is found when its trial runs (an error row).
+    Returns the number of configs built."""
+    if spec.n_trials <= full:
+        return sum(1 for _ in iter_plan(spec))
+    indices = _covering_indices(spec, full)
+    for i in indices:
+        tissue, g, d, k = _coordinates(spec, i)
+        _build(spec, tissue, g, d, k, i)
+    return len(indices)
 
 
 def plan_trial(spec: SweepSpec, tissue: str, grid_index: int, draw_index: int, replicate: int) -> SweepTrial:

@@ -2,33 +2,36 @@
 
 from __future__ import annotations
 
-import contextlib
+import itertools
 import json
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterable
 
 import numpy as np
 
 from .. import __version__
-from .._io import write_csv, write_json
-from ..exceptions import LaserTwinError, ParameterError
+from .._io import check_output_dir, write_csv, write_json
+from ..exceptions import OutputError, ParameterError
 from .backends import RUNNERS, choose_backend
-from .plan import SweepTrial, find_trial, plan_sweep
+from .lock import folder_lock
+from .plan import FULL_CHECK_TRIALS, SweepTrial, check_plan, find_trial, iter_plan, plan_sweep, trial_id_of
 from .report import plot_sweep, summarise_sweep, write_parquet
 from .spec import SweepSpec
 from .table import TABLE_NAME, Table, make_row, read_table, table_columns
 
 __all__ = ["SweepOutcome", "run_sweep", "rerun_trial"]
 
-# ------------------------------------------------------------------------------------- run_sweep
+
 @dataclass(frozen=True)
 class SweepOutcome:
     """What :func:`run_sweep` did: trials run now, skipped (already in the table), failed now,
-    the backend used, the summary and the output paths."""
+    the backend used, the summary and the output paths; ``interrupted`` is the signal number
+    that stopped it (SIGINT 2, SIGTERM 15), 0 if it ran to its end."""
 
     ran: int
     skipped: int
@@ -37,21 +40,41 @@ class SweepOutcome:
     wall_time_s: float
     summary: dict[str, Any]
     table_path: Path
-    interrupted: bool = False
+    interrupted: int = 0
+
+
+def _read_manifest(manifest: Path) -> dict[str, Any]:
+    if not manifest.is_file():
+        raise OutputError(f"{manifest} is not a regular file (a directory?): remove it or use another output folder")
+    try:
+        old = json.loads(manifest.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise OutputError(f"{manifest} is corrupted ({err}; truncated?): remove the folder's sweep.json and trials.csv "
+                          "to start again, or use another output folder") from None
+    if not isinstance(old, dict) or not isinstance(old.get("fingerprint"), str):
+        raise OutputError(f"{manifest} is not a sweep manifest (no fingerprint): use another output folder")
+    return old
 
 
 def _prepare_out(spec: SweepSpec, out: Path) -> None:
     manifest = out / "sweep.json"
-    if manifest.exists():
-        old = json.loads(manifest.read_text())
-        if old.get("fingerprint") != spec.fingerprint:
-            raise LaserTwinError(
-                f"{out} holds results of another sweep (fingerprint {old.get('fingerprint')}, this one {spec.fingerprint}): "
+    if manifest.exists() or manifest.is_symlink():
+        old = _read_manifest(manifest)
+        if old["fingerprint"] != spec.fingerprint:
+            raise OutputError(
+                f"{out} holds results of another sweep (fingerprint {old['fingerprint']}, this one {spec.fingerprint}): "
                 "use another output folder")
-    elif (out / TABLE_NAME).exists():
-        raise LaserTwinError(f"{out / TABLE_NAME} exists without sweep.json: use another output folder")
+        return
+    if (out / TABLE_NAME).exists():
+        raise OutputError(f"{out / TABLE_NAME} exists without sweep.json: use another output folder")
     write_json(manifest, {"lasertwin_version": __version__, "fingerprint": spec.fingerprint,
                           "trials": spec.n_trials, "points": spec.n_points, "spec": spec.to_dict()})
+
+
+def _count(name: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ParameterError(name, value, f"an integer >= {low}")
+    return int(value)
 
 
 def run_sweep(
@@ -68,6 +91,11 @@ def run_sweep(
     """Plan (and so validate) the sweep, run the trials not yet in ``out_dir``'s table, append a
     row per trial as it finishes, then write summary.json, rmse.png and trials.parquet.
 
+    Every argument, the output folder (:func:`lasertwin._io.check_output_dir`), its lock and
+    its resume files are checked before any trial starts.  An interrupt (KeyboardInterrupt, or
+    :class:`lasertwin.exceptions.Interrupted` for SIGTERM) stops the workers at once, keeps
+    every finished row, writes summary.json and returns with ``interrupted`` set.
+
     Args:
         backend: "auto", "ray", "process" or "serial" (module docstring).
         workers: parallel trials: the pool's processes or the local Ray's CPUs (default: this
@@ -79,54 +107,42 @@ def run_sweep(
             resumed by the next call).
         retry_errors: run again the trials whose row says "error".
     """
-    trials = plan_sweep(spec)  # every config built: a bad sweep stops here
     chosen = choose_backend(backend, address)
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1):
-        raise ParameterError("workers", workers, "an integer >= 1")
-    workers = int(workers) if workers is not None else (os.cpu_count() or 1)
-    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 0):
-        raise ParameterError("limit", limit, "an integer >= 0")
-    out = Path(out_dir)
+    workers = _count("workers", workers, 1) if workers is not None else (os.cpu_count() or 1)
+    if limit is not None:
+        limit = _count("limit", limit, 0)
+    out = check_output_dir(out_dir)
+    # Small sweeps: every config built now (a bad one stops here, naming its key); large ones
+    # are checked on a covering sample and built as they are reached (lasertwin.sweep.plan).
+    trials = plan_sweep(spec) if spec.n_trials <= FULL_CHECK_TRIALS else None
+    if trials is None:
+        check_plan(spec)
     out.mkdir(parents=True, exist_ok=True)
-    with _exclusive(out):
+    with folder_lock(out):
         return _run_locked(spec, trials, out, chosen, workers, address, limit, retry_errors, progress, plot)
 
 
-@contextlib.contextmanager
-def _exclusive(out: Path) -> Iterator[None]:
-    """One sweep at a time per output folder: two appending to one table would run trials twice."""
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: no lock
-        yield
-        return
-    with open(out / ".lock", "w") as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise LaserTwinError(f"another sweep is running into {out}") from None
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-
-
-def _run_locked(spec: SweepSpec, trials: list[SweepTrial], out: Path, chosen: str, workers: int, address: str | None,
-                limit: int | None, retry_errors: bool, progress: bool, plot: bool) -> SweepOutcome:
+def _run_locked(spec: SweepSpec, trials: list[SweepTrial] | None, out: Path, chosen: str, workers: int,
+                address: str | None, limit: int | None, retry_errors: bool, progress: bool, plot: bool) -> SweepOutcome:
     _prepare_out(spec, out)
     columns = table_columns(spec)
-    table = Table(out / TABLE_NAME, columns)
+    table = Table(out / TABLE_NAME, columns, lambda i: trial_id_of(spec, i), spec.n_trials)
     done = table.open()
-    finished = {t for t, r in done.items() if retry_errors is False or r["status"] != "error"}
-    todo = [t for t in trials if t.trial_id not in finished]
-    skipped = len(trials) - len(todo)
-    if limit is not None:
-        todo = todo[:limit]
+    finished = {i for i, status in done.items() if not (retry_errors and status == "error")}
+    skipped = len(finished)
+    remaining = spec.n_trials - skipped
+    n_todo = remaining if limit is None else min(limit, remaining)
+    todo: Iterable[SweepTrial]
+    if trials is not None:
+        todo = (t for t in trials if t.index not in finished)
+    else:
+        todo = iter_plan(spec, skip=finished)
+    todo = itertools.islice(todo, n_todo)
     ran = failed = runaway = 0
-    interrupted = False
-    bar = _progress_bar(spec, len(trials), skipped, progress)
+    interrupted = 0
+    bar = _progress_bar(spec, spec.n_trials, skipped, progress)
     wall0 = time.perf_counter()
-    outcomes = RUNNERS[chosen](todo, workers, address) if todo else iter(())
+    outcomes = RUNNERS[chosen](todo, max(1, min(workers, n_todo)), address) if n_todo else iter(())
     try:
         for trial, outcome in outcomes:
             table.append(make_row(trial, outcome, columns))
@@ -135,10 +151,10 @@ def _run_locked(spec: SweepSpec, trials: list[SweepTrial], out: Path, chosen: st
             runaway += outcome["status"] == "runaway"
             bar.set_postfix(failed=failed, runaway=runaway, refresh=False)
             bar.update(1)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
         # The rows written so far are whole and on disk; the trials in flight are lost and
         # run again next time.
-        interrupted = True
+        interrupted = getattr(err, "signum", signal.SIGINT)
     finally:
         close = getattr(outcomes, "close", None)
         if close is not None:
@@ -149,13 +165,13 @@ def _run_locked(spec: SweepSpec, trials: list[SweepTrial], out: Path, chosen: st
     summary = summarise_sweep(spec, rows)
     summary["last_run"] = {"backend": chosen, "workers": workers, "ran": ran, "skipped": skipped, "failed": failed,
                            "wall_time_s": wall, "trials_per_minute": 60.0 * ran / wall if wall > 0 and ran else None,
-                           "interrupted": interrupted}
+                           "interrupted": bool(interrupted)}
     write_json(out / "summary.json", summary)
-    if plot and rows:
+    if plot and rows and not interrupted:  # an interrupted run ends now; the next run plots
         plot_sweep(spec, rows, out / "rmse.png")
     if summary["complete"]:
         write_parquet(rows, columns, out / "trials.parquet")
-    return SweepOutcome(ran, skipped, failed, chosen, wall, summary, table.path, interrupted)
+    return SweepOutcome(ran, skipped, failed, chosen, wall, summary, table.path, int(interrupted))
 
 
 def _progress_bar(spec: SweepSpec, total: int, initial: int, enabled: bool):

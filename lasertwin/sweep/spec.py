@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .. import _validate as check
+from .._io import read_text_file
 from ..config import coerce, dataclass_of, strip_optional, type_hints
 from ..exceptions import ParameterError
 from ..tissue import TISSUE_NAMES
@@ -356,14 +357,18 @@ def parse_sweep(data: dict[str, Any], default_name: str = "sweep") -> SweepSpec:
 
 
 def load_sweep(path: str | os.PathLike) -> SweepSpec:
-    """Read and validate a sweep TOML file (its name defaults to the file's stem)."""
+    """Read and validate a sweep TOML file (its name defaults to the file's stem).
+
+    The file must be a regular UTF-8 file of at most :data:`lasertwin._io.MAX_INPUT_BYTES`
+    bytes (:func:`lasertwin._io.read_text_file`) holding at least one section: an empty file is
+    refused rather than run as a one-trial sweep of defaults."""
     p = Path(path)
+    text = read_text_file(p, "config", what="a sweep TOML file (UTF-8 text)")
     try:
-        with open(p, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ParameterError("config", str(p), "an existing sweep TOML file") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ParameterError("config", str(p), "a valid TOML file", str(err)) from None
+    if not data:
+        raise ParameterError("config", str(p), "a sweep TOML file with at least one of [sweep], [base], [grid], "
+                             "[random]", "the file is empty (or only comments)")
     return parse_sweep(data, default_name=p.stem)
-

@@ -7,12 +7,12 @@ import io
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from .._io import atomic_write
-from ..exceptions import LaserTwinError
+from ..exceptions import OutputError
 from .plan import SweepTrial
 from .spec import SPECIMEN_FIELDS, SweepSpec
 
@@ -82,15 +82,26 @@ def make_row(trial: SweepTrial, outcome: dict[str, Any], columns: list[str]) -> 
 
 
 class Table:
-    """The append-only CSV of finished trials."""
+    """The append-only CSV of finished trials.
 
-    def __init__(self, path: Path, columns: list[str]) -> None:
+    ``trial_id_of(index)`` (the plan's name of trial ``index``) and ``n_trials`` let
+    :meth:`open` check every row it finds against the sweep."""
+
+    def __init__(self, path: Path, columns: list[str], trial_id_of: Callable[[int], str] | None = None,
+                 n_trials: int | None = None) -> None:
         self.path = path
         self.columns = columns
+        self.trial_id_of = trial_id_of
+        self.n_trials = n_trials
 
-    def open(self) -> dict[str, dict[str, Any]]:
-        """Create the file (header) or recover it: cut a trailing partial line, return the
-        finished rows by trial name (the last row of a trial wins)."""
+    def open(self) -> dict[int, str]:
+        """Create the file (header) or recover it: cut a trailing partial line (an interrupted
+        append), check every row, return the status of each finished trial by index (the last
+        row of a trial wins).  OutputError, naming the file and line, if the table is not this
+        sweep's or a row is corrupted (a trial index or name that is not the plan's, an unknown
+        status)."""
+        if self.path.is_symlink() or (self.path.exists() and not self.path.is_file()):
+            raise OutputError(f"{self.path} is not a regular file (a directory?): remove it or use another output folder")
         header = _csv_line(self.columns)
         if not self.path.exists() or self.path.stat().st_size == 0:
             def write(tmp: str) -> None:
@@ -100,18 +111,46 @@ class Table:
             return {}
         data = self.path.read_bytes()
         end = data.rfind(b"\n") + 1
+        try:
+            text = data[:end].decode("utf-8")
+        except UnicodeDecodeError as err:
+            raise OutputError(f"{self.path} is not UTF-8 text (byte {err.start}): the table is corrupted; "
+                              "use another output folder") from None
+        rows = _read_rows(text, self.path)
+        if rows[0] != self.columns:
+            raise OutputError(f"{self.path}: its columns differ from this sweep's; use another output folder")
+        done: dict[int, str] = {}
+        position = {c: i for i, c in enumerate(self.columns)}
+        for line, vals in rows[1:]:
+            index, status = parse_value(vals[position["index"]]), vals[position["status"]]
+            self._check_row(line, index, vals[position["trial"]], status)
+            done[index] = status
         if end < len(data):
-            # An append interrupted mid-row: that trial is not done; drop the fragment.
+            # An append interrupted mid-row: that trial is not done; drop the fragment.  Cut
+            # only once every whole row is known good, so a refused table is left as it was.
             with open(self.path, "r+b") as fh:
                 fh.truncate(end)
                 fh.flush()
                 os.fsync(fh.fileno())
-        rows = _read_rows(data[:end].decode("utf-8"), self.path)
-        if rows[0] != self.columns:
-            raise LaserTwinError(f"{self.path}: its columns differ from this sweep's; use another output folder")
-        return {r["trial"]: r for r in (dict(zip(self.columns, map(parse_value, vals))) for vals in rows[1:])}
+        return done
+
+    def _check_row(self, line: int, index: Any, trial: str, status: str) -> None:
+        where = f"{self.path} line {line}"
+        if isinstance(index, bool) or not isinstance(index, int) or (
+                self.n_trials is not None and not 0 <= index < self.n_trials):
+            top = f"0..{self.n_trials - 1}" if self.n_trials else "an integer"
+            raise OutputError(f"{where}: index {_clip(index)} is not a trial index of this sweep ({top}); the table "
+                              "is corrupted: remove that line (its trial runs again) or use another output folder")
+        if self.trial_id_of is not None and trial != self.trial_id_of(index):
+            raise OutputError(f"{where}: trial {_clip(trial)} is not trial {index} of this sweep "
+                              f"({self.trial_id_of(index)}); the table is corrupted: remove that line or use another output folder")
+        if status not in STATUSES:
+            raise OutputError(f"{where}: status {_clip(status)} is not one of {', '.join(STATUSES)}; the table is "
+                              "corrupted: remove that line or use another output folder")
 
     def append(self, row: dict[str, Any]) -> None:
+        """Append one row: one ``write`` of the whole line, then fsync.  An OSError (a full disk)
+        propagates; a partial line it leaves is cut by the next :meth:`open`."""
         line = _csv_line([format_value(row[c]) for c in self.columns]).encode("utf-8")
         fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
         try:
@@ -123,31 +162,45 @@ class Table:
             os.close(fd)
 
 
+def _clip(value: Any, n: int = 40) -> str:
+    text = repr(value)
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
 def _csv_line(values: list[str]) -> str:
     buf = io.StringIO()
     csv.writer(buf, lineterminator="\n").writerow(values)
     return buf.getvalue()
 
 
-def _read_rows(text: str, path: Path) -> list[list[str]]:
-    rows = list(csv.reader(io.StringIO(text)))
+def _read_rows(text: str, path: Path) -> list[Any]:
+    """[header, (line number, values), ...]: rows of the header's width (a row of another width
+    is dropped: its trial runs again)."""
+    try:
+        rows = list(csv.reader(io.StringIO(text)))
+    except csv.Error as err:
+        raise OutputError(f"{path}: not a CSV table ({err}); use another output folder") from None
     if not rows:
-        raise LaserTwinError(f"{path}: no header")
+        raise OutputError(f"{path}: no header; remove it or use another output folder")
     width = len(rows[0])
-    return [rows[0]] + [r for r in rows[1:] if len(r) == width]
+    return [rows[0]] + [(i + 2, r) for i, r in enumerate(rows[1:]) if len(r) == width]
 
 
 def read_table(path: str | os.PathLike) -> list[dict[str, Any]]:
     """The rows of a sweep table (values parsed back: numbers, tuples, strings), in plan order,
-    one per trial (the last written wins); a trailing partial line is ignored."""
+    one per trial (the last written wins); a trailing partial line is ignored.  OutputError if
+    the file is not a table or a row's index is not an integer."""
     p = Path(path)
-    text = p.read_bytes().decode("utf-8")
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise OutputError(f"{p}: cannot read the table ({err})") from None
     text = text[: text.rfind("\n") + 1]
     rows = _read_rows(text, p)
     by_trial = {}
-    for vals in rows[1:]:
+    for line, vals in rows[1:]:
         row = dict(zip(rows[0], map(parse_value, vals)))
+        if isinstance(row.get("index"), bool) or not isinstance(row.get("index"), int):
+            raise OutputError(f"{p} line {line}: index {_clip(row.get('index'))} is not an integer; the table is corrupted")
         by_trial[row["trial"]] = row
     return sorted(by_trial.values(), key=lambda r: r["index"])
-
-
