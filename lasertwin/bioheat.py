@@ -688,22 +688,17 @@ class BioheatSolver:
         Raises:
             ParameterError: bad ``dt_s`` or ``irradiance``; the state is then unchanged.
         """
+        a = irradiance
+        if (  # the loop's case: a float step and an (nx, ny) float64 map it built; min and max
+            # stand in for the validating copy (NaN fails both), with the same arithmetic
+            type(dt_s) is float and 0.0 < dt_s < math.inf
+            and type(a) is np.ndarray and a.dtype == np.float64 and a.shape == self._grid.shape[:2]
+            and float(a.min()) >= 0.0 and float(a.max()) < math.inf
+        ):
+            self._advance(dt_s, a * self._cell_area)
+            return
         dt = check.positive("dt_s", dt_s, "s")
         self._advance(dt, self._source_w(irradiance))
-
-    def _step_trusted(self, dt_s: float, irradiance_w_per_m2: np.ndarray) -> None:
-        """:meth:`step` for a float ``dt_s`` and an (nx, ny) float64 irradiance array that the
-        caller built (the twin's loop): a min and a max instead of the validating copy, the
-        same arithmetic.  Anything that :meth:`step` would reject goes through it (same error)."""
-        a = irradiance_w_per_m2
-        if (
-            type(dt_s) is not float or not (0.0 < dt_s < math.inf)
-            or type(a) is not np.ndarray or a.dtype != np.float64 or a.shape != self._grid.shape[:2]
-            or not (float(a.min()) >= 0.0 and float(a.max()) < math.inf)  # NaN fails both
-        ):
-            self.step(dt_s, a)
-            return
-        self._advance(dt_s, a * self._cell_area)
 
     def _advance(self, dt: float, q: np.ndarray) -> None:
         """The state update of :meth:`step` with validated ``dt`` [s] and cell powers ``q`` [W]."""

@@ -85,6 +85,7 @@ __all__ = [
     "FocusSetting",
     "GaussianBeam",
     "Footprint",
+    "CellEdges",
     "default_beam",
     "footprint",
     "gaussian_cell_average",
@@ -292,8 +293,16 @@ class GaussianBeam:
             BeamMissError: the beam points away from or parallel to the tissue, the tip is inside
                 the tissue, or the incidence angle exceeds :data:`MAX_INCIDENCE_ANGLE_RAD`.
         """
-        pos = check.array("tip_position_m", tip_position_m, (3,), unit="m")
-        rot = check.array("tip_rotation", tip_rotation, (3, 3))
+        if (  # the loop's case, a pose the twin produced: float64 arrays, no copy
+            type(tip_position_m) is np.ndarray and type(tip_rotation) is np.ndarray
+            and tip_position_m.dtype == np.float64 and tip_rotation.dtype == np.float64
+            and tip_position_m.shape == (3,) and tip_rotation.shape == (3, 3)
+            and math.isfinite(float(tip_position_m.sum()) + float(tip_rotation.sum()))  # NaN, inf propagate
+        ):
+            pos, rot = tip_position_m, tip_rotation
+        else:
+            pos = check.array("tip_position_m", tip_position_m, (3,), unit="m")
+            rot = check.array("tip_rotation", tip_rotation, (3, 3))
         # Cheaper than np.allclose + det on the 10 ms hot path; same acceptance (1e-6).
         gram = rot.T @ rot
         gram[0, 0] -= 1.0
@@ -305,12 +314,15 @@ class GaussianBeam:
             plane = default_tissue_plane()
         elif not isinstance(plane, TissuePlane):
             raise ParameterError("plane", plane, "a lasertwin.layout.TissuePlane")
-        check.choice("reflection", reflection, REFLECTION_MODES)
-        index = _index_arg(refractive_index)
+        if reflection == "fresnel" and refractive_index is WATER_REFRACTIVE_INDEX:
+            index = WATER_REFRACTIVE_INDEX
+        else:
+            check.choice("reflection", reflection, REFLECTION_MODES)
+            index = _index_arg(refractive_index)
         p = plane.rotation.T @ (pos - plane.origin_m)
         u = plane.rotation.T @ rot[:, 2]
         u = u / math.sqrt(float(u @ u))
-        return Footprint._from_specimen_pose(self, p, u, reflection, index)
+        return Footprint.from_specimen_pose(self, p, u, reflection, index)
 
 
 def footprint(
@@ -327,35 +339,6 @@ def footprint(
         raise ParameterError("beam", beam, "a lasertwin.optics.GaussianBeam")
     return beam.footprint(tip_position_m, tip_rotation, plane, reflection=reflection,
                           refractive_index=refractive_index)
-
-
-def _footprint_trusted(beam: GaussianBeam, pos: np.ndarray, rot: np.ndarray, plane: TissuePlane) -> Footprint:
-    """:func:`footprint` (Fresnel, water) for a pose the twin itself produced: float64 arrays of
-    shape (3,) and (3, 3) that the caller owns (e.g. from ``PandaTwin.fibre_tip_pose``).
-
-    Replaces the conversion, copy and finiteness scan of :func:`lasertwin._validate.array` by type
-    and shape tests and one sum per array (NaN and inf propagate into it); the rotation check and
-    the arithmetic are those of :func:`footprint`, so the numbers are the same.  Anything else
-    (wrong types or shapes, a non-finite entry, not a rotation) goes through :func:`footprint`,
-    which raises its usual errors.
-    """
-    if (
-        type(pos) is not np.ndarray or type(rot) is not np.ndarray or pos.dtype != np.float64
-        or rot.dtype != np.float64 or pos.shape != (3,) or rot.shape != (3, 3)
-        or not isinstance(beam, GaussianBeam) or not isinstance(plane, TissuePlane)
-        or not math.isfinite(float(pos.sum()) + float(rot.sum()))  # NaN and +-inf propagate
-    ):
-        return footprint(beam, pos, rot, plane)
-    gram = rot.T @ rot
-    gram[0, 0] -= 1.0
-    gram[1, 1] -= 1.0
-    gram[2, 2] -= 1.0
-    if float(np.abs(gram).max()) > 1e-6 or _det3(rot) < 0.0:
-        return footprint(beam, pos, rot, plane)  # raises
-    p = plane.rotation.T @ (pos - plane.origin_m)
-    u = plane.rotation.T @ rot[:, 2]
-    u = u / math.sqrt(float(u @ u))
-    return Footprint._from_specimen_pose(beam, p, u, "fresnel", WATER_REFRACTIVE_INDEX)
 
 
 def default_beam() -> GaussianBeam:
@@ -405,7 +388,7 @@ class Footprint:
         raise AttributeError(f"Footprint is immutable (tried to set {name!r})")
 
     @classmethod
-    def _from_specimen_pose(
+    def from_specimen_pose(
         cls, beam: GaussianBeam, p: np.ndarray, u: np.ndarray, reflection: str, index: complex
     ) -> Footprint:
         height, uz = float(p[2]), float(u[2])
@@ -528,13 +511,14 @@ class Footprint:
         smallest beam radius over the spot (panel averages exact to ~1e-9 of the peak), over the
         cells that meet the 4-radius support box; cells outside it get 0.
         """
-        xe, hx = _edges_arg("x_edges_m", x_edges_m)
-        ye, hy = _edges_arg("y_edges_m", y_edges_m)
-        return self._cell_average_checked(xe, ye, hx, hy)
+        return self.cell_average_on(CellEdges(x_edges_m, y_edges_m))
 
-    def _cell_average_checked(self, xe: np.ndarray, ye: np.ndarray, hx: np.ndarray, hy: np.ndarray) -> np.ndarray:
-        """:meth:`cell_average_w_per_m2` on edges and widths already checked by ``_edges_arg``
-        (the twin checks its grid's once per trial, not twice per tick)."""
+    def cell_average_on(self, edges: "CellEdges") -> np.ndarray:
+        """:meth:`cell_average_w_per_m2` on a grid's :class:`CellEdges` (checked once when they
+        were built, so the loop checks its grid once per trial, not twice per tick)."""
+        if type(edges) is not CellEdges:
+            raise ParameterError("edges", edges, "a lasertwin.optics.CellEdges")
+        xe, ye, hx, hy = edges.x_edges_m, edges.y_edges_m, edges.x_widths_m, edges.y_widths_m
         if self.uses_fast_path:
             return _separable_average(xe, ye, hx, hy, self.centre_m, self.spot_radius_m, self.transmitted_power_w)
         return self._tilted_cell_average(xe, ye, hx, hy)
@@ -713,6 +697,18 @@ def _distance_arg(name: str, value: Any) -> float | np.ndarray:
     if np.ndim(value) == 0:
         return check.finite(name, value, "m")
     return check.array(name, value, unit="m")
+
+
+class CellEdges:
+    """The edges of a rectilinear grid's cells, specimen x and y [m], checked once (finite,
+    strictly increasing, at least two each), with their widths.  Treat them as read-only."""
+
+    __slots__ = ("x_edges_m", "y_edges_m", "x_widths_m", "y_widths_m")
+
+    def __init__(self, x_edges_m: Any, y_edges_m: Any) -> None:
+        xe, hx = _edges_arg("x_edges_m", x_edges_m)
+        ye, hy = _edges_arg("y_edges_m", y_edges_m)
+        self.x_edges_m, self.y_edges_m, self.x_widths_m, self.y_widths_m = xe, ye, hx, hy
 
 
 def _edges_arg(name: str, value: Any) -> tuple[np.ndarray, np.ndarray]:

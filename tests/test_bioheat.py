@@ -667,22 +667,22 @@ def test_section_equals_the_full_field_row() -> None:
             s.temperature_section_c(bad)
 
 
-def test_trusted_step_is_step_and_rejects_what_step_rejects() -> None:
-    # the twin's internal fast path replaces only the validating copy: bit-identical states
+def test_step_fast_path_is_the_validated_path_and_rejects_the_same() -> None:
+    # a float dt and a float64 map skip only the validating copy: bit-identical states
     grid = Grid.uniform((0.01, 0.01, 0.005), (6, 5, 4))
     irr = gaussian_cell_average(grid.x_edges_m, grid.y_edges_m, (0.001, 0.0), 2e-3, 0.5)
     tissue = GELATIN.with_(absorption_per_m=1.0 / float(grid.dz_m[0]))
     a = BioheatSolver(tissue, grid, Boundary.insulated())
     b = BioheatSolver(tissue, grid, Boundary.insulated())
     for dt in (0.01, 0.01, 0.02):
-        a.step(dt, irr)
-        b._step_trusted(dt, irr)
+        a.step(dt, irr.tolist())  # a list: the validated path
+        b.step(dt, irr)  # fast path
     assert np.array_equal(a.surface_temperature_c(), b.surface_temperature_c())
     assert np.array_equal(a.temperature_section_c(2), b.temperature_section_c(2))
     before = b.surface_temperature_c()
     for bad in (np.full(irr.shape, np.nan), -irr, np.full(irr.shape, np.inf), irr[:, :-1]):
         with pytest.raises(ParameterError, match="irradiance"):
-            b._step_trusted(0.01, bad)
+            b.step(0.01, bad)
     with pytest.raises(ParameterError, match="dt_s"):
-        b._step_trusted(-0.01, irr)
+        b.step(-0.01, irr)
     assert np.array_equal(b.surface_temperature_c(), before)

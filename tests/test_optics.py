@@ -538,26 +538,30 @@ def test_benchmark_reports_figures():
     assert figures["fast_path_tilt_1e-4rad_d30cm"] and not figures["fast_path_tilt_30deg_d30cm"]
 
 
-def test_trusted_footprint_is_the_public_footprint_and_falls_back_on_bad_poses():
-    # the twin's internal fast path skips only the validating copy: same numbers, same errors
+def test_footprint_fast_path_is_the_validated_path_and_still_rejects_bad_poses():
+    # float64 arrays skip only the validating copy: the same numbers as lists, the same errors
     beam = default_beam()
     plane = default_tissue_plane()
     r = tilted(math.radians(12), axis=(1, 2, 0))
     pos, _ = pose_towards(plane, (0.002, -0.001), 0.1, r)
     pos, r = np.array(pos, dtype=float), np.array(r, dtype=float)
-    a = optics.footprint(beam, pos, r, plane)
-    b = optics._footprint_trusted(beam, pos, r, plane)
+    a = optics.footprint(beam, pos.tolist(), r.tolist(), plane)  # validated, copied
+    b = optics.footprint(beam, pos, r, plane)  # the loop's fast path
     for name in ("tip_distance_m", "axial_distance_m", "spot_radius_m", "incidence_angle_rad",
                  "peak_irradiance_w_per_m2", "transmitted_power_w"):
         assert getattr(b, name) == getattr(a, name)
     assert np.array_equal(b.centre_m, a.centre_m)
     edges = np.linspace(-0.01, 0.01, 21)
-    assert np.array_equal(b.cell_average_w_per_m2(edges, edges), a.cell_average_w_per_m2(edges, edges))
+    assert np.array_equal(b.cell_average_on(optics.CellEdges(edges, edges)), a.cell_average_w_per_m2(edges, edges))
     bad_pos = pos.copy()
     bad_pos[1] = np.nan
     with pytest.raises(ParameterError, match="tip_position_m"):
-        optics._footprint_trusted(beam, bad_pos, r, plane)
+        optics.footprint(beam, bad_pos, r, plane)
     with pytest.raises(ParameterError, match="tip_rotation"):
-        optics._footprint_trusted(beam, pos, 2.0 * r, plane)
+        optics.footprint(beam, pos, 2.0 * r, plane)
     with pytest.raises(ParameterError, match="tip_position_m"):
-        optics._footprint_trusted(beam, pos[:2].copy(), r, plane)
+        optics.footprint(beam, pos[:2].copy(), r, plane)
+    with pytest.raises(ParameterError, match="edges"):
+        b.cell_average_on((edges, edges))
+    with pytest.raises(ParameterError, match="x_edges_m"):
+        optics.CellEdges(edges[::-1], edges)

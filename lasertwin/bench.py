@@ -1,0 +1,437 @@
+"""The bench: the physics of the twin, stepped one camera frame at a time.
+
+A :class:`Bench` owns everything that is physics or hardware — the MuJoCo Panda, the Gaussian
+beam, the bioheat solver, the thermal camera with its latency queue, the interlock and the fault
+injector — and nothing that is a goal.  It is the dm_control ``Physics`` of this twin: tasks
+(:mod:`lasertwin.tasks`) and controllers decide what to do; :func:`lasertwin.runner.run` steps a
+bench under a task and a controller; the study, sweeps, Gymnasium environments and the CLI are
+front-ends on top.
+
+Timing (one tick = one camera frame period, 10 ms at the paper's 100 fps):
+
+1. at the tick's start the camera exposes the surface as it is (the frame may be dropped) and the
+   frame joins a queue; it reaches the controller ``latency_s`` later, at the first tick at or
+   after its arrival (time is resolved to one frame period).  :meth:`Bench.reset` and
+   :meth:`Bench.step` return that tick's :class:`lasertwin.signals.Observation`;
+2. :meth:`Bench.step` takes the controller's :class:`lasertwin.signals.Command`: the interlock
+   checks the tick's reading first (a trip closes the shutter and retracts the fibre, latched);
+   then the robot runs at 1 kHz for one tick, the beam footprint is computed from the *measured*
+   MuJoCo fibre-tip pose at the tick's end, and the solver advances one tick with the
+   trapezoidal mean of the footprints at the tick's start and end (or, for a moving beam,
+   :meth:`lasertwin.bioheat.BioheatSolver.step_moving` between them).
+
+Pre-positioning: :meth:`Bench.reset` moves the fibre, laser off, to the first command's d_f (as an
+operator positions the fibre before firing), so that t = 0 is the moment the shutter opens.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from . import _validate as check
+from .bioheat import BioheatSolver, Boundary, Grid
+from .camera import CameraConfig, SurfaceProbe, ThermalCamera, peak_temperature
+from .exceptions import ParameterError
+from .faults import FaultConfig, FaultInjector
+from .focus import FocusMap
+from .optics import CellEdges, GaussianBeam, footprint
+from .robot import PandaTwin, RobotConfig
+from .safety import Interlock, SafetyConfig
+from .signals import Command, Observation, TickTruth
+from .tissue import Tissue, get_tissue
+
+__all__ = ["FIDELITIES", "VALIDITY_LIMIT_C", "LaserConfig", "BenchConfig", "Bench", "Snapshot", "make_bench"]
+
+#: Fidelity levels: "full" (MuJoCo arm, 3-D solver, full camera) or "fast" (the reduced twin of
+#: :mod:`lasertwin.fast_bench`, for the paper's normal beam on the specimen's axis).
+FIDELITIES = ("full", "fast")
+#: [degC] The model has no boiling, ablation or charring: past water's boiling point its numbers
+#: no longer describe tissue, so a trial that reaches it anywhere on the surface is ended.
+VALIDITY_LIMIT_C = 100.0
+
+
+@dataclass(frozen=True)
+class LaserConfig:
+    """The laser source's limits, for tasks that command its output power.
+
+    Attributes:
+        max_power_w: highest output power [W]; the paper's Sharplan 30C is rated to 30 W.
+        slew_w_per_s: fastest change of the output power [W/s] (inf: a step within one frame).
+    """
+
+    max_power_w: float = 30.0
+    slew_w_per_s: float = math.inf
+
+    def __post_init__(self) -> None:
+        check.in_range("max_power_w", self.max_power_w, 0.0, 200.0, "W", lo_open=True)
+        s = self.slew_w_per_s
+        if isinstance(s, bool) or not isinstance(s, (int, float)) or math.isnan(s) or s <= 0.0:
+            raise ParameterError("slew_w_per_s", s, "a rate > 0 [W/s] (inf: no limit)")
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """The physics of one bench.
+
+    Attributes:
+        specimen: the tissue block (one draw of :func:`lasertwin.tissue.sample_specimen`).
+        beam, camera, robot: the beam, the thermal camera and the arm.
+        grid, boundary: the solver's grid and boundary (None: the solver's defaults).
+        faults: faults to inject (default none).
+        safety: the interlock's limits.
+        laser: the source's power limits (used when a command sets ``power_w``).
+        seed: seeds the camera's noise, bias and drops; the faults use ``[seed, 2]`` and the
+            pictures' camera ``[seed, 1]``, so neither changes what the controller sees.
+        aim_xy_m: the point the camera's window and the interlock's reading centre on, specimen
+            frame [m] (None: the robot's lateral target, where the spot task heats).
+        moving_beam: step the solver with sub-steps along the beam's path (a scanning task).
+        validity_limit_c: [degC] end the trial when the true surface passes this.
+        fidelity: "full" (this class) or "fast" (:func:`make_bench` builds the reduced bench).
+    """
+
+    specimen: Tissue = field(default_factory=lambda: get_tissue("gelatin"))
+    beam: GaussianBeam = GaussianBeam()
+    camera: CameraConfig = CameraConfig()
+    robot: RobotConfig = RobotConfig()
+    grid: Grid | None = None
+    boundary: Boundary | None = None
+    faults: FaultConfig = FaultConfig()
+    safety: SafetyConfig = SafetyConfig()
+    laser: LaserConfig = LaserConfig()
+    seed: int = 0
+    aim_xy_m: tuple[float, float] | None = None
+    moving_beam: bool = False
+    validity_limit_c: float = VALIDITY_LIMIT_C
+    fidelity: str = "full"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.specimen, Tissue):
+            raise ParameterError("specimen", self.specimen, "a lasertwin.tissue.Tissue")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ParameterError("seed", self.seed, "an integer >= 0")
+        if self.aim_xy_m is not None:
+            xy = check.array("aim_xy_m", self.aim_xy_m, (2,), unit="m")
+            object.__setattr__(self, "aim_xy_m", (float(xy[0]), float(xy[1])))
+        if not isinstance(self.moving_beam, bool):
+            raise ParameterError("moving_beam", self.moving_beam, "True or False")
+        check.in_range("validity_limit_c", self.validity_limit_c, 30.0, 1000.0, "degC")
+        check.choice("fidelity", self.fidelity, FIDELITIES)
+        if self.beam.power_w > self.laser.max_power_w:
+            raise ParameterError("beam.power_w", self.beam.power_w, f"at most laser.max_power_w = {self.laser.max_power_w:g} W")
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """The state of the twin at one instant, for pictures and recordings (not for control).
+
+    Attributes:
+        time_s: simulation time in [s].
+        surface_c: solver surface temperature (nx, ny) in [degC] on grid x/y centres.
+        section_c: depth cross-section (nx, nz) in [degC] through the aim point.
+        frame: full thermal-camera frame (noise and all, as the camera would give it), or None.
+        qpos: the Panda's joint positions (7,) in [rad] (fingers excluded).
+        tip_position_m, tip_rotation: measured fibre-tip pose in the world frame.
+        spot_centre_m: spot centre (x, y) in the specimen frame, in [m].
+        spot_radius_m: 1/e^2 spot radius in [m].
+    """
+
+    time_s: float
+    surface_c: np.ndarray
+    section_c: np.ndarray
+    frame: Any
+    qpos: np.ndarray
+    tip_position_m: np.ndarray
+    tip_rotation: np.ndarray
+    spot_centre_m: np.ndarray
+    spot_radius_m: float
+
+
+class Bench:
+    """The full-fidelity bench (module docstring for the timing).
+
+    Args:
+        config: the physics.
+        robot: a :class:`lasertwin.robot.PandaTwin` built for ``config.robot`` to reuse (building
+            the MuJoCo and Pinocchio models costs more than a reset); None builds one.
+
+    Attributes (after :meth:`reset`): ``robot``, ``solver``, ``camera``, ``interlock``,
+    ``faults``, ``focus`` (:class:`lasertwin.focus.FocusMap`), ``plane``, ``aim_xy_m``,
+    ``last_truth`` (the :class:`lasertwin.signals.TickTruth` of the last step), ``timings_s``.
+    """
+
+    def __init__(self, config: BenchConfig, robot: PandaTwin | None = None) -> None:
+        if not isinstance(config, BenchConfig):
+            raise ParameterError("config", config, "a lasertwin.bench.BenchConfig")
+        if config.fidelity != "full":
+            raise ParameterError("fidelity", config.fidelity, "'full' for Bench (make_bench builds the 'fast' one)")
+        if robot is not None and robot.config != config.robot:
+            raise ParameterError("robot", "a PandaTwin of another RobotConfig", "a PandaTwin built for config.robot")
+        self.config = config
+        self.robot = robot if robot is not None else PandaTwin(config.robot)
+        self.plane = self.robot.tissue_plane
+        self.focus = FocusMap(config.beam, self.robot.focus_range_m)
+        if config.aim_xy_m is None:
+            target = np.append(self.robot.config.target_xy, self.plane.origin_m[2])
+            self.aim_xy_m = self.plane.to_specimen(target)[:2]
+        else:
+            self.aim_xy_m = np.array(config.aim_xy_m, dtype=float)
+        self._hand = self.robot.model.body("panda_hand").id
+        from .camera import WINDOW_MODES
+
+        #: one tick [s]: the camera's frame period
+        self.frame_period_s = 1.0 / WINDOW_MODES[config.camera.window].frame_rate_hz
+        self._ready = False
+
+    # -- episode -------------------------------------------------------------------------------
+    def reset(self, first: Command) -> Observation:
+        """A new trial: fresh specimen block at its initial temperature, camera, interlock and
+        faults from the config's seed; the fibre pre-positioned to ``first.d_f_m`` (and over
+        ``first.tip_xy_m``) with the laser off.  Returns the observation at t = 0."""
+        if not isinstance(first, Command):
+            raise ParameterError("first", first, "a lasertwin.signals.Command")
+        cfg = self.config
+        self.robot.reset()
+        self.solver = BioheatSolver(cfg.specimen, cfg.grid, cfg.boundary)
+        g = self.solver.grid
+        cam_pos, cam_rot = self.robot.camera_pose()
+        self.camera = ThermalCamera(
+            cfg.camera, cam_pos, cam_rot, self.plane, g.x_centres_m, g.y_centres_m, np.random.default_rng(cfg.seed),
+            emissivity_true=cfg.specimen.emissivity,
+        )
+        self._snapshot_camera: ThermalCamera | None = None
+        self.faults = FaultInjector(cfg.faults, np.random.default_rng([cfg.seed, 2]))
+        self.interlock = Interlock(cfg.safety, check_stale=cfg.camera.netd_k > 0.0)
+        self._probe = SurfaceProbe(g.x_centres_m, g.y_centres_m)
+        self._edges = CellEdges(g.x_edges_m, g.y_edges_m)
+        self.timings_s = dict.fromkeys(("camera", "robot", "optics", "solver"), 0.0)
+        self._d_cmd = self._preposition(first)
+        self._target_xy = self.aim_xy_m if first.tip_xy_m is None else np.array(first.tip_xy_m)
+        self._tip_pos, rot = self.robot.fibre_tip_pose()
+        self._fp = footprint(cfg.beam, self._tip_pos, rot, self.plane)
+        self._prev_scale = 1.0
+        self._q_prev = self._fp.cell_average_on(self._edges)
+        self._power_w = cfg.beam.power_w
+        self._k = 0
+        self._laser_on = True
+        self._pending: list[Any] = []
+        self.last_truth: TickTruth | None = None
+        self._ready = True
+        return self._observe()
+
+    def _preposition(self, first: Command, tolerance_m: float = 1e-4, max_time_s: float = 10.0) -> float:
+        """Move the fibre, laser off, to ``first`` (d_f within ``tolerance_m`` and the reference
+        at rest there; laterally within 20 um of the target), at most ``max_time_s``."""
+        d0 = first.d_f_m
+        robot = self.robot
+        target = None
+        if first.tip_xy_m is not None:
+            target = self._world_xy(first.tip_xy_m)
+            robot.command_tip_xy(target)
+        robot.command_focus_distance(d0)
+        dt = self.config.robot.ik_period_s if target is not None else self.frame_period_s
+        for _ in range(int(max_time_s / dt)):
+            robot.step(dt)
+            at_d = abs(robot.focus_distance_m() - d0) < tolerance_m and abs(robot.focus_reference_m - d0) < 1e-12
+            if target is None:
+                if at_d:
+                    break
+            elif abs(robot.focus_distance_m() - d0) < tolerance_m and np.hypot(*(robot.spot_position_m()[:2] - target)) < 2e-5:
+                break
+        if target is not None:
+            self._command_lateral(first)
+        return d0
+
+    def _world_xy(self, xy_specimen: Any) -> np.ndarray:
+        return self.plane.to_world(np.array([xy_specimen[0], xy_specimen[1], 0.0]))[:2]
+
+    def _command_lateral(self, command: Command) -> None:
+        v = command.tip_velocity_m_per_s
+        v_world = self.plane.rotation @ np.array([v[0], v[1], 0.0])
+        self.robot.command_tip_xy(self._world_xy(command.tip_xy_m), v_world[:2])
+
+    @property
+    def time_s(self) -> float:
+        """The current tick's time [s]."""
+        return self._k * self.frame_period_s
+
+    @property
+    def laser_on(self) -> bool:
+        return self._laser_on
+
+    def surface_temperature_c(self) -> np.ndarray:
+        """The true surface temperature now, (nx, ny) [degC] on the solver's grid (a copy; for
+        metrics and pictures, never for control)."""
+        return self._surface.copy()
+
+    def _observe(self) -> Observation:
+        """Expose the camera at the current tick and return what has arrived."""
+        c0 = time.perf_counter()
+        t = self._k * self.frame_period_s
+        faults = self.faults
+        if faults.property_step_due(t):
+            sp = self.solver.tissue
+            fc = self.config.faults
+            self.solver.set_tissue(sp.with_(
+                absorption_per_m=sp.absorption_per_m * fc.absorption_scale,
+                conductivity_w_per_m_k=sp.conductivity_w_per_m_k * fc.conductivity_scale,
+            ))
+        surface = self.solver.surface_temperature_c()
+        self._surface = surface
+        frame = faults.frame(self.camera.expose(t, surface, spot_xy_m=self.aim_xy_m), t)
+        pending = self._pending
+        if frame is not None:
+            pending.append(frame)
+        fresh = None  # the newest frame that has arrived; older arrived ones are stale
+        while pending and pending[0].arrival_time_s <= t + 1e-9:
+            fresh = pending.pop(0)
+        self._t_true = self._probe(surface, self._fp.centre_m)
+        is_fresh = self.interlock.is_fresh(fresh)
+        self._fresh = is_fresh
+        self._t_meas = peak_temperature(fresh, self.aim_xy_m, self.camera) if is_fresh else math.nan
+        self.timings_s["camera"] += time.perf_counter() - c0
+        fp = self._fp
+        return Observation(t, fresh, is_fresh, self._t_meas, self._tip_pos, fp.axial_distance_m, self._laser_on)
+
+    def step(self, command: Command) -> Observation:
+        """Run one tick under ``command`` (module docstring); returns the next tick's observation.
+
+        Raises:
+            ParameterError: ``command`` is not a Command, or the bench was not reset; the state is
+                then unchanged.
+        """
+        if type(command) is not Command:
+            raise ParameterError("command", command, "a lasertwin.signals.Command")
+        if not self._ready:
+            raise ParameterError("bench", "not reset", "Bench.reset(first_command) before step")
+        c1 = time.perf_counter()
+        k = self._k
+        dt = self.frame_period_s
+        t = k * dt
+        robot = self.robot
+        faults = self.faults
+        interlock = self.interlock
+        fp = self._fp
+        lateral = command.tip_xy_m is not None
+        target = self._target_xy  # where the spot should be now: the aim, or the last lateral command
+        offset = float(np.hypot(*(fp.centre_m - target)))
+        d_cmd = command.d_f_m if self._laser_on else self._d_cmd
+        t_meas = self._t_meas if self._fresh else None
+        if self._laser_on and interlock.check(t, self._fresh, t_meas, offset) is None:
+            override = faults.command_override_m(t)
+            sent = robot.command_focus_distance(d_cmd if override is None else override)
+            if sent.saturated:
+                interlock.trip(t, "command outside workspace", sent.requested_m)
+            if lateral:
+                self._command_lateral(command)
+                self._target_xy = command.tip_xy_m
+        if self._laser_on and interlock.tripped:
+            self._laser_on = False  # shutter closed, fibre retracted; latched
+            d_cmd = robot.focus_range_m[1]
+        if not self._laser_on:
+            robot.command_focus_distance(d_cmd)
+        self._d_cmd = d_cmd
+        push = faults.push_force_n(t)
+        robot.data.xfrc_applied[self._hand, :3] = 0.0 if push is None else push
+        robot.step(dt)
+        c2 = time.perf_counter()
+        self.timings_s["robot"] += c2 - c1
+        self._tip_pos, rot = robot.fibre_tip_pose()
+        fp_end = footprint(self.config.beam, self._tip_pos, rot, self.plane)
+        scale = faults.power_scale(t + dt) if self._laser_on else 0.0
+        if command.power_w is not None and self._laser_on:
+            scale *= self._slew_power(command.power_w, dt) / self.config.beam.power_w
+        if self.config.moving_beam:
+            c3 = time.perf_counter()
+            self.timings_s["optics"] += c3 - c2
+            self.substeps = self.solver.step_moving(dt, _Scaled(fp, self._prev_scale), _Scaled(fp_end, scale))
+            self._prev_scale = scale
+        else:
+            q = fp_end.cell_average_on(self._edges)
+            if scale != 1.0:
+                q = q * scale
+            c3 = time.perf_counter()
+            self.timings_s["optics"] += c3 - c2
+            self.solver.step(dt, 0.5 * (self._q_prev + q))
+            self._q_prev = q
+        self.timings_s["solver"] += time.perf_counter() - c3
+        self.last_truth = TickTruth(
+            time_s=t, t_true_c=self._t_true, surface_max_c=float(self._surface.max()),
+            delivered_peak_w_per_m2=fp_end.peak_irradiance_w_per_m2 * scale,
+            delivered_power_w=fp_end.transmitted_power_w * scale, d_f_command_m=d_cmd,
+            d_f_actual_m=fp_end.axial_distance_m, spot_radius_m=fp_end.spot_radius_m, spot_centre_m=fp_end.centre_m,
+            spot_offset_m=offset, laser_on=self._laser_on, qpos=robot.data.qpos[:7].copy(),
+        )
+        self._fp = fp_end
+        self._k = k + 1
+        return self._observe()
+
+    def _slew_power(self, power_w: float, dt: float) -> float:
+        """The source's output after one frame of slewing towards ``power_w`` [W]."""
+        lim = self.config.laser
+        want = min(power_w, lim.max_power_w)
+        step = lim.slew_w_per_s * dt
+        self._power_w = min(max(want, self._power_w - step), self._power_w + step)
+        return self._power_w
+
+    def release(self) -> None:
+        """Take the faults' push off the arm (end of a trial)."""
+        self.robot.data.xfrc_applied[self._hand, :3] = 0.0
+
+    @property
+    def energy(self) -> Any:
+        """The solver's energy ledger since reset (:class:`lasertwin.bioheat.EnergyLedger`)."""
+        return self.solver.energy
+
+    # -- pictures ------------------------------------------------------------------------------
+    def snapshot(self) -> Snapshot:
+        """The state now, for pictures: true surface and depth section, a full camera frame from
+        a second camera with its own noise stream (taking pictures never changes what the
+        controller sees), the arm's joints and the footprint."""
+        g = self.solver.grid
+        j = int(np.argmin(np.abs(g.y_centres_m - self.aim_xy_m[1])))
+        if self._snapshot_camera is None:
+            c = self.camera
+            self._snapshot_camera = ThermalCamera(
+                c.config, c.position_m, c.rotation, self.plane, g.x_centres_m, g.y_centres_m,
+                np.random.default_rng([self.config.seed, 1]), emissivity_true=c.emissivity_true,
+            )
+        frame = self._snapshot_camera.expose(self.time_s, self._surface, full=True)
+        if frame is not None:  # float32 halves what a trial of snapshots holds; 1 mK is plenty
+            frame = replace(frame, image_c=frame.image_c.astype(np.float32))
+        pos, rot = self.robot.fibre_tip_pose()
+        fp = self._fp
+        return Snapshot(
+            time_s=self.time_s, surface_c=self._surface.copy(), section_c=self.solver.temperature_section_c(j),
+            frame=frame, qpos=np.array(self.robot.data.qpos[:7], dtype=float), tip_position_m=np.array(pos, dtype=float),
+            tip_rotation=np.array(rot, dtype=float), spot_centre_m=np.array(fp.centre_m, dtype=float),
+            spot_radius_m=float(fp.spot_radius_m),
+        )
+
+
+class _Scaled:
+    """A footprint whose transmitted power is scaled (shutter, drift, power command), in the
+    form :meth:`lasertwin.bioheat.BioheatSolver.step_moving` reads."""
+
+    __slots__ = ("centre_m", "spot_radius_m", "transmitted_power_w")
+
+    def __init__(self, fp: Any, scale: float = 1.0) -> None:
+        self.centre_m = fp.centre_m
+        self.spot_radius_m = fp.spot_radius_m
+        self.transmitted_power_w = fp.transmitted_power_w * scale
+
+
+def make_bench(config: BenchConfig, robot: Any = None) -> Any:
+    """The bench of ``config.fidelity``: :class:`Bench` ("full") or the reduced
+    :class:`lasertwin.fast_bench.FastBench` ("fast")."""
+    if not isinstance(config, BenchConfig):
+        raise ParameterError("config", config, "a lasertwin.bench.BenchConfig")
+    if config.fidelity == "fast":
+        from .fast_bench import FastBench
+
+        return FastBench(config)
+    return Bench(config, robot)
