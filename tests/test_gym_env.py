@@ -1,0 +1,162 @@
+"""The Gymnasium environments: API conformance, the environment is the twin (bit for bit), seeds,
+bad actions, vectorised use, rendering and recording."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import lasertwin.envs as envs
+from lasertwin.control import AdaptiveController, PIController
+from lasertwin.exceptions import ParameterError
+from lasertwin.study import StudyConfig, plan_trials
+from lasertwin.tasks import Profile, rmse
+from lasertwin.twin import run_trial
+
+SHORT = Profile(target_c=40.0, ramp_s=0.3, hold_s=0.2)  # 50 frames
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = envs.SpotHeatingEnv(tissue="gelatin", profile=SHORT, action="d_f_m")
+    yield e
+    e.close()
+
+
+def run_policy(env, policy, seed):
+    obs, _ = env.reset(seed=seed, options=policy.reset_options())
+    rows = []
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        rows.append(info)
+        if terminated or truncated:
+            return rows
+
+
+def column(rows, key):
+    return np.array([r[key] for r in rows], dtype=np.float64)  # None (no reading) -> NaN
+
+
+@pytest.mark.parametrize("env_id", ["lasertwin/SpotHeating-v0"])
+def test_check_env_passes(env_id):
+    e = gym.make(env_id, profile=SHORT)
+    check_env(e.unwrapped)
+    e.close()
+
+
+def test_the_environment_is_the_study_trial(env):
+    """The paper's adaptive law as a policy over the environment gives the study's trial: the
+    same specimen and seeds, the same series and RMSE to the last bit."""
+    seed = 7
+    policy = envs.ControllerPolicy(AdaptiveController(env.template.adaptive), env)
+    rows = run_policy(env, policy, seed)
+    spec = plan_trials(StudyConfig(tissues=("gelatin",), trials=1, seed=seed, template=env.template))[0]
+    assert env.trial_config == spec.config
+    result = run_trial(spec.config)
+    s = result.series
+    assert len(rows) == len(s["time_s"]) == 50
+    for key in ("t_true_c", "t_measured_c", "reference_measured_c", "d_f_command_m", "d_f_actual_m"):
+        assert np.array_equal(column(rows, key), s[key], equal_nan=True), key
+    got = rmse(column(rows, "t_measured_c"), column(rows, "reference_measured_c"))
+    assert got == result.metrics["rmse_measured_k"]
+
+
+def test_same_seed_same_episode_other_seed_other_specimen(env):
+    actions = np.linspace(-0.9, 0.9, 20).reshape(-1, 1) * 0.1 + 0.3
+
+    def episode(seed):
+        obs, info = env.reset(seed=seed)
+        out = [obs]
+        for a in actions:
+            out.append(env.step(a)[0])
+        return info, env.trial_config.specimen, out
+
+    i1, s1, o1 = episode(11)
+    i2, s2, o2 = episode(11)
+    i3, s3, o3 = episode(12)
+    assert s1 == s2 and s1 != s3
+    assert all(all(np.array_equal(a[k], b[k]) for k in a) for a, b in zip(o1, o2))
+    assert any(not np.array_equal(a["t_peak_c"], b["t_peak_c"]) for a, b in zip(o1, o3))
+
+
+def test_random_tissue_is_drawn_from_the_seed():
+    e = envs.SpotHeatingEnv(tissue=None, profile=SHORT)
+    tissues = {e.reset(seed=s)[1]["tissue"] for s in range(6)}
+    assert e.reset(seed=3)[1]["tissue"] == e.reset(seed=3)[1]["tissue"]
+    assert len(tissues) > 1
+    e.close()
+
+
+def test_bad_actions_raise_or_clip_and_leave_no_nan(env):
+    env.reset(seed=2)
+    lo, hi = env.action_space.low[0], env.action_space.high[0]
+    for bad in (np.nan, np.inf, -np.inf):
+        with pytest.raises(ParameterError, match="action="):
+            env.step(np.array([bad]))
+    with pytest.raises(ParameterError, match="shape"):
+        env.step(np.array([0.1, 0.2]))
+    # the rejected calls changed nothing: the episode is the one of a clean reset
+    obs_a, *_ , info_a = env.step(np.array([hi + 5.0]))
+    assert info_a["action_clipped"] and info_a["d_f_command_m"] == hi
+    env.reset(seed=2)
+    obs_b, *_, info_b = env.step(np.array([hi]))
+    assert not info_b["action_clipped"]
+    assert all(np.array_equal(obs_a[k], obs_b[k]) for k in obs_a)
+    assert all(np.all(np.isfinite(v)) for v in obs_a.values())
+    assert info_a["t_true_c"] == info_b["t_true_c"]
+    assert env.observation_space.contains(obs_a)
+
+
+def test_normalised_action_maps(env):
+    lo, hi = env.focus.range_m
+    e = envs.SpotHeatingEnv(profile=SHORT, action="d_f")
+    assert e.d_f_for_action([-1.0])[0] == lo and e.d_f_for_action([1.0])[0] == hi
+    assert math.isclose(e.d_f_for_action([0.0])[0], 0.5 * (lo + hi), rel_tol=1e-12)
+    ei = envs.SpotHeatingEnv(profile=SHORT, action="intensity")
+    i_lo, i_hi = ei.focus.limits.low_w_per_m2, ei.focus.limits.high_w_per_m2
+    d_mid = ei.d_f_for_action([0.0])[0]
+    # the geometric mean of the intensity limits, through Eq. 2
+    assert math.isclose(ei.focus.beam.peak_intensity_w_per_m2(d_mid), math.sqrt(i_lo * i_hi), rel_tol=1e-9)
+    for x in (-0.7, 0.2, 0.95):
+        assert math.isclose(e.action_for_d_f(e.d_f_for_action([x])[0])[0], x, abs_tol=1e-12)
+    e.close()
+    ei.close()
+
+
+def test_other_controllers_run_as_policies(env):
+    policy = envs.ControllerPolicy(PIController(env.template.pi), env)
+    rows = run_policy(env, policy, 4)
+    result = run_trial(__import__("dataclasses").replace(env.trial_config, controller="pi"))
+    assert np.array_equal(column(rows, "t_true_c"), result.series["t_true_c"])
+
+
+def test_vector_envs():
+    kwargs = dict(profile=Profile(target_c=40.0, ramp_s=0.05, hold_s=0.05))
+    fns = [lambda: gym.make("lasertwin/SpotHeating-v0", **kwargs) for _ in range(2)]
+    for vec_cls in (gym.vector.SyncVectorEnv, gym.vector.AsyncVectorEnv):
+        vec = vec_cls(fns)
+        obs, info = vec.reset(seed=[1, 2])
+        assert obs["t_peak_c"].shape == (2, 1)
+        for _ in range(12):  # past the end: the envs reset themselves
+            obs, reward, terminated, truncated, info = vec.step(np.zeros((2, 1)))
+            assert np.all(np.isfinite(reward))
+        vec.close()
+
+
+def test_render_and_record(tmp_path):
+    e = envs.SpotHeatingEnv(profile=Profile(target_c=40.0, ramp_s=0.1, hold_s=0.1), render_mode="rgb_array",
+                            record=str(tmp_path / "ep.rrd"), image=True)
+    obs, _ = e.reset(seed=0)
+    assert obs["image"].shape == (e.template.camera.roi_size_px,) * 2
+    done = False
+    while not done:
+        obs, r, term, trunc, info = e.step(np.array([0.0]))
+        done = term or trunc
+    img = e.render()
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3 and img.std() > 0
+    e.close()
+    assert (tmp_path / "ep.rrd").stat().st_size > 1000
