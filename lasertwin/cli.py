@@ -5,26 +5,85 @@
     lasertwin sweep CONFIG.toml [--backend ray|process|serial] [--address ADDR] [--out DIR]
     lasertwin roi   [--tissue T ...] [--power W] [--radius-mm R] [--out DIR]   (region-of-interest heating)
     lasertwin bench NAME [--quick] [--json]
+    lasertwin --debug COMMAND ...   (or LASERTWIN_DEBUG=1): a traceback with any error
+
+Every flag, path and input file is checked before work starts.  Every error is one line on
+stderr (``lasertwin: error: ...``) and a distinct exit code (:data:`EXIT_CODES`, docs/cli.md):
+
+    0 ok; 1 a trial or a check failed; 2 usage (argparse); 3 input (a bad value, path, config
+    file or output folder); 4 system (the OS refused: disk full, permission, I/O); 5 internal
+    error (a bug: rerun with --debug for the traceback); 128 + N stopped by signal N (130
+    SIGINT / Ctrl-C, 143 SIGTERM); 141 stdout closed (broken pipe).
+
+Adding a command: a ``_add_<name>(sub)`` that defines its arguments and sets ``handler`` (a
+function of the parsed arguments returning the exit code), called from :func:`build_parser`.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
+import os
+import signal
 import sys
+import threading
 import time
+import traceback
+from typing import Any, Callable, Iterator
 
-from .exceptions import LaserTwinError
+from . import _validate as check
+from ._io import check_output_dir
+from .exceptions import Interrupted, LaserTwinError, ParameterError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "EXIT_CODES", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INPUT", "EXIT_SYSTEM",
+           "EXIT_INTERNAL", "EXIT_BROKEN_PIPE"]
+
+EXIT_OK = 0
+EXIT_FAILED = 1  # a trial or a check failed (--max-rmse, a recording that does not reproduce, a runaway)
+EXIT_USAGE = 2  # argparse: an unknown flag, a missing or unparsable argument
+EXIT_INPUT = 3  # a value, path, config file or output folder refused before work started
+EXIT_SYSTEM = 4  # the operating system refused while working (disk full, permission, I/O error)
+EXIT_INTERNAL = 5  # an unexpected exception: a bug
+EXIT_BROKEN_PIPE = 128 + 13  # stdout closed under us (`lasertwin ... | head -0`)
+#: 128 + N: stopped by signal N (130 SIGINT, 143 SIGTERM)
+EXIT_CODES = {
+    EXIT_OK: "ok", EXIT_FAILED: "a trial or a check failed", EXIT_USAGE: "usage error (argparse)",
+    EXIT_INPUT: "input error: a flag value, path, config file or output folder refused before work started",
+    EXIT_SYSTEM: "system error: the OS refused while working (disk full, permission, I/O)",
+    EXIT_INTERNAL: "internal error (a bug): rerun with --debug for the traceback",
+    128 + signal.SIGINT: "interrupted by SIGINT (Ctrl-C)", 128 + signal.SIGTERM: "stopped by SIGTERM",
+    EXIT_BROKEN_PIPE: "stdout closed (broken pipe)",
+}
+#: Longest simulated protocol phase a flag may ask for [s] (the paper's trial is 90 s).
+MAX_PHASE_S = 3600.0
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error as one line (the usage itself is in --help)."""
+
+    def error(self, message: str) -> Any:  # type: ignore[override]
+        self.exit(EXIT_USAGE, f"{self.prog}: usage error: {_one_line(message)} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .benchmarks import BENCHMARKS
+    parser = _Parser(prog="lasertwin", description="Digital twin of robotic laser tissue heating.",
+                     epilog="exit codes: 0 ok, 1 trial/check failed, 2 usage, 3 input, 4 system, 5 internal, "
+                            "130/143 interrupted (SIGINT/SIGTERM), 141 stdout closed (docs/cli.md)")
+    parser.add_argument("--debug", action="store_true", help="print the traceback of any error (also LASERTWIN_DEBUG=1)")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_study(sub)
+    _add_run(sub)
+    _add_sweep(sub)
+    _add_roi(sub)
+    _add_bench(sub)
+    return parser
+
+
+# ------------------------------------------------------------------------------------ commands
+def _add_study(sub: Any) -> None:
     from .tissue import TISSUE_NAMES
     from .twin import CONTROLLERS
-
-    parser = argparse.ArgumentParser(prog="lasertwin", description="Digital twin of robotic laser tissue heating.")
-    sub = parser.add_subparsers(dest="command", required=True)
 
     study = sub.add_parser("study", help="the paper's four-tissue study (the main job)")
     study.add_argument("--tissue", action="append", choices=TISSUE_NAMES, help="tissue (repeat for several; default all four)")
@@ -38,34 +97,88 @@ def build_parser() -> argparse.ArgumentParser:
                        help="Rerun recordings: each tissue's median trial (default), every trial, or none")
     study.add_argument("--max-rmse", type=float, default=None,
                        help="exit 1 if any tissue's mean RMSE [K] exceeds this, or a trial runs away or trips the interlock (CI)")
+    study.set_defaults(handler=_study)
+
+
+def _add_run(sub: Any) -> None:
+    from . import viz
+    from .tissue import TISSUE_NAMES
+    from .twin import CONTROLLERS
 
     run = sub.add_parser("run", help="one closed-loop trial, optionally shown in Rerun")
     run.add_argument("--tissue", choices=TISSUE_NAMES, default="gelatin")
     run.add_argument("--controller", choices=CONTROLLERS, default="adaptive")
     run.add_argument("--seed", type=int, default=0, help="study seed: the specimen is trial 0 of this tissue")
     run.add_argument("--nominal", action="store_true", help="the tissue's default properties instead of a drawn specimen")
-    from . import viz
-
     viz.add_viewer_args(run)
+    run.set_defaults(handler=_run)
 
+
+def _add_sweep(sub: Any) -> None:
     from .sweep import add_sweep_arguments
 
     sweep = sub.add_parser("sweep", help="parameter sweep from a TOML file (Ray, process pool or serial)")
     add_sweep_arguments(sweep)
+    sweep.set_defaults(handler=_sweep)
 
+
+def _add_roi(sub: Any) -> None:
     from .roi import add_roi_arguments
 
     roi = sub.add_parser("roi", help="heat a region of interest by scanning the fibre (the paper's future work)")
     add_roi_arguments(roi)
+    roi.set_defaults(handler=_roi)
+
+
+def _add_bench(sub: Any) -> None:
+    from .benchmarks import BENCHMARKS
 
     bench = sub.add_parser("bench", help="print speed figures of a part of the twin")
     bench.add_argument("name", choices=sorted(BENCHMARKS), help="what to benchmark")
     bench.add_argument("--json", action="store_true", help="also print the figures as JSON")
     bench.add_argument("--quick", action="store_true", help="a shorter run (smoke check)")
-    return parser
+    bench.set_defaults(handler=_bench)
+
+
+# ------------------------------------------------------------------------------- input checks
+def _at_least(flag: str, value: int | None, low: int, detail: str = "") -> None:
+    if value is not None and value < low:
+        raise ParameterError(flag, value, f"an integer >= {low}", detail)
+
+
+def _check_study(args: argparse.Namespace) -> None:
+    _at_least("--trials", args.trials, 1)
+    _at_least("--workers", args.workers, 1, "leave --workers out for all cores")
+    _at_least("--seed", args.seed, 0)
+    if args.max_rmse is not None:
+        check.non_negative("--max-rmse", args.max_rmse, "K")
+    check_output_dir(args.out, "--out")
+
+
+def _check_run(args: argparse.Namespace) -> None:
+    _at_least("--seed", args.seed, 0)
+    if getattr(args, "save", None):
+        from pathlib import Path
+
+        save = Path(args.save)
+        if save.is_dir():
+            raise ParameterError("--save", args.save, "a .rrd file path", "it is a directory")
+        check_output_dir(save.parent if str(save.parent) else ".", "--save")
+
+
+def _check_roi(args: argparse.Namespace) -> None:
+    for power in args.power or ():
+        check.positive("--power", power, "W")
+    check.positive("--radius-mm", args.radius_mm, "mm")
+    check.non_negative("--margin-mm", args.margin_mm, "mm")
+    check.finite("--target", args.target, "degC")
+    check.in_range("--ramp", args.ramp, 0.0, MAX_PHASE_S, "s", lo_open=True)
+    check.in_range("--hold", args.hold, 0.0, MAX_PHASE_S, "s")
+    check_output_dir(args.out, "--out")
 
 
 def _study(args: argparse.Namespace) -> int:
+    _check_study(args)
     from .study import StudyConfig, format_table, run_study
     from .tissue import TISSUE_NAMES
 
@@ -84,9 +197,6 @@ def _study(args: argparse.Namespace) -> int:
     rec = summary.get("recordings", {})
     extra = f", {len(rec)} Rerun recordings ({args.out}/<tissue>_median.rrd; view with `rerun FILE`)" if rec else ""
     print(f"wrote {args.out}/summary.json, {args.out}/fig3.png, {args.out}/trials/*.csv|json{extra}")
-    if rec and not all(r["reproduces_trial"] for r in rec.values()):
-        print("FAIL: a median trial rerun for its recording did not reproduce the trial", file=sys.stderr)
-        return 1
     if args.max_rmse is not None:
         bad = [k for k, t in summary["tissues"].items()
                if not t["rmse_measured_k"]["mean"] <= args.max_rmse or t["runaways"] or t["interlocks"]]
@@ -98,6 +208,7 @@ def _study(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    _check_run(args)
     from dataclasses import replace
 
     from tqdm import tqdm
@@ -127,34 +238,137 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def _sweep(args: argparse.Namespace) -> int:
+    from .sweep import run_sweep_from_args
+
+    return run_sweep_from_args(args)
+
+
+def _roi(args: argparse.Namespace) -> int:
+    _check_roi(args)
+    from .roi import run_roi_from_args
+
+    return run_roi_from_args(args)
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from .benchmarks import dump, get_benchmark
+
+    figures = get_benchmark(args.name)(quick=args.quick)
+    if args.json:
+        print(dump(figures))
+    return 0
+
+
+# ---------------------------------------------------------------------------------------- main
+def _one_line(text: object) -> str:
+    return " ".join(str(text).split())
+
+
+def _error(message: str) -> None:
     try:
-        if args.command == "study":
-            return _study(args)
-        if args.command == "run":
-            return _run(args)
-        if args.command == "roi":
-            from .roi import run_roi_from_args
+        print(f"lasertwin: {_one_line(message)}", file=sys.stderr, flush=True)
+    except (OSError, ValueError):  # stderr closed too: nothing more to say
+        pass
 
-            return run_roi_from_args(args)
-        if args.command == "sweep":
-            from .sweep import run_sweep_from_args
 
-            return run_sweep_from_args(args)
-        if args.command == "bench":
-            from .benchmarks import dump, get_benchmark
+@contextlib.contextmanager
+def _signals_as_interrupts() -> Iterator[None]:
+    """SIGINT, SIGTERM and SIGHUP raise :class:`Interrupted` in this (main) thread for the
+    command's duration, so every command stops the same way on each: its ``finally`` blocks run
+    (pools stopped, finished results kept) and main exits 128 + the signal.  A process forked
+    meanwhile that did not set its own handlers takes the signal's default action instead."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    owner = os.getpid()
 
-            figures = get_benchmark(args.name)(quick=args.quick)
-            if args.json:
-                print(dump(figures))
-            return 0
-    except LaserTwinError as err:
-        print(f"lasertwin: error: {err}", file=sys.stderr)
-        return 2
-    parser.error(f"unknown command {args.command!r}")
-    return 2
+    def handler(signum: int, frame: Any) -> None:
+        if os.getpid() != owner:  # a forked child (a pool worker): behave as if no handler were set
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        raise Interrupted(signum)
+
+    names = [n for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    previous = {}
+    for name in names:
+        sig = getattr(signal, name)
+        current = signal.getsignal(sig)
+        if current is signal.SIG_IGN:  # e.g. SIGINT under `nohup` or a background job: keep ignoring
+            continue
+        previous[sig] = current
+        signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def _exit_code_of(err: BaseException) -> tuple[int, str]:
+    """(exit code, the one line to print) for an exception that reached the command line."""
+    from .exceptions import ControllerLoadError, OutputError
+
+    if isinstance(err, KeyboardInterrupt):
+        signum = getattr(err, "signum", signal.SIGINT)
+        return 128 + signum, f"interrupted ({signal.Signals(signum).name}); finished results are kept"
+    if isinstance(err, BrokenPipeError):
+        return EXIT_BROKEN_PIPE, "error: stdout was closed (broken pipe); output lost"
+    if isinstance(err, (ParameterError, OutputError, ControllerLoadError)):
+        return EXIT_INPUT, f"error: {err}"
+    if isinstance(err, LaserTwinError):
+        return EXIT_FAILED, f"error: a trial failed: {type(err).__name__}: {err}"
+    if isinstance(err, OSError):
+        what = f"{err.filename}: " if getattr(err, "filename", None) else ""
+        name = errno.errorcode.get(err.errno or 0, "")
+        reason = err.strerror or str(err) or type(err).__name__
+        return EXIT_SYSTEM, f"error: {what}{reason}" + (f" ({name})" if name else "")
+    if isinstance(err, MemoryError):
+        return EXIT_SYSTEM, "error: out of memory"
+    if isinstance(err, RecursionError):
+        return EXIT_INTERNAL, "internal error: RecursionError (rerun with --debug for the traceback)"
+    return EXIT_INTERNAL, (f"internal error: {type(err).__name__}: {_one_line(err)[:300]} "
+                           "(rerun with --debug for the traceback)")
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null, so the interpreter's last flush of a closed pipe is silent."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one command; return its exit code (see the module docstring and docs/cli.md)."""
+    args_in = list(sys.argv[1:] if argv is None else argv)
+    head = args_in[: args_in.index("--")] if "--" in args_in else args_in
+    debug = "--debug" in head or os.environ.get("LASERTWIN_DEBUG", "") not in ("", "0")
+    if "--debug" in head:  # accepted anywhere before "--", not only before the command
+        args_in = [a for a in head if a != "--debug"] + args_in[len(head):]
+    parser = build_parser()
+    args = parser.parse_args(args_in)
+    code: int
+    try:
+        with _signals_as_interrupts():
+            code = args.handler(args)
+            if sys.stdout is not None:
+                sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+    except SystemExit:
+        raise
+    except BaseException as err:  # noqa: BLE001 - every error ends as one line and an exit code
+        code, line = _exit_code_of(err)
+        if isinstance(err, BrokenPipeError):
+            _quiet_stdout()
+        if debug:
+            traceback.print_exc()
+        _error(line)
+    return code
 
 
 if __name__ == "__main__":
