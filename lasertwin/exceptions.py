@@ -7,7 +7,7 @@ parameter, the value it got and the range it allows.  Code that catches ``ValueE
 from __future__ import annotations
 
 __all__ = ["LaserTwinError", "ParameterError", "UnreachableError", "CameraError", "ControllerLoadError", "OutputError",
-           "Interrupted"]
+           "Interrupted", "ViewerError"]
 
 
 class LaserTwinError(Exception):
@@ -48,6 +48,12 @@ class OutputError(LaserTwinError):
     """An output folder or a results file in it cannot be used: it holds another run's results, a
     resume file is corrupted (truncated JSON, a row that does not parse, a directory where a file
     should be), or another run holds its lock.  The message names the file and what to do."""
+
+
+class ViewerError(LaserTwinError, RuntimeError):
+    """A Rerun viewer cannot be reached (nothing listens at the ``--connect`` URL, it stopped
+    answering) or started (``--spawn`` without a display, or the viewer did not come up); the
+    message names the URL or option and what to do instead."""
 
 
 class Interrupted(KeyboardInterrupt):
