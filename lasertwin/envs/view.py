@@ -80,7 +80,7 @@ class SceneRenderer:
         surface = bench.surface_temperature_c()
         heat = _heat_rgb(surface, self.range_c, self.height)
         robot = getattr(bench, "robot", None)
-        if robot is None:  # the fast bench: no arm to draw
+        if getattr(robot, "model", None) is None:  # the fast bench: no MuJoCo arm to draw
             return heat
         if self._renderer is None or self._model is not robot.model:
             self.close()
@@ -133,9 +133,8 @@ class EpisodeView:
 
         i = self.episodes
         path = self.record if i == 0 else self.record.with_name(f"{self.record.stem}-{i}.rrd")
-        robot = getattr(env.bench, "robot", None)
-        self._rec = TrialRecorder(config, path, robot_model=None if robot is None else robot.model,
-                                  include_robot=robot is not None)
+        model = getattr(getattr(env.bench, "robot", None), "model", None)
+        self._rec = TrialRecorder(config, path, robot_model=model, include_robot=model is not None)
         self._series: dict[str, list[float]] = {c: [] for c in ("time_s", *self.COLUMNS)}
         self._every = max(1, int(round(RECORD_SNAPSHOT_PERIOD_S / env.bench.frame_period_s)))
         self._k = 0
