@@ -87,8 +87,14 @@ __all__ = [
     "run_benchmark",
 ]
 
-#: Repository root's models/ folder (the package is installed editable).
-MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
+def _models_dir() -> Path:
+    from importlib.resources import files
+
+    return Path(str(files("lasertwin.models")))
+
+
+#: The models/ folder, shipped as the package ``lasertwin.models`` (editable or wheel install).
+MODELS_DIR = _models_dir()
 SCENE_PATH = MODELS_DIR / "panda_laser" / "scene.xml"
 HOLDER_PATH = MODELS_DIR / "panda_laser" / "fibre_holder.xml"
 
