@@ -351,11 +351,10 @@ def main(argv: list[str] | None = None) -> int:
     debug = "--debug" in head or os.environ.get("LASERTWIN_DEBUG", "") not in ("", "0")
     if "--debug" in head:  # accepted anywhere before "--", not only before the command
         args_in = [a for a in head if a != "--debug"] + args_in[len(head):]
-    parser = build_parser()
-    args = parser.parse_args(args_in)
     code: int
     try:
         with _signals_as_interrupts():
+            args = build_parser().parse_args(args_in)
             code = args.handler(args)
             if sys.stdout is not None:
                 sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit

@@ -19,14 +19,30 @@ __all__ = ["BACKENDS", "Outcomes", "RUNNERS", "execute", "choose_backend", "ray_
 BACKENDS = ("auto", "ray", "process", "serial")
 
 
+_ROBOT: Any = None
+
+
+def _robot_for(config: Any) -> Any:
+    """One Panda per worker process (building MuJoCo and Pinocchio models costs more than the
+    reset each trial does); none for a fidelity without the Panda."""
+    global _ROBOT
+    if getattr(config, "fidelity", "full") != "full":
+        return None
+    from ..robot import PandaTwin
+
+    if _ROBOT is None or _ROBOT.config != config.robot:
+        _ROBOT = PandaTwin(config.robot)
+    return _ROBOT
+
+
 def execute(trial: SweepTrial) -> dict[str, Any]:
     """Run one trial in a worker; never raises (an exception becomes status "error")."""
-    from ..study import TrialSpec, _worker
+    from ..twin import run_trial
 
     t0 = time.perf_counter()
     out: dict[str, Any] = {m: math.nan for m in METRIC_COLUMNS}
     try:
-        _, result = _worker(TrialSpec(trial.tissue, trial.replicate, trial.config))
+        result = run_trial(trial.config, _robot_for(trial.config))
         out.update({m: float(result.metrics.get(m, math.nan)) for m in METRIC_COLUMNS})
         event = getattr(result, "interlock", None)
         out.update(status=result.status, error="", loop_time_s=float(result.wall_time_s),

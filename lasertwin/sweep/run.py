@@ -56,18 +56,32 @@ def _read_manifest(manifest: Path) -> dict[str, Any]:
     return old
 
 
-def _prepare_out(spec: SweepSpec, out: Path) -> None:
+def _check_out(spec: SweepSpec, out: Path) -> bool:
+    """Check, reading only, that ``out`` may take this sweep: its sweep.json (if any) is this
+    sweep's, its trials.csv (if any) is whole and this sweep's.  True if sweep.json exists."""
     manifest = out / "sweep.json"
+    table = _table(spec, out)
     if manifest.exists() or manifest.is_symlink():
         old = _read_manifest(manifest)
         if old["fingerprint"] != spec.fingerprint:
             raise OutputError(
                 f"{out} holds results of another sweep (fingerprint {old['fingerprint']}, this one {spec.fingerprint}): "
                 "use another output folder")
+        table.read()
+        return True
+    if table.path.exists() or table.path.is_symlink():
+        raise OutputError(f"{table.path} exists without sweep.json: use another output folder")
+    return False
+
+
+def _table(spec: SweepSpec, out: Path) -> Table:
+    return Table(out / TABLE_NAME, table_columns(spec), lambda i: trial_id_of(spec, i), spec.n_trials)
+
+
+def _prepare_out(spec: SweepSpec, out: Path) -> None:
+    if _check_out(spec, out):
         return
-    if (out / TABLE_NAME).exists():
-        raise OutputError(f"{out / TABLE_NAME} exists without sweep.json: use another output folder")
-    write_json(manifest, {"lasertwin_version": __version__, "fingerprint": spec.fingerprint,
+    write_json(out / "sweep.json", {"lasertwin_version": __version__, "fingerprint": spec.fingerprint,
                           "trials": spec.n_trials, "points": spec.n_points, "spec": spec.to_dict()})
 
 
@@ -117,6 +131,8 @@ def run_sweep(
     trials = plan_sweep(spec) if spec.n_trials <= FULL_CHECK_TRIALS else None
     if trials is None:
         check_plan(spec)
+    if out.is_dir():
+        _check_out(spec, out)  # a folder that cannot take this sweep is refused before a byte is written
     out.mkdir(parents=True, exist_ok=True)
     with folder_lock(out):
         return _run_locked(spec, trials, out, chosen, workers, address, limit, retry_errors, progress, plot)
@@ -125,8 +141,8 @@ def run_sweep(
 def _run_locked(spec: SweepSpec, trials: list[SweepTrial] | None, out: Path, chosen: str, workers: int,
                 address: str | None, limit: int | None, retry_errors: bool, progress: bool, plot: bool) -> SweepOutcome:
     _prepare_out(spec, out)
-    columns = table_columns(spec)
-    table = Table(out / TABLE_NAME, columns, lambda i: trial_id_of(spec, i), spec.n_trials)
+    table = _table(spec, out)
+    columns = table.columns
     done = table.open()
     finished = {i for i, status in done.items() if not (retry_errors and status == "error")}
     skipped = len(finished)

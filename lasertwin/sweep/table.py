@@ -94,21 +94,37 @@ class Table:
         self.trial_id_of = trial_id_of
         self.n_trials = n_trials
 
+    def read(self) -> dict[int, str]:
+        """Check the table without changing it: the status of each finished trial by index (the
+        last row of a trial wins; a trailing partial line is not a row).  OutputError, naming
+        the file and line, if it is not this sweep's table or a row is corrupted (a trial index
+        or name that is not the plan's, an unknown status)."""
+        return self._read()[0]
+
     def open(self) -> dict[int, str]:
-        """Create the file (header) or recover it: cut a trailing partial line (an interrupted
-        append), check every row, return the status of each finished trial by index (the last
-        row of a trial wins).  OutputError, naming the file and line, if the table is not this
-        sweep's or a row is corrupted (a trial index or name that is not the plan's, an unknown
-        status)."""
-        if self.path.is_symlink() or (self.path.exists() and not self.path.is_file()):
-            raise OutputError(f"{self.path} is not a regular file (a directory?): remove it or use another output folder")
-        header = _csv_line(self.columns)
-        if not self.path.exists() or self.path.stat().st_size == 0:
+        """:meth:`read`, after creating the file (its header) if it is missing, and cutting a
+        trailing partial line (an interrupted append: that trial is not done)."""
+        done, end, size = self._read()
+        if size is None:
+            header = _csv_line(self.columns)
+
             def write(tmp: str) -> None:
                 with open(tmp, "w", encoding="utf-8", newline="") as fh:
                     fh.write(header)
             atomic_write(self.path, write)
-            return {}
+        elif end < size:
+            with open(self.path, "r+b") as fh:
+                fh.truncate(end)
+                fh.flush()
+                os.fsync(fh.fileno())
+        return done
+
+    def _read(self) -> tuple[dict[int, str], int, int | None]:
+        """(done, length of the whole rows in bytes, file size or None if there is no table)."""
+        if self.path.is_symlink() or (self.path.exists() and not self.path.is_file()):
+            raise OutputError(f"{self.path} is not a regular file (a directory?): remove it or use another output folder")
+        if not self.path.exists() or self.path.stat().st_size == 0:
+            return {}, 0, None
         data = self.path.read_bytes()
         end = data.rfind(b"\n") + 1
         try:
@@ -116,6 +132,8 @@ class Table:
         except UnicodeDecodeError as err:
             raise OutputError(f"{self.path} is not UTF-8 text (byte {err.start}): the table is corrupted; "
                               "use another output folder") from None
+        if not text:
+            raise OutputError(f"{self.path} has no whole header line: remove it or use another output folder")
         rows = _read_rows(text, self.path)
         if rows[0] != self.columns:
             raise OutputError(f"{self.path}: its columns differ from this sweep's; use another output folder")
@@ -125,14 +143,7 @@ class Table:
             index, status = parse_value(vals[position["index"]]), vals[position["status"]]
             self._check_row(line, index, vals[position["trial"]], status)
             done[index] = status
-        if end < len(data):
-            # An append interrupted mid-row: that trial is not done; drop the fragment.  Cut
-            # only once every whole row is known good, so a refused table is left as it was.
-            with open(self.path, "r+b") as fh:
-                fh.truncate(end)
-                fh.flush()
-                os.fsync(fh.fileno())
-        return done
+        return done, end, len(data)
 
     def _check_row(self, line: int, index: Any, trial: str, status: str) -> None:
         where = f"{self.path} line {line}"
