@@ -50,6 +50,11 @@ from .exceptions import ParameterError
 from .layout import SPECIMEN_SIZE_M
 from .tissue import Tissue
 
+try:  # numba fuses the per-step passes; numpy gives the same numbers up to summation order
+    from numba import njit as _njit
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    _njit = None
+
 __all__ = ["AXISYM_FACES", "AxisymGrid", "AxisymSolver", "gaussian_ring_average", "RadialSampler"]
 
 #: The faces of the cylinder: the irradiated top, the bottom on the table, the curved side.
@@ -58,6 +63,48 @@ _SIDES = ("x_min", "x_max", "y_min", "y_max")
 _KELVIN = 273.15
 #: Lambda dt beyond which a mode keeps no memory of the last step (as bioheat).
 _MEMORYLESS = 40.0
+
+
+def _step_top_numpy(c, decay, gain_gz, gain_b, prT, pr, pz_top, q, qint, dt, top):
+    """c <- decay c + gain_gz (prT q) + gain_b; qint += dt prT q; top <- pr[:n] (c pz_top), n = top.size."""
+    qm = prT @ q
+    c *= decay
+    c += gain_gz * qm[:, None]
+    c += gain_b
+    qint += dt * qm
+    top[:] = pr[:top.size] @ (c @ pz_top)
+
+
+if _njit is not None:
+
+    @_njit(cache=True, nogil=True)
+    def _step_top_fused(c, decay, gain_gz, gain_b, prT, pr, pz_top, q, qint, dt, top):  # pragma: no cover
+        nr, nz = c.shape
+        qm = np.zeros(nr)
+        for i in range(nr):  # qm = pr^T q, column by column (independent lanes)
+            qi = q[i]
+            if qi != 0.0:
+                for a in range(nr):
+                    qm[a] += pr[i, a] * qi
+        tm = np.zeros(nr)
+        for a in range(nr):
+            qint[a] += dt * qm[a]
+            acc = 0.0
+            qa = qm[a]
+            for b in range(nz):
+                v = c[a, b] * decay[a, b] + gain_gz[a, b] * qa + gain_b[a, b]
+                c[a, b] = v
+                acc += v * pz_top[b]
+            tm[a] = acc
+        for i in range(top.size):
+            acc = 0.0
+            for a in range(nr):
+                acc += pr[i, a] * tm[a]
+            top[i] = acc
+
+    _step_top = _step_top_fused
+else:  # pragma: no cover
+    _step_top = _step_top_numpy
 
 
 def _edges(name: str, value: Any) -> np.ndarray:
@@ -242,6 +289,7 @@ class AxisymSolver:
         self.boundary = boundary
         self.reference_temperature_c = tissue.initial_temperature_c
         self.ambient_c = self.reference_temperature_c if boundary.ambient_c is None else boundary.ambient_c
+        self._read_rings = grid.shape[0]
         self._build(tissue)
         self.reset()
 
@@ -298,6 +346,7 @@ class AxisymSolver:
         self.tissue = tissue
         self._cv = cv
         self._lam, self._pr, self._pz = lam, pr, pz
+        self._pr = np.ascontiguousarray(pr)
         self._prT = np.ascontiguousarray(pr.T)
         self._pz_top = np.ascontiguousarray(pz[0, :])
         self._gz = (pz.T @ frac) / cv
@@ -310,8 +359,23 @@ class AxisymSolver:
         self._coeff_cache: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray | None]] = {}
         self._wl: dict[str, np.ndarray] = {}
 
-    def _coeffs(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """(decay, gain * gz, gain * b) for a step of ``dt`` [s] (a few sizes cached)."""
+    @property
+    def read_rings(self) -> int:
+        """How many inner top rings each step keeps current (:meth:`inner_surface_c`); the others
+        are computed when :meth:`surface_temperature_c` is read.  Default: all."""
+        return self._read_rings
+
+    @read_rings.setter
+    def read_rings(self, n: int) -> None:
+        nr = self.grid.shape[0]
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= nr:
+            raise ParameterError("read_rings", n, f"an integer in [1, {nr}]")
+        self._read_rings = int(n)
+        self._top = (self._pr @ (self._c @ self._pz_top))[:self._read_rings]
+
+    def _coeffs(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(decay, gain * gz, gain * b (zeros without forcing)) for a step of ``dt`` [s] (a few
+        sizes cached)."""
         hit = self._coeff_cache.get(dt)
         if hit is None:
             x = self._lam * dt
@@ -319,7 +383,8 @@ class AxisymSolver:
             # exp(-40) = 4e-18: below double precision against the mode's source, so such modes
             # keep no memory; a decay of exactly 0 also keeps subnormals (slow) out of the state.
             decay = np.where(x > _MEMORYLESS, 0.0, np.exp(-np.minimum(x, _MEMORYLESS)))
-            hit = (decay, gain * self._gz[None, :], None if self._bm is None else gain * self._bm)
+            hit = (decay, np.ascontiguousarray(gain * self._gz[None, :]),
+                   np.zeros(x.shape) if self._bm is None else gain * self._bm)
             if len(self._coeff_cache) >= 4:
                 self._coeff_cache.pop(next(iter(self._coeff_cache)))
             self._coeff_cache[dt] = hit
@@ -330,6 +395,7 @@ class AxisymSolver:
         """t = 0, uniform T_ref, empty ledger."""
         self._c = np.zeros(self._lam.shape)
         self._c0 = np.zeros(self._lam.shape)
+        self._top = np.zeros(self._read_rings)  # rise of the inner top rings, kept current by step_power
         self._qint = np.zeros(self._lam.shape[0])
         self._t_seg = 0.0
         self.time_s = 0.0
@@ -345,17 +411,14 @@ class AxisymSolver:
         self.step_power(dt, irr * self._area)
 
     def step_power(self, dt_s: float, ring_power_w: np.ndarray) -> None:
-        """:meth:`step` with the rings' transmitted powers (nr,) [W], for callers that built them
-        (no validation beyond what numpy does)."""
+        """:meth:`step` with the rings' transmitted powers (nr,) [W] (a float64 array the caller
+        built; only its shape is checked): one fused pass steps the modes and reads the top rings."""
+        q = ring_power_w
+        if type(q) is not np.ndarray or q.dtype != np.float64 or q.shape != self._qint.shape:
+            raise ParameterError("ring_power_w", f"array of shape {np.shape(q)}", f"float64 of shape {self._qint.shape} [W]")
         decay, gain_gz, gain_b = self._coeffs(dt_s)
-        qm = self._prT @ ring_power_w
-        c = self._c
-        c *= decay
-        c += gain_gz * qm[:, None]
-        if gain_b is not None:
-            c += gain_b
-        self._qint += dt_s * qm
-        self._absorbed_j += dt_s * float(ring_power_w.sum()) * self.absorbed_fraction
+        _step_top(self._c, decay, gain_gz, gain_b, self._prT, self._pr, self._pz_top, q, self._qint, dt_s, self._top)
+        self._absorbed_j += dt_s * float(q.sum()) * self.absorbed_fraction
         self.time_s += dt_s
 
     # ---------------------------------------------------------------- read-out
@@ -365,7 +428,14 @@ class AxisymSolver:
 
     def surface_temperature_c(self) -> np.ndarray:
         """Top-layer ring temperatures [degC], shape (nr,), at :attr:`AxisymGrid.r_centres_m`."""
+        if self._top.size == self._lam.shape[0]:
+            return self._top + self.reference_temperature_c
         return self._pr @ (self._c @ self._pz_top) + self.reference_temperature_c
+
+    def inner_surface_c(self) -> np.ndarray:
+        """The first :attr:`read_rings` top-ring temperatures [degC] (what each step reads out;
+        cheaper than the whole :meth:`surface_temperature_c` when fewer rings are read)."""
+        return self._top + self.reference_temperature_c
 
     @property
     def stored_energy_j(self) -> float:
@@ -404,6 +474,7 @@ class AxisymSolver:
         vol = np.outer(self._area, self.grid.dz_m)
         self._c = self._pr.T @ (field * vol) @ self._pz
         self._c0 = self._c.copy()
+        self._top = (self._pr @ (self._c @ self._pz_top))[:self._top.size]
         self._qint = np.zeros(self._lam.shape[0])
         self._t_seg = self.time_s
         self._banked = dict(ledger.lost_j)

@@ -1,0 +1,217 @@
+"""The thermal camera reduced to the pixels the controller reads, for the fast fidelity level.
+
+What it is
+----------
+:class:`ReducedCamera` is a :class:`lasertwin.camera.ThermalCamera` (same pose, detector window,
+lens, pixel-to-plane geometry, radiometric tables, blur kernel, noise, bias, quantisation,
+latency and drops: the camera model is not changed) that renders only the crop of the
+controller's region of interest holding the T_peak / Laplacian fit stencil (the pixels within
+``max(PEAK_RADIUS_M, LAPLACIAN_RADIUS_M)`` of the spot), from an axisymmetric surface (ring
+temperatures of :class:`lasertwin.axisym.AxisymSolver`) instead of a 3-D solver's map.
+
+* Scene: each source pixel (the crop plus the blur kernel's margin) reads the ring map at its
+  plane point's distance from the beam axis (:class:`lasertwin.axisym.RadialSampler`); pixels that
+  see beyond the specimen read ``background_c``.
+* Radiometry and blur: the camera's own tables and kernel (:meth:`ThermalCamera.radiometry`), the
+  blur applied in detector radiance with the camera's edge rule.
+* Noise: the full region's draw (``roi_size_px`` squared normals per frame, in the same order) of
+  which the crop keeps its pixels, so that the Generator's stream, and therefore every noise value
+  and every dropped frame, is the one the full camera of the same seed would produce.
+* Frames are :class:`lasertwin.camera.Frame` crops with their true detector rows and columns, so
+  :func:`lasertwin.camera.peak_temperature` and :func:`lasertwin.camera.surface_laplacian` read
+  them as they read a full region: the fit selects the same pixels in the same order, with the
+  same least-squares weights.
+
+Not rendered: full frames (``full=True``) and frames around other points; ``receive`` queues
+nothing (a bench keeps its own latency queue).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from . import _validate as check
+from .axisym import AxisymGrid, RadialSampler
+from .camera import DETECTOR_SHAPE_PX, LAPLACIAN_RADIUS_M, PEAK_RADIUS_M, CameraConfig, Frame, ThermalCamera
+from .exceptions import ParameterError
+from .layout import TissuePlane
+
+try:  # numba fuses the scene, radiometry and blur of the few pixels into one call
+    from numba import njit as _njit
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    _njit = None
+
+__all__ = ["ReducedCamera"]
+
+
+def _table_args(table: Any) -> tuple:
+    """(x0, inv_dx, values, slopes, top, root4) of one of the camera's uniform tables."""
+    return (float(table.x0), float(table.inv_dx), table.values, table.slopes, float(table.top), bool(table.root4))
+
+
+if _njit is not None:
+
+    @_njit(cache=True, nogil=True, inline="always")
+    def _lookup(x, x0, inv_dx, values, slopes, top, root4):  # pragma: no cover - compiled
+        # the camera's _UniformTable.__call__, one value, the same operations in the same order
+        if root4:
+            x = np.sqrt(np.sqrt(max(x, 0.0)))
+        pos = x * inv_dx
+        pos -= x0 * inv_dx
+        pos = min(max(pos, 0.0), top)
+        i = int(pos)
+        pos -= i
+        return pos * slopes[i] + values[i]
+
+    @_njit(cache=True, nogil=True)
+    def _render_blurred(scene, ring, bg, n_rows, n_cols, br, bc, tx0, tinv, tval, tslope, ttop, troot,
+                        fx0, finv, fval, fslope, ftop, froot):  # pragma: no cover - compiled
+        n_src, k = scene.shape
+        rad = np.empty(n_src)
+        for p in range(n_src):
+            acc = bg[p]
+            for j in range(k):
+                acc += scene[p, j] * ring[j]
+            rad[p] = _lookup(acc, tx0, tinv, tval, tslope, ttop, troot)
+        lr = rad.reshape((n_rows, n_cols))
+        tmp = br @ lr
+        out = tmp @ bc
+        for i in range(out.shape[0]):
+            for j in range(out.shape[1]):
+                out[i, j] = _lookup(out[i, j], fx0, finv, fval, fslope, ftop, froot)
+        return out
+
+
+def _blur_matrix(kernel: np.ndarray, first: int, n_out: int, lo: int, hi: int) -> np.ndarray:
+    """(n_out, hi - lo): the kernel along one axis, sources clipped to [lo, hi) (the camera's rule:
+    the scene beyond the detector's last pixel equals that pixel)."""
+    m = (kernel.size - 1) // 2
+    mat = np.zeros((n_out, hi - lo))
+    for i in range(n_out):
+        src = np.clip(first + i - m + np.arange(kernel.size), lo, hi - 1) - lo
+        np.add.at(mat[i], src, kernel)
+    return mat
+
+
+class ReducedCamera(ThermalCamera):
+    """The camera rendering only the fit stencil's crop (module docstring).
+
+    Args:
+        config, position_m, rotation, plane, x_centres_m, y_centres_m, rng, emissivity_true,
+            reflected_true_c: as :class:`ThermalCamera` (the x/y centres only set which rays
+            see the specimen: pass the 3-D grid's).
+        rings: the axisymmetric grid whose top-ring temperatures :meth:`expose` takes.
+        axis_xy_m: where the rings' axis meets the specimen plane, specimen frame [m].
+        spot_xy_m: the point the region of interest and the fits centre on [m].
+        radius_m: stencil radius [m] (default: the larger of the two fit radii).
+    """
+
+    def __init__(self, config: CameraConfig, position_m: Any, rotation: Any, plane: TissuePlane, x_centres_m: Any,
+                 y_centres_m: Any, rng: np.random.Generator, emissivity_true: float = 0.95,
+                 reflected_true_c: float | None = None, *, rings: AxisymGrid, axis_xy_m: Any, spot_xy_m: Any,
+                 radius_m: float | None = None) -> None:
+        super().__init__(config, position_m, rotation, plane, x_centres_m, y_centres_m, rng, emissivity_true,
+                         reflected_true_c)
+        if config.footprint_subsamples != 1:
+            raise ParameterError("footprint_subsamples", config.footprint_subsamples, "1 for the reduced camera")
+        if not isinstance(rings, AxisymGrid):
+            raise ParameterError("rings", rings, "an AxisymGrid")
+        axis = check.array("axis_xy_m", axis_xy_m, (2,), unit="m")
+        spot = check.array("spot_xy_m", spot_xy_m, (2,), unit="m")
+        radius = check.positive("radius_m", max(PEAK_RADIUS_M, LAPLACIAN_RADIUS_M) if radius_m is None else radius_m, "m")
+        self.spot_xy_m = spot
+        self.n_rings = rings.shape[0]
+        n = config.roi_size_px
+        row0, col0 = self.roi_origin(spot)
+        xy = self.plane_xy_m[row0:row0 + n, col0:col0 + n]
+        on = self.on_specimen[row0:row0 + n, col0:col0 + n]
+        sel = (np.hypot(xy[..., 0] - spot[0], xy[..., 1] - spot[1]) <= radius) & on
+        rows, cols = np.nonzero(sel)
+        if rows.size == 0:
+            raise ParameterError("spot_xy_m", spot.tolist(), "a point with specimen pixels around it")
+        r0, r1, c0, c1 = int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1
+        self.noise_slice = (slice(r0, r1), slice(c0, c1))  # the crop inside the full region's draw
+        self.crop_origin = (row0 + r0, col0 + c0)
+        self.crop_shape = (r1 - r0, c1 - c0)
+        to_det, from_det, reading, kernel = self.radiometry()
+        self._to_det, self._from_det, self._read = to_det, from_det, reading
+        self._tables = _table_args(to_det) + _table_args(from_det)
+        m = (kernel.size - 1) // 2
+        R0, C0 = self.crop_origin
+        ra, rb = max(R0 - m, 0), min(R0 + self.crop_shape[0] + m, DETECTOR_SHAPE_PX[0])
+        ca, cb = max(C0 - m, 0), min(C0 + self.crop_shape[1] + m, DETECTOR_SHAPE_PX[1])
+        src_xy = self.plane_xy_m[ra:rb, ca:cb].reshape(-1, 2)
+        src_on = self.on_specimen[ra:rb, ca:cb].ravel()
+        dist = np.hypot(src_xy[:, 0] - axis[0], src_xy[:, 1] - axis[1])
+        sampler = RadialSampler(rings, np.where(src_on, dist, 0.0))
+        mat = sampler.matrix[:, :sampler.columns] * src_on[:, None]
+        self._scene = np.ascontiguousarray(mat)
+        self._cols = sampler.columns
+        self._bg = np.where(src_on, 0.0, config.background_c)
+        self._has_bg = bool(np.any(~src_on))
+        self._src_shape = (rb - ra, cb - ca)
+        self._blur = None
+        if m > 0:
+            self._blur = (_blur_matrix(kernel, R0, self.crop_shape[0], ra, rb),
+                          np.ascontiguousarray(_blur_matrix(kernel, C0, self.crop_shape[1], ca, cb).T))
+        else:  # no blur: the sources are the crop
+            pass
+        self._crop_xy = self.plane_xy_m[R0:R0 + self.crop_shape[0], C0:C0 + self.crop_shape[1]]
+        self._crop_on = self.on_specimen[R0:R0 + self.crop_shape[0], C0:C0 + self.crop_shape[1]]
+
+    @property
+    def rings_read(self) -> int:
+        """How many inner rings the crop's pixels read (:meth:`expose` needs at least these)."""
+        return self._cols
+
+    def render(self, ring_surface_c: np.ndarray) -> np.ndarray:
+        """Noise-free reading [degC] of the crop from top-ring temperatures (nr,) [degC]."""
+        if self._blur is not None and _njit is not None:
+            br, bc = self._blur
+            return _render_blurred(self._scene, ring_surface_c, self._bg, self._src_shape[0], self._src_shape[1],
+                                   br, bc, *self._tables)
+        t = self._scene @ ring_surface_c[:self._cols]
+        if self._has_bg:
+            t += self._bg
+        if self._blur is not None:
+            br, bc = self._blur
+            return self._from_det(br @ self._to_det(t).reshape(self._src_shape) @ bc)
+        t = t.reshape(self._src_shape)
+        return self._read(t) if self._read is not None else t
+
+    def expose(self, time_s: float, surface_c: Any, spot_xy_m: Any = None, full: bool = False) -> Frame | None:
+        """One exposure at ``time_s`` [s] of the top-ring temperatures ``surface_c`` [degC] (all
+        rings, or the first :attr:`rings_read` or more):
+        the crop's :class:`Frame`, or None when the frame is dropped (the same Generator draws,
+        in the same order, as :meth:`ThermalCamera.expose` of the full region)."""
+        if full:
+            raise ParameterError("full", full, "False (the reduced camera renders the fit stencil only)")
+        if spot_xy_m is not None and not np.array_equal(np.asarray(spot_xy_m, dtype=float), self.spot_xy_m):
+            raise ParameterError("spot_xy_m", spot_xy_m, f"the construction spot {self.spot_xy_m.tolist()} (or None)")
+        if type(surface_c) is not np.ndarray or surface_c.ndim != 1 or not self._cols <= surface_c.size <= self.n_rings:
+            raise ParameterError("surface_c", f"array of shape {np.shape(surface_c)}",
+                                 f"an ndarray of the first n top rings, {self._cols} <= n <= {self.n_rings}")
+        image = self.render(surface_c)
+        if not np.isfinite(image.sum()):
+            raise ParameterError("surface_c", "array with non-finite values in view", "finite values [degC]")
+        cfg = self.config
+        rng = self.rng
+        if cfg.drop_probability > 0.0 and rng.random() < cfg.drop_probability:
+            return None
+        if cfg.netd_k > 0.0:
+            n = cfg.roi_size_px
+            noise = rng.standard_normal((n, n))[self.noise_slice]
+            noise *= cfg.netd_k
+            image += noise
+        if self.bias_k != 0.0:
+            image += self.bias_k
+        if cfg.quantisation_k > 0.0:
+            image *= 1.0 / cfg.quantisation_k
+            np.rint(image, out=image)
+            image *= cfg.quantisation_k
+        image.flags.writeable = False
+        t_s = float(time_s)
+        return Frame(image_c=image, exposure_time_s=t_s, arrival_time_s=t_s + cfg.latency_s, row0=self.crop_origin[0],
+                     col0=self.crop_origin[1], plane_xy_m=self._crop_xy, on_specimen=self._crop_on)
