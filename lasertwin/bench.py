@@ -45,7 +45,7 @@ from .safety import Interlock, SafetyConfig
 from .signals import Command, Observation, TickTruth
 from .tissue import Tissue, get_tissue
 
-__all__ = ["FIDELITIES", "VALIDITY_LIMIT_C", "LaserConfig", "BenchConfig", "Bench", "Snapshot", "make_bench"]
+__all__ = ["FIDELITIES", "VALIDITY_LIMIT_C", "LaserConfig", "BenchConfig", "Bench", "Snapshot"]
 
 #: Fidelity levels: "full" (MuJoCo arm, 3-D solver, full camera) or "fast" (the reduced twin of
 #: :mod:`lasertwin.fast_bench`, for the paper's normal beam on the specimen's axis).
@@ -91,7 +91,8 @@ class BenchConfig:
             frame [m] (None: the robot's lateral target, where the spot task heats).
         moving_beam: step the solver with sub-steps along the beam's path (a scanning task).
         validity_limit_c: [degC] end the trial when the true surface passes this.
-        fidelity: "full" (this class) or "fast" (:func:`make_bench` builds the reduced bench).
+        fidelity: "full" (this class) or "fast" (:func:`lasertwin.fidelity.make_bench` builds
+            the reduced bench).
     """
 
     specimen: Tissue = field(default_factory=lambda: get_tissue("gelatin"))
@@ -168,7 +169,7 @@ class Bench:
         if not isinstance(config, BenchConfig):
             raise ParameterError("config", config, "a lasertwin.bench.BenchConfig")
         if config.fidelity != "full":
-            raise ParameterError("fidelity", config.fidelity, "'full' for Bench (make_bench builds the 'fast' one)")
+            raise ParameterError("fidelity", config.fidelity, "'full' for Bench (lasertwin.fidelity.make_bench builds the 'fast' one)")
         if robot is not None and robot.config != config.robot:
             raise ParameterError("robot", "a PandaTwin of another RobotConfig", "a PandaTwin built for config.robot")
         self.config = config
@@ -388,21 +389,12 @@ class Bench:
         return self.solver.energy
 
     # -- pictures ------------------------------------------------------------------------------
-    def snapshot(self) -> Snapshot:
-        """The state now, for pictures: true surface and depth section, a full camera frame from
-        a second camera with its own noise stream (taking pictures never changes what the
-        controller sees), the arm's joints and the footprint."""
+    def snapshot(self, with_frame: bool = True) -> Snapshot:
+        """The state now, for pictures: true surface and depth section, the arm's joints, the
+        footprint and (``with_frame``) a full camera frame from :meth:`picture_frame`."""
         g = self.solver.grid
         j = int(np.argmin(np.abs(g.y_centres_m - self.aim_xy_m[1])))
-        if self._snapshot_camera is None:
-            c = self.camera
-            self._snapshot_camera = ThermalCamera(
-                c.config, c.position_m, c.rotation, self.plane, g.x_centres_m, g.y_centres_m,
-                np.random.default_rng([self.config.seed, 1]), emissivity_true=c.emissivity_true,
-            )
-        frame = self._snapshot_camera.expose(self.time_s, self._surface, full=True)
-        if frame is not None:  # float32 halves what a trial of snapshots holds; 1 mK is plenty
-            frame = replace(frame, image_c=frame.image_c.astype(np.float32))
+        frame = self.picture_frame(self.time_s, self._surface) if with_frame else None
         pos, rot = self.robot.fibre_tip_pose()
         fp = self._fp
         return Snapshot(
@@ -411,6 +403,23 @@ class Bench:
             tip_rotation=np.array(rot, dtype=float), spot_centre_m=np.array(fp.centre_m, dtype=float),
             spot_radius_m=float(fp.spot_radius_m),
         )
+
+    def picture_frame(self, time_s: float, surface_c: np.ndarray) -> Any:
+        """A full camera frame of ``surface_c`` at ``time_s``, for pictures, from a second camera
+        with its own noise stream (``[seed, 1]``): taking pictures never changes what the
+        controller sees, and frames rendered later from a trial's stored surfaces, in the same
+        order, are the frames a live recorder would have got.  float32 (1 mK is plenty)."""
+        if self._snapshot_camera is None:
+            g = self.solver.grid
+            c = self.camera
+            self._snapshot_camera = ThermalCamera(
+                c.config, c.position_m, c.rotation, self.plane, g.x_centres_m, g.y_centres_m,
+                np.random.default_rng([self.config.seed, 1]), emissivity_true=c.emissivity_true,
+            )
+        frame = self._snapshot_camera.expose(time_s, surface_c, full=True)
+        if frame is not None:
+            frame = replace(frame, image_c=frame.image_c.astype(np.float32))
+        return frame
 
 
 class _Scaled:
@@ -423,15 +432,3 @@ class _Scaled:
         self.centre_m = fp.centre_m
         self.spot_radius_m = fp.spot_radius_m
         self.transmitted_power_w = fp.transmitted_power_w * scale
-
-
-def make_bench(config: BenchConfig, robot: Any = None) -> Any:
-    """The bench of ``config.fidelity``: :class:`Bench` ("full") or the reduced
-    :class:`lasertwin.fast_bench.FastBench` ("fast")."""
-    if not isinstance(config, BenchConfig):
-        raise ParameterError("config", config, "a lasertwin.bench.BenchConfig")
-    if config.fidelity == "fast":
-        from .fast_bench import FastBench
-
-        return FastBench(config)
-    return Bench(config, robot)

@@ -76,6 +76,7 @@ def run(
     snapshot_period_s: float | None = None,
     on_snapshot: Callable[[Any], Any] | None = None,
     keep_snapshots: bool = True,
+    snapshot_frames: bool = True,
 ) -> RunResult:
     """Run ``task`` on ``bench`` with ``controller`` to the task's end (or to a runaway).
 
@@ -88,6 +89,8 @@ def run(
         on_snapshot: called with each snapshot as it is taken (e.g. a live Rerun recorder).
         keep_snapshots: keep them in the result (a 90 s trial at 10 Hz holds ~1 GB of full
             camera frames: stream them with ``on_snapshot`` and pass False instead).
+        snapshot_frames: render the pictures' full camera frame into each snapshot (False: light
+            snapshots, whose frames :meth:`Bench.picture_frame` can render later).
     """
     if not callable(getattr(controller, "update", None)):
         raise ParameterError("controller", type(controller).__name__, "an object with update(ControllerInput, IntensityLimits)")
@@ -110,7 +113,7 @@ def run(
     try:
         for k in range(n):
             if snap_every and k % snap_every == 0:
-                snap = bench.snapshot()
+                snap = bench.snapshot(snapshot_frames)
                 if on_snapshot is not None:
                     on_snapshot(snap)
                 if keep_snapshots:

@@ -12,9 +12,16 @@ alone), runs them in parallel over the cores, and writes to the output folder:
 * ``fig3.png``: for each tissue the trial with the median RMSE, T_peak and r against time with d_f
   below, in the manner of the paper's Fig. 3;
 * ``<tissue>_median.rrd`` (``record="median"``, the default) or ``trials/<label>.rrd``
-  (``record="all"``): Rerun recordings.  Median trials are known only once all have run, so they
-  are run again, deterministically, with the recorder attached; the summary says whether the
-  rerun reproduced the trial's metrics exactly.
+  (``record="all"``): Rerun recordings.  Median trials are known only once all have run, so every
+  trial keeps light snapshots (true surface, depth section, pose; 5 Hz) and the medians'
+  recordings are made from them afterwards, their camera pictures rendered then in the order a
+  live recorder would have rendered them (the same frames, without running the trial again);
+* ``study.json``: which study the folder holds.
+
+Each trial's CSV and JSON are written (atomically) as soon as it finishes, so an interrupted
+study loses only the trials in flight; running the same study into the same folder again
+resumes: a trial whose files are there, with the same config, is read back instead of run.  A
+folder that holds another study's results is refused (``fresh=True`` cleans it first).
 
 RMSE is computed as the paper does, from the temperature the camera measured at the spot against
 r(t) over the whole trial (ramp and hold); the twin also reports the RMSE of the *true* surface
@@ -36,12 +43,12 @@ import numpy as np
 
 from . import __version__
 from . import _validate as check
-from ._io import write_csv, write_json
-from .exceptions import ParameterError
+from ._io import check_output_dir, write_csv, write_json
+from .exceptions import OutputError, ParameterError
 from .tissue import TISSUE_NAMES, sample_specimen
-from .twin import CONTROLLERS, TrialConfig, TrialResult, run_trial
+from .twin import CONTROLLERS, Trial, TrialConfig, TrialResult, run_trial
 
-__all__ = ["PAPER_RMSE_K", "RECORD_MODES", "StudyConfig", "StudyOutcome", "rerun_trial", "run_recorded", "trial_metadata", "TrialSpec", "plan_trials", "run_study", "format_table", "median_trial"]
+__all__ = ["PAPER_RMSE_K", "RECORD_MODES", "StudyConfig", "StudyOutcome", "rerun_trial", "run_recorded", "record_from_snapshots", "trial_metadata", "TrialSpec", "plan_trials", "run_study", "format_table", "median_trial"]
 
 #: Which trials get a Rerun recording.
 RECORD_MODES = ("none", "median", "all")
@@ -115,20 +122,53 @@ _ROBOT = None
 STUDY_SNAPSHOT_PERIOD_S = 0.2
 
 
-def _worker(spec: TrialSpec, rrd_path: str | None = None) -> tuple[TrialSpec, TrialResult]:
-    # One Panda per process: building the MuJoCo model and the Pinocchio model costs more than a
-    # reset, and a trial resets it to `home`.
+def _robot_for(config: TrialConfig) -> Any:
+    """One Panda per process: building the MuJoCo and Pinocchio models costs more than a reset,
+    and each trial resets it to `home` (the fast level has no Panda)."""
     global _ROBOT
+    if config.fidelity != "full":
+        return None
     from .robot import PandaTwin
 
-    if _ROBOT is None or _ROBOT.config != spec.config.robot:
-        _ROBOT = PandaTwin(spec.config.robot)
-    if rrd_path is None:
-        return spec, run_trial(spec.config, robot=_ROBOT)
-    from . import viz
+    if _ROBOT is None or _ROBOT.config != config.robot:
+        _ROBOT = PandaTwin(config.robot)
+    return _ROBOT
 
-    options = viz.ViewerOptions(save=Path(rrd_path), snapshot_period_s=STUDY_SNAPSHOT_PERIOD_S)
-    return spec, run_recorded(spec.config, options, robot=_ROBOT)[0]
+
+def _trial_worker(spec: TrialSpec, light: bool) -> tuple[TrialSpec, TrialResult]:
+    """Run one trial; ``light``: keep light snapshots (no camera frames) for a later recording."""
+    trial = Trial(spec.config, _robot_for(spec.config))
+    period = STUDY_SNAPSHOT_PERIOD_S if light else None
+    return spec, trial.run(snapshot_period_s=period, snapshot_frames=False)
+
+
+def _record_worker(spec: TrialSpec, result: TrialResult, rrd_path: str) -> tuple[TrialSpec, str | None]:
+    path = record_from_snapshots(spec.config, result, Path(rrd_path), robot=_robot_for(spec.config))
+    return spec, None if path is None else str(path)
+
+
+def record_from_snapshots(config: TrialConfig, result: TrialResult, path: Path, robot: Any = None) -> Path | None:
+    """Write the Rerun recording of a finished trial from its light snapshots: the pictures'
+    camera frames are rendered now, in order, from the stored surfaces, by a bench of the same
+    config (so they are the frames a live recorder would have had).  Atomic: a failure leaves no
+    file.  Returns the path written."""
+    from dataclasses import replace as _replace
+
+    from . import viz
+    from .signals import Command
+
+    options = viz.ViewerOptions(save=Path(path), snapshot_period_s=STUDY_SNAPSHOT_PERIOD_S)
+    trial = Trial(config, robot)
+    bench = trial.bench
+    bench.reset(Command(float(result.series["d_f_command_m"][0])))
+    recorder = viz.open_recorder(config, options)
+    try:
+        for snap in result.snapshots:
+            recorder.snapshot(_replace(snap, frame=bench.picture_frame(snap.time_s, snap.surface_c)))
+    except BaseException:
+        recorder.abort()
+        raise
+    return recorder.close(result)
 
 
 def run_recorded(config: TrialConfig, options: Any, robot: Any = None,
@@ -141,7 +181,6 @@ def run_recorded(config: TrialConfig, options: Any, robot: Any = None,
         the result and the path of the written .rrd (None if nothing was saved).
     """
     from . import viz
-    from .twin import Trial
 
     recorder = viz.open_recorder(config, options)
     try:
@@ -155,29 +194,63 @@ def run_recorded(config: TrialConfig, options: Any, robot: Any = None,
     return result, recorder.close(result)
 
 
+def _pool_map(func: Any, jobs: list[tuple], workers: int, on_done: Any = None) -> list[Any]:
+    """``func(*job)`` for each job, over ``workers`` processes that die with this one (serial for
+    one worker or one job), in job order; ``on_done(value)`` as each finishes.  An interrupt
+    terminates the workers at once; what ``on_done`` already handled stays handled."""
+    out: dict[int, Any] = {}
+    if workers == 1 or len(jobs) <= 1:
+        for i, job in enumerate(jobs):
+            out[i] = func(*job)
+            if on_done is not None:
+                on_done(out[i])
+        return [out[i] for i in range(len(jobs))]
+    from concurrent.futures import as_completed
+
+    from .sweep.processes import stop_pool, worker_pool
+
+    pool = worker_pool(min(workers, len(jobs)))
+    finished = False
+    try:
+        futures = {pool.submit(func, *job): i for i, job in enumerate(jobs)}
+        for fut in as_completed(futures):
+            out[futures[fut]] = fut.result()
+            if on_done is not None:
+                on_done(out[futures[fut]])
+        finished = True
+    finally:
+        stop_pool(pool, finished)
+    return [out[i] for i in range(len(jobs))]
+
+
 def run_trials(
-    specs: list[TrialSpec], workers: int | None = None, progress: bool = True, rrd_paths: list[str | None] | None = None
+    specs: list[TrialSpec], workers: int | None = None, progress: bool = True, light_snapshots: bool = False,
+    on_done: Any = None,
 ) -> list[tuple[TrialSpec, TrialResult]]:
     """Run trials over ``workers`` processes (default: the machine's cores), in plan order;
-    ``rrd_paths`` (one per spec, or None) records them to Rerun files."""
-    workers = workers or os.cpu_count() or 1
-    paths = rrd_paths if rrd_paths is not None else [None] * len(specs)
+    ``on_done((spec, result))`` as each finishes (e.g. to write it)."""
+    workers = _workers(workers)
     bar = _progress(len(specs), progress)
-    out: dict[str, tuple[TrialSpec, TrialResult]] = {}
-    if workers == 1 or len(specs) == 1:
-        for spec, path in zip(specs, paths):
-            out[spec.label] = _worker(spec, path)
-            bar.update(1)
-    else:
-        with ProcessPoolExecutor(max_workers=min(workers, len(specs))) as pool:
-            futures = [pool.submit(_worker, spec, path) for spec, path in zip(specs, paths)]
-            for fut in as_completed(futures):
-                spec, result = fut.result()
-                out[spec.label] = (spec, result)
-                bar.set_postfix_str(f"{spec.label} RMSE {result.metrics['rmse_measured_k']:.2f} K")
-                bar.update(1)
-    bar.close()
-    return [out[s.label] for s in specs]
+
+    def done(item: tuple[TrialSpec, TrialResult]) -> None:
+        spec, result = item
+        bar.set_postfix_str(f"{spec.label} RMSE {result.metrics['rmse_measured_k']:.2f} K")
+        bar.update(1)
+        if on_done is not None:
+            on_done(item)
+
+    try:
+        return _pool_map(_trial_worker, [(spec, light_snapshots) for spec in specs], workers, done)
+    finally:
+        bar.close()
+
+
+def _workers(workers: int | None) -> int:
+    if workers is None:
+        return os.cpu_count() or 1
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or not 1 <= workers <= 1024:
+        raise ParameterError("workers", workers, "an integer in [1, 1024] (None: all cores)")
+    return int(workers)
 
 
 def _progress(total: int, enabled: bool):
@@ -240,11 +313,6 @@ def summarise(study: StudyConfig, results: list[tuple[TrialSpec, TrialResult]], 
     }
 
 
-def _same_metrics(a: dict[str, float], b: dict[str, float]) -> bool:
-    """Equal to the last bit, NaN equal to NaN."""
-    return a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
-
-
 def trial_metadata(spec: TrialSpec, result: TrialResult) -> dict[str, Any]:
     """What a trial's JSON holds: enough to rerun it exactly (:func:`rerun_trial`)."""
     from .config import to_dict
@@ -264,14 +332,26 @@ def trial_metadata(spec: TrialSpec, result: TrialResult) -> dict[str, Any]:
 
 
 def rerun_trial(metadata: str | os.PathLike | dict[str, Any]) -> TrialResult:
-    """Run a trial again from its metadata (a trials/<label>.json path or its parsed content)."""
+    """Run a trial again from its metadata (a trials/<label>.json path or its parsed content).
+
+    Raises:
+        ParameterError: not a trial's metadata, one written by another minor version of the
+            package (its physics may differ), or a config without its specimen.
+    """
     import json
 
     from .config import from_dict
 
     data = metadata if isinstance(metadata, dict) else json.loads(Path(metadata).read_text(encoding="utf-8"))
-    if "config" not in data:
-        raise ParameterError("metadata", sorted(data)[:5], "a trial metadata table with a 'config' entry")
+    if not isinstance(data, dict) or "config" not in data or not isinstance(data["config"], dict):
+        raise ParameterError("metadata", sorted(data)[:5] if isinstance(data, dict) else type(data).__name__,
+                             "a trial metadata table with a 'config' entry")
+    version = str(data.get("lasertwin_version", ""))
+    if version.split(".")[:2] != __version__.split(".")[:2]:
+        raise ParameterError("lasertwin_version", version or None,
+                             f"metadata of lasertwin {'.'.join(__version__.split('.')[:2])}.x (this package is {__version__})")
+    if "specimen" not in data["config"]:
+        raise ParameterError("config.specimen", None, "the trial's specimen (a metadata table always records it)")
     return run_trial(from_dict(TrialConfig, data["config"]))
 
 
@@ -347,43 +427,129 @@ class StudyOutcome:
     results: list[tuple[TrialSpec, TrialResult]]
 
 
+#: What a study writes into its folder (all that ``fresh=True`` removes).
+STUDY_FILES = ("study.json", "summary.json", "fig3.png")
+
+
+def _manifest(study: StudyConfig) -> dict[str, Any]:
+    from .config import to_dict
+
+    return {"lasertwin_version": __version__, "study": to_dict(study)}
+
+
+def _prepare_folder(out: Path, study: StudyConfig, fresh: bool) -> None:
+    """Check ``out`` before any trial runs; refuse another study's folder unless ``fresh``."""
+    import json
+    import shutil
+
+    check_output_dir(out, "out")
+    manifest = out / "study.json"
+    holds_results = (out / "trials").exists() or any((out / f).exists() for f in STUDY_FILES[1:])
+    if manifest.exists() or holds_results:
+        same = False
+        if manifest.is_file():
+            try:
+                same = json.loads(manifest.read_text(encoding="utf-8")) == json.loads(json.dumps(_manifest(study)))
+            except (OSError, ValueError, UnicodeDecodeError):
+                same = False
+        if not same and not fresh:
+            raise OutputError(f"out={str(out)!r} holds another study's results (or unreadable ones); "
+                              "use another folder, or --fresh to clean it first")
+        if not same or fresh:
+            for name in STUDY_FILES:
+                if (out / name).is_file():
+                    (out / name).unlink()
+            for rrd in out.glob("*_median.rrd"):
+                rrd.unlink()
+            if (out / "trials").is_dir():
+                shutil.rmtree(out / "trials")
+    write_json(manifest, _manifest(study))
+
+
+def _load_finished(out: Path, spec: TrialSpec) -> TrialResult | None:
+    """The trial's result from its files if they are there and were made by this config."""
+    import json
+
+    from .config import to_dict
+
+    csv_path, json_path = out / "trials" / f"{spec.label}.csv", out / "trials" / f"{spec.label}.json"
+    if not (csv_path.is_file() and json_path.is_file()):
+        return None
+    try:
+        meta = json.loads(json_path.read_text(encoding="utf-8"))
+        if meta.get("config") != json.loads(json.dumps(to_dict(spec.config))):
+            return None
+        with open(csv_path, encoding="utf-8") as fh:
+            names = fh.readline().strip().split(",")
+        table = np.loadtxt(csv_path, delimiter=",", skiprows=1, ndmin=2)
+        series = {n: table[:, i].copy() for i, n in enumerate(names)}
+        metrics = {k: float(v) if v is not None else float("nan") for k, v in meta["metrics"].items()}
+        return TrialResult(spec.config, series, metrics, float(meta.get("wall_time_s", 0.0)), meta["status"], {},
+                           [], meta.get("interlock"))
+    except (OSError, ValueError, KeyError, TypeError, IndexError):
+        return None  # unreadable: run it again (its files are rewritten atomically)
+
+
 def run_study(study: StudyConfig, out_dir: str | os.PathLike | None = None, workers: int | None = None,
-              progress: bool = True, record: str = "median") -> StudyOutcome:
-    """Run the study; write its outputs to ``out_dir`` when given; return the summary.
+              progress: bool = True, record: str = "median", fresh: bool = False) -> StudyOutcome:
+    """Run the study; write its outputs to ``out_dir`` when given (module docstring: trials are
+    written as they finish, and the same study into the same folder resumes); return the summary.
 
     Args:
         record: "median" (a Rerun recording of each tissue's median trial), "all" or "none";
             recordings are written only with an ``out_dir``.
+        fresh: clean ``out_dir`` of an earlier study's files first (else another study's folder
+            is refused with :class:`lasertwin.exceptions.OutputError`).
     """
     check.choice("record", record, RECORD_MODES)
+    workers = _workers(workers)
     specs = plan_trials(study)
     out = Path(out_dir) if out_dir is not None else None
     wall0 = time.perf_counter()
-    rrd = None
-    if out is not None and record == "all":
-        rrd = [str(out / "trials" / f"{spec.label}.rrd") for spec in specs]
-    results = run_trials(specs, workers=workers, progress=progress, rrd_paths=rrd)
+    done: dict[str, TrialResult] = {}
+    if out is not None:
+        _prepare_folder(out, study, fresh)
+        for spec in specs:
+            res = _load_finished(out, spec)
+            if res is not None:
+                done[spec.label] = res
+
+    def write(item: tuple[TrialSpec, TrialResult]) -> None:
+        spec, res = item
+        if out is not None:
+            write_csv(out / "trials" / f"{spec.label}.csv", res.series)
+            write_json(out / "trials" / f"{spec.label}.json", trial_metadata(spec, res))
+
+    todo = [spec for spec in specs if spec.label not in done]
+    light = out is not None and record != "none"
+    for spec, res in run_trials(todo, workers=workers, progress=progress, light_snapshots=light, on_done=write):
+        done[spec.label] = res
+    results = [(spec, done[spec.label]) for spec in specs]
     recordings: dict[str, Any] = {}
-    if out is not None and record == "median":
-        medians = [median_trial([(s, r) for s, r in results if s.tissue == t]) for t in study.tissues]
-        again = run_trials([m[0] for m in medians], workers=workers, progress=False,
-                           rrd_paths=[str(out / f"{m[0].tissue}_median.rrd") for m in medians])
-        for (spec, first), (_, second) in zip(medians, again):
-            recordings[spec.tissue] = {
-                "file": f"{spec.tissue}_median.rrd",
-                "trial": spec.label,
-                # the rerun is a check of determinism: it must reproduce the trial exactly
-                "reproduces_trial": _same_metrics(first.metrics, second.metrics),
-            }
+    if out is not None and record != "none":
+        if record == "median":
+            chosen = [median_trial([(s, r) for s, r in results if s.tissue == t]) for t in study.tissues]
+            paths = [out / f"{spec.tissue}_median.rrd" for spec, _ in chosen]
+        else:
+            chosen, paths = results, [out / "trials" / f"{spec.label}.rrd" for spec, _ in results]
+        # a resumed trial has no snapshots: run it again for them (deterministic)
+        again = [spec for spec, res in chosen if not res.snapshots]
+        if again:
+            rerun = dict((s.label, r) for s, r in run_trials(again, workers=workers, progress=False, light_snapshots=True))
+            chosen = [(spec, rerun.get(spec.label, res)) for spec, res in chosen]
+        _pool_map(_record_worker, [(spec, res, str(p)) for (spec, res), p in zip(chosen, paths)], workers)
+        for (spec, _), p in zip(chosen, paths):
+            key = spec.tissue if record == "median" else spec.label
+            recordings[key] = {"file": str(p.relative_to(out)), "trial": spec.label}
     wall = time.perf_counter() - wall0
     summary = summarise(study, results, wall)
     summary["recordings"] = recordings
     cpu = {k: sum(r.timings_s.get(k, 0.0) for _, r in results) for k in ("camera", "control", "robot", "optics", "solver")}
     summary["cpu_time_by_part_s"] = cpu
+    summary["resumed_trials"] = len(specs) - len(todo)
     if out is not None:
-        for spec, res in results:
-            write_csv(out / "trials" / f"{spec.label}.csv", res.series)
-            write_json(out / "trials" / f"{spec.label}.json", trial_metadata(spec, res))
         plot_fig3(results, study.tissues, out / "fig3.png")
         write_json(out / "summary.json", summary)
+    for _, res in results:
+        res.snapshots = []  # the light snapshots served the recordings; do not hold them
     return StudyOutcome(summary, results)

@@ -14,7 +14,8 @@ from typing import Any, Callable
 import numpy as np
 
 from . import _validate as check
-from .bench import FIDELITIES, VALIDITY_LIMIT_C, BenchConfig, LaserConfig, Snapshot, make_bench
+from .bench import FIDELITIES, VALIDITY_LIMIT_C, BenchConfig, Snapshot
+from .fidelity import make_bench
 from .bioheat import Boundary, Grid
 from .camera import CameraConfig
 from .control import (
@@ -99,7 +100,7 @@ class TrialConfig:
         check.choice("fidelity", self.fidelity, FIDELITIES)
 
     def bench_config(self) -> BenchConfig:
-        """The physics of this trial, for :func:`lasertwin.bench.make_bench`."""
+        """The physics of this trial, for :func:`lasertwin.fidelity.make_bench`."""
         return BenchConfig(
             specimen=self.specimen, beam=self.beam, camera=self.camera, robot=self.robot, grid=self.grid,
             boundary=self.boundary, faults=self.faults, safety=self.safety, seed=self.seed, fidelity=self.fidelity,
@@ -155,16 +156,30 @@ class Trial:
         self.task = config.make_task()
         self.controller = controller if controller is not None else config.make_controller()
 
+    @property
+    def solver(self) -> Any:
+        """The bench's solver (after :meth:`run`: its end state and energy ledger)."""
+        return self.bench.solver
+
+    @property
+    def robot(self) -> Any:
+        return self.bench.robot
+
+    @property
+    def camera(self) -> Any:
+        return self.bench.camera
+
     def run(
         self,
         progress: Callable[[float], None] | None = None,
         snapshot_period_s: float | None = None,
         on_snapshot: Callable[[Snapshot], Any] | None = None,
         keep_snapshots: bool = True,
+        snapshot_frames: bool = True,
     ) -> TrialResult:
         """Run to the end of the profile (keywords: see :func:`lasertwin.runner.run`)."""
         out = run(self.bench, self.task, self.controller, progress=progress, snapshot_period_s=snapshot_period_s,
-                  on_snapshot=on_snapshot, keep_snapshots=keep_snapshots)
+                  on_snapshot=on_snapshot, keep_snapshots=keep_snapshots, snapshot_frames=snapshot_frames)
         return TrialResult(self.config, out.series, out.metrics, out.wall_time_s, out.status, out.timings_s,
                            out.snapshots, out.interlock, out.energy)
 

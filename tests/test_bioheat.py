@@ -28,8 +28,8 @@ from lasertwin.bioheat import (
     BioheatSolver,
     Face,
     Grid,
-    run_benchmark,
 )
+from lasertwin.benchmarks.solver import run_benchmark
 from lasertwin.exceptions import ParameterError
 from lasertwin.optics import gaussian_cell_average
 from lasertwin.tissue import get_tissue

@@ -532,7 +532,9 @@ def test_bad_plane_beam_and_edges():
 
 
 def test_benchmark_reports_figures():
-    figures = optics.run_benchmark(quick=True)
+    from lasertwin.benchmarks.optics import run_benchmark
+
+    figures = run_benchmark(quick=True)
     for key in ("us_normal_d8cm", "us_tilt_30deg_d30cm", "us_tilt_1e-4rad_d30cm"):
         assert figures[key] > 0
     assert figures["fast_path_tilt_1e-4rad_d30cm"] and not figures["fast_path_tilt_30deg_d30cm"]

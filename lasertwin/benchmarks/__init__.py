@@ -1,8 +1,8 @@
 """Benchmarks: ``lasertwin bench NAME`` prints speed figures (never a pass/fail).
 
-Each benchmark lives beside the code it measures, as a function ``run_benchmark(args) -> dict``
-that prints a human-readable report and returns its figures; this module only names them, so that
-importing it does not import MuJoCo or Pinocchio.
+Each benchmark is a function ``run_benchmark(quick) -> dict`` that prints a human-readable report
+and returns its figures, in a module of this package (never inside the physics it measures); this
+module only names them, so that importing it does not import MuJoCo or Pinocchio.
 """
 
 from __future__ import annotations
@@ -15,12 +15,12 @@ __all__ = ["BENCHMARKS", "get_benchmark"]
 
 #: benchmark name -> "module:function"
 BENCHMARKS: dict[str, str] = {
-    "solver": "lasertwin.bioheat:run_benchmark",
-    "optics": "lasertwin.optics:run_benchmark",
-    "robot": "lasertwin.robot:run_benchmark",
-    "camera": "lasertwin.camera:run_benchmark",
+    "solver": "lasertwin.benchmarks.solver:run_benchmark",
+    "optics": "lasertwin.benchmarks.optics:run_benchmark",
+    "robot": "lasertwin.benchmarks.robot:run_benchmark",
+    "camera": "lasertwin.benchmarks.camera:run_benchmark",
     "viz": "lasertwin.viz:run_benchmark",
-    "faults": "lasertwin.faults:run_benchmark",
+    "faults": "lasertwin.benchmarks.faults:run_benchmark",
     "sweep": "lasertwin.sweep:run_benchmark",
     "roi": "lasertwin.roi:run_benchmark",
 }

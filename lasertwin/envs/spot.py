@@ -125,7 +125,7 @@ class SpotHeatingEnv(gym.Env):
         # The bench of the first trial, for the robot's reach and the focus map (the specimen
         # does not change either); later episodes reuse its robot.
         self.trial_config = self._trial_config(0, tissue or TISSUE_NAMES[0])
-        from ..bench import make_bench
+        from ..fidelity import make_bench
 
         self._make_bench = make_bench
         self.bench = make_bench(self.trial_config.bench_config())
