@@ -48,8 +48,9 @@ making those passes few and short:
   stepped only when non-zero; with the default boundary (ambient = face temperatures = the
   tissue's initial temperature) it is zero.
 
-numba was not needed: the benchmark (``lasertwin bench solver``) runs a 10 ms step, including
-the exact cell-averaged source of a changing spot and the surface map, in about 0.2-0.3 ms.
+A numba kernel fuses the per-step passes over the stored modes and the top-cell contraction
+into one pass (the numpy reference gives the same numbers and is tested equal); what a step
+costs is printed by ``lasertwin bench solver`` and kept in the README.
 
 Energy bookkeeping is exact and costs nothing per step: for piecewise-constant sources the modal
 ODE gives the time integral of the state in closed form,  int c dt = (int s dt - (c - c0))/Lambda
@@ -62,7 +63,7 @@ Chosen values and where they come from
 --------------------------------------
 * Top surface: effective convection EFFECTIVE_SURFACE_H_W_PER_M2_K = 200 W/(m^2 K) to ambient.
   The lab's FEM code uses effective values of 80-500 W/(m^2 K), which include evaporation
-  (shared/reference/parameters.md); 200 is inside that range and matches the prototype figures
+  (docs/parameters.md); 200 is inside that range and matches the prototype figures
   there.  Linearised radiation h_rad = 4 eps sigma T_amb^3 (~6 W/(m^2 K)) can be added; it is off
   by default because the effective coefficient already contains it.
 * Sides: free convection FREE_CONVECTION_H_W_PER_M2_K = 10 W/(m^2 K) (free convection is 5-25,
@@ -82,8 +83,7 @@ Chosen values and where they come from
   test tissue, mu_a = 1e6 1/m) growing by 30 % per cell up to 2.5 mm cells at 20 mm.  It keeps
   the centre temperature of a 1, 3 and 10 mm spot within 0.52 % of the closed forms for 1-90 s
   (the depth grading dominates the error; tests/test_bioheat.py); a 2 um top cell (32 layers)
-  already reaches 0.8 % at 1 s, so the 1 um top cell buys a 2x margin for 3 more layers.  A
-  step of the trial-like benchmark takes ~0.25 ms, 40x faster than real time at 10 ms steps.
+  already reaches 0.8 % at 1 s, so the 1 um top cell buys a 2x margin for 3 more layers.
 """
 
 from __future__ import annotations
@@ -121,7 +121,7 @@ __all__ = [
 ]
 
 #: Effective top-surface loss coefficient [W/(m^2 K)]: convection + evaporation + radiation.
-#: Source: the lab's FEM code uses effective 80-500 W/(m^2 K) (shared/reference/parameters.md).
+#: Source: the lab's FEM code uses effective 80-500 W/(m^2 K) (docs/parameters.md).
 EFFECTIVE_SURFACE_H_W_PER_M2_K = 200.0
 #: Free convection to room air on the sides [W/(m^2 K)]; free convection is 5-25 (parameters.md).
 FREE_CONVECTION_H_W_PER_M2_K = 10.0

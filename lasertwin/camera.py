@@ -93,10 +93,10 @@ controller regulates what the camera reads.
 
 Speed
 -----
-The ray-plane intersections and bilinear weights of every detector pixel are computed once per
-camera (~0.1 s); the gather matrix and blur matrices of a region are cached, so a 24 x 24 ROI
-frame with every imperfection on costs ~50 us and a 640 x 240 full frame ~15 ms
-(``lasertwin bench camera``).
+The ray-plane intersections and interpolation weights (cubic by default) of every detector pixel
+are computed once per camera; the gather matrix and blur matrices of a region are cached, so a
+frame of the controller's small region costs far less than a full window (``lasertwin bench
+camera`` prints both; the README keeps the figures).
 """
 
 from __future__ import annotations

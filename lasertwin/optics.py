@@ -30,10 +30,9 @@ power on a tilted plane exceeds the transmitted power by (k tan theta)^2 / 4 to 
 
 Cell averages (what the solver consumes, every 10 ms): at normal incidence, and for tilts whose
 first-order error bound is below :data:`FAST_PATH_TOLERANCE` (about 1e-3 rad at the defaults; the
-robot's residual tilt is ~1e-4 rad), the exact separable erf form of a circular spot (~45 us on an
-80 x 80 grid).  Otherwise tensor Gauss-Legendre panels sized to the smallest beam radius over the
-spot, restricted to the cells near it (panel averages exact to ~1e-9 of the peak; 0.2-0.8 ms at 30
-degrees).  A separable form in the ellipse frame would not be exact: the beam radius varies along
+robot's residual tilt is ~1e-4 rad), the exact separable erf form of a circular spot.  Otherwise tensor Gauss-Legendre panels sized to the smallest beam radius over the
+spot, restricted to the cells near it (panel averages exact to ~1e-9 of the peak; slower: ``lasertwin
+bench optics`` prints both).  A separable form in the ellipse frame would not be exact: the beam radius varies along
 the major axis, and the grid's axes need not be the ellipse's.
 
 Values and where they come from (/work/shared/reference/parameters.md)
