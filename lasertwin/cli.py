@@ -93,6 +93,10 @@ def _add_study(sub: Any) -> None:
     study.add_argument("--out", default="results/study", help="output folder (default results/study)")
     study.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
     study.add_argument("--no-progress", action="store_true", help="no progress bar")
+    study.add_argument("--fidelity", choices=("full", "fast"), default="full",
+                       help="full twin (default) or the fast reduced one (normal beam on the axis)")
+    study.add_argument("--fresh", action="store_true",
+                       help="clean --out of an earlier study first (by default the same study resumes, another is refused)")
     study.add_argument("--record", choices=("none", "median", "all"), default="median",
                        help="Rerun recordings: each tissue's median trial (default), every trial, or none")
     study.add_argument("--max-rmse", type=float, default=None,
@@ -110,6 +114,7 @@ def _add_run(sub: Any) -> None:
     run.add_argument("--controller", choices=CONTROLLERS, default="adaptive")
     run.add_argument("--seed", type=int, default=0, help="study seed: the specimen is trial 0 of this tissue")
     run.add_argument("--nominal", action="store_true", help="the tissue's default properties instead of a drawn specimen")
+    run.add_argument("--fidelity", choices=("full", "fast"), default="full", help="full twin (default) or the fast reduced one")
     viz.add_viewer_args(run)
     run.set_defaults(handler=_run)
 
@@ -183,9 +188,13 @@ def _study(args: argparse.Namespace) -> int:
     from .tissue import TISSUE_NAMES
 
     tissues = tuple(args.tissue) if args.tissue else TISSUE_NAMES
-    config = StudyConfig(tissues=tissues, trials=args.trials, controller=args.controller, seed=args.seed)
+    from .twin import TrialConfig
+
+    config = StudyConfig(tissues=tissues, trials=args.trials, controller=args.controller, seed=args.seed,
+                         template=TrialConfig(fidelity=args.fidelity))
     t0 = time.perf_counter()
-    outcome = run_study(config, args.out, workers=args.workers, progress=not args.no_progress, record=args.record)
+    outcome = run_study(config, args.out, workers=args.workers, progress=not args.no_progress, record=args.record,
+                        fresh=args.fresh)
     summary = outcome.summary
     print(format_table(summary))
     cpu = summary["cpu_time_by_part_s"]
@@ -219,6 +228,7 @@ def _run(args: argparse.Namespace) -> int:
 
     spec = plan_trials(StudyConfig(tissues=(args.tissue,), trials=1, controller=args.controller, seed=args.seed))[0]
     config = replace(spec.config, specimen=get_tissue(args.tissue)) if args.nominal else spec.config
+    config = replace(config, fidelity=args.fidelity)
     options = viz.viewer_options(args)
     bar = tqdm(total=100, desc=f"{args.tissue} trial", unit="%", file=sys.stderr)
 
