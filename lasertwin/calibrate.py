@@ -92,8 +92,10 @@ class Posterior:
 
 def weighted_quantile(values: np.ndarray, weights: np.ndarray, q: float) -> float:
     """Quantile ``q`` of a weighted sample (inverse of the weighted empirical CDF, midpoint rule)."""
-    order = np.argsort(values)
-    v, w = np.asarray(values, dtype=float)[order], np.asarray(weights, dtype=float)[order]
+    w = np.asarray(weights, dtype=float)
+    keep = w > 0
+    order = np.argsort(np.asarray(values, dtype=float)[keep])
+    v, w = np.asarray(values, dtype=float)[keep][order], w[keep][order]
     cdf = (np.cumsum(w) - 0.5 * w) / w.sum()
     return float(np.interp(q, cdf, v))
 
