@@ -5,6 +5,7 @@
     lasertwin sweep CONFIG.toml [--backend ray|process|serial] [--address ADDR] [--out DIR]
     lasertwin roi   [--tissue T ...] [--power W] [--radius-mm R] [--out DIR]   (region-of-interest heating)
     lasertwin bench NAME [--quick] [--json]
+    lasertwin sensitivity CONFIG.toml | calibrate CONFIG.toml [--logs F.csv ...]   (issue 18: the reality gap)
     lasertwin --debug COMMAND ...   (or LASERTWIN_DEBUG=1): a traceback with any error
 
 Every flag, path and input file is checked before work starts.  Every error is one line on
@@ -77,6 +78,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sweep(sub)
     _add_roi(sub)
     _add_bench(sub)
+    from . import calibrate, sensitivity
+
+    for name, mod, text in (("sensitivity", sensitivity, "Sobol indices of RMSE, overshoot, hold error to the unknowns"),
+                            ("calibrate", calibrate, "ABC-SMC of unknowns against the paper's RMSE or a lab's trial logs")):
+        getattr(mod, f"add_{name}_arguments")(command := sub.add_parser(name, help=text))
+        command.set_defaults(handler=getattr(mod, f"run_{name}_from_args"))
     return parser
 
 
