@@ -74,3 +74,69 @@ def test_a_trial_reruns_exactly_from_its_recorded_metadata(tmp_path):
     assert (tmp_path / "muscle_median.rrd").stat().st_size > 10_000
     with pytest.raises(ParameterError, match="metadata"):
         rerun_trial({"metrics": {}})
+
+
+TINY = TrialConfig(profile=Profile(ramp_s=0.3, hold_s=0.2))
+
+
+def test_a_study_resumes_what_is_done_and_refuses_another_studys_folder(tmp_path):
+    from lasertwin.exceptions import OutputError
+
+    study = StudyConfig(tissues=("liver",), trials=2, template=TINY, seed=4)
+    first = run_study(study, tmp_path, workers=1, progress=False, record="none")
+    assert first.summary["resumed_trials"] == 0
+    (tmp_path / "trials" / "liver_1.csv").unlink()  # as if interrupted before liver_1 was written
+    written = (tmp_path / "trials" / "liver_0.json").stat().st_mtime_ns
+    again = run_study(study, tmp_path, workers=1, progress=False, record="none")
+    assert again.summary["resumed_trials"] == 1
+    assert (tmp_path / "trials" / "liver_0.json").stat().st_mtime_ns == written  # not run again
+    for (_, a), (_, b) in zip(first.results, again.results):
+        assert a.metrics == pytest.approx(b.metrics, rel=0, abs=0, nan_ok=True)
+    other = StudyConfig(tissues=("liver",), trials=2, template=TINY, seed=5)
+    with pytest.raises(OutputError, match="another study"):
+        run_study(other, tmp_path, workers=1, progress=False, record="none")
+    assert (tmp_path / "trials" / "liver_0.json").stat().st_mtime_ns == written  # refused: nothing touched
+    fresh = run_study(other, tmp_path, workers=1, progress=False, record="none", fresh=True)
+    assert fresh.summary["resumed_trials"] == 0
+    assert json.loads((tmp_path / "study.json").read_text())["study"]["seed"] == 5
+
+
+def test_an_interrupted_study_keeps_finished_trials_leaves_no_process_and_resumes(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = (
+        "import sys\n"
+        "from lasertwin.study import StudyConfig, run_study\n"
+        "from lasertwin.twin import Profile, TrialConfig\n"
+        "t = TrialConfig(profile=Profile(ramp_s=1.0, hold_s=2.0))\n"
+        "try:\n"
+        "    run_study(StudyConfig(tissues=('gelatin',), trials=6, template=t), sys.argv[1], workers=2,"
+        " progress=False, record='none')\n"
+        "except KeyboardInterrupt:\n"
+        "    sys.exit(130)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list((tmp_path / "trials").glob("*.json")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert list((tmp_path / "trials").glob("*.json")), "no trial finished"
+    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=20)
+    assert time.monotonic() - t0 < 5.0 and proc.returncode == 130, err
+    assert "Traceback" not in err
+    time.sleep(0.5)
+    alive = [c for c in children if os.path.exists(f"/proc/{c}") and "zombie" not in open(f"/proc/{c}/status").read()]
+    assert alive == [], "workers outlived the study"
+    done = {p.stem for p in (tmp_path / "trials").glob("*.json")}
+    assert 1 <= len(done) < 6
+    t = TrialConfig(profile=Profile(ramp_s=1.0, hold_s=2.0))
+    out = run_study(StudyConfig(tissues=("gelatin",), trials=6, template=t), tmp_path, workers=2, progress=False,
+                    record="none")
+    assert out.summary["resumed_trials"] == len(done)
+    assert sorted(p.stem for p in (tmp_path / "trials").glob("*.json")) == [f"gelatin_{k}" for k in range(6)]
