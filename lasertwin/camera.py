@@ -34,7 +34,7 @@ Where the values come from
 --------------------------
 * Detector 640 x 480, 17 um pitch; window modes 640x480 at 50 Hz, 640x240 at 100 Hz (the
   paper's rate, the default), 640x120 at 200 Hz: FLIR A655sc/SC655 datasheet and the lab's
-  driver (shared/reference/parameters.md).  The window is a band of detector rows centred on
+  driver (docs/parameters.md).  The window is a band of detector rows centred on
   the optical axis (rows 120-359 for 640x240, 180-299 for 640x120), as the A655sc's windowing
   centres the readout band.
 * Lens: the standard 25 deg lens, f = 24.6 mm (FLIR also sells 15 deg, f = 41.3 mm, and

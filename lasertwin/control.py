@@ -16,7 +16,7 @@ a_T = 0.152, a_f = -0.288, a_r = 1 (tuned on gelatin) but no units.  We read the
 so a_T and a_r are in [kW/m^2 per K] and a_f in [kW/m^2 per K/mm^2].  With these units the initial
 values ask for ~24 kW/m^2 at 21 degC, which a 0.88 W beam gives at d_f ~ 0.24 m and which heats
 gelatin by ~15 K in the first second before the adaptation pulls it back; in W/cm^2 the same
-numbers would ask for ~200 kW/m^2 and boil the spot (shared/reference/parameters.md).  The signs
+numbers would ask for ~200 kW/m^2 and boil the spot (docs/parameters.md).  The signs
 agree with model matching (below): a_r > 0, a_f < 0 (conduction cools a hot spot, f < 0 there, so
 the controller adds intensity), a_T either sign.  Inputs and outputs of the classes are SI
 ([degC], [K/m^2], [W/m^2]); the paper's units live only inside :class:`AdaptiveController`.

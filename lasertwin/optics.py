@@ -35,7 +35,7 @@ spot, restricted to the cells near it (panel averages exact to ~1e-9 of the peak
 bench optics`` prints both).  A separable form in the ellipse frame would not be exact: the beam radius varies along
 the major axis, and the grid's axes need not be the ellipse's.
 
-Values and where they come from (/work/shared/reference/parameters.md)
+Values and where they come from (docs/parameters.md)
 -----------------------------------------------------------------------
 * wavelength 10.6 um: CO2 laser, paper.
 * waist 168 um at the fibre output and power 0.88 W: comet-lab/Laser-Stylus-MQP laser control code,

@@ -1,6 +1,6 @@
 """Tissue properties in SI units: the four specimen types of the paper and seeded specimen draws.
 
-Every figure comes from shared/reference/parameters.md (sources quoted beside each range).  A
+Every figure comes from docs/parameters.md (sources quoted beside each range).  A
 specimen is one draw of all properties, uniformly and independently within each tissue's range:
 the five trials of a tissue in the study are five specimens.
 
