@@ -38,6 +38,12 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
     try:
         write(tmp)
         os.replace(tmp, target)
+    except OSError as err:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        if err.filename in (None, tmp):  # name the result file, not its temporary (a full disk)
+            raise OSError(err.errno, err.strerror, str(target)) from None
+        raise
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)

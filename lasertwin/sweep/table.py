@@ -169,6 +169,10 @@ class Table:
             while written < len(line):  # a short write (rare, e.g. a signal): finish the row
                 written += os.write(fd, line[written:])
             os.fsync(fd)
+        except OSError as err:
+            if err.filename:
+                raise
+            raise OSError(err.errno, err.strerror, str(self.path)) from None  # name the file (a full disk)
         finally:
             os.close(fd)
 
