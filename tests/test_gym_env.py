@@ -11,8 +11,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import lasertwin.envs as envs
+from lasertwin.camera import CameraConfig
 from lasertwin.control import AdaptiveController, PIController
 from lasertwin.exceptions import ParameterError
+from lasertwin.region import Region
 from lasertwin.study import StudyConfig, plan_trials
 from lasertwin.tasks import Profile, rmse
 from lasertwin.twin import run_trial
@@ -41,10 +43,40 @@ def column(rows, key):
     return np.array([r[key] for r in rows], dtype=np.float64)  # None (no reading) -> NaN
 
 
-@pytest.mark.parametrize("env_id", ["lasertwin/SpotHeating-v0"])
-def test_check_env_passes(env_id):
-    e = gym.make(env_id, profile=SHORT)
-    check_env(e.unwrapped)
+SMALL_REGION = dict(region=Region.disc(radius_m=2e-3), margin_m=1e-3, camera=CameraConfig(roi_size_px=48),
+                    profile=Profile(target_c=40.0, ramp_s=0.1, hold_s=0.1))
+
+
+def test_check_env_passes_spot():
+    e = gym.make("lasertwin/SpotHeating-v0", profile=SHORT)
+    check_env(e.unwrapped)  # with the rgb_array render (headless MuJoCo)
+    e.close()
+
+
+def test_check_env_passes_region():
+    e = gym.make("lasertwin/RegionHeating-v0", **SMALL_REGION)
+    check_env(e.unwrapped, skip_render_check=True)  # the same renderer as the spot task's
+    e.close()
+
+
+def test_region_actions_stay_feasible():
+    e = envs.RegionHeatingEnv(**SMALL_REGION)
+    e.reset(seed=0)
+    with pytest.raises(ParameterError, match="action="):
+        e.step(np.array([0.0, np.nan, 0.0, 0.0]))
+    dt = e.frame_period_s
+    v_prev = np.zeros(2)
+    for k in range(8):  # full speed one way, then the other: the velocity slews
+        a = np.array([0.5, 3.0 if k < 4 else -1.0, 0.0, -0.5])
+        obs, reward, terminated, truncated, info = e.step(a)
+        assert info["action_clipped"] == (k < 4)
+        v = e.lateral_velocity_m_per_s
+        assert np.hypot(*(v - v_prev)) <= e.lateral_accel_m_per_s2 * dt * (1 + 1e-12)
+        assert np.hypot(*(e.lateral_target_m - e.centre_m)) <= e.reach_m * (1 + 1e-12)
+        v_prev = v
+        assert all(np.all(np.isfinite(x)) for x in obs.values()) and math.isfinite(reward)
+        if terminated or truncated:
+            break
     e.close()
 
 
@@ -149,7 +181,7 @@ def test_vector_envs():
 
 def test_render_and_record(tmp_path):
     e = envs.SpotHeatingEnv(profile=Profile(target_c=40.0, ramp_s=0.1, hold_s=0.1), render_mode="rgb_array",
-                            record=str(tmp_path / "ep.rrd"), image=True)
+                            record=str(tmp_path / "ep.rrd"), image=True)  # rendering after heating: the spot shows
     obs, _ = e.reset(seed=0)
     assert obs["image"].shape == (e.template.camera.roi_size_px,) * 2
     done = False

@@ -28,7 +28,7 @@ if sys.platform.startswith("linux") and "mujoco" not in sys.modules and not os.e
 
 import gymnasium as gym  # noqa: E402
 
-__all__ = ["ENV_IDS", "SpotHeatingEnv", "ControllerPolicy", "make"]
+__all__ = ["ENV_IDS", "SpotHeatingEnv", "RegionHeatingEnv", "ControllerPolicy", "make"]
 
 #: The registered ids and their entry points.
 ENV_IDS = {
@@ -40,6 +40,7 @@ for _id, _entry in ENV_IDS.items():
     if _id not in gym.registry:
         gym.register(id=_id, entry_point=_entry, disable_env_checker=False)
 
+from .region import RegionHeatingEnv  # noqa: E402
 from .spot import ControllerPolicy, SpotHeatingEnv  # noqa: E402
 
 
