@@ -21,10 +21,11 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from lasertwin import layout, viz
+from lasertwin.viz import colour, geometry
 from lasertwin import robot as robot_module
 from lasertwin.bioheat import Grid
 from lasertwin.camera import DETECTOR_SHAPE_PX, CameraConfig, ThermalCamera
-from lasertwin.exceptions import ParameterError
+from lasertwin.exceptions import ParameterError, ViewerError
 from lasertwin.tissue import get_tissue
 from lasertwin.twin import Profile, Snapshot, TrialConfig, TrialResult
 
@@ -227,7 +228,7 @@ def test_images_decode_with_the_camera_window_and_section_shape(recorded):
     half = max(3 * max(sn.spot_radius_m for sn in result.snapshots), 2e-3)  # three spot radii
     pixel = viz.SECTION_PIXEL_M  # a 1 mm spot: the finest pixels
     assert sec.size == (round(2 * half / pixel), round(min(half, 0.02) / pixel))
-    half, depth, pixel, n_x, n_z, _, _ = viz._section_geometry(0.033, GRID)  # w = 11 mm at d_f ~ 0.55 m
+    half, depth, pixel, n_x, n_z, _, _ = geometry.section_geometry(0.033, GRID)  # w = 11 mm at d_f ~ 0.55 m
     assert depth == pytest.approx(0.02) and n_x == viz.SECTION_MAX_WIDTH_PX and n_z == round(0.02 / pixel)
 
 
@@ -258,7 +259,7 @@ def test_colour_range_spans_initial_temperature_to_hottest_and_is_in_the_legend(
 
 
 def test_colormap_ends_clipping_and_nan():
-    lut = viz._lut()
+    lut = colour.lut()
     out = viz.colormap_rgb(np.array([20.0, 60.0, -5.0, 99.0, np.nan, 40.0]), (20.0, 60.0))
     np.testing.assert_array_equal(out[[0, 2, 4]], np.repeat(lut[:1], 3, axis=0))
     np.testing.assert_array_equal(out[[1, 3]], np.repeat(lut[-1:], 2, axis=0))
@@ -320,7 +321,7 @@ def test_beam_footprint_is_the_spot_radius_on_the_plane():
         rot = np.array([[1, 0, 0], [0, c, -s], [0, s, c]]) @ np.diag([1.0, -1.0, -1.0])
         axis = rot[:, 2]
         tip = spot - 0.2 * axis
-        ellipse, lines = viz._beam_geometry(tip, rot, spot, w, plane)
+        ellipse, lines = geometry.beam_geometry(tip, rot, spot, w, plane)
         np.testing.assert_allclose(ellipse[:, 2], plane.origin_m[2], atol=1e-12)  # on the tissue
         rel = ellipse - spot
         perp = rel - (rel @ axis)[:, None] * axis  # distance from the beam axis
@@ -357,13 +358,13 @@ def test_interpolation_is_exact_on_linear_fields():
     z = np.sort(rng.uniform(0, 2, 7))
     xt, zt = np.linspace(x[0], x[-1], 40), np.linspace(z[0], z[-1], 30)
     field = 3 * x[:, None] - 2 * z[None, :] + 1  # bilinear interpolation reproduces it exactly
-    kx, fx = viz._interp_weights(x, xt)
-    kz, fz = viz._interp_weights(z, zt)
-    out = viz._interp(viz._interp(field, kz, fz, axis=1), kx, fx, axis=0)
+    kx, fx = geometry.interp_weights(x, xt)
+    kz, fz = geometry.interp_weights(z, zt)
+    out = geometry.interp(geometry.interp(field, kz, fz, axis=1), kx, fx, axis=0)
     np.testing.assert_allclose(out, 3 * xt[:, None] - 2 * zt[None, :] + 1, atol=1e-12)
     # Beyond the ends it holds the end value (no extrapolation of the top cell).
-    k, f = viz._interp_weights(x, np.array([x[0] - 1, x[-1] + 1]))
-    np.testing.assert_allclose(viz._interp(x, k, f, axis=0), [x[0], x[-1]])
+    k, f = geometry.interp_weights(x, np.array([x[0] - 1, x[-1] + 1]))
+    np.testing.assert_allclose(geometry.interp(x, k, f, axis=0), [x[0], x[-1]])
 
 
 # ---------------------------------------------------------------------------------------------- outputs
@@ -404,13 +405,19 @@ def test_snapshot_rate_thins_the_snapshots(tmp_path):
     np.testing.assert_allclose(t, np.arange(0.0, 3.0, 0.25), atol=1e-9)
 
 
-def test_pi_run_has_no_adaptive_plots_and_ids_differ(tmp_path):
+def test_recording_id_follows_the_trial(tmp_path):
+    """The same trial gives the same recording (and the same content); another trial another id,
+    so that two trials never merge in one viewer; a pi run has no adaptive plots."""
     result = make_result(controller="pi")
     a = viz.record_trial(result, tmp_path / "a.rrd", include_robot=False)
     b = viz.record_trial(result, tmp_path / "b.rrd", include_robot=False)
+    c = viz.record_trial(make_result(), tmp_path / "c.rrd", include_robot=False)
     assert not any(e.startswith("/series/adaptive") for (e, _) in read(a))
-    ids = {RrdReader(p).recordings()[0].recording_id for p in (a, b)}
-    assert len(ids) == 2  # two trials never merge in one viewer
+    ids = [RrdReader(p).recordings()[0].recording_id for p in (a, b, c)]
+    assert ids[0] == ids[1] != ids[2]
+    if _rerun_cli() is not None:
+        same = subprocess.run([_rerun_cli(), "rrd", "compare", str(a), str(b)], capture_output=True, text=True, timeout=60)
+        assert same.returncode == 0, same.stdout + same.stderr
 
 
 def test_failed_recording_leaves_the_old_file_and_no_temporary(tmp_path):
@@ -529,14 +536,45 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_unreachable_viewer_keeps_the_file_and_says_so(tmp_path):
-    """A --save --connect run with no viewer listening: the .rrd is complete and a warning names
-    the problem (takes ~10 s: Rerun's own connection timeouts)."""
+def test_unreachable_viewer_fails_at_once_with_one_line(tmp_path):
+    """--connect with nothing listening: a ViewerError naming the URL, before anything is written,
+    within the connect timeout (not Rerun's endless retries)."""
+    import time
+
     result = make_result(snap_every=150, drop=())
     url = f"rerun+http://127.0.0.1:{_free_port()}/proxy"
-    with pytest.warns(UserWarning, match="did not get the recording"):
-        path = viz.record_trial(result, tmp_path / "t.rrd", connect=url, include_robot=False)
-    assert times_s(read(path)[("/world/specimen/surface", False)]).size == len(result.snapshots)
+    t0 = time.monotonic()
+    with pytest.raises(ViewerError, match=url.replace("+", r"\+")) as err:
+        viz.record_trial(result, tmp_path / "t.rrd", connect=url, include_robot=False)
+    assert time.monotonic() - t0 < 5.0 and "\n" not in str(err.value)
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(ViewerError, match="--connect"):
+        viz.open_recorder(result.config, viz.ViewerOptions(connect=url))
+
+
+def test_spawn_without_a_display_fails_at_once(monkeypatch):
+    import time
+
+    from lasertwin.viz import viewer
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(viewer.sys, "platform", "linux")
+    url = f"rerun+http://127.0.0.1:{_free_port()}/proxy"
+    t0 = time.monotonic()
+    with pytest.raises(ViewerError, match="--spawn: no display"):
+        viz.TrialRecorder(make_result().config, spawn=True, connect=url, include_robot=False)
+    assert time.monotonic() - t0 < 3.0
+
+
+@pytest.mark.parametrize("url", ["localhost:9876", "http://127.0.0.1:9876/proxy", "rerun+http://:9876/proxy",
+                                 "rerun+http://127.0.0.1:99999/proxy", "rerun+http://127.0.0.1:9876/other", "",
+                                 "rerun+http://127.0.0.1:98 76/proxy"])
+def test_malformed_connect_url_is_rejected_before_any_trial(url):
+    parser = argparse.ArgumentParser()
+    viz.add_viewer_args(parser)
+    with pytest.raises(ParameterError, match="connect"):
+        viz.viewer_options(parser.parse_args(["--connect", url]))
 
 
 def test_connect_streams_to_a_listening_server(tmp_path, monkeypatch, recwarn):
@@ -551,24 +589,54 @@ def test_connect_streams_to_a_listening_server(tmp_path, monkeypatch, recwarn):
     assert list(tmp_path.iterdir()) == []  # streaming only: no file
 
 
-def test_default_blueprint_lays_out_the_views(recorded, tmp_path):
-    def views(path: Path) -> dict[str, tuple[str, str]]:
-        reader = RrdReader(path)
-        out = {}
-        for chunk in reader.stream(store=reader.blueprints()[0]):
-            b = chunk.to_record_batch()
-            if "ViewBlueprint:space_origin" in b.schema.names:
-                out[b.column("ViewBlueprint:space_origin").to_pylist()[0][0]] = (
-                    b.column("ViewBlueprint:class_identifier").to_pylist()[0][0])
-        return out
+def _views(path: Path) -> dict[str, list[str]]:
+    """view name -> [class, origin] of the file's blueprint."""
+    reader = RrdReader(path)
+    out = {}
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        b = chunk.to_record_batch()
+        if "ViewBlueprint:space_origin" in b.schema.names:
+            out[b.column("ViewBlueprint:display_name").to_pylist()[0][0]] = [
+                b.column("ViewBlueprint:class_identifier").to_pylist()[0][0],
+                b.column("ViewBlueprint:space_origin").to_pylist()[0][0]]
+    return out
 
+
+def test_default_blueprint_lays_out_the_views(recorded, tmp_path):
     _, path, _ = recorded
-    want = {"world": "3D", "world/camera/image": "2D", "section": "2D", "series/temperature": "TimeSeries",
-            "series/error": "TimeSeries", "series/focus": "TimeSeries", "series/spot_radius": "TimeSeries",
-            "series/intensity": "TimeSeries", "series/adaptive": "TimeSeries"}
-    assert views(path) == want
+    views = _views(path)
+    kinds = sorted((k, o) for k, o in views.values())
+    want = [("2D", "section"), ("2D", "world/camera/image"), ("3D", "world"), ("3D", "world"),
+            ("TextDocument", "notes/config"), ("TextDocument", "notes/legend")]
+    want += [("TimeSeries", f"series/{o}") for o in ("adaptive", "error", "focus", "frame_age", "intensity", "laplacian",
+                                                     "saturation", "spot_radius", "temperature")]
+    assert kinds == sorted(want)
+    assert any("close-up" in name for name in views)
     pi = viz.record_trial(make_result(controller="pi"), tmp_path / "pi.rrd", include_robot=False)
-    assert views(pi) == {k: v for k, v in want.items() if k != "series/adaptive"}
+    assert "series/adaptive" not in [o for _, o in _views(pi).values()]
+
+
+def test_every_entity_is_in_a_view(recorded):
+    """No data is left out of the default layout: each logged entity is under some view's origin."""
+    _, path, data = recorded
+    origins = {"/" + o for _, o in _views(path).values()}
+    for entity, _ in data:
+        assert any(entity == o or entity.startswith(o + "/") for o in origins), entity
+
+
+def test_series_come_first_and_chunks_are_few(recorded):
+    """A viewer reads front to back: every series chunk before any snapshot chunk, and the
+    snapshots compacted (at most two chunks per entity here, not one per log call)."""
+    result, path, _ = recorded
+    order = [(c.entity_path, c.is_static) for c in RrdReader(path).stream().to_chunks()]
+    last_series = max(i for i, (e, st) in enumerate(order) if e.startswith("/series/") and not st)
+    first_snapshot = min(i for i, (e, st) in enumerate(order) if not st and not e.startswith("/series/"))
+    assert last_series < first_snapshot
+    per_entity = defaultdict(int)
+    for e, st in order:
+        if not st:
+            per_entity[e] += 1
+    assert max(per_entity.values()) <= 2 and sum(per_entity.values()) < len(per_entity) + 3, per_entity
 
 
 # ---------------------------------------------------------------------------------------------- region trials
