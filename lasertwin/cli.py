@@ -31,7 +31,7 @@ import sys
 import threading
 import time
 import traceback
-from typing import Any, Callable, Iterator
+from typing import Any, Iterator
 
 from . import _validate as check
 from ._io import check_output_dir

@@ -109,7 +109,7 @@ def test_the_catalogue_is_large_enough():
 )
 def test_cli_reports_bad_values_naming_the_flag(argv, name, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert main(argv) == 2
+    assert main(argv) == 3  # an input error (docs/cli.md); 2 is argparse's usage error
     err = capsys.readouterr().err
     assert name in err and "allowed" in err
     assert not list(tmp_path.iterdir())  # nothing half-written

@@ -78,7 +78,7 @@ from __future__ import annotations
 from .backends import BACKENDS
 from .benchmark import run_benchmark
 from .command import add_sweep_arguments, run_sweep_from_args
-from .plan import SweepTrial, find_trial, plan_sweep, plan_trial
+from .plan import SweepTrial, check_plan, find_trial, iter_plan, plan_sweep, plan_trial
 from .report import format_summary, plot_sweep, summarise_sweep
 from .run import SweepOutcome, rerun_trial, run_sweep
 from .spec import DISTRIBUTIONS, Distribution, SweepSpec, load_sweep, parse_sweep
@@ -96,6 +96,8 @@ __all__ = [
     "load_sweep",
     "parse_sweep",
     "plan_sweep",
+    "iter_plan",
+    "check_plan",
     "plan_trial",
     "find_trial",
     "run_sweep",
