@@ -19,10 +19,14 @@ BENCHMARKS: dict[str, str] = {
     "optics": "lasertwin.benchmarks.optics:run_benchmark",
     "robot": "lasertwin.benchmarks.robot:run_benchmark",
     "camera": "lasertwin.benchmarks.camera:run_benchmark",
-    "viz": "lasertwin.viz:run_benchmark",
+    "viz": "lasertwin.viz.benchmark:run_benchmark",
     "faults": "lasertwin.benchmarks.faults:run_benchmark",
-    "sweep": "lasertwin.sweep:run_benchmark",
-    "roi": "lasertwin.roi:run_benchmark",
+    "sweep": "lasertwin.sweep.benchmark:run_benchmark",
+    "roi": "lasertwin.region.cli:run_benchmark",
+    "grid": "lasertwin.gridcheck:run_benchmark",
+    "fast": "lasertwin.fast_bench:run_benchmark",
+    "arm": "lasertwin.kinematic_arm:run_benchmark",
+    "gym": "lasertwin.envs.benchmark:run_benchmark",
 }
 
 
