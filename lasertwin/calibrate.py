@@ -47,7 +47,7 @@ from .exceptions import LaserTwinError, ParameterError
 __all__ = [
     "PAPER_RMSE_K", "TARGETS", "Posterior", "run_abc", "weighted_quantile", "log_statistics", "series_statistics",
     "CalibrationSpec", "CalibrationOutcome", "TwinModel", "observed_statistics", "run_calibration", "plot_marginals",
-    "parse_calibration", "add_calibrate_arguments", "run_calibrate_from_args",
+    "predictive_summary", "parse_calibration", "add_calibrate_arguments", "run_calibrate_from_args",
 ]
 
 #: The paper's per-tissue RMSE (mean, SD) over 5 trials, in [K] (Pacheco et al., Table/Fig. 3).
@@ -246,7 +246,8 @@ class CalibrationSpec:
         bins: time windows of the log statistics.
         trials: specimens per tissue in one model run of the summary target (the paper: 5).
         population, generations, min_epsilon: ABC-SMC size and stop.
-        predict_tissues, predict_draws: the posterior-predictive study (default: the target tissues).
+        predict_tissues, predict_draws: the posterior-predictive study (default: the target tissues;
+            0 draws: none).
     """
 
     name: str = "calibration"
@@ -285,10 +286,11 @@ class CalibrationSpec:
             raise ParameterError("[calibrate] unknowns", self.unknowns, "no per-tissue unknown when calibrating on several tissues")
         if self.target == "logs" and not self.logs:
             raise ParameterError("[target] files", self.logs, "one or more trial-log files for kind = 'logs'")
-        for name in ("bins", "trials", "population", "generations", "workers", "predict_draws"):
+        for name, least in (("bins", 1), ("trials", 2), ("population", 1), ("generations", 1), ("workers", 1),
+                            ("predict_draws", 0)):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < (2 if name == "trials" else 1):
-                raise ParameterError(name, v, f"an integer >= {2 if name == 'trials' else 1}")
+            if isinstance(v, bool) or not isinstance(v, int) or v < least:
+                raise ParameterError(name, v, f"an integer >= {least}")
         check.non_negative("min_epsilon", self.min_epsilon)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ParameterError("[calibrate] seed", self.seed, "an integer >= 0")
@@ -463,7 +465,7 @@ def run_calibration(spec: CalibrationSpec, out_dir: str | os.PathLike, progress:
     summary = _write_posterior(spec, post, model, out)
     predictive = _predictive(spec, post, model, out, progress, backend)
     n_pred = len(predictive) * spec.trials
-    write_json(out / "result.json", {"posterior": summary, "predictive": _predictive_summary(spec, predictive),
+    write_json(out / "result.json", {"posterior": summary, "predictive": predictive_summary(spec, predictive),
                                      "observed": observed, "generations": post.generations,
                                      "simulations": post.simulations, "simulated_trials_abc": post.simulations * per_run,
                                      "simulated_trials_predictive": n_pred, "epsilon": post.epsilon})
@@ -550,6 +552,8 @@ def _predictive(spec: CalibrationSpec, post: Posterior, model: TwinModel, out: P
     from .sweep.backends import RUNNERS, choose_backend
 
     tissues = spec.predict_tissues or spec.tissues
+    if spec.predict_draws == 0:
+        return []
     rng = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(7,)))
     draws = post.resample(spec.predict_draws, rng)
     trials, meta = [], {}
@@ -578,11 +582,13 @@ def _predictive(spec: CalibrationSpec, post: Posterior, model: TwinModel, out: P
         rows.append({"draw": i, "tissue": tissue, **values, "rmse_mean_k": float(np.nanmean(r)),
                      "rmse_sd_k": float(np.nanstd(r, ddof=1)), "failed": int(np.isnan(r).sum())})
     _rows_csv(out / "predictive.csv", rows)
-    _rows_csv(out / "predictive_summary.csv", _predictive_summary(spec, rows))
+    _rows_csv(out / "predictive_summary.csv", predictive_summary(spec, rows))
     return rows
 
 
-def _predictive_summary(spec: CalibrationSpec, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def predictive_summary(spec: CalibrationSpec, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per tissue: the predicted mean RMSE (mean over draws of each draw's study mean), its 90 %
+    predictive interval (5-95 % quantiles over draws), the mean predicted SD, beside the paper."""
     out = []
     for tissue in dict.fromkeys(r["tissue"] for r in rows):
         m = np.array([r["rmse_mean_k"] for r in rows if r["tissue"] == tissue])
@@ -688,7 +694,7 @@ def run_calibrate_from_args(args: Any) -> int:
     for r in res.summary:
         print(f"  {r['unknown']:<20} median {r['median']:.4g} {r['unit']}, 90 % CI [{r['q05']:.4g}, {r['q95']:.4g}] "
               f"(prior [{r['prior_low']:.4g}, {r['prior_high']:.4g}]; CI / prior width {r['width_vs_prior']:.2f})")
-    for r in _predictive_summary(spec, res.predictive):
+    for r in predictive_summary(spec, res.predictive):
         print(f"  {r['tissue']:<8} predicted mean RMSE {r['predicted_rmse_mean_k']:.2f} K, 90 % PI "
               f"[{r['pi90_low_k']:.2f}, {r['pi90_high_k']:.2f}]; paper {r['paper_rmse_mean_k']:.2f} K")
     print(f"{res.simulated_trials} simulated trials in {res.wall_time_s:.1f} s; wrote {out}/posterior.csv, "
