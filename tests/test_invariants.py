@@ -1,0 +1,274 @@
+"""Loop-level invariants of the closed loop, each checked on short trials (a few simulated seconds).
+
+The module tests prove each part against closed forms; these prove that the loop joins them as
+designed, with every expected figure computed from the configuration and the physics, never from
+the part under test:
+
+* energy: what the solver absorbs equals the time integral of the power the beam transmits into
+  the tissue, P (1 - R), times the Beer-Lambert fraction absorbed within the block's depth,
+  1 - exp(-mu_a D) (the spot is a few mm wide on an 80 mm block: the power outside the top face is
+  exp(-2 (40 mm / w)^2), nothing);
+* frame age: the frame used at a tick was exposed the camera's latency earlier, rounded up to
+  the frame period (the loop resolves time to one frame period);
+* the arm follows the controller: the measured d_f at the end of each tick is the time-optimal
+  trapezoid (the robot's speed and acceleration limits) driven by the logged commands, within
+  the servo's tracking error, with an identified lag under half a frame period;
+* the footprint centre stays within the robot's lateral hold of the target;
+* the interlock trips no later than its rule allows (the reading, extrapolated over its
+  horizon, passing the limit), and no light reaches the tissue after it trips.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from lasertwin.faults import FaultConfig
+from lasertwin.optics import WATER_REFRACTIVE_INDEX, normal_reflectance
+from lasertwin.robot import PandaTwin
+from lasertwin.safety import SafetyConfig
+from lasertwin.tissue import get_tissue
+from lasertwin.twin import Profile, Trial, TrialConfig
+
+#: a 2 s ramp to 50 degC and a 1 s hold: 300 frames
+SHORT = Profile(target_c=50.0, ramp_s=2.0, hold_s=1.0)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return PandaTwin()
+
+
+def _run(cfg: TrialConfig, robot: PandaTwin):
+    """(result, the solver's energy ledger as a dict) of one trial."""
+    trial = Trial(cfg, robot)
+    result = trial.run()
+    energy = getattr(result, "energy", None)
+    if energy is None:  # before TrialResult carried the ledger
+        led = trial.solver.energy
+        energy = {"absorbed_j": led.absorbed_j, "stored_j": led.stored_j, "lost_j": dict(led.lost_j)}
+    elif not isinstance(energy, dict):
+        energy = {"absorbed_j": energy.absorbed_j, "stored_j": energy.stored_j, "lost_j": dict(energy.lost_j)}
+    return result, energy
+
+
+@pytest.fixture(scope="module")
+def nominal(robot):
+    return _run(TrialConfig(specimen=get_tissue("gelatin"), profile=SHORT, seed=3), robot)
+
+
+def _transmitted_w(cfg: TrialConfig) -> float:
+    """P (1 - R) at normal incidence: the arm holds the fibre vertical (tilt < 0.1 deg, test_robot),
+    which moves the Fresnel reflectance by O(theta^2) ~ 3e-6 of R, below 1e-7 of the power."""
+    return cfg.beam.power_w * (1.0 - normal_reflectance(WATER_REFRACTIVE_INDEX))
+
+
+def _absorbed_fraction(cfg: TrialConfig, depth_m: float = 0.02) -> float:
+    """Beer-Lambert: the share of the transmitted power absorbed within the block's depth [1]."""
+    return -math.expm1(-cfg.specimen.absorption_per_m * depth_m)
+
+
+# ----------------------------------------------------------------------------------- energy
+def test_absorbed_energy_is_the_transmitted_power_integrated(nominal):
+    result, energy = nominal
+    cfg = result.config
+    duration = len(result.series["time_s"]) * 0.01
+    expected = _transmitted_w(cfg) * _absorbed_fraction(cfg) * duration
+    assert math.isclose(energy["absorbed_j"], expected, rel_tol=1e-7)
+    # and the solver's balance closes, the top face losing heat (never gaining it) while it is hot
+    assert energy["lost_j"]["top"] > 0.0
+    lost = sum(energy["lost_j"].values())
+    assert math.isclose(energy["stored_j"], energy["absorbed_j"] - lost, rel_tol=1e-9)
+
+
+def test_absorbed_energy_follows_beer_lambert_and_power_drift(robot):
+    # a weak absorber (mu_a D = 1: 63 % absorbed) under a +1 %/s power drift: the solver integrates
+    # the trapezoid of P(t) = P0 (1 + r t) over each tick, so the sum is P0 (T + r T^2 / 2) exactly
+    weak = get_tissue("gelatin").with_(absorption_per_m=50.0)
+    drift = 0.01
+    cfg = TrialConfig(specimen=weak, profile=SHORT, faults=FaultConfig(power_drift_per_s=drift))
+    result, energy = _run(cfg, robot)
+    assert result.status == "ok"
+    T = len(result.series["time_s"]) * 0.01
+    expected = _transmitted_w(cfg) * (1.0 - math.exp(-1.0)) * (T + 0.5 * drift * T * T)
+    assert math.isclose(energy["absorbed_j"], expected, rel_tol=1e-7)
+
+
+def test_delivered_peak_is_the_beams_at_the_measured_distance(nominal):
+    result, _ = nominal
+    s, beam = result.series, result.config.beam
+    w = beam.waist_m * np.sqrt(1.0 + (s["d_f_actual_m"] / beam.rayleigh_range_m) ** 2)  # fibre: waist at the tip
+    np.testing.assert_allclose(s["spot_radius_m"], w, rtol=1e-9)
+    peak = 2.0 * _transmitted_w(result.config) / (np.pi * w**2)
+    np.testing.assert_allclose(s["i_delivered_w_per_m2"], peak, rtol=1e-7)
+
+
+# -------------------------------------------------------------------------------- frame age
+def test_frame_age_is_the_configured_latency(nominal):
+    result, _ = nominal
+    s, cam = result.series, result.config.camera
+    dt = 0.01  # 100 fps
+    expected = math.ceil(cam.latency_s / dt - 1e-9) * dt  # 15 ms -> the frame of 20 ms ago
+    age = s["frame_age_s"]
+    used = np.isfinite(age)
+    assert used.sum() >= len(age) - 3 - 5  # the first ticks have no frame yet; 1e-3 drops
+    np.testing.assert_allclose(age[used], expected, atol=1e-12)
+    assert np.all(np.isnan(s["t_measured_c"][~used])) and np.all(np.isfinite(s["t_measured_c"][used]))
+    # the reference a frame is judged against is r at that frame's exposure
+    r = result.config.profile.reference_c(s["time_s"][used] - expected, result.config.specimen.initial_temperature_c)
+    np.testing.assert_allclose(s["reference_measured_c"][used], r, rtol=1e-12)
+
+
+def test_frame_age_follows_a_longer_latency(robot):
+    cfg = TrialConfig(profile=Profile(target_c=50.0, ramp_s=1.0, hold_s=0.5), camera=replace(TrialConfig().camera, latency_s=0.031))
+    result, _ = _run(cfg, robot)
+    age = result.series["frame_age_s"]
+    np.testing.assert_allclose(age[np.isfinite(age)], 0.04, atol=1e-12)
+    assert np.isnan(age[:4]).all()  # nothing has arrived before the first frame's 40 ms
+
+
+# ------------------------------------------------------------------------- the arm follows
+def _trapezoid_step(e: float, u: float, a: float, vmax: float, tau: float) -> tuple[float, float]:
+    """The robot's documented d_f reference law over one period ``tau``: the time-optimal move over
+    ``e`` >= 0 from speed ``u`` (toward the goal) with |v| <= vmax, |acc| <= a, replanned each
+    period; braking at ``a`` when the goal cannot be met without overshoot."""
+    if u < 0.0 or u * u > 2.0 * a * e + 1e-15:
+        if u > 0.0:
+            t_stop = u / a
+            return (u * u / (2 * a), 0.0) if tau >= t_stop else (u * tau - 0.5 * a * tau**2, u - a * tau)
+        u_new = min(u + a * tau, vmax)
+        return 0.5 * (u + u_new) * tau, u_new
+    v_peak = min(vmax, math.sqrt(a * e + 0.5 * u * u))
+    t1 = max(v_peak - u, 0.0) / a
+    d1 = 0.5 * (u + v_peak) * t1
+    t2 = max(e - d1 - v_peak**2 / (2 * a), 0.0) / v_peak if v_peak > 0.0 else 0.0
+    if tau <= t1:
+        return u * tau + 0.5 * a * tau**2, u + a * tau
+    if tau <= t1 + t2:
+        return d1 + v_peak * (tau - t1), v_peak
+    if tau < t1 + t2 + v_peak / a:
+        s = tau - t1 - t2
+        return d1 + v_peak * t2 + v_peak * s - 0.5 * a * s * s, v_peak - a * s
+    return e, 0.0
+
+
+def _reference_from_commands(commands: np.ndarray, x0: float, a: float, vmax: float, dt: float) -> np.ndarray:
+    """x at the end of each tick of the reference driven by ``commands`` (one per tick)."""
+    x, v, out = x0, 0.0, np.empty(len(commands))
+    for k, target in enumerate(commands.tolist()):
+        e = target - x
+        sign = 1.0 if e >= 0.0 else -1.0
+        d, u = _trapezoid_step(abs(e), sign * v, a, vmax, dt)
+        x, v = x + sign * d, sign * u
+        out[k] = x
+    return out
+
+
+def test_actual_d_f_follows_the_command_within_the_servo_lag(nominal, robot):
+    result, _ = nominal
+    s, rc = result.series, robot.config
+    dt = 0.01
+    cmd, act = s["d_f_command_m"], s["d_f_actual_m"]
+    # the fibre was pre-positioned at rest on the first command before the laser opened
+    assert abs(act[0] - cmd[0]) < 1e-3
+    ref = _reference_from_commands(cmd, cmd[0], rc.max_accel_m_per_s2, rc.max_speed_m_per_s, dt)
+    # identify the servo's lag behind the reference: the delay that best explains the measured d_f
+    t_end = dt * np.arange(1, len(ref) + 1)
+    t_ref = np.concatenate([[0.0], t_end])
+    x_ref = np.concatenate([[cmd[0]], ref])
+    lags = np.arange(-0.01, 0.0201, 0.0005)
+    rms = [np.sqrt(np.mean((act - np.interp(t_end - lag, t_ref, x_ref)) ** 2)) for lag in lags]
+    lag = float(lags[int(np.argmin(rms))])
+    # the servos (20 Hz, critically damped, with feed-forward of the reference motion) hold the
+    # arm on the reference at the end of each period: the lag is well under half a frame period
+    # (a command that reached the arm one tick late would show as a 10 ms lag)
+    assert abs(lag) <= 0.5 * dt, lag
+    err = act - np.interp(t_end - lag, t_ref, x_ref)
+    # within the lag, the arm is on the reference to 0.1 mm: 0.05 % of the ~0.2 m working d_f,
+    # 0.1 % of the delivered peak irradiance
+    assert np.max(np.abs(err)) <= 1e-4
+    # and the commands that moved it stayed within the robot's reach and limits
+    assert np.max(np.abs(np.diff(act))) <= rc.max_speed_m_per_s * dt * 1.05
+
+
+# --------------------------------------------------------------------------- on the target
+def test_footprint_centre_stays_on_target(nominal):
+    result, _ = nominal
+    # the robot holds the beam over the target to 0.1 mm while it moves along the axis (test_robot:
+    # drift < 1e-4 m over a 0.30 m move at full speed), a tenth of the interlock's 1 mm limit
+    off = result.series["spot_offset_m"]
+    assert np.all(np.isfinite(off)) and off.max() <= 1e-4
+    assert result.config.safety.max_spot_offset_m >= 10 * off.max()
+
+
+# -------------------------------------------------------------------------------- interlock
+def _trip_row(result) -> int:
+    assert result.status == "interlock" and result.interlock is not None
+    return int(round(result.interlock["time_s"] / 0.01))
+
+
+def _assert_dark_after_trip(result, energy) -> None:
+    s = result.series
+    k = _trip_row(result)
+    assert np.all(s["laser_on"][:k] == 1.0) and np.all(s["laser_on"][k:] == 0.0)
+    assert np.all(s["i_delivered_w_per_m2"][k:] == 0.0)
+    # energy: the tick of the trip carries half a tick of light (the trapezoid from open to shut)
+    on = np.concatenate([[1.0], s["laser_on"]])
+    expected = _transmitted_w(result.config) * _absorbed_fraction(result.config) * 0.01 * float(np.sum(0.5 * (on[:-1] + on[1:])))
+    assert math.isclose(energy["absorbed_j"], expected, rel_tol=1e-7)
+    # and the fibre is retracted to the far end of the range
+    assert s["d_f_command_m"][-1] == pytest.approx(max(s["d_f_command_m"]))
+
+
+def test_interlock_trips_on_the_first_frame_of_an_over_temperature_bias(robot):
+    # a +40 K calibration bias from t = 1 s makes the reading ~65 degC > 60: the first biased frame
+    # (exposed at 1.00 s) reaches the loop one frame age later, and the interlock must trip then
+    start = 1.0
+    cfg = TrialConfig(profile=Profile(target_c=50.0, ramp_s=2.0, hold_s=0.5),
+                      faults=FaultConfig(bias_k=40.0, bias_start_s=start))
+    result, energy = _run(cfg, robot)
+    age = math.ceil(cfg.camera.latency_s / 0.01 - 1e-9) * 0.01
+    assert result.interlock["reason"] == "over temperature"
+    assert result.interlock["time_s"] == pytest.approx(start + age, abs=1e-9)
+    assert result.interlock["value"] > cfg.safety.max_temperature_c
+    _assert_dark_after_trip(result, energy)
+
+
+def test_interlock_trips_no_later_than_its_horizon_allows(robot):
+    # limit 40 degC under a 14.5 K/s ramp to 50: the interlock must trip on the first fresh reading
+    # whose extrapolation over the horizon (rate over the last 3 frame intervals) passes 40 degC,
+    # which is before the reading itself passes it
+    safety = SafetyConfig(max_temperature_c=40.0)
+    cfg = TrialConfig(profile=SHORT, safety=safety)
+    result, energy = _run(cfg, robot)
+    s = result.series
+    k_trip = _trip_row(result)
+    assert result.interlock["reason"] == "over temperature"
+    rows = np.nonzero(np.isfinite(s["t_measured_c"]))[0]
+    y, t = s["t_measured_c"][rows], s["time_s"][rows]
+    first = None
+    for j in range(len(rows)):
+        rate = max(0.0, (y[j] - y[j - 3]) / (t[j] - t[j - 3])) if j >= 3 else 0.0
+        if y[j] + rate * safety.prediction_horizon_s > safety.max_temperature_c:
+            first = int(rows[j])
+            break
+    assert first is not None and k_trip == first
+    assert s["t_measured_c"][k_trip] <= safety.max_temperature_c  # the horizon bought time: the reading was not over yet
+    assert s["t_true_c"][k_trip] < safety.max_temperature_c + 1.0
+    _assert_dark_after_trip(result, energy)
+
+
+def test_interlock_trips_when_a_push_moves_the_spot_off_target(robot):
+    cfg = TrialConfig(profile=Profile(target_c=50.0, ramp_s=1.5, hold_s=0.5),
+                      faults=FaultConfig(push_start_s=1.0, push_s=0.3, push_force_n=(30.0, 0.0, 0.0)))
+    result, energy = _run(cfg, robot)
+    s = result.series
+    k = _trip_row(result)
+    assert result.interlock["reason"] == "spot off target"
+    limit = cfg.safety.max_spot_offset_m
+    assert k == int(np.argmax(s["spot_offset_m"] > limit))  # the first tick past the limit
+    assert s["time_s"][k] >= 1.0
+    _assert_dark_after_trip(result, energy)

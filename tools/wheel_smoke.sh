@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Wheel smoke test (issue 12/19): build the project's wheel, install it (not editable) into a fresh
+# venv, and run a short trial and `lasertwin run --nominal` from an empty temporary folder, so that
+# nothing can come from the source tree (models/ must ship inside the wheel).
+#
+#   tools/wheel_smoke.sh            # uses python3 on PATH; PYTHON=... to choose another
+#
+# Exit status: 0 when the installed wheel runs; non-zero (with the failing step) otherwise.
+set -euo pipefail
+repo="$(cd "$(dirname "$0")/.." && pwd)"
+python="${PYTHON:-python3}"
+work="$(mktemp -d "${TMPDIR:-/tmp}/lasertwin-wheel.XXXXXX")"
+trap 'rm -rf "$work"' EXIT
+
+echo "== wheel smoke: build"
+"$python" -m pip wheel --quiet --no-deps --wheel-dir "$work/dist" "$repo"
+wheel="$(ls "$work"/dist/lasertwin-*.whl)"
+echo "built $(basename "$wheel")"
+if ! "$python" -m zipfile -l "$wheel" | grep -q 'fibre_holder.xml'; then
+    echo "FAIL: the wheel does not contain models/panda_laser/fibre_holder.xml" >&2
+    exit 1
+fi
+
+echo "== wheel smoke: install into a fresh venv"
+"$python" -m venv "$work/venv"
+"$work/venv/bin/python" -m pip install --quiet "$wheel"
+
+echo "== wheel smoke: run from an empty folder"
+mkdir "$work/elsewhere"
+cd "$work/elsewhere"
+"$work/venv/bin/python" - <<'PY'
+import lasertwin
+assert "site-packages" in lasertwin.__file__, f"lasertwin imported from {lasertwin.__file__}, not the installed wheel"
+from lasertwin.twin import Profile, TrialConfig, run_trial
+result = run_trial(TrialConfig(profile=Profile(ramp_s=1.0, hold_s=1.0)))
+assert result.status == "ok" and len(result.series["time_s"]) == 200, result.status
+print(f"short trial from the wheel: RMSE {result.metrics['rmse_measured_k']:.2f} K, status {result.status}")
+PY
+MPLBACKEND=Agg "$work/venv/bin/lasertwin" run --tissue gelatin --nominal
+echo "wheel smoke: OK"
