@@ -53,6 +53,8 @@ FIDELITIES = ("full", "fast")
 #: [degC] The model has no boiling, ablation or charring: past water's boiling point its numbers
 #: no longer describe tissue, so a trial that reaches it anywhere on the surface is ended.
 VALIDITY_LIMIT_C = 100.0
+#: [px] Side of the camera pictures' square around the aim point (~24 mm: a 10 mm disc and its margins fit).
+PICTURE_SIZE_PX = 96
 
 
 @dataclass(frozen=True)
@@ -405,18 +407,21 @@ class Bench:
         )
 
     def picture_frame(self, time_s: float, surface_c: np.ndarray) -> Any:
-        """A full camera frame of ``surface_c`` at ``time_s``, for pictures, from a second camera
-        with its own noise stream (``[seed, 1]``): taking pictures never changes what the
-        controller sees, and frames rendered later from a trial's stored surfaces, in the same
-        order, are the frames a live recorder would have got.  float32 (1 mK is plenty)."""
+        """A camera frame of ``surface_c`` at ``time_s`` for pictures: the :data:`PICTURE_SIZE_PX`
+        square of the window around the aim point (what matters, and a fraction of a full
+        window's cost), from a second camera with its own noise stream (``[seed, 1]``): taking
+        pictures never changes what the controller sees, and frames rendered later from a trial's
+        stored surfaces, in the same order, are the frames a live recorder would have got.
+        float32 (1 mK is plenty)."""
         if self._snapshot_camera is None:
             g = self.solver.grid
             c = self.camera
+            size = min(PICTURE_SIZE_PX, c.mode.height_px)
             self._snapshot_camera = ThermalCamera(
-                c.config, c.position_m, c.rotation, self.plane, g.x_centres_m, g.y_centres_m,
-                np.random.default_rng([self.config.seed, 1]), emissivity_true=c.emissivity_true,
+                replace(c.config, roi_size_px=size), c.position_m, c.rotation, self.plane, g.x_centres_m,
+                g.y_centres_m, np.random.default_rng([self.config.seed, 1]), emissivity_true=c.emissivity_true,
             )
-        frame = self._snapshot_camera.expose(time_s, surface_c, full=True)
+        frame = self._snapshot_camera.expose(time_s, surface_c, spot_xy_m=self.aim_xy_m)
         if frame is not None:
             frame = replace(frame, image_c=frame.image_c.astype(np.float32))
         return frame
