@@ -77,7 +77,7 @@ __all__ = [
 BUILTIN_CONTROLLERS = ("adaptive", "pi", "fixed")
 #: Methods a plug-in class must have (lasertwin.control.Controller).
 REQUIRED_METHODS = ("update", "reset", "state")
-_SPEC_HELP = "adaptive, pi, fixed, path/to/file.py:ClassName or package.module:ClassName"
+_SPEC_HELP = "'adaptive', 'pi', 'fixed', 'path/to/file.py:ClassName' or 'package.module:ClassName'"
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _MODULE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
 
@@ -102,6 +102,12 @@ class ControllerSpec:
         object.__setattr__(self, "params", normalise_params(self.params))
         if self.sha256 is not None and not re.fullmatch(r"[0-9a-f]{64}", str(self.sha256)):
             raise ParameterError("controller_sha256", self.sha256, "None or 64 lower-case hex digits")
+
+    @classmethod
+    def of(cls, controller: Any, params: Any = (), sha256: str | None = None) -> "ControllerSpec":
+        """The spec of a spec string or of a controller class (:func:`spec_of`), with its
+        parameters normalised; validates the syntax only (nothing is imported)."""
+        return cls(spec_of(controller) if inspect.isclass(controller) else controller, params, sha256)
 
     @property
     def kind(self) -> str:

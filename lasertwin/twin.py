@@ -14,17 +14,15 @@ from typing import Any, Callable
 import numpy as np
 
 from . import _validate as check
+from . import plugins
 from .bench import FIDELITIES, VALIDITY_LIMIT_C, BenchConfig, Snapshot
 from .fidelity import make_bench
 from .bioheat import Boundary, Grid
 from .camera import CameraConfig
 from .control import (
     AdaptiveConfig,
-    AdaptiveController,
     Controller,
-    FixedIntensityController,
     PIConfig,
-    PIController,
 )
 from .exceptions import ParameterError
 from .faults import FaultConfig
@@ -63,7 +61,12 @@ class TrialConfig:
 
     Attributes:
         specimen: the tissue block's properties (one draw of :func:`lasertwin.tissue.sample_specimen`).
-        controller: "adaptive", "pi" or "fixed".
+        controller: "adaptive", "pi", "fixed", or a plug-in "path/to/file.py:Class" or
+            "package.module:Class" (lasertwin.plugins; a class given here becomes its spec).
+        controller_params: the controller's parameters, sorted (key, value) pairs (built-ins:
+            overrides of their config's fields; plug-ins: keywords of the class).
+        controller_sha256: the plug-in's source-file SHA-256 when it was resolved (the study
+            fills it in); a trial refuses to run a file whose hash differs.
         faults: faults injected into this trial (lasertwin.faults; default none).
         safety: the interlock's limits (lasertwin.safety; default on at 60 degC).
         seed: seeds the camera's noise, bias and drops, and the faults' own stream.
@@ -76,6 +79,8 @@ class TrialConfig:
 
     specimen: Tissue = field(default_factory=lambda: get_tissue("gelatin"))
     controller: str = "adaptive"
+    controller_params: tuple[tuple[str, Any], ...] = ()
+    controller_sha256: str | None = None
     profile: Profile = Profile()
     adaptive: AdaptiveConfig = AdaptiveConfig()
     pi: PIConfig = PIConfig()
@@ -91,7 +96,9 @@ class TrialConfig:
     fidelity: str = "full"
 
     def __post_init__(self) -> None:
-        check.choice("controller", self.controller, CONTROLLERS)
+        ctrl = plugins.ControllerSpec.of(self.controller, self.controller_params, self.controller_sha256)
+        object.__setattr__(self, "controller", ctrl.spec)
+        object.__setattr__(self, "controller_params", ctrl.params)
         if not isinstance(self.specimen, Tissue):
             raise ParameterError("specimen", self.specimen, "a lasertwin.tissue.Tissue")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
@@ -111,11 +118,10 @@ class TrialConfig:
         return SpotTask(self.profile, self.specimen.initial_temperature_c, self.safety.max_temperature_c)
 
     def make_controller(self) -> Controller:
-        if self.controller == "adaptive":
-            return AdaptiveController(self.adaptive)
-        if self.controller == "pi":
-            return PIController(self.pi)
-        return FixedIntensityController(self.fixed_intensity_w_per_m2)
+        """A new controller (lasertwin.plugins.build; ControllerLoadError if a plug-in cannot be
+        loaded or its file changed since ``controller_sha256`` was recorded)."""
+        return plugins.build(self.controller, self.controller_params, self.controller_sha256, adaptive=self.adaptive,
+                             pi=self.pi, fixed_intensity_w_per_m2=self.fixed_intensity_w_per_m2)
 
 
 @dataclass
