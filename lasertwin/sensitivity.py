@@ -178,9 +178,11 @@ class SensitivitySpec:
 
     @property
     def fingerprint(self) -> str:
-        """Hash of everything that decides the trials (not the name nor the analysis settings)."""
+        """Hash of everything that decides each tissue's trials (not the name, the analysis settings
+        or the list of tissues: each tissue's design depends on its own name only, so tissues can be
+        added to a finished study's folder and only theirs run)."""
         d = self.to_dict()
-        for k in ("name", "bootstrap", "confidence", "outputs", "spot_check"):
+        for k in ("name", "bootstrap", "confidence", "outputs", "spot_check", "tissues"):
             d.pop(k)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
