@@ -174,9 +174,22 @@ def test_energy_balance_over_1000_steps(boundary: Boundary) -> None:
     assert led.stored_j == pytest.approx(solver.stored_energy_j, rel=1e-12)
     if boundary.top.kind == "insulated":
         assert all(v == 0.0 for v in led.lost_j.values())
+    elif boundary.ambient_c is None:
+        # ambient = initial temperature: the block only warms (maximum principle), so the top face
+        # loses heat, and less than was absorbed (stored >= 0); it crosses, so the balance is not
+        # trivially "stored = absorbed"
+        assert 1e-2 * led.absorbed_j < led.lost_j["top"] < led.absorbed_j
     else:
-        # heat does cross the faces, so the balance is not trivially "stored = absorbed"
-        assert abs(led.lost_j["top"]) > 1e-2 * led.absorbed_j
+        # air 5 K warmer than the block: the top face gains heat from it overall (a negative loss),
+        # but less than a surface held at the initial temperature would, h A (T_amb - T_0) t
+        from lasertwin.bioheat import STEFAN_BOLTZMANN_W_PER_M2_K4
+
+        t_amb = boundary.ambient_c
+        h = boundary.top.h_w_per_m2_k + 4 * GELATIN.emissivity * STEFAN_BOLTZMANN_W_PER_M2_K4 * (t_amb + 273.15) ** 3
+        area = float(np.sum(grid.dx_m) * np.sum(grid.dy_m))
+        elapsed = sum(0.01 if k % 7 else 0.023 for k in range(len(radii)))
+        most = h * area * (t_amb - GELATIN.initial_temperature_c) * elapsed
+        assert -most < led.lost_j["top"] < -1e-2 * led.absorbed_j
 
 
 def test_top_loss_matches_direct_time_integral() -> None:
@@ -490,9 +503,7 @@ def test_matches_direct_matrix_exponential_of_assembled_fv_system() -> None:
 
 
 def test_accepts_the_optics_footprint() -> None:
-    optics = pytest.importorskip("lasertwin.optics")
-    if not hasattr(optics, "default_beam"):
-        pytest.skip("optics footprint not available")
+    from lasertwin import optics
     from lasertwin.layout import SPECIMEN_CENTRE_M
 
     fp = optics.default_beam().footprint(np.array(SPECIMEN_CENTRE_M) + [0.0, 0.0, 0.1], np.diag([1.0, -1.0, -1.0]))
