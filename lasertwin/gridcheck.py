@@ -40,7 +40,7 @@ from .optics import gaussian_cell_average, normal_reflectance
 from .tissue import Tissue, get_tissue
 
 __all__ = ["HeatingCase", "GridError", "spot_case", "region_case", "grid_error", "SPOT_CANDIDATE_GRID_KW", "RISE_FLOOR",
-           "run_benchmark"]
+           "report"]
 
 #: Errors are relative to the local rise, or to this fraction of the centre's rise where the
 #: local one is smaller (the first probe of every case is the centre).
@@ -48,7 +48,7 @@ RISE_FLOOR = 0.1
 #: Depths of the section's probes below the spot's centre [m].
 DEPTHS_M = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 3e-3)
 #: A finer graded grid for the spot task (the issue's reference: lateral growth 1.06, cells at
-#: most 1 mm, depth growth 1.15); :func:`run_benchmark` reports its figure beside the default's.
+#: most 1 mm, depth growth 1.15); :func:`report` (``lasertwin bench grid``) prints its figure beside the default's.
 SPOT_CANDIDATE_GRID_KW = dict(lateral_growth=1.06, max_lateral_cell_m=1e-3, depth_growth=1.15)
 
 
@@ -206,7 +206,7 @@ def _region_default_grid() -> Grid:
     return roi_grid(Region.disc())
 
 
-def run_benchmark(quick: bool = False) -> dict[str, Any]:
+def report(quick: bool = False) -> dict[str, Any]:
     """Each task's default grid: its estimated error where the task reads (and the finer spot
     grid's), two levels with p = 2 (a third level of the finer grid would hold 50 M modes).
     ``quick``: the spot radii 1.6 and 6 mm only."""

@@ -12,7 +12,7 @@ the way :class:`lasertwin.robot.PandaTwin` does, without MuJoCo:
 * within a period the reference is interpolated linearly to its end value (as the MuJoCo servos
   interpolate the joint targets), and the measured d_f follows it through a first-order lag
   tau (exact for the linear segment), the servo lag identified from the MuJoCo arm by
-  :func:`identify_servo_lag` (figure printed by :func:`run_benchmark`);
+  :func:`identify_servo_lag` (figure printed by ``lasertwin bench fast``);
 * poses: the tip is vertical over the target, the tissue plane and the camera pose are those of
   :mod:`lasertwin.layout` (the MuJoCo scene is built from it; a test checks they agree).
 
@@ -23,7 +23,6 @@ Lateral commands and pushes have no meaning for a surrogate without joints: they
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import replace
 from functools import lru_cache
 from typing import Any
@@ -35,8 +34,7 @@ from . import layout
 from .exceptions import ParameterError, UnreachableError
 from .robot import FocusCommand, RobotConfig, trapezoid_advance
 
-__all__ = ["SERVO_LAG_S", "DEFAULT_FOCUS_RANGE_M", "KinematicArm", "focus_range_m", "servo_lag_s", "identify_servo_lag",
-           "run_benchmark"]
+__all__ = ["SERVO_LAG_S", "DEFAULT_FOCUS_RANGE_M", "KinematicArm", "focus_range_m", "servo_lag_s", "identify_servo_lag"]
 
 #: [s] First-order lag of the MuJoCo arm's measured d_f behind its reference, identified by
 #: :func:`identify_servo_lag` for the default RobotConfig (20 Hz critically damped servos with
@@ -135,7 +133,7 @@ class KinematicArm:
 
     def command_focus_distance(self, d_f_m: float) -> FocusCommand:
         """As :meth:`lasertwin.robot.PandaTwin.command_focus_distance`."""
-        d = check.finite("d_f_m", d_f_m, "m")
+        d = d_f_m if type(d_f_m) is float and math.isfinite(d_f_m) else check.finite("d_f_m", d_f_m, "m")
         lo, hi = self.focus_range_m
         accepted = min(max(d, lo), hi)
         saturated = accepted != d
@@ -157,6 +155,12 @@ class KinematicArm:
 
     def step(self, duration_s: float) -> None:
         """Advance by ``duration_s`` (a multiple of the timestep) [s]."""
+        if duration_s == self._period and self._seg_left == 0 and type(duration_s) is float:  # a bench's tick
+            self._start_segment()
+            self._seg_left = 0
+            self._steps += self._seg_steps
+            self._d = self._follow(self._period)
+            return
         dur = check.non_negative("duration_s", duration_s, "s")
         dt = self.config.timestep_s
         n = int(round(dur / dt))
@@ -192,7 +196,8 @@ class KinematicArm:
             return x0 + (x1 - x0) * s / T
         k = (x1 - x0) / T
         xs = x0 + k * s
-        return xs - tau * k + (self._d_start - x0 + tau * k) * math.exp(-s / tau)
+        decay = self._decay if s == T else math.exp(-s / tau)
+        return xs - tau * k + (self._d_start - x0 + tau * k) * decay
 
     # -- measurements --------------------------------------------------------------------------
     def focus_distance_m(self) -> float:
@@ -271,24 +276,3 @@ def identify_servo_lag(config: RobotConfig = RobotConfig(), moves_m: tuple[float
         "mujoco_max_lag_m": float(np.abs(own).max()),
     }
 
-
-def run_benchmark(quick: bool = False) -> dict[str, Any]:
-    """The servo lag identified from the MuJoCo arm, and the surrogate's cost per 10 ms tick."""
-    ident = identify_servo_lag(hold_s=0.6 if quick else 1.5)
-    arm = KinematicArm()
-    n = 2000 if quick else 20000
-    rng = np.random.default_rng(0)
-    cmds = 0.3 + 0.002 * rng.standard_normal(n)
-    t0 = time.process_time()
-    for d in cmds:
-        arm.command_focus_distance(float(d))
-        arm.step(0.01)
-    us = (time.process_time() - t0) / n * 1e6
-    print("kinematic arm (fast fidelity level)")
-    print(f"  servo lag identified from the MuJoCo arm: {ident['lag_s'] * 1e3:.3f} ms "
-          f"(constant in use: {SERVO_LAG_S * 1e3:.3f} ms)")
-    print(f"  surrogate vs MuJoCo d_f: {ident['rms_error_m'] * 1e6:.1f} um RMS, {ident['max_error_m'] * 1e6:.1f} um max "
-          f"(MuJoCo's own lag behind its reference: {ident['mujoco_rms_lag_m'] * 1e6:.1f} um RMS, "
-          f"{ident['mujoco_max_lag_m'] * 1e6:.1f} um max)")
-    print(f"  {us:.2f} us CPU per 10 ms tick (command + step)")
-    return {**ident, "servo_lag_constant_s": SERVO_LAG_S, "us_per_tick": us}
