@@ -43,10 +43,11 @@ import numpy as np
 
 from . import __version__
 from . import _validate as check
+from . import plugins
 from ._io import check_output_dir, write_csv, write_json
 from .exceptions import OutputError, ParameterError
 from .tissue import TISSUE_NAMES, sample_specimen
-from .twin import CONTROLLERS, Trial, TrialConfig, TrialResult, run_trial
+from .twin import Trial, TrialConfig, TrialResult, run_trial
 
 __all__ = ["PAPER_RMSE_K", "RECORD_MODES", "StudyConfig", "StudyOutcome", "rerun_trial", "run_recorded", "record_from_snapshots", "trial_metadata", "TrialSpec", "plan_trials", "run_study", "format_table", "median_trial"]
 
@@ -63,7 +64,11 @@ class StudyConfig:
     Attributes:
         tissues: tissue names (subset of TISSUE_NAMES).
         trials: specimens per tissue.
-        controller: "adaptive", "pi" or "fixed".
+        controller: "adaptive", "pi", "fixed" or a plug-in spec ("path/to/file.py:Class",
+            "package.module:Class"; lasertwin.plugins), or a controller class.
+        controller_params: its parameters ((key, value) pairs or a dict; lasertwin.plugins).  The
+            controller is loaded and checked once, before any trial starts, and every trial
+            records its source file's SHA-256.
         seed: the study's seed; trial (tissue i, k) uses SeedSequence(seed).spawn(...)[i][k].
         template: every other trial setting (profile, beam, camera, gains, ...).
     """
@@ -71,6 +76,7 @@ class StudyConfig:
     tissues: tuple[str, ...] = TISSUE_NAMES
     trials: int = 5
     controller: str = "adaptive"
+    controller_params: tuple[tuple[str, Any], ...] = ()
     seed: int = 0
     template: TrialConfig = TrialConfig()
 
@@ -83,7 +89,9 @@ class StudyConfig:
             check.choice("tissue", name, TISSUE_NAMES)
         if isinstance(self.trials, bool) or not isinstance(self.trials, (int, np.integer)) or not 1 <= self.trials <= 1000:
             raise ParameterError("trials", self.trials, "an integer in [1, 1000]")
-        check.choice("controller", self.controller, CONTROLLERS)
+        ctrl = plugins.ControllerSpec.of(self.controller, self.controller_params)
+        object.__setattr__(self, "controller", ctrl.spec)
+        object.__setattr__(self, "controller_params", ctrl.params)
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ParameterError("seed", self.seed, "an integer >= 0")
 
@@ -105,13 +113,17 @@ def plan_trials(study: StudyConfig) -> list[TrialSpec]:
     # One child per tissue of TISSUE_NAMES (not of the subset), so a tissue's trials do not depend
     # on which other tissues were asked for.
     per_tissue = dict(zip(TISSUE_NAMES, root.spawn(len(TISSUE_NAMES))))
+    t = study.template  # the controller is loaded and checked here, before any trial runs
+    ctrl = plugins.resolve(study.controller, study.controller_params, adaptive=t.adaptive, pi=t.pi,
+                           fixed_intensity_w_per_m2=t.fixed_intensity_w_per_m2)
     specs = []
     for tissue in study.tissues:
         for k, child in enumerate(per_tissue[tissue].spawn(study.trials)):
             specimen_seq, camera_seq = child.spawn(2)
             specimen = sample_specimen(tissue, np.random.default_rng(specimen_seq))
             camera_seed = int(camera_seq.generate_state(1, dtype=np.uint32)[0])
-            cfg = replace(study.template, specimen=specimen, controller=study.controller, seed=camera_seed)
+            cfg = replace(study.template, specimen=specimen, controller=ctrl.spec, controller_params=ctrl.params,
+                          controller_sha256=ctrl.sha256, seed=camera_seed)
             specs.append(TrialSpec(tissue, k, cfg))
     return specs
 
@@ -305,7 +317,9 @@ def summarise(study: StudyConfig, results: list[tuple[TrialSpec, TrialResult]], 
     return {
         "lasertwin_version": __version__,
         "python": sys.version.split()[0],
-        "study": {"tissues": list(study.tissues), "trials": study.trials, "controller": study.controller, "seed": study.seed},
+        "study": {"tissues": list(study.tissues), "trials": study.trials, "controller": study.controller, "seed": study.seed,
+                  "controller_params": plugins.params_dict(study.controller_params),
+                  "controller_sha256": results[0][0].config.controller_sha256 if results else None},
         "template": _config_dict(study.template),
         "rmse_definition": "RMSE of the camera-measured spot temperature against r(t) over every frame the controller used, ramp and hold (as the paper); rmse_true_k uses the true surface temperature at the spot centre",
         "wall_time_s": wall_s,
@@ -324,6 +338,8 @@ def trial_metadata(spec: TrialSpec, result: TrialResult) -> dict[str, Any]:
         "index": spec.index,
         "seed": spec.config.seed,
         "config": to_dict(spec.config),
+        "controller": plugins.describe(plugins.ControllerSpec.of(spec.config.controller, spec.config.controller_params,
+                                                                 spec.config.controller_sha256)),
         "status": result.status,
         "interlock": result.interlock,
         "metrics": result.metrics,
