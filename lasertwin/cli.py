@@ -1,6 +1,6 @@
 """Command line of lasertwin.
 
-    lasertwin study [--tissue T ...] [--trials N] [--controller adaptive|pi|fixed] [--seed S] [--out DIR]
+    lasertwin study [--tissue T ...] [--trials N] [--controller SPEC [--controller-params FILE|K=V ...]] [--seed S] [--out DIR]
     lasertwin run   [--tissue T] [--controller C] [--seed S] [--save F.rrd | --spawn | --connect [URL]]
     lasertwin sweep CONFIG.toml [--backend ray|process|serial] [--address ADDR] [--out DIR]
     lasertwin roi   [--tissue T ...] [--power W] [--radius-mm R] [--out DIR]   (region-of-interest heating)
@@ -90,12 +90,11 @@ def build_parser() -> argparse.ArgumentParser:
 # ------------------------------------------------------------------------------------ commands
 def _add_study(sub: Any) -> None:
     from .tissue import TISSUE_NAMES
-    from .twin import CONTROLLERS
 
     study = sub.add_parser("study", help="the paper's four-tissue study (the main job)")
     study.add_argument("--tissue", action="append", choices=TISSUE_NAMES, help="tissue (repeat for several; default all four)")
     study.add_argument("--trials", type=int, default=5, help="specimens per tissue (default 5, as the paper)")
-    study.add_argument("--controller", choices=CONTROLLERS, default="adaptive")
+    _add_controller_args(study)
     study.add_argument("--seed", type=int, default=0)
     study.add_argument("--out", default="results/study", help="output folder (default results/study)")
     study.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
@@ -111,14 +110,21 @@ def _add_study(sub: Any) -> None:
     study.set_defaults(handler=_study)
 
 
+def _add_controller_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--controller", default="adaptive", metavar="SPEC",
+                        help="adaptive (default), pi, fixed, or your own: path/to/file.py:ClassName or "
+                             "package.module:ClassName (checked before any trial; its file's SHA-256 is recorded)")
+    parser.add_argument("--controller-params", action="extend", nargs="+", default=[], metavar="FILE.toml|KEY=VALUE",
+                        help="the controller's parameters: a TOML file and/or key=value pairs (values read as TOML)")
+
+
 def _add_run(sub: Any) -> None:
     from . import viz
     from .tissue import TISSUE_NAMES
-    from .twin import CONTROLLERS
 
     run = sub.add_parser("run", help="one closed-loop trial, optionally shown in Rerun")
     run.add_argument("--tissue", choices=TISSUE_NAMES, default="gelatin")
-    run.add_argument("--controller", choices=CONTROLLERS, default="adaptive")
+    _add_controller_args(run)
     run.add_argument("--seed", type=int, default=0, help="study seed: the specimen is trial 0 of this tissue")
     run.add_argument("--nominal", action="store_true", help="the tissue's default properties instead of a drawn specimen")
     run.add_argument("--fidelity", choices=("full", "fast"), default="full", help="full twin (default) or the fast reduced one")
@@ -197,8 +203,10 @@ def _study(args: argparse.Namespace) -> int:
     tissues = tuple(args.tissue) if args.tissue else TISSUE_NAMES
     from .twin import TrialConfig
 
+    from .plugins import parse_params
+
     config = StudyConfig(tissues=tissues, trials=args.trials, controller=args.controller, seed=args.seed,
-                         template=TrialConfig(fidelity=args.fidelity))
+                         controller_params=parse_params(args.controller_params), template=TrialConfig(fidelity=args.fidelity))
     t0 = time.perf_counter()
     outcome = run_study(config, args.out, workers=args.workers, progress=not args.no_progress, record=args.record,
                         fresh=args.fresh)
@@ -233,7 +241,10 @@ def _run(args: argparse.Namespace) -> int:
     from .study import StudyConfig, plan_trials, run_recorded
     from .tissue import get_tissue
 
-    spec = plan_trials(StudyConfig(tissues=(args.tissue,), trials=1, controller=args.controller, seed=args.seed))[0]
+    from .plugins import parse_params
+
+    spec = plan_trials(StudyConfig(tissues=(args.tissue,), trials=1, controller=args.controller, seed=args.seed,
+                                   controller_params=parse_params(args.controller_params)))[0]
     config = replace(spec.config, specimen=get_tissue(args.tissue)) if args.nominal else spec.config
     config = replace(config, fidelity=args.fidelity)
     options = viz.viewer_options(args)
