@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import textwrap
 
+import numpy as np
 import pytest
 
 from lasertwin import plugins
@@ -145,3 +146,40 @@ def test_script_guard_does_not_run(tmp_path, monkeypatch):
             raise SystemExit("ran the script")
     '''), encoding="utf-8")
     assert plugins.resolve("s.py:Bang").kind == "file"
+
+
+def test_a_file_controller_runs_through_the_study_and_its_results_carry_its_hash(plugin_file, tmp_path):
+    from lasertwin.study import StudyConfig, rerun_trial, run_study
+    from lasertwin.tasks import Profile
+    from lasertwin.twin import TrialConfig
+
+    template = TrialConfig(profile=Profile(target_c=30.0, ramp_s=0.1, hold_s=0.2), fidelity="fast")
+    study = StudyConfig(tissues=("bone",), trials=1, controller="my_ctrl.py:Bang",
+                        controller_params={"high_w_per_m2": 3.0e4}, template=template)
+    out = tmp_path / "study"
+    outcome = run_study(study, out, workers=1, progress=False, record="none")
+    digest = plugins.source_sha256(plugin_file)
+    assert outcome.summary["study"]["controller_sha256"] == digest
+    meta = json.loads((out / "trials" / "bone_0.json").read_text(encoding="utf-8"))
+    assert meta["controller"]["sha256"] == digest and meta["controller"]["params"] == {"high_w_per_m2": 3.0e4}
+    assert meta["config"]["controller_sha256"] == digest
+    again, first = rerun_trial(meta).metrics, outcome.results[0][1].metrics
+    assert again.keys() == first.keys() and all(np.array_equal(again[k], first[k], equal_nan=True) for k in first)
+    plugin_file.write_text(GOOD + "\n# edited\n", encoding="utf-8")
+    with pytest.raises(ControllerLoadError, match="source file changed") as err:
+        rerun_trial(meta)
+    assert err.value.reason == "hash-mismatch"
+
+
+@pytest.mark.parametrize("spec, text", [("nope.py:Bang", "not found"), ("my_ctrl.py:Bong", "no class 'Bong'"),
+                                         ("lasertwin.control:ControllerInput", r"lacks update\(\)")])
+def test_the_cli_refuses_a_bad_controller_before_any_trial(plugin_file, tmp_path, capsys, spec, text):
+    import re
+
+    from lasertwin.cli import main
+
+    out = tmp_path / "out"
+    code = main(["study", "--tissue", "bone", "--trials", "1", "--controller", spec, "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 3 and re.search(text, err) and len(err.splitlines()) == 1
+    assert not (out / "trials").exists()
