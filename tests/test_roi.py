@@ -194,7 +194,7 @@ def test_region_camera_statistics_on_a_known_image() -> None:
 def short_trial():
     region = Region.disc((0.0, 0.0), 3e-3)
     cfg = RoiConfig(region=region, specimen=get_tissue("gelatin"), profile=Profile(target_c=40.0, ramp_s=2.0, hold_s=4.0),
-                    grid=roi_grid(region, 2e-3, cell_m=4e-4), snapshot_period_s=1.0)
+                    grid=roi_grid(region, 2e-3, cell_m=4e-4), snapshot_period_s=1.0, method="ring")
     trial = RoiTrial(cfg)
     return trial, trial.run()
 
@@ -207,7 +207,7 @@ def test_short_trial_conserves_energy_and_follows_the_path(short_trial) -> None:
     # the laser is on from t = 0 at constant power: what entered the block is P (1 - R) t times
     # the absorbed fraction (the spot never leaves the grid)
     led = trial.solver.energy
-    expected = trial.controller.p_t * 6.0 * trial.solver.absorbed_fraction
+    expected = trial.controller.inner.p_t * 6.0 * trial.solver.absorbed_fraction
     assert led.absorbed_j == pytest.approx(expected, rel=5e-3)
     assert abs(led.residual_j) < 1e-6 * led.absorbed_j
     # the measured spot follows the commanded path (lag of the 20 Hz servos; measured 0.37 mm
@@ -245,8 +245,9 @@ def test_cli_runs_a_tiny_study(tmp_path) -> None:
     parser = argparse.ArgumentParser()
     add_roi_arguments(parser)
     args = parser.parse_args(["--tissue", "bone", "--radius-mm", "2", "--ramp", "0.5", "--hold", "0.5",
-                              "--target", "30", "--out", str(tmp_path)])
+                              "--target", "30", "--method", "ring", "--out", str(tmp_path)])
     assert run_roi_from_args(args) == 0
     data = json.loads((tmp_path / "summary.json").read_text())
     assert data["trials"][0]["tissue"] == "bone"
-    assert (tmp_path / "dose_bone_0.88W.png").is_file()
+    assert (tmp_path / "dose_ring_bone_0_0.88W.png").is_file()
+    assert data["trials"][0]["method"] == "ring"

@@ -20,14 +20,33 @@ One concept per module:
 
 from __future__ import annotations
 
-from .cli import add_roi_arguments, run_benchmark, run_roi_from_args, run_roi_study
+import importlib
+from typing import Any
+
 from .defocus import RoiControlConfig, RoiController
 from .geometry import Region
-from .measurement import RegionCamera, RegionMeasurement
-from .metrics import goal_met, roi_metrics, summary
+from .laser import LaserConfig, PowerActuator
+from .measurement import RegionCamera, RegionMeasurement, RegionZones
+from .metrics import goal_met, region_goal, roi_metrics, summary
 from .pictures import write_dose_png
+from .planner import Design, PlannerConfig, RegionPlanner, ResponseBank, design_plan
 from .scan import RingScan, ScanConfig
-from .trial import RoiConfig, RoiResult, RoiTrial, roi_grid, run_roi_trial
+
+# The bench-side names load the robot (MuJoCo, Pinocchio): imported on first use, so that the
+# geometry, scan and planner import without them.
+_LAZY = {
+    "RoiConfig": "trial", "RoiResult": "trial", "RoiTrial": "trial", "roi_grid": "trial", "run_roi_trial": "trial",
+    "METHODS": "trial", "RegionTask": "task", "PlannedController": "controller", "DefocusController": "controller",
+    "run_roi_study": "cli", "add_roi_arguments": "cli", "run_roi_from_args": "cli", "run_benchmark": "cli",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'lasertwin.region' has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{module}", __name__), name)
+
 
 __all__ = [
     "Region",
@@ -50,4 +69,17 @@ __all__ = [
     "add_roi_arguments",
     "run_roi_from_args",
     "run_benchmark",
+    "METHODS",
+    "RegionTask",
+    "PlannedController",
+    "DefocusController",
+    "RegionZones",
+    "region_goal",
+    "PlannerConfig",
+    "ResponseBank",
+    "Design",
+    "design_plan",
+    "RegionPlanner",
+    "LaserConfig",
+    "PowerActuator",
 ]

@@ -13,15 +13,33 @@ import numpy as np
 
 from ..optics import GaussianBeam
 from ..robot import PandaTwin
-from ..tissue import TISSUE_NAMES, get_tissue
+from ..tissue import TISSUE_NAMES, get_tissue, sample_specimen
 from ..twin import Profile
 from .defocus import RoiControlConfig
 from .geometry import Region
 from .metrics import goal_met, summary
 from .pictures import write_dose_png
-from .trial import RoiConfig, RoiTrial, run_roi_trial
+from .trial import METHODS, RoiConfig, RoiTrial, run_roi_trial
 
-__all__ = ["run_roi_study", "add_roi_arguments", "run_roi_from_args", "run_benchmark"]
+__all__ = ["specimens", "run_roi_study", "add_roi_arguments", "run_roi_from_args", "run_benchmark"]
+
+
+def specimens(tissue: str, n: int, seed: int) -> list[Any]:
+    """``n`` drawn specimens of ``tissue`` (seeded: [seed, tissue index, i]); n = 0: the nominal one."""
+    if n == 0:
+        return [get_tissue(tissue)]
+    k = TISSUE_NAMES.index(tissue)
+    return [sample_specimen(tissue, np.random.default_rng([seed, k, i])) for i in range(n)]
+
+
+def _row(res: Any, method: str, index: int) -> dict[str, Any]:
+    row = summary(res)
+    row["method"] = method
+    row["specimen_index"] = index
+    row["specimen"] = {f: getattr(res.config.specimen, f) for f in res.config.specimen.__dataclass_fields__}
+    row["interlock"] = res.interlock
+    row["design"] = res.design
+    return row
 
 
 def run_roi_study(
@@ -31,48 +49,73 @@ def run_roi_study(
     base: RoiConfig | None = None,
     progress: Callable[[str], None] | None = None,
     rerun: bool = False,
+    methods: Sequence[str] = ("planned",),
+    n_specimens: int = 0,
+    seed: int = 0,
 ) -> dict[str, Any]:
-    """One trial per tissue (nominal properties) and laser power; writes summary.json and one
-    dose PNG per trial into ``out_dir`` (and a .rrd per trial with ``rerun``)."""
-    from .._io import write_json
+    """Region trials: per method ("planned": ``powers_w`` is ignored, the planner sets the power;
+    "ring": one run per power), tissue and specimen (``n_specimens`` drawn ones, or the nominal
+    one).  Writes, into ``out_dir``: ``summary.json`` (rewritten after every trial), one dose PNG
+    and one ``.npz`` (final surface, cycle-averaged surface, the disc histogram over time) per
+    trial, and a .rrd per trial with ``rerun``."""
+    from .._io import atomic_write, write_json
 
     from tqdm import tqdm
 
     base = base if base is not None else RoiConfig()
     out = Path(out_dir)
     robot = PandaTwin(base.robot)
-    rows = []
-    n_trials = len(powers_w) * len(tissues)
-    # A bar over simulated time: a region trial costs ~30 s of wall time.
-    bar = tqdm(total=100 * n_trials, desc="roi trials", unit="%", disable=progress is None, file=sys.stderr,
+    plan = []
+    for method in methods:
+        for p in (powers_w if method == "ring" else (None,)):
+            for name in tissues:
+                for i, sp in enumerate(specimens(name, n_specimens, seed)):
+                    plan.append((method, p, name, i, sp))
+    rows: list[dict[str, Any]] = []
+    bar = tqdm(total=100 * len(plan), desc="roi trials", unit="%", disable=progress is None, file=sys.stderr,
                bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}]")
-    for p in powers_w:
-        for name in tissues:
-            cfg = replace(base, specimen=get_tissue(name), beam=replace(base.beam, power_w=float(p)))
-            done = bar.n
+    goal = ("issue 17: 10 mm disc, ramp and hold to 50 degC; hold: cycle-averaged disc mean within +-0.5 K, "
+            "cycle-averaged SD <= 1 K, >= 90 % of the disc within +-2 K for >= 90 % of the hold; always: no "
+            "surface point above 55 degC, nothing > 2 mm outside above 45 degC, arm within 0.3 m/s and 2.4 m/s^2, "
+            "power within the laser's limits")
+    for j, (method, p, name, i, sp) in enumerate(plan):
+        beam = base.beam if p is None else replace(base.beam, power_w=float(p))
+        cfg = replace(base, specimen=sp, beam=beam, method=method, seed=int(seed) * 1000 + j)
+        done = bar.n
 
-            def advance(fraction: float, done: int = done) -> None:
-                bar.update(done + int(round(100 * fraction)) - bar.n)
+        def advance(fraction: float, done: int = done) -> None:
+            bar.update(done + int(round(100 * fraction)) - bar.n)
 
-            res = run_roi_trial(cfg, robot, progress=advance)
-            bar.update(done + 100 - bar.n)
-            row = summary(res)
-            row["goal"] = goal_met(res.metrics)
-            tag = f"{name}_{p:g}W"
-            row["png"] = str(write_dose_png(res, out / f"dose_{tag}.png"))
-            if rerun:
-                from ..viz import record_roi_trial
+        res = run_roi_trial(cfg, robot, progress=advance)
+        bar.update(done + 100 - bar.n)
+        row = _row(res, method, i)
+        row["goal"] = goal_met(res.metrics)
+        tag = f"{method}_{name}_{i}" + ("" if p is None else f"_{p:g}W")
+        row["png"] = str(write_dose_png(res, out / f"dose_{tag}.png"))
 
-                row["rrd"] = str(record_roi_trial(res, out / f"roi_{tag}.rrd"))
-            rows.append(row)
-            if progress is not None:
-                m = res.metrics
-                progress(f"{tag}: hold RMSE {m['hold_rmse_mean_true_k']:.2f} K, mean err {m['hold_mean_error_k']:+.2f} K, "
-                         f"SD {m['hold_sd_mean_k']:.2f} (max {m['hold_sd_max_k']:.2f}) K, margin peak "
-                         f"{m['margin_peak_c']:.1f} degC, {res.wall_time_s:.0f} s")
+        def save(tmp: str, res: Any = res) -> None:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, x_m=res.surface_x_m, y_m=res.surface_y_m, final_c=res.final_surface_c,
+                                    final_cycle_c=res.final_cycle_surface_c, hist_t_s=res.histogram_times_s,
+                                    hist=res.histograms, time_s=res.series["time_s"],
+                                    mean_true_c=res.series["mean_true_c"], reference_c=res.series["reference_c"],
+                                    surface_max_c=res.series["surface_max_c"], power_w=res.series["power_command_w"])
+
+        row["npz"] = str(atomic_write(out / f"maps_{tag}.npz", save))
+        if rerun:
+            from ..viz import record_roi_trial
+
+            row["rrd"] = str(record_roi_trial(res, out / f"roi_{tag}.rrd"))
+        rows.append(row)
+        write_json(out / "summary.json", {"trials": rows, "goal": goal})
+        if progress is not None:
+            m = res.metrics
+            progress(f"{tag}: {res.status}, cycle mean err max {m['hold_max_abs_mean_cycle_error_k']:.2f} K, "
+                     f"SD cycle max {m['hold_sd_cycle_max_k']:.2f} K, area90 {m.get('hold_fraction_area90_within_2k', float('nan')):.2f}, "
+                     f"peak {m.get('surface_peak_c', float('nan')):.1f} degC, margin peak {m['margin_peak_c']:.1f} degC, "
+                     f"{res.wall_time_s:.0f} s")
     bar.close()
-    data = {"trials": rows, "goal": "10 mm disc within +-2 K of 50 degC for the 70 s hold, SD <= 1.5 K, "
-                                    "nothing beyond a 2 mm margin above 45 degC"}
+    data = {"trials": rows, "goal": goal}
     write_json(out / "summary.json", data)
     return data
 
@@ -88,7 +131,11 @@ def add_roi_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--target", type=float, default=50.0, help="target temperature [degC]")
     parser.add_argument("--hold", type=float, default=70.0, help="hold time [s]")
     parser.add_argument("--ramp", type=float, default=20.0, help="ramp time [s]")
-    parser.add_argument("--law", choices=("adaptive", "pi"), default="adaptive")
+    parser.add_argument("--law", choices=("adaptive", "pi"), default="adaptive", help="today's ring scan's mean law")
+    parser.add_argument("--method", action="append", choices=METHODS,
+                        help="planned (power planned on the linear twin) or ring (today's defocus ring scan); repeatable")
+    parser.add_argument("--specimens", type=int, default=0, help="drawn specimens per tissue (0: the nominal tissue)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the specimen draws and the camera")
     parser.add_argument("--out", default="results/roi", help="output folder (summary.json, dose PNGs)")
     parser.add_argument("--rerun", action="store_true", help="also write a Rerun recording per trial")
 
@@ -102,7 +149,8 @@ def run_roi_from_args(args: argparse.Namespace) -> int:
         control=RoiControlConfig(law=args.law),
     )
     data = run_roi_study(args.tissue or TISSUE_NAMES, args.out, args.power or (GaussianBeam().power_w,), base,
-                         progress=print, rerun=args.rerun)
+                         progress=print, rerun=args.rerun, methods=args.method or ("planned",),
+                         n_specimens=args.specimens, seed=args.seed)
     print(f"wrote {Path(args.out) / 'summary.json'}")
     return 1 if any(r["status"] == "runaway" for r in data["trials"]) else 0
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from .._io import atomic_write
 
-__all__ = ["write_dose_png"]
+__all__ = ["write_dose_png", "write_comparison_png"]
 
 
 def write_dose_png(result: Any, path: str | Path) -> Path:
@@ -73,6 +73,74 @@ def write_dose_png(result: Any, path: str | Path) -> Path:
 
     def write(tmp: str) -> None:
         fig.savefig(tmp, format="png", dpi=110)
+
+    try:
+        return atomic_write(path, write)
+    finally:
+        plt.close(fig)
+
+
+def write_comparison_png(cases: dict[str, dict[str, Any]], path: str | Path, *, radius_m: float = 5e-3,
+                         margin_m: float = 2e-3, target_c: float = 50.0, title: str = "") -> Path:
+    """The region figure of issue 17: per tissue (rows) and method (column pairs), the true
+    surface at the end of the hold and the disc's temperature histogram over time.
+
+    Args:
+        cases: ``{tissue: {method: npz}}``, each npz (or dict) with x_m, y_m, final_c, hist_t_s,
+            hist (area fraction per bin of :data:`lasertwin.region.task.HISTOGRAM_EDGES_C`).
+        path: the PNG to write (atomic).
+        radius_m, margin_m: the disc and its margin, for the outlines [m].
+        target_c: the hold's target [degC].
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .task import HISTOGRAM_EDGES_C
+
+    tissues = list(cases)
+    methods = sorted({m for v in cases.values() for m in v}, key=lambda m: (m != "ring", m))
+    fig, axes = plt.subplots(len(tissues), 2 * len(methods), figsize=(4.2 * 2 * len(methods), 3.3 * len(tissues)),
+                             squeeze=False)
+    th = np.linspace(0, 2 * np.pi, 97)
+    half = radius_m + margin_m + 2.5e-3
+    for r, tissue in enumerate(tissues):
+        for c, method in enumerate(methods):
+            d = cases[tissue].get(method)
+            ax_map, ax_h = axes[r, 2 * c], axes[r, 2 * c + 1]
+            if d is None:
+                ax_map.axis("off")
+                ax_h.axis("off")
+                continue
+            x, y = np.asarray(d["x_m"]), np.asarray(d["y_m"])
+            ix, iy = np.abs(x) <= half, np.abs(y) <= half
+            im = ax_map.pcolormesh(x[ix] * 1e3, y[iy] * 1e3, np.asarray(d["final_c"])[np.ix_(ix, iy)].T, cmap="inferno",
+                                   vmin=target_c - 12, vmax=target_c + 6, shading="nearest")
+            for rr, style in ((radius_m, "c-"), (radius_m + margin_m, "c--")):
+                ax_map.plot(rr * 1e3 * np.cos(th), rr * 1e3 * np.sin(th), style, lw=0.8)
+            ax_map.set_aspect("equal")
+            ax_map.set_title(f"{tissue}, {method}: surface at the end [degC]", fontsize=8)
+            ax_map.tick_params(labelsize=7)
+            fig.colorbar(im, ax=ax_map, fraction=0.046)
+            t = np.asarray(d["hist_t_s"])
+            h = np.asarray(d["hist"])
+            e = HISTOGRAM_EDGES_C
+            im2 = ax_h.pcolormesh(t, target_c + 0.5 * (e[1:] + e[:-1]), h.T, cmap="viridis", vmin=0.0, vmax=0.3,
+                                  shading="nearest")
+            for off in (-2.0, 2.0):
+                ax_h.axhline(target_c + off, color="w", ls=":", lw=0.8)
+            ax_h.set_ylim(target_c - 10, target_c + 10)
+            ax_h.set_title(f"{tissue}, {method}: disc area per 0.25 K bin", fontsize=8)
+            ax_h.set_xlabel("time [s]", fontsize=7)
+            ax_h.tick_params(labelsize=7)
+            fig.colorbar(im2, ax=ax_h, fraction=0.046)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+
+    def write(tmp: str) -> None:
+        fig.savefig(tmp, format="png", dpi=90)
 
     try:
         return atomic_write(path, write)

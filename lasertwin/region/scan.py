@@ -29,6 +29,8 @@ class ScanConfig:
         transition_s: duration of one radial transfer between neighbouring rings [s].
         accel_fraction: share of the robot's acceleration limit used by the rings' turning.
         max_rev_hz: most turns per second on any ring [1/s].
+        ring_s: explicit ring radii as fractions of R(theta) (increasing, in (0, 1.5]); empty:
+            ``n_rings`` evenly spaced out to the rim inset.
     """
 
     n_rings: int = 0
@@ -37,8 +39,14 @@ class ScanConfig:
     transition_s: float = 0.06
     accel_fraction: float = 0.6
     max_rev_hz: float = 6.0
+    ring_s: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
+        if self.ring_s:
+            rs = check.array("ring_s", self.ring_s, (None,), min_value=0.0)
+            if rs.size < 2 or rs.size > 12 or rs[0] <= 0.0 or rs[-1] > 1.5 or np.any(np.diff(rs) <= 0):
+                raise ParameterError("ring_s", list(self.ring_s), "2-12 increasing fractions in (0, 1.5]")
+            object.__setattr__(self, "ring_s", tuple(float(v) for v in rs))
         if isinstance(self.n_rings, bool) or not isinstance(self.n_rings, (int, np.integer)) or not (
                 self.n_rings == 0 or 2 <= self.n_rings <= 12):
             raise ParameterError("n_rings", self.n_rings, "0 (automatic) or an integer in [2, 12]")
@@ -93,14 +101,21 @@ class RingScan:
         self.region = region
         self.config = scan
         r_min = region.min_radius_m
-        n = scan.n_rings or max(2, int(round(r_min / 1.7e-3)))
-        outer = max(0.2, 1.0 - scan.rim_inset_m / r_min)
-        #: ring radii as fractions s of R(theta): evenly spaced out to ``outer``, none at the
-        #: centre (the centre is heated by every ring's tail and by conduction from all sides)
-        self.s_rings = outer * (np.arange(n) + 1.0) / n
+        if scan.ring_s:
+            self.s_rings = np.array(scan.ring_s, dtype=float)
+            n = self.s_rings.size
+        else:
+            n = scan.n_rings or max(2, int(round(r_min / 1.7e-3)))
+            outer = max(0.2, 1.0 - scan.rim_inset_m / r_min)
+            #: ring radii as fractions s of R(theta): evenly spaced out to ``outer``, none at the
+            #: centre (the centre is heated by every ring's tail and by conduction from all sides)
+            self.s_rings = outer * (np.arange(n) + 1.0) / n
         self.n_rings = n
         self.visits = list(range(n)) + list(range(n - 2, 0, -1))
         self._visit_count = np.array([self.visits.count(j) for j in range(n)], dtype=float)
+        #: the robot's limits the path keeps to [m/s^2], [m/s]
+        self.max_accel_m_per_s2 = float(max_accel_m_per_s2)
+        self.max_speed_m_per_s = float(max_speed_m_per_s)
         self._a_turn = scan.accel_fraction * max_accel_m_per_s2
         self._a_max = max_accel_m_per_s2
         self._transfer_cache: dict[tuple[float, float], float] = {}
@@ -158,6 +173,42 @@ class RingScan:
             dur *= 1.25
         self._transfer_cache[key] = dur
         return dur
+
+    def time_shares(self) -> np.ndarray:
+        """Each ring's share of the scan's time with the current dwell: its plateaus plus half of
+        every transfer into or out of it (the beam is nearer that ring for that half)."""
+        v = self.visits
+        dwell_time = max(self.config.cycle_s - self.cycle_transfer_s(), 0.05 * len(v))
+        t = np.array([max(0.02, float(self.dwell[j]) * dwell_time / self._visit_count[j]) for j in v])
+        out = np.zeros(self.n_rings)
+        for i, j in enumerate(v):
+            out[j] += t[i]
+            nxt = v[(i + 1) % len(v)]
+            tr = self.transfer_s(float(self.s_rings[j]), float(self.s_rings[nxt]))
+            out[j] += 0.5 * tr
+            out[nxt] += 0.5 * tr
+        return out / out.sum()
+
+    def set_time_shares(self, shares: Any) -> np.ndarray:
+        """Set the plateau dwell so that :meth:`time_shares` comes close to ``shares`` (each
+        plateau at least 5 % of its fair part); returns the time shares reached."""
+        f = check.array("shares", shares, (self.n_rings,), min_value=0.0)
+        if f.sum() <= 0:
+            raise ParameterError("shares", f.tolist(), "non-negative shares with a positive sum")
+        f = f / f.sum()
+        d = f.copy()
+        for _ in range(20):  # fixed point on the plateau shares
+            err = f - self.time_shares()
+            d = np.maximum(d + err, 0.05 / self.n_rings)
+            self.set_dwell(d)
+            if float(np.abs(err).max()) < 1e-4:
+                break
+        return self.time_shares()
+
+    def nearest_ring(self, t_s: float) -> int:
+        """Index of the ring nearest to the path at time t (in s)."""
+        s, _, ring = self.polar_at(t_s)
+        return ring if ring >= 0 else int(np.argmin(np.abs(self.s_rings - s)))
 
     def _xy(self, s: float, th: float) -> np.ndarray:
         r = s * float(self.region.boundary_radius_m(th))
