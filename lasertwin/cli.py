@@ -44,20 +44,22 @@ EXIT_OK = 0
 EXIT_FAILED = 1  # a trial or a check failed (--max-rmse, a recording that does not reproduce, a runaway)
 EXIT_USAGE = 2  # argparse: an unknown flag, a missing or unparsable argument
 EXIT_INPUT = 3  # a value, path, config file or output folder refused before work started
-EXIT_SYSTEM = 4  # the operating system refused while working (disk full, permission, I/O error)
+EXIT_SYSTEM = 4  # the OS or environment refused while working (disk full, permission, I/O, no viewer or display)
 EXIT_INTERNAL = 5  # an unexpected exception: a bug
 EXIT_BROKEN_PIPE = 128 + 13  # stdout closed under us (`lasertwin ... | head -0`)
 #: 128 + N: stopped by signal N (130 SIGINT, 143 SIGTERM)
 EXIT_CODES = {
     EXIT_OK: "ok", EXIT_FAILED: "a trial or a check failed", EXIT_USAGE: "usage error (argparse)",
     EXIT_INPUT: "input error: a flag value, path, config file or output folder refused before work started",
-    EXIT_SYSTEM: "system error: the OS refused while working (disk full, permission, I/O)",
+    EXIT_SYSTEM: "system error: the OS or environment refused while working (disk full, permission, I/O, no viewer)",
     EXIT_INTERNAL: "internal error (a bug): rerun with --debug for the traceback",
     128 + signal.SIGINT: "interrupted by SIGINT (Ctrl-C)", 128 + signal.SIGTERM: "stopped by SIGTERM",
     EXIT_BROKEN_PIPE: "stdout closed (broken pipe)",
 }
 #: Longest simulated protocol phase a flag may ask for [s] (the paper's trial is 90 s).
 MAX_PHASE_S = 3600.0
+#: Most specimens per tissue a study may ask for (the paper has 5; more is a sweep's job).
+MAX_STUDY_TRIALS = 10_000
 
 
 class _Parser(argparse.ArgumentParser):
@@ -164,9 +166,21 @@ def _at_least(flag: str, value: int | None, low: int, detail: str = "") -> None:
         raise ParameterError(flag, value, f"an integer >= {low}", detail)
 
 
+def _check_workers(args: argparse.Namespace) -> None:
+    from .sweep.run import max_workers
+
+    _at_least("--workers", args.workers, 1, "leave --workers out for all cores")
+    if args.workers is not None and args.workers > max_workers():
+        raise ParameterError("--workers", args.workers, f"an integer in [1, {max_workers()}]",
+                             f"{max_workers() // (os.cpu_count() or 1)} processes per core at most")
+
+
 def _check_study(args: argparse.Namespace) -> None:
     _at_least("--trials", args.trials, 1)
-    _at_least("--workers", args.workers, 1, "leave --workers out for all cores")
+    if args.trials > MAX_STUDY_TRIALS:
+        raise ParameterError("--trials", args.trials, f"an integer in [1, {MAX_STUDY_TRIALS}]",
+                             "specimens per tissue; for more, write a sweep")
+    _check_workers(args)
     _at_least("--seed", args.seed, 0)
     if args.max_rmse is not None:
         check.non_negative("--max-rmse", args.max_rmse, "K")
@@ -338,17 +352,19 @@ def _signals_as_interrupts() -> Iterator[None]:
 
 def _exit_code_of(err: BaseException) -> tuple[int, str]:
     """(exit code, the one line to print) for an exception that reached the command line."""
-    from .exceptions import ControllerLoadError, OutputError
+    from .exceptions import CameraError, UnreachableError, ViewerError
 
     if isinstance(err, KeyboardInterrupt):
         signum = getattr(err, "signum", signal.SIGINT)
         return 128 + signum, f"interrupted ({signal.Signals(signum).name}); finished results are kept"
     if isinstance(err, BrokenPipeError):
         return EXIT_BROKEN_PIPE, "error: stdout was closed (broken pipe); output lost"
-    if isinstance(err, (ParameterError, OutputError, ControllerLoadError)):
-        return EXIT_INPUT, f"error: {err}"
-    if isinstance(err, LaserTwinError):
+    if isinstance(err, (CameraError, UnreachableError)):  # raised by a trial while it runs
         return EXIT_FAILED, f"error: a trial failed: {type(err).__name__}: {err}"
+    if isinstance(err, ViewerError):  # the environment: no viewer at the URL, no display
+        return EXIT_SYSTEM, f"error: {err}"
+    if isinstance(err, LaserTwinError):  # ParameterError, OutputError, ControllerLoadError, ...
+        return EXIT_INPUT, f"error: {err}"
     if isinstance(err, OSError):
         what = f"{err.filename}: " if getattr(err, "filename", None) else ""
         name = errno.errorcode.get(err.errno or 0, "")

@@ -17,7 +17,7 @@ import pytest
 import lasertwin.benchmarks
 import lasertwin.sweep.backends
 from lasertwin.cli import EXIT_CODES, main
-from lasertwin.exceptions import CameraError
+from lasertwin.exceptions import CameraError, LaserTwinError, ViewerError
 from lasertwin.sweep import load_sweep, plan_sweep, read_table
 from lasertwin.sweep.table import METRIC_COLUMNS, Table, table_columns
 
@@ -78,13 +78,16 @@ CASES = [
     # flags: 3
     ("study workers 0", ["study", "--workers", "0"], None, INPUT),
     ("study workers negative", ["study", "--workers", "-2"], None, INPUT),
+    ("study workers 10000", ["study", "--workers", "10000"], None, INPUT),
     ("study trials 0", ["study", "--trials", "0"], None, INPUT),
+    ("study trials 1e9", ["study", "--trials", "1000000000"], None, INPUT),
     ("study seed negative", ["study", "--seed", "-1"], None, INPUT),
     ("max-rmse nan", ["study", "--max-rmse", "nan"], None, INPUT),
     ("max-rmse inf", ["study", "--max-rmse", "inf"], None, INPUT),
     ("max-rmse negative", ["study", "--max-rmse", "-1"], None, INPUT),
     ("sweep workers 0", ["sweep", "{t}/ok.toml", "--workers", "0"], None, INPUT),
     ("sweep workers negative", ["sweep", "{t}/ok.toml", "--workers", "-3"], None, INPUT),
+    ("sweep workers 10000", ["sweep", "{t}/ok.toml", "--workers", "10000"], None, INPUT),
     ("sweep limit negative", ["sweep", "{t}/ok.toml", "--limit", "-1"], None, INPUT),
     ("address without ray", ["sweep", "{t}/ok.toml", "--out", "{t}/res", "--backend", "process", "--address", "auto"],
      None, INPUT),
@@ -232,6 +235,9 @@ def failing_benchmark(monkeypatch):
     (CameraError("spot out of view"), FAILED, "lasertwin: error: a trial failed: CameraError: spot out of view"),
     (OSError(errno.EACCES, "Permission denied", "/x"), SYSTEM, "lasertwin: error: /x: Permission denied (EACCES)"),
     (MemoryError(), SYSTEM, "lasertwin: error: out of memory"),
+    (ViewerError("nothing listens at rerun+http://127.0.0.1:1/proxy"), SYSTEM,
+     "lasertwin: error: nothing listens at rerun+http://127.0.0.1:1/proxy"),
+    (LaserTwinError("cannot start or reach Ray"), INPUT, "lasertwin: error: cannot start or reach Ray"),
 ])
 def test_errors_while_working_are_one_line(error, code, text, failing_benchmark, capsys, sandbox):
     failing_benchmark(error)

@@ -12,7 +12,7 @@ from ..exceptions import ParameterError
 from .backends import BACKENDS
 from .plan import check_plan, find_trial
 from .report import format_summary
-from .run import rerun_trial, run_sweep
+from .run import WORKERS_PER_CORE, max_workers, rerun_trial, run_sweep
 from .spec import load_sweep
 from .table import TABLE_NAME
 
@@ -41,6 +41,9 @@ def check_sweep_args(args: argparse.Namespace) -> None:
     """Check the flags of ``lasertwin sweep`` (ParameterError naming the flag) before any work."""
     if args.workers is not None and args.workers < 1:
         raise ParameterError("--workers", args.workers, "an integer >= 1", "leave --workers out for all cores")
+    if args.workers is not None and not args.address and args.workers > max_workers():
+        raise ParameterError("--workers", args.workers, f"an integer in [1, {max_workers()}]",
+                             f"at most {WORKERS_PER_CORE} local processes per core")
     if args.limit is not None and args.limit < 0:
         raise ParameterError("--limit", args.limit, "an integer >= 0")
     if args.out is not None:

@@ -24,7 +24,16 @@ from .report import plot_sweep, summarise_sweep, write_parquet
 from .spec import SweepSpec
 from .table import TABLE_NAME, Table, make_row, read_table, table_columns
 
-__all__ = ["SweepOutcome", "run_sweep", "rerun_trial"]
+__all__ = ["SweepOutcome", "run_sweep", "rerun_trial", "max_workers", "WORKERS_PER_CORE"]
+
+#: Most local worker processes per core: more only thrashes (and a typo such as 10000 would
+#: fork that many processes).
+WORKERS_PER_CORE = 4
+
+
+def max_workers() -> int:
+    """The most local workers a run may ask for: :data:`WORKERS_PER_CORE` x this machine's cores."""
+    return WORKERS_PER_CORE * (os.cpu_count() or 1)
 
 
 @dataclass(frozen=True)
@@ -123,6 +132,9 @@ def run_sweep(
     """
     chosen = choose_backend(backend, address)
     workers = _count("workers", workers, 1) if workers is not None else (os.cpu_count() or 1)
+    if not address and workers > max_workers():
+        raise ParameterError("workers", workers, f"an integer in [1, {max_workers()}]",
+                             f"at most {WORKERS_PER_CORE} local processes per core")
     if limit is not None:
         limit = _count("limit", limit, 0)
     out = check_output_dir(out_dir)
