@@ -48,17 +48,30 @@ only if its worker process dies) to a new local Ray (``ray.init(address="local",
 num_cpus=workers)``), to the Ray the caller already initialised, or to an existing cluster
 (``address``; every node needs lasertwin and its dependencies installed); ``"process"`` uses a
 local process pool; ``"serial"`` runs in this process; ``"auto"`` is Ray when it is installed,
-else the process pool.  Each worker process keeps one PandaTwin (:func:`lasertwin.study._worker`).
+else the process pool.  Each worker process keeps one PandaTwin (:mod:`.backends`).
 Ray is imported only when used: the core package needs no Ray.  Trials are submitted as others
 finish, about two per worker in flight (enough to keep every worker busy while a row is written,
-without handing a cluster's scheduler thousands of tasks at once): an interrupt (Ctrl-C) stops
-at once and costs only the trials in flight, which the next run does again.
+without handing a cluster's scheduler thousands of tasks at once): an interrupt (Ctrl-C, or
+SIGTERM through the command line) stops at once and costs only the trials in flight, which the
+next run does again.  Pool workers die with their parent, even a SIGKILLed one
+(:mod:`.processes`); one sweep at a time writes into a folder, under a lock that dies with its
+owner (:mod:`.lock`).
+
+Size.  A sweep of up to :data:`.plan.FULL_CHECK_TRIALS` trials has every config built before
+the first trial; a larger one is checked on a covering sample (every tissue, grid value, draw
+and replicate) and built as it runs (:func:`check_plan`, :func:`iter_plan`), so neither
+``--dry-run`` nor a resume of a large grid materialises it.
+
+Modules: :mod:`.spec` (the file), :mod:`.plan`, :mod:`.backends`, :mod:`.processes`,
+:mod:`.table` (trials.csv), :mod:`.lock`, :mod:`.run`, :mod:`.report`, :mod:`.command` (the
+CLI), :mod:`.benchmark`.
 
 Outputs (``out_dir``):
 
 * ``trials.csv``: one row per finished trial, appended as each finishes (one ``write`` of the
   whole row, then fsync).  On restart a trailing partial line (an interrupted append) is cut
-  off, the finished trials are skipped and only the rest run; a trial that raised is a row with
+  off, every row is checked against the plan (OutputError naming the line if one is corrupted),
+  the finished trials are skipped and only the rest run; a trial that raised is a row with
   status "error" and its message (rerun with ``retry_errors``).  Columns: trial, index, tissue,
   grid_index, draw_index, replicate, seed (the camera's), the specimen's properties, every swept
   key, the metrics of :func:`lasertwin.twin.trial_metrics` and time_over_limit_s, wall_time_s
