@@ -117,18 +117,18 @@ def trial_blueprint(adaptive: bool = True, *, duration_s: float | None = None, s
     left = rrb.Vertical(rrb.Horizontal(closeup, bench), rrb.Horizontal(camera, section), notes, row_shares=[4, 3, 2])
 
     d = duration_s
-    second_row = [_plot("series/intensity", "I_peak requested, delivered [W/m^2]", d, "RightBottom")]
+    second_row = [_plot("series/intensity", "I_peak [W/m^2] green req, cyan out", d, None)]
     if adaptive:
-        second_row.append(_plot("series/adaptive", "adaptive coefficients a_T, a_f, a_r", d, "RightTop"))
+        second_row.append(_plot("series/adaptive", "a_T blue, a_f orange, a_r green", d, None))
     right = rrb.Vertical(
         _plot("series/temperature", "T_peak measured, true and r(t) [degC]", d, "RightBottom"),
         _plot("series/error", "error T - r [K]", d, "RightTop"),
-        rrb.Horizontal(_plot("series/focus", "focus distance d_f commanded, actual [m]", d, "RightTop"),
+        rrb.Horizontal(_plot("series/focus", "d_f [m] green cmd, orange actual", d, None),
                        _plot("series/spot_radius", "spot radius w (1/e^2) [m]", d, None)),
         rrb.Horizontal(*second_row),
-        rrb.Tabs(_plot("series/laplacian", "camera: surface Laplacian [K/m^2]", d, None),
-                 _plot("series/frame_age", "camera: frame age [s]", d, None),
-                 _plot("series/saturation", "camera: saturation (-1 low, 0, +1 high)", d, None), active_tab=0),
+        rrb.Tabs(_plot("series/laplacian", "Laplacian [K/m^2]", d, None),
+                 _plot("series/frame_age", "frame age [s]", d, None),
+                 _plot("series/saturation", "saturation (-1, 0, +1)", d, None), active_tab=0),
         row_shares=[3, 2, 2, 2, 2],
     )
     return rrb.Blueprint(

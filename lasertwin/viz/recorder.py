@@ -368,7 +368,7 @@ class TrialRecorder:
         step = (v1 - v0) / 9.0
         vs = [v0 + step * (k + 0.7) for k in range(len(entries))] if top else \
              [v1 - step * (len(entries) - k - 0.3) for k in range(len(entries))]
-        return [[u0 + 0.03 * (u1 - u0), v] for v in vs], [e[0] for e in entries], [e[1] for e in entries]
+        return [[u0 + 0.17 * (u1 - u0), v] for v in vs], [e[0] for e in entries], [e[1] for e in entries]
 
     def _log_notes(self, rec: Any, result: Any) -> None:
         import rerun as rr

@@ -96,11 +96,13 @@ def roi_series(s: dict[str, np.ndarray]) -> list[Series]:
 
 
 def send_series(rec: Any, series: list[Series]) -> None:
-    """Log each series' style (static) and send its samples in one column."""
+    """Log each series' style (static, flushed first: the viewer meets the style before the
+    samples) and send its samples in one column."""
     import rerun as rr
 
     for item in series:
         rec.log(item.path, rr.SeriesLines(names=[item.name], colors=[item.colour], widths=[item.width_px]), static=True)
+    rec.flush()
     for item in series:
         rec.send_columns(item.path, indexes=[rr.TimeColumn(TIMELINE, duration=ns(item.time_s))],
                          columns=rr.Scalars.columns(scalars=item.values))

@@ -1,0 +1,360 @@
+#!/usr/bin/env python3
+"""Open a lasertwin Rerun recording in Rerun's own web viewer in headless Chromium, take
+screenshots at a few trial times and check what a person would see.
+
+    python tools/screenshot_recording.py RECORDING.rrd --out DIR [--times 0,20,90] [--max-s 30]
+
+How: the .rrd is served over HTTP (with CORS) from this process; ``rerun --serve-web URL``
+serves only the bundled web viewer (no gRPC proxy, which would keep a core busy); Chromium runs
+headless on SwiftShader (WebGL2; WebGPU finds no adapter headless) and is driven over the
+DevTools protocol (tools/cdp.py, standard library only).  The trial time is set by typing into
+the time panel's time field.
+
+Checks on each screenshot, on the default blueprint's view rectangles (:data:`VIEWS`, fractions
+of the viewport measured on the layout of lasertwin.viz.blueprint.trial_blueprint):
+
+* heat: the close-up shows the colour map's hot colours (orange to yellow) in its middle, where
+  the footprint is (at times given with ``--hot``);
+* plots: every plot has coloured line pixels beyond its legend's (not empty axes);
+* no empty view: the camera and section views have coloured pixels (image or overlays), the
+  text view has text (a "No data" view has neither);
+
+and "fully drawn" is the first screenshot after opening at which all of them hold: its time
+is reported (``--max-s``: fail if later).  Exit 0 when every check passes, 1 otherwise; a JSON
+report goes to DIR/report.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import functools
+import http.server
+import io
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import urllib.parse
+import urllib.request
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from cdp import CdpError, DevTools  # noqa: E402
+
+WIDTH, HEIGHT = 1600, 1000
+CHROMIUM_FLAGS = ["--headless=new", "--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader",
+                  "--enable-unsafe-swiftshader", "--no-first-run", "--no-default-browser-check",
+                  "--disable-background-timer-throttling", "--disable-renderer-backgrounding",
+                  f"--window-size={WIDTH},{HEIGHT}", "--hide-scrollbars", "--mute-audio"]
+
+# View rectangles (x0, y0, x1, y1) as fractions of the viewport, for the default trial layout.
+# Filled in by measure_layout() from the blueprint's shares and the viewer's chrome.
+VIEWS: dict[str, tuple[float, float, float, float]] = {}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_port(port: int, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                return
+        except OSError:
+            time.sleep(0.2)
+    raise RuntimeError(f"nothing listens on port {port} after {timeout_s:g} s")
+
+
+class _CorsHandler(http.server.SimpleHTTPRequestHandler):
+    def end_headers(self) -> None:
+        self.send_header("Access-Control-Allow-Origin", "*")
+        self.send_header("Cache-Control", "no-store")
+        super().end_headers()
+
+    def log_message(self, *args: object) -> None:
+        pass
+
+
+def serve_dir(directory: Path) -> tuple[http.server.ThreadingHTTPServer, int]:
+    port = free_port()
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", port), functools.partial(_CorsHandler, directory=str(directory)))
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return server, port
+
+
+def rerun_binary() -> str:
+    try:
+        import rerun_cli
+
+        exe = Path(rerun_cli.__file__).parent / "rerun"
+        if exe.is_file():
+            return str(exe)
+    except ImportError:
+        pass
+    exe = shutil.which("rerun")
+    if exe is None:
+        raise RuntimeError("no rerun executable (pip install rerun-sdk)")
+    return exe
+
+
+def chromium_binary() -> str:
+    for name in ("chromium", "chromium-browser", "google-chrome", "chrome"):
+        exe = shutil.which(name)
+        if exe:
+            return exe
+    raise RuntimeError("no Chromium (apt-get install -y chromium)")
+
+
+def _stop(proc: subprocess.Popen | None) -> None:
+    """Stop a process this script started, and its children (its own process group)."""
+    if proc is None or proc.poll() is not None:
+        return
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=5)
+    except (ProcessLookupError, subprocess.TimeoutExpired):
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+# ---------------------------------------------------------------------------------------------- pixels
+def _load(png: bytes):
+    import numpy as np
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+
+
+def _rect(img, frac: tuple[float, float, float, float], shrink: float = 0.0):
+    h, w = img.shape[:2]
+    x0, y0, x1, y1 = frac
+    dx, dy = shrink * (x1 - x0), shrink * (y1 - y0)
+    return img[int((y0 + dy) * h):int((y1 - dy) * h), int((x0 + dx) * w):int((x1 - dx) * w)]
+
+
+def colourful(px) -> int:
+    """Pixels far from grey: max(r, g, b) - min(r, g, b) > 60."""
+    return int(((px.max(axis=-1) - px.min(axis=-1)) > 60).sum())
+
+
+def hot(px) -> int:
+    """Pixels of the top of the "inferno" map (orange to yellow-white): r > 200, g > 90, b < 170, r > b + 60."""
+    r, g, b = px[..., 0], px[..., 1], px[..., 2]
+    return int(((r > 200) & (g > 90) & (b < 170) & (r > b + 60)).sum())
+
+
+def dark(px) -> int:
+    return int((px.max(axis=-1) < 110).sum())
+
+
+def check(png: bytes, views: dict, want_hot: bool) -> dict:
+    """Per-view pixel counts and the pass/fail of each check on one screenshot."""
+    img = _load(png)
+    out: dict = {"views": {}, "failures": []}
+    for name, frac in views.items():
+        kind = name.split(":")[0]
+        px = _rect(img, frac, 0.04)
+        row = {"colourful": colourful(px)}
+        if kind == "closeup":
+            centre = _rect(img, frac, 0.25)
+            row["hot_centre"] = hot(centre)
+            if want_hot and row["hot_centre"] < 30:
+                out["failures"].append(f"{name}: no hot colours in the middle of the close-up ({row['hot_centre']} px)")
+            if row["colourful"] < 200:
+                out["failures"].append(f"{name}: empty ({row['colourful']} coloured px)")
+        elif kind in ("plot", "image", "bench"):
+            need = {"plot": 250, "image": 150, "bench": 200}[kind]
+            if row["colourful"] < need:
+                out["failures"].append(f"{name}: looks empty ({row['colourful']} coloured px < {need})")
+        elif kind == "text":
+            row["dark"] = dark(px)
+            if row["dark"] < 1500:
+                out["failures"].append(f"{name}: no text ({row['dark']} dark px)")
+        out["views"][name] = row
+    out["ok"] = not out["failures"]
+    return out
+
+
+def trial_views(adaptive: bool = True) -> dict[str, tuple[float, float, float, float]]:
+    """View rectangles of lasertwin.viz.blueprint.trial_blueprint in a 1600 x 1000 viewport, as
+    fractions (x0, y0, x1, y1) of it: top bar 34 px, collapsed time panel 56 px at the bottom,
+    a 24 px title bar per view; columns 11 : 9, rows as the blueprint's shares."""
+    top, bottom, title = 34 / HEIGHT, 1 - 56 / HEIGHT, 24 / HEIGHT
+    split = 11 / 20
+    h = bottom - top
+    left_rows = [4, 3, 2]
+    lr = [top + h * sum(left_rows[:k]) / sum(left_rows) for k in range(len(left_rows) + 1)]
+    right_rows = [3, 2, 2, 2, 2]
+    rr_ = [top + h * sum(right_rows[:k]) / sum(right_rows) for k in range(len(right_rows) + 1)]
+    half_l = split / 2
+    mid_r = split + (1 - split) / 2
+    views = {
+        "closeup:specimen close-up": (0.0, lr[0] + title, half_l, lr[1]),
+        "bench:bench": (half_l, lr[0] + title, split, lr[1]),
+        "image:thermal camera": (0.0, lr[1] + title, half_l, lr[2]),
+        "image:depth section": (half_l, lr[1] + title, split, lr[2]),
+        "text:legend": (0.0, lr[2] + 2 * title, split, lr[3]),
+        "plot:T_peak": (split, rr_[0] + title, 1.0, rr_[1]),
+        "plot:error": (split, rr_[1] + title, 1.0, rr_[2]),
+        "plot:d_f": (split, rr_[2] + title, mid_r, rr_[3]),
+        "plot:spot radius": (mid_r, rr_[2] + title, 1.0, rr_[3]),
+        "plot:I_peak": (split, rr_[3] + title, mid_r if adaptive else 1.0, rr_[4]),
+        "plot:Laplacian": (split, rr_[4] + 2 * title, 1.0, rr_[5]),
+    }
+    if adaptive:
+        views["plot:adaptive"] = (mid_r, rr_[3] + title, 1.0, rr_[4])
+    return views
+
+
+# ---------------------------------------------------------------------------------------------- driving
+class Session:
+    """Web viewer + headless Chromium on one recording; stop() ends every process it started."""
+
+    def __init__(self, rrd: Path, work: Path) -> None:
+        self.procs: list[subprocess.Popen] = []
+        self.http, http_port = serve_dir(rrd.parent)
+        rrd_url = f"http://127.0.0.1:{http_port}/{urllib.parse.quote(rrd.name)}"
+        web_port = free_port()
+        self.procs.append(subprocess.Popen(
+            [rerun_binary(), "--serve-web", "--web-viewer-port", str(web_port), rrd_url],
+            stdout=subprocess.DEVNULL, stderr=open(work / "rerun.log", "w"), start_new_session=True))
+        wait_port(web_port, 20)
+        self.viewer_url = f"http://127.0.0.1:{web_port}/?url={urllib.parse.quote(rrd_url, safe='')}&renderer=webgl"
+        dev_port = free_port()
+        self.procs.append(subprocess.Popen(
+            [chromium_binary(), *CHROMIUM_FLAGS, f"--remote-debugging-port={dev_port}",
+             f"--user-data-dir={work / 'profile'}", "about:blank"],
+            stdout=subprocess.DEVNULL, stderr=open(work / "chromium.log", "w"), start_new_session=True))
+        wait_port(dev_port, 30)
+        page = None
+        deadline = time.monotonic() + 20
+        while page is None and time.monotonic() < deadline:
+            targets = json.load(urllib.request.urlopen(f"http://127.0.0.1:{dev_port}/json/list", timeout=5))
+            page = next((t for t in targets if t.get("type") == "page"), None)
+            time.sleep(0.2)
+        if page is None:
+            raise RuntimeError("Chromium shows no page target")
+        self.dev = DevTools(page["webSocketDebuggerUrl"])
+        self.dev.call("Emulation.setDeviceMetricsOverride", width=WIDTH, height=HEIGHT, deviceScaleFactor=1, mobile=False)
+
+    def open(self) -> float:
+        self.dev.call("Page.navigate", url=self.viewer_url)
+        return time.monotonic()
+
+    def screenshot(self, timeout_s: float = 120.0) -> bytes:
+        return base64.b64decode(self.dev.call("Page.captureScreenshot", timeout_s=timeout_s, format="png")["data"])
+
+    def click(self, x: float, y: float) -> None:
+        for kind in ("mousePressed", "mouseReleased"):
+            self.dev.call("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left", clickCount=1)
+
+    def key(self, key: str, code: str, vk: int, modifiers: int = 0) -> None:
+        for kind in ("rawKeyDown", "keyUp"):
+            self.dev.call("Input.dispatchKeyEvent", type=kind, key=key, code=code, windowsVirtualKeyCode=vk,
+                          modifiers=modifiers)
+
+    def set_time(self, seconds: float, field_xy: tuple[float, float]) -> None:
+        """Type a time into the time panel's time field (select all, type, Enter)."""
+        self.click(*field_xy)
+        time.sleep(0.3)
+        self.key("a", "KeyA", 65, modifiers=2)  # Ctrl+A
+        self.dev.call("Input.insertText", text=f"{seconds:g}s")
+        self.key("Enter", "Enter", 13)
+
+    def stop(self) -> None:
+        try:
+            self.dev.close()
+        except Exception:
+            pass
+        for proc in self.procs:
+            _stop(proc)
+        self.http.shutdown()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("rrd", type=Path)
+    ap.add_argument("--out", type=Path, required=True, help="folder for the screenshots and report.json")
+    ap.add_argument("--times", default="", help="trial times [s] to screenshot after the first full draw, e.g. 20,90")
+    ap.add_argument("--hot", default="", help="trial times [s] (of --times) whose close-up must show hot colours")
+    ap.add_argument("--max-s", type=float, default=None, help="fail if not fully drawn this many s after opening")
+    ap.add_argument("--give-up-s", type=float, default=240.0, help="stop waiting for a full draw after this long")
+    ap.add_argument("--pi", action="store_true", help="the recording has no adaptive plot")
+    ap.add_argument("--time-field", default="0.882,0.986", help="time field position (fractions of the viewport)")
+    args = ap.parse_args(argv)
+    rrd = args.rrd.resolve()
+    if not rrd.is_file():
+        print(f"screenshot_recording: no such file {rrd}", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    views = trial_views(adaptive=not args.pi)
+    times = [float(t) for t in args.times.split(",") if t.strip()]
+    hot_times = {float(t) for t in args.hot.split(",") if t.strip()}
+    fx, fy = (float(v) for v in args.time_field.split(","))
+    report: dict = {"recording": str(rrd), "size_bytes": rrd.stat().st_size, "shots": []}
+    work = Path(tempfile.mkdtemp(prefix="rrdshot-"))
+    session = None
+    try:
+        session = Session(rrd, work)
+        t_open = session.open()
+        drawn_at = None
+        k = 0
+        while time.monotonic() - t_open < args.give_up_s:
+            time.sleep(1.0)
+            png = session.screenshot()
+            age = time.monotonic() - t_open
+            res = check(png, views, want_hot=False)
+            name = f"load_{k:02d}.png"
+            (args.out / name).write_bytes(png)
+            report["shots"].append({"file": name, "after_s": round(age, 1), "ok": res["ok"], "failures": res["failures"]})
+            print(f"[{age:6.1f} s] {name}: {'drawn' if res['ok'] else '; '.join(res['failures'])}", flush=True)
+            k += 1
+            if res["ok"]:
+                drawn_at = age
+                break
+        report["fully_drawn_s"] = drawn_at
+        ok = drawn_at is not None and (args.max_s is None or drawn_at <= args.max_s)
+        for t in times:
+            session.set_time(t, (fx * WIDTH, fy * HEIGHT))
+            time.sleep(2.0)
+            png = session.screenshot()
+            res = check(png, views, want_hot=t in hot_times)
+            name = f"t_{t:g}s.png"
+            (args.out / name).write_bytes(png)
+            report["shots"].append({"file": name, "trial_time_s": t, "ok": res["ok"], "failures": res["failures"],
+                                    "views": res["views"]})
+            print(f"[t = {t:g} s] {name}: {'ok' if res['ok'] else '; '.join(res['failures'])}", flush=True)
+            ok = ok and res["ok"]
+        report["ok"] = ok
+    except (CdpError, RuntimeError, OSError) as err:
+        report["ok"] = False
+        report["error"] = str(err)
+        print(f"screenshot_recording: {err}", file=sys.stderr)
+        ok = False
+    finally:
+        if session is not None:
+            session.stop()
+        shutil.rmtree(work, ignore_errors=True)
+        (args.out / "report.json").write_text(json.dumps(report, indent=1))
+    drawn = report.get("fully_drawn_s")
+    print(f"{'OK' if ok else 'FAIL'}: {rrd.name} ({report['size_bytes'] / 1e6:.2f} MB) fully drawn "
+          f"{'after %.1f s' % drawn if drawn is not None else 'never'}"
+          f"{'' if args.max_s is None else ' (limit %g s)' % args.max_s}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
