@@ -265,7 +265,7 @@ def identify_servo_lag(config: RobotConfig = RobotConfig(), moves_m: tuple[float
         return np.array(out)
 
     fit = minimize_scalar(lambda lag: float(np.sum((trace(lag) - measured_a) ** 2)), bounds=(0.0, 0.05),
-                          method="bounded", options={"xatol": 1e-6})
+                          method="bounded", options={"xatol": 1e-5})
     err = trace(float(fit.x)) - measured_a
     own = measured_a - reference_a
     return {

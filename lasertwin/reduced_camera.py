@@ -28,6 +28,7 @@ nothing (a bench keeps its own latency queue).
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -82,6 +83,25 @@ if _njit is not None:
             for j in range(out.shape[1]):
                 out[i, j] = _lookup(out[i, j], fx0, finv, fval, fslope, ftop, froot)
         return out
+
+    @_njit(cache=True, nogil=True)
+    def _finish(image, noise, r0, c0, netd, bias, quant):  # pragma: no cover - compiled
+        """Noise, bias and quantisation in place, as ThermalCamera.expose orders them; returns
+        the noise-free image's sum (NaN or inf if a value was not finite)."""
+        total = 0.0
+        inv_q = 1.0 / quant if quant > 0.0 else 0.0
+        for i in range(image.shape[0]):
+            for j in range(image.shape[1]):
+                v = image[i, j]
+                total += v
+                if netd > 0.0:
+                    v += noise[r0 + i, c0 + j] * netd
+                if bias != 0.0:
+                    v += bias
+                if quant > 0.0:
+                    v = np.rint(v * inv_q) * quant
+                image[i, j] = v
+        return total
 
 
 def _blur_matrix(kernel: np.ndarray, first: int, n_out: int, lo: int, hi: int) -> np.ndarray:
@@ -158,6 +178,7 @@ class ReducedCamera(ThermalCamera):
                           np.ascontiguousarray(_blur_matrix(kernel, C0, self.crop_shape[1], ca, cb).T))
         else:  # no blur: the sources are the crop
             pass
+        self._no_noise = np.zeros((1, 1))
         self._crop_xy = self.plane_xy_m[R0:R0 + self.crop_shape[0], C0:C0 + self.crop_shape[1]]
         self._crop_on = self.on_specimen[R0:R0 + self.crop_shape[0], C0:C0 + self.crop_shape[1]]
 
@@ -193,24 +214,31 @@ class ReducedCamera(ThermalCamera):
         if type(surface_c) is not np.ndarray or surface_c.ndim != 1 or not self._cols <= surface_c.size <= self.n_rings:
             raise ParameterError("surface_c", f"array of shape {np.shape(surface_c)}",
                                  f"an ndarray of the first n top rings, {self._cols} <= n <= {self.n_rings}")
-        image = self.render(surface_c)
-        if not np.isfinite(image.sum()):
-            raise ParameterError("surface_c", "array with non-finite values in view", "finite values [degC]")
         cfg = self.config
         rng = self.rng
+        # the drop is drawn first, as the full camera does (its render draws nothing)
         if cfg.drop_probability > 0.0 and rng.random() < cfg.drop_probability:
             return None
-        if cfg.netd_k > 0.0:
-            n = cfg.roi_size_px
-            noise = rng.standard_normal((n, n))[self.noise_slice]
-            noise *= cfg.netd_k
-            image += noise
-        if self.bias_k != 0.0:
-            image += self.bias_k
-        if cfg.quantisation_k > 0.0:
-            image *= 1.0 / cfg.quantisation_k
-            np.rint(image, out=image)
-            image *= cfg.quantisation_k
+        image = self.render(surface_c)
+        if _njit is not None:
+            noise = rng.standard_normal((cfg.roi_size_px,) * 2) if cfg.netd_k > 0.0 else self._no_noise
+            total = _finish(image, noise, self.noise_slice[0].start, self.noise_slice[1].start, cfg.netd_k,
+                            self.bias_k, cfg.quantisation_k)
+            if not math.isfinite(total):
+                raise ParameterError("surface_c", "array with non-finite values in view", "finite values [degC]")
+        else:  # pragma: no cover - numba is a declared dependency
+            if not np.isfinite(image.sum()):
+                raise ParameterError("surface_c", "array with non-finite values in view", "finite values [degC]")
+            if cfg.netd_k > 0.0:
+                noise = rng.standard_normal((cfg.roi_size_px,) * 2)[self.noise_slice]
+                noise *= cfg.netd_k
+                image += noise
+            if self.bias_k != 0.0:
+                image += self.bias_k
+            if cfg.quantisation_k > 0.0:
+                image *= 1.0 / cfg.quantisation_k
+                np.rint(image, out=image)
+                image *= cfg.quantisation_k
         image.flags.writeable = False
         t_s = float(time_s)
         return Frame(image_c=image, exposure_time_s=t_s, arrival_time_s=t_s + cfg.latency_s, row0=self.crop_origin[0],

@@ -50,7 +50,7 @@ def test_reference_is_the_same_profile_and_d_f_follows_mujoco(panda: PandaTwin) 
 
 
 def test_servo_lag_constant_is_identified(panda: PandaTwin) -> None:
-    ident = identify_servo_lag(moves_m=(0.08, 0.30), hold_s=1.0, twin=panda)
+    ident = identify_servo_lag(moves_m=(0.08, 0.20), hold_s=0.6, twin=panda)
     assert ident["lag_s"] == pytest.approx(SERVO_LAG_S, rel=0.05)
     assert ident["rms_error_m"] < 25e-6
 

@@ -1,0 +1,357 @@
+"""The fast fidelity level: a reduced bench for the paper's set-up, with the full bench's API.
+
+What it is
+----------
+:class:`FastBench` is :class:`lasertwin.bench.Bench` for a normal beam on the specimen's axis
+where only d_f moves, with each part reduced to what that set-up needs:
+
+* the arm: :class:`lasertwin.kinematic_arm.KinematicArm` (d_f under the lab's speed and
+  acceleration limits, the MuJoCo arm's servo lag; no joints);
+* the heat: :class:`lasertwin.axisym.AxisymSolver` on the rings of
+  :meth:`lasertwin.axisym.AxisymGrid.from_grid` of the bench's 3-D grid (same layers, finer
+  rings), with the exact ring average of the Gaussian spot;
+* the camera: :class:`lasertwin.reduced_camera.ReducedCamera` (the camera model unchanged, the
+  fit stencil rendered; the same noise stream for the same seed);
+* the beam: the spot of a normal beam at the measured d_f, w(d) and P (1 - R(0)) as
+  :func:`lasertwin.optics.footprint` gives them at normal incidence.
+
+The loop (interlock, faults, latency queue, pre-positioning, the trapezoidal mean of the sources
+at a tick's start and end) is the full bench's, in the same order, so a task and a controller
+cannot tell the levels apart but by their numbers (``experiments/fast_vs_full.py``).
+
+It refuses (ParameterError, naming the setting) what it cannot represent: a lateral aim or
+command (the region task, scanning), a moving beam, a target off the specimen's axis, pushes on
+the arm, different conditions on the block's four sides.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from .axisym import AxisymGrid, AxisymSolver, RadialSampler
+from .bench import PICTURE_SIZE_PX, BenchConfig, Snapshot
+from .bioheat import Grid
+from .camera import WINDOW_MODES, ThermalCamera, peak_temperature
+from .exceptions import ParameterError
+from .faults import FaultInjector
+from .focus import FocusMap
+from .kinematic_arm import KinematicArm
+from .layout import SPECIMEN_CENTRE_M
+from .optics import footprint
+from .reduced_camera import ReducedCamera
+from .safety import Interlock
+from .signals import Command, Observation, TickTruth
+
+try:  # numba: the ring powers of the tick's two spots and their mean in one call
+    from numba import njit as _njit
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    _njit = None
+
+__all__ = ["FastBench"]
+
+
+def _ring_mean_numpy(r2_edges, radius_m, power_w, q_prev, q_mean):
+    """q_mean <- (q_prev + q(radius, power))/2, q_prev <- q(radius, power): ring powers [W] of a
+    Gaussian spot, P (exp(-2 r_i^2/w^2) - exp(-2 r_{i+1}^2/w^2)); returns sum(q_mean)."""
+    e = np.exp(r2_edges * (-2.0 / (radius_m * radius_m)))
+    q = (e[:-1] - e[1:]) * power_w
+    q_mean[:] = 0.5 * (q_prev + q)
+    q_prev[:] = q
+    return float(q_mean.sum())
+
+
+if _njit is not None:
+
+    @_njit(cache=True, nogil=True)
+    def _ring_mean(r2_edges, radius_m, power_w, q_prev, q_mean):  # pragma: no cover - compiled
+        c = -2.0 / (radius_m * radius_m)
+        e0 = np.exp(r2_edges[0] * c)
+        total = 0.0
+        for i in range(q_prev.size):
+            e1 = np.exp(r2_edges[i + 1] * c)
+            q = (e0 - e1) * power_w
+            m = 0.5 * (q_prev[i] + q)
+            q_mean[i] = m
+            total += m
+            q_prev[i] = q
+            e0 = e1
+        return total
+else:  # pragma: no cover
+    _ring_mean = _ring_mean_numpy
+
+
+def _refuse_unrepresentable(config: BenchConfig) -> None:
+    if config.moving_beam:
+        raise ParameterError("moving_beam", True, "False for fidelity 'fast' (a scanning beam needs 'full')")
+    centre = SPECIMEN_CENTRE_M[:2]
+    if tuple(config.robot.target_xy.tolist()) != tuple(centre):
+        raise ParameterError("robot.target_xy_m", config.robot.target_xy_m,
+                             f"None or the specimen's centre {list(centre)} for fidelity 'fast' (the beam on the axis)")
+    if config.aim_xy_m is not None and tuple(config.aim_xy_m) != (0.0, 0.0):
+        raise ParameterError("aim_xy_m", config.aim_xy_m, "None for fidelity 'fast' (the region task needs 'full')")
+    f = config.faults
+    if f.push_s > 0.0 and math.isfinite(f.push_start_s) and any(v != 0.0 for v in f.push_force_n):
+        raise ParameterError("faults.push_force_n", f.push_force_n, "(0, 0, 0) for fidelity 'fast' (a push needs the MuJoCo arm)")
+
+
+class FastBench:
+    """The reduced bench (module docstring); the public API of :class:`lasertwin.bench.Bench`.
+
+    Args:
+        config: the physics (``config.fidelity`` must be "fast").
+        robot: ignored (the full bench's MuJoCo arm is not used); accepted for the same call.
+
+    Attributes (after :meth:`reset`): ``robot`` (a KinematicArm), ``solver`` (an AxisymSolver),
+    ``camera`` (a ReducedCamera), ``interlock``, ``faults``, ``focus``, ``plane``, ``aim_xy_m``,
+    ``last_truth``, ``timings_s``, ``frame_period_s``.
+    """
+
+    def __init__(self, config: BenchConfig, robot: Any = None) -> None:
+        if not isinstance(config, BenchConfig):
+            raise ParameterError("config", config, "a lasertwin.bench.BenchConfig")
+        if config.fidelity != "fast":
+            raise ParameterError("fidelity", config.fidelity, "'fast' for FastBench (Bench is the 'full' one)")
+        _refuse_unrepresentable(config)
+        self.config = config
+        self.robot = KinematicArm(config.robot)
+        self.plane = self.robot.tissue_plane
+        self.focus = FocusMap(config.beam, self.robot.focus_range_m)
+        target = np.append(config.robot.target_xy, self.plane.origin_m[2])
+        self.aim_xy_m = self.plane.to_specimen(target)[:2]
+        self._aim_ro = self.aim_xy_m.copy()  # read-only copies handed out with every TickTruth
+        self._aim_ro.flags.writeable = False
+        self._nan_q = np.full(7, np.nan)  # the kinematic arm has no joints
+        self._nan_q.flags.writeable = False
+        self._tip_xy = tuple(config.robot.target_xy.tolist())
+        self._plane_z = float(self.plane.origin_m[2])
+        self.grid3d = Grid.default() if config.grid is None else config.grid
+        self.rings = AxisymGrid.from_grid(self.grid3d)
+        self.frame_period_s = 1.0 / WINDOW_MODES[config.camera.window].frame_rate_hz
+        beam = config.beam
+        self._w0, self._zr = beam.waist_m, beam.rayleigh_range_m
+        r2 = self.rings.r_edges_m**2
+        self._r2_edges = r2
+        centre = RadialSampler(self.rings, [0.0])
+        self._centre = np.ascontiguousarray(centre.matrix[0, :centre.columns])
+        self._ready = False
+        self._x_sampler: np.ndarray | None = None
+        self._map_sampler: np.ndarray | None = None
+
+    # -- episode -------------------------------------------------------------------------------
+    def reset(self, first: Command) -> Observation:
+        """As :meth:`lasertwin.bench.Bench.reset`: fresh block, camera, interlock and faults from
+        the seed; the fibre pre-positioned to ``first.d_f_m`` with the laser off; the
+        observation at t = 0."""
+        if not isinstance(first, Command):
+            raise ParameterError("first", first, "a lasertwin.signals.Command")
+        if first.tip_xy_m is not None:
+            raise ParameterError("first.tip_xy_m", first.tip_xy_m, "None for fidelity 'fast' (no lateral motion)")
+        cfg = self.config
+        self.robot.reset()
+        self.solver = AxisymSolver(cfg.specimen, self.rings, cfg.boundary)
+        g = self.grid3d
+        cam_pos, cam_rot = self.robot.camera_pose()
+        self.camera = ReducedCamera(
+            cfg.camera, cam_pos, cam_rot, self.plane, g.x_centres_m, g.y_centres_m, np.random.default_rng(cfg.seed),
+            emissivity_true=cfg.specimen.emissivity, rings=self.rings, axis_xy_m=self.aim_xy_m, spot_xy_m=self.aim_xy_m,
+        )
+        # each step reads out only the inner rings the camera and the centre probe need
+        self.solver.read_rings = max(self.camera.rings_read, self._centre.size)
+        self.faults = FaultInjector(cfg.faults, np.random.default_rng([cfg.seed, 2]))
+        self.interlock = Interlock(cfg.safety, check_stale=cfg.camera.netd_k > 0.0)
+        self.timings_s = dict.fromkeys(("camera", "robot", "optics", "solver"), 0.0)
+        self._d_cmd = self._preposition(first)
+        pos, rot = self.robot.fibre_tip_pose()
+        self._tip_pos = pos
+        fp = footprint(cfg.beam, pos, rot, self.plane)  # at normal incidence: P (1 - R(0)), w(d)
+        self._p_t = fp.transmitted_power_w
+        self._spot = self._spot_at(self.robot.focus_distance_m())
+        self._q_prev = self._ring_power(self._spot[1], self._p_t)
+        self._q_mean = np.zeros_like(self._q_prev)
+        self._power_w = cfg.beam.power_w
+        self._k = 0
+        self._laser_on = True
+        self._pending: list[Any] = []
+        self.last_truth: TickTruth | None = None
+        self._snapshot_camera: ThermalCamera | None = None
+        self._ready = True
+        return self._observe()
+
+    def _preposition(self, first: Command, tolerance_m: float = 1e-4, max_time_s: float = 10.0) -> float:
+        d0 = first.d_f_m
+        robot = self.robot
+        robot.command_focus_distance(d0)
+        dt = self.frame_period_s
+        for _ in range(int(max_time_s / dt)):
+            robot.step(dt)
+            if abs(robot.focus_distance_m() - d0) < tolerance_m and abs(robot.focus_reference_m - d0) < 1e-12:
+                break
+        return d0
+
+    def _spot_at(self, tip_distance_m: float) -> tuple[float, float]:
+        """(axial distance from the waist [m], 1/e^2 spot radius [m]) of the normal beam."""
+        d = tip_distance_m - self.config.beam.focal_distance_m
+        return d, self._w0 * math.sqrt(1.0 + (d / self._zr) ** 2)
+
+    def _tip_at(self, tip_distance_m: float) -> np.ndarray:
+        """The tip's world position [m] (read-only) over the target at ``tip_distance_m``."""
+        pos = np.array([self._tip_xy[0], self._tip_xy[1], self._plane_z + tip_distance_m])
+        pos.flags.writeable = False
+        return pos
+
+    def _ring_power(self, radius_m: float, power_w: float) -> np.ndarray:
+        e = np.exp(self._r2_edges * (-2.0 / (radius_m * radius_m)))
+        return (e[:-1] - e[1:]) * power_w
+
+    @property
+    def time_s(self) -> float:
+        return self._k * self.frame_period_s
+
+    @property
+    def laser_on(self) -> bool:
+        return self._laser_on
+
+    def surface_temperature_c(self) -> np.ndarray:
+        """The true surface now on the 3-D grid's cell centres, (nx, ny) [degC] (from the rings;
+        for metrics and pictures, never for control)."""
+        if self._map_sampler is None:
+            xx, yy = np.meshgrid(self.grid3d.x_centres_m - self.aim_xy_m[0], self.grid3d.y_centres_m - self.aim_xy_m[1],
+                                 indexing="ij")
+            self._map_sampler = RadialSampler(self.rings, np.hypot(xx, yy).ravel()).matrix
+        return (self._map_sampler @ self.solver.surface_temperature_c()).reshape(self.grid3d.shape[:2])
+
+    def _observe(self) -> Observation:
+        c0 = time.perf_counter()
+        t = self._k * self.frame_period_s
+        faults = self.faults
+        if faults.property_step_due(t):
+            sp = self.solver.tissue
+            fc = self.config.faults
+            self.solver.set_tissue(sp.with_(
+                absorption_per_m=sp.absorption_per_m * fc.absorption_scale,
+                conductivity_w_per_m_k=sp.conductivity_w_per_m_k * fc.conductivity_scale,
+            ))
+        surface = self.solver.inner_surface_c()
+        self._surface = surface
+        frame = faults.frame(self.camera.expose(t, surface), t)
+        pending = self._pending
+        if frame is not None:
+            pending.append(frame)
+        fresh = None
+        while pending and pending[0].arrival_time_s <= t + 1e-9:
+            fresh = pending.pop(0)
+        self._t_true = float(self._centre @ surface[:self._centre.size])
+        is_fresh = self.interlock.is_fresh(fresh)
+        self._fresh = is_fresh
+        self._t_meas = peak_temperature(fresh, self.aim_xy_m, self.camera) if is_fresh else math.nan
+        self.timings_s["camera"] += time.perf_counter() - c0
+        return Observation(t, fresh, is_fresh, self._t_meas, self._tip_pos, self._spot[0], self._laser_on)
+
+    def step(self, command: Command) -> Observation:
+        """Run one tick under ``command``; returns the next tick's observation.
+
+        Raises:
+            ParameterError: not a Command, a lateral command, or the bench was not reset; the
+                state is then unchanged.
+        """
+        if type(command) is not Command:
+            raise ParameterError("command", command, "a lasertwin.signals.Command")
+        if command.tip_xy_m is not None:
+            raise ParameterError("command.tip_xy_m", command.tip_xy_m, "None for fidelity 'fast' (no lateral motion)")
+        if not self._ready:
+            raise ParameterError("bench", "not reset", "FastBench.reset(first_command) before step")
+        c1 = time.perf_counter()
+        k = self._k
+        dt = self.frame_period_s
+        t = k * dt
+        robot = self.robot
+        faults = self.faults
+        interlock = self.interlock
+        d_cmd = command.d_f_m if self._laser_on else self._d_cmd
+        t_meas = self._t_meas if self._fresh else None
+        if self._laser_on and interlock.check(t, self._fresh, t_meas, 0.0) is None:
+            override = faults.command_override_m(t)
+            sent = robot.command_focus_distance(d_cmd if override is None else override)
+            if sent.saturated:
+                interlock.trip(t, "command outside workspace", sent.requested_m)
+        if self._laser_on and interlock.tripped:
+            self._laser_on = False
+            d_cmd = robot.focus_range_m[1]
+        if not self._laser_on:
+            robot.command_focus_distance(d_cmd)
+        self._d_cmd = d_cmd
+        robot.step(dt)
+        c2 = time.perf_counter()
+        self.timings_s["robot"] += c2 - c1
+        tip_d = robot.focus_distance_m()
+        d_end, w_end = self._spot_at(tip_d)
+        self._tip_pos = self._tip_at(tip_d)
+        scale = faults.power_scale(t + dt) if self._laser_on else 0.0
+        if command.power_w is not None and self._laser_on:
+            scale *= self._slew_power(command.power_w, dt) / self.config.beam.power_w
+        p_t = self._p_t * scale
+        _ring_mean(self._r2_edges, w_end, p_t, self._q_prev, self._q_mean)
+        c3 = time.perf_counter()
+        self.timings_s["optics"] += c3 - c2
+        self.solver.step_power(dt, self._q_mean)
+        self.timings_s["solver"] += time.perf_counter() - c3
+        self.last_truth = TickTruth(
+            time_s=t, t_true_c=self._t_true, surface_max_c=float(self._surface.max()),  # over the inner rings
+            delivered_peak_w_per_m2=2.0 * p_t / (math.pi * w_end * w_end), delivered_power_w=p_t,
+            d_f_command_m=d_cmd, d_f_actual_m=d_end, spot_radius_m=w_end, spot_centre_m=self._aim_ro,
+            spot_offset_m=0.0, laser_on=self._laser_on, qpos=self._nan_q,
+        )
+        self._spot = (d_end, w_end)
+        self._k = k + 1
+        return self._observe()
+
+    def _slew_power(self, power_w: float, dt: float) -> float:
+        lim = self.config.laser
+        want = min(power_w, lim.max_power_w)
+        step = lim.slew_w_per_s * dt
+        self._power_w = min(max(want, self._power_w - step), self._power_w + step)
+        return self._power_w
+
+    def release(self) -> None:
+        """Nothing to release (no push on a kinematic arm)."""
+
+    @property
+    def energy(self) -> Any:
+        """The solver's ledger since reset (faces top, bottom, side)."""
+        return self.solver.energy
+
+    def snapshot(self, with_frame: bool = True) -> Snapshot:
+        """The state now, for pictures: the true surface on the 3-D grid's centres and the depth
+        section through the axis (from the rings), NaN joints, the footprint and (``with_frame``)
+        a camera frame from :meth:`picture_frame`."""
+        if self._x_sampler is None:
+            self._x_sampler = RadialSampler(self.rings, np.abs(self.grid3d.x_centres_m - self.aim_xy_m[0])).matrix
+        pos, rot = self.robot.fibre_tip_pose()
+        surface = self.surface_temperature_c()
+        return Snapshot(
+            time_s=self.time_s, surface_c=surface, section_c=self._x_sampler @ self.solver.temperature_c(),
+            frame=self.picture_frame(self.time_s, surface) if with_frame else None, qpos=np.full(7, np.nan),
+            tip_position_m=pos, tip_rotation=rot, spot_centre_m=self.aim_xy_m.copy(), spot_radius_m=self._spot[1],
+        )
+
+    def picture_frame(self, time_s: float, surface_c: np.ndarray) -> Any:
+        """As :meth:`lasertwin.bench.Bench.picture_frame`: a :data:`lasertwin.bench.PICTURE_SIZE_PX`
+        square frame of ``surface_c`` ((nx, ny) on the 3-D grid's centres, as :meth:`snapshot`
+        gives it) from a full camera with its own noise stream (``[seed, 1]``), float32."""
+        if self._snapshot_camera is None:
+            g = self.grid3d
+            c = self.camera
+            self._snapshot_camera = ThermalCamera(
+                replace(c.config, roi_size_px=min(PICTURE_SIZE_PX, c.mode.height_px)), c.position_m, c.rotation,
+                self.plane, g.x_centres_m, g.y_centres_m, np.random.default_rng([self.config.seed, 1]),
+                emissivity_true=c.emissivity_true,
+            )
+        frame = self._snapshot_camera.expose(time_s, surface_c, spot_xy_m=self.aim_xy_m)
+        if frame is not None:
+            frame = replace(frame, image_c=frame.image_c.astype(np.float32))
+        return frame
