@@ -1,26 +1,65 @@
-"""Region-of-interest study (issue 9): a 10 mm disc held at 50 degC on the four tissues.
+"""Region-of-interest study (issues 9 and 17): a 10 mm disc held at 50 degC on the four tissues.
 
 Run:
 
-    python experiments/roi_study.py                      # default laser (0.88 W) and a 2 W one
-    python experiments/roi_study.py --power 0.88         # any `lasertwin roi` flag works
-    python experiments/roi_study.py --rerun              # also a Rerun recording per trial
+    python experiments/roi_study.py                       # planned power, 5 drawn specimens per tissue
+    python experiments/roi_study.py --method ring --power 2.0   # today's ring scan on the same specimens
+    python experiments/roi_study.py --figure results/roi_planned results/roi_ring   # the README figure
 
-Writes results/roi/summary.json (atomic) and one dose PNG per trial (surface CEM43, CEM43 in
-depth, the region mean against r(t)).  The twin's default laser (0.88 W, the lab's later setup)
-cannot bring a 10 mm disc of the water-rich tissues to 50 degC against the effective surface loss
-(see lasertwin.roi); the second power shows the controller where the laser has the headroom.
+Any `lasertwin roi` flag works.  Writes summary.json (rewritten after each trial, atomic), a dose
+PNG and a maps .npz per trial.  ``--figure PLANNED RING`` reads two such folders and writes
+docs/img/region_heating.png (each tissue's first specimen: the surface at the end of the hold
+and the disc's temperature histogram over time, beside each other) and prints the table.
 """
 
 import argparse
+import json
 import sys
+from pathlib import Path
 
-from lasertwin.roi import add_roi_arguments, run_roi_from_args
+import numpy as np
+
+from lasertwin.region import add_roi_arguments, run_roi_from_args
+from lasertwin.region.pictures import write_comparison_png
+from lasertwin.tissue import TISSUE_NAMES
+
+KEYS = ("hold_max_abs_mean_cycle_error_k", "hold_sd_cycle_max_k", "hold_sd_cycle_mean_k", "hold_fraction_area90_within_2k",
+        "hold_fraction_area90_within_2k_cycle", "surface_peak_c", "margin_peak_c", "margin_cem43_max_min",
+        "arm_speed_max_m_per_s", "arm_accel_max_m_per_s2", "delivered_power_max_w", "replan_wall_mean_s", "replan_wall_max_s")
+
+
+def figure(folders: list[str], out: str = "docs/img/region_heating.png") -> None:
+    cases: dict[str, dict[str, object]] = {}
+    table = []
+    for folder in folders:
+        data = json.loads((Path(folder) / "summary.json").read_text())
+        for row in data["trials"]:
+            t, m = row["tissue"], row["method"]
+            table.append(row)
+            if row["specimen_index"] == 0:
+                cases.setdefault(t, {})[m] = dict(np.load(row["npz"]))
+    ordered = {t: cases[t] for t in TISSUE_NAMES if t in cases}
+    print(write_comparison_png(ordered, out, title="10 mm disc, ramp and hold to 50 degC (first specimen of each tissue)"))
+    for method in sorted({r["method"] for r in table}):
+        for t in TISSUE_NAMES:
+            rows = [r for r in table if r["method"] == method and r["tissue"] == t]
+            if not rows:
+                continue
+            vals = {k: [r["metrics"].get(k, float("nan")) for r in rows] for k in KEYS}
+            trips = sum(r["interlock"] is not None for r in rows)
+            print(f"{method:8s} {t:8s} n={len(rows)} trips={trips} " + " ".join(
+                f"{k}={np.nanmean(v):.3g}[{np.nanmin(v):.3g},{np.nanmax(v):.3g}]" for k, v in vals.items()))
+
 
 if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--figure":
+        figure(sys.argv[2:])
+        sys.exit(0)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_roi_arguments(parser)
     args = parser.parse_args(sys.argv[1:])
-    if not args.power:
-        args.power = [0.88, 2.0]
+    if not args.method:
+        args.method = ["planned"]
+    if args.specimens == 0:
+        args.specimens = 5
     sys.exit(run_roi_from_args(args))

@@ -12,9 +12,7 @@ import pytest
 from lasertwin.bioheat import BioheatSolver
 from lasertwin.exceptions import ParameterError
 from lasertwin.region import (
-    LaserConfig,
     PlannerConfig,
-    PowerActuator,
     Region,
     RegionPlanner,
     RegionZones,
@@ -122,15 +120,6 @@ def test_receding_horizon_rejects_another_specimen(bank) -> None:
     assert len(planner.replan_wall_s) == int(PROFILE.duration_s / CFG.interval_s)
 
 
-def test_power_actuator_clips_and_slews() -> None:
-    act = PowerActuator(LaserConfig(max_power_w=10.0, slew_w_per_s=100.0))
-    assert act.step(50.0, 0.01) == pytest.approx(1.0)
-    for _ in range(20):
-        act.step(50.0, 0.01)
-    assert act.power_w == 10.0
-    assert act.step(-5.0, 0.02) == pytest.approx(8.0)
-
-
 def test_time_shares_of_the_scan_follow_the_request() -> None:
     scan = RingScan(Region.disc((0.0, 0.0), 5e-3), ScanConfig(ring_s=(0.25, 0.55, 0.85, 1.1), cycle_s=2.0), 2.4, 0.3)
     want = np.array([0.1, 0.2, 0.3, 0.4])
@@ -147,8 +136,6 @@ def test_time_shares_of_the_scan_follow_the_request() -> None:
     lambda: PlannerConfig(spot_radii_m=()),
     lambda: PlannerConfig(interval_s=0.0),
     lambda: PlannerConfig(gain_bounds=(1.2, 2.0)),
-    lambda: LaserConfig(max_power_w=0.0),
-    lambda: LaserConfig(min_power_w=5.0, max_power_w=4.0),
     lambda: RegionZones(REGION, 0),
     lambda: RegionZones(REGION, 3, (1e-3, 2e-3)),
     lambda: ScanConfig(ring_s=(0.5,)),

@@ -8,8 +8,8 @@ One concept per module:
 * :mod:`.measurement`: :class:`RegionCamera`, the camera's region, annulus and margin masks.
 * :mod:`.defocus`: today's controller, :class:`RoiController`: the paper's MRAC on the region
   mean through d_f at constant laser power, and per-ring dwell adaptation.
-* :mod:`.laser`: :class:`LaserConfig`, the laser's power limits and slew rate (power as an
-  actuator).
+* power as an actuator: the laser's limits and slew rate are the bench's
+  :class:`lasertwin.bench.LaserConfig` (``RoiConfig.laser``: 30 W, 300 W/s).
 * :mod:`.planner`: :class:`RegionPlanner`: the ring powers, dwell shares and spot size chosen by
   bounded least squares on the linear model (superposed modal-solver responses), re-planned
   over a receding horizon on the camera image.
@@ -25,7 +25,6 @@ from typing import Any
 
 from .defocus import RoiControlConfig, RoiController
 from .geometry import Region
-from .laser import LaserConfig, PowerActuator
 from .measurement import RegionCamera, RegionMeasurement, RegionZones
 from .metrics import goal_met, region_goal, roi_metrics, summary
 from .pictures import write_dose_png
@@ -80,6 +79,4 @@ __all__ = [
     "Design",
     "design_plan",
     "RegionPlanner",
-    "LaserConfig",
-    "PowerActuator",
 ]

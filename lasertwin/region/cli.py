@@ -19,7 +19,7 @@ from .defocus import RoiControlConfig
 from .geometry import Region
 from .metrics import goal_met, summary
 from .pictures import write_dose_png
-from .trial import METHODS, RoiConfig, RoiTrial, run_roi_trial
+from .trial import METHODS, RoiConfig, RoiTrial, roi_grid, run_roi_trial
 
 __all__ = ["specimens", "run_roi_study", "add_roi_arguments", "run_roi_from_args", "run_benchmark"]
 
@@ -66,11 +66,13 @@ def run_roi_study(
     out = Path(out_dir)
     robot = PandaTwin(base.robot)
     plan = []
+    drawn = {name: specimens(name, n_specimens, seed) for name in tissues}
     for method in methods:
         for p in (powers_w if method == "ring" else (None,)):
-            for name in tissues:
-                for i, sp in enumerate(specimens(name, n_specimens, seed)):
-                    plan.append((method, p, name, i, sp))
+            # specimen-major: every tissue's first specimen comes first
+            for i in range(max(len(v) for v in drawn.values())):
+                for name in tissues:
+                    plan.append((method, p, name, i, drawn[name][i]))
     rows: list[dict[str, Any]] = []
     bar = tqdm(total=100 * len(plan), desc="roi trials", unit="%", disable=progress is None, file=sys.stderr,
                bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}]")
@@ -80,7 +82,8 @@ def run_roi_study(
             "power within the laser's limits")
     for j, (method, p, name, i, sp) in enumerate(plan):
         beam = base.beam if p is None else replace(base.beam, power_w=float(p))
-        cfg = replace(base, specimen=sp, beam=beam, method=method, seed=int(seed) * 1000 + j)
+        # the camera's seed: the same per specimen for every method, so both see the same noise
+        cfg = replace(base, specimen=sp, beam=beam, method=method, seed=int(seed) * 1000 + 10 * TISSUE_NAMES.index(name) + i)
         done = bar.n
 
         def advance(fraction: float, done: int = done) -> None:
@@ -136,6 +139,7 @@ def add_roi_arguments(parser: argparse.ArgumentParser) -> None:
                         help="planned (power planned on the linear twin) or ring (today's defocus ring scan); repeatable")
     parser.add_argument("--specimens", type=int, default=0, help="drawn specimens per tissue (0: the nominal tissue)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the specimen draws and the camera")
+    parser.add_argument("--cell-mm", type=float, default=0.3, help="lateral cell of the twin's solver grid [mm]")
     parser.add_argument("--out", default="results/roi", help="output folder (summary.json, dose PNGs)")
     parser.add_argument("--rerun", action="store_true", help="also write a Rerun recording per trial")
 
@@ -147,6 +151,7 @@ def run_roi_from_args(args: argparse.Namespace) -> int:
         margin_m=args.margin_mm * 1e-3,
         profile=Profile(target_c=args.target, ramp_s=args.ramp, hold_s=args.hold),
         control=RoiControlConfig(law=args.law),
+        grid=roi_grid(Region.disc((0.0, 0.0), args.radius_mm * 1e-3), args.margin_mm * 1e-3, args.cell_mm * 1e-3),
     )
     data = run_roi_study(args.tissue or TISSUE_NAMES, args.out, args.power or (GaussianBeam().power_w,), base,
                          progress=print, rerun=args.rerun, methods=args.method or ("planned",),

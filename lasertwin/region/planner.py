@@ -120,7 +120,7 @@ class PlannerConfig:
     max_power_w: float | None = None
     peak_excess_k: float = 8.0
     hot_excess_k: float = 0.0
-    power_spread_weight_k2_per_w2: float = 0.5
+    power_spread_weight_k2_per_w2: float = 0.0
     ripple_cycles: float = 2.0
 
     def __post_init__(self) -> None:
@@ -257,9 +257,14 @@ class ResponseBank:
         t_ref = solver.reference_temperature_c
         zero = np.zeros(grid.shape[:2])
         g = np.zeros((self.ring_s.size, self.n_intervals, bands.n_zones))
+        inside = region.contains(X, Y) * np.outer(grid.dx_m, grid.dy_m)
+        #: each ring's share of its power that lands inside the region
+        self.inside_fraction = np.zeros(self.ring_s.size)
         for j, s in enumerate(self.ring_s):
             solver.reset()
-            solver.step(dt, ring_irradiance(grid, region, float(s), self.spot_radius_m))
+            ring_map = ring_irradiance(grid, region, float(s), self.spot_radius_m)
+            self.inside_fraction[j] = float((ring_map * inside).sum())
+            solver.step(dt, ring_map)
             g[j, 0] = self.weights @ (solver.surface_temperature_c() - t_ref).ravel()
             for i in range(1, self.n_intervals):
                 solver.step(dt, zero)
@@ -458,7 +463,10 @@ class RegionPlanner:
     Args:
         config: the settings.
         bank: the model's responses (from :func:`design_plan`'s choice).
-        time_shares: (n_rings,) each ring's share f_j of the scan's time.
+        time_shares: (n_rings,) each ring's share f_j of the scan's time, when the laser's power
+            is set per ring (P_j <= cap bounds q_j <= f_j (1 - R) cap); None when the dwell
+            follows the plan at one power per cycle (then q_j <= (1 - R) cap, and the
+            controller reports what it could apply with :meth:`applied`).
         transmission: 1 - R, the transmitted fraction of the laser power.
         max_power_w: the laser's limit [W]; each ring's power P_j = q_j / (f_j transmission) is
             also held under the ripple's cap (:func:`power_cap_w`).
@@ -472,7 +480,7 @@ class RegionPlanner:
         self.config = config
         self.bank = bank
         self.zones = bank.zones
-        self.time_shares = np.asarray(time_shares, dtype=float)
+        self.time_shares = None if time_shares is None else np.asarray(time_shares, dtype=float)
         self.transmission = float(transmission)
         self.max_power_w = float(max_power_w)
         self.profile = profile
@@ -565,12 +573,21 @@ class RegionPlanner:
         blk_end = np.array([ends[np.flatnonzero(blocks == m)[-1]] for m in range(nblk)]) * dt
         cap = power_cap_w(cfg, self.profile.target_c, np.asarray(self.profile.reference_c(blk_end, self.initial_c), dtype=float),
                           self.bank.ripple_k_per_w, self.max_power_w)
-        ub = (cap[:, None] * (self.time_shares * self.transmission)[None, :]).ravel()
+        per_ring = self.time_shares if self.time_shares is not None else np.ones(nj)
+        ub = (cap[:, None] * (per_ring * self.transmission)[None, :]).ravel()
         x = _solve(a_in, y_in, a_out, y_out, cfg.outside_weight, sm, ysm, ub)
         x0 = x[:nj].copy()
         self._commit(x0)
         self.replan_wall_s.append(time.perf_counter() - w0)
         return x0
+
+    def applied(self, q_w: np.ndarray) -> None:
+        """Replace the last committed interval's ring powers [W] by what was applied (the
+        scan's dwell could not follow the plan exactly, or the power was clipped)."""
+        k = self.k - 1
+        if 0 <= k < self.q.shape[0]:
+            self.q[k] = np.asarray(q_w, dtype=float)
+            self._rise_ends[self.k] = self.bank.rise_at(self.q[: self.k], np.array([self.k]))[0]
 
     def _commit(self, q_w: np.ndarray) -> None:
         if self.k < self.q.shape[0]:

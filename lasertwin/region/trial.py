@@ -62,7 +62,12 @@ class RoiConfig:
         specimen, profile, beam, camera, robot, boundary, faults, safety: as in
             lasertwin.bench.BenchConfig (camera: a square window of ``roi_size_px`` around the
             region centre).  ``beam.power_w`` is the ring scan's constant power.
-        laser: the laser's power limits and slew rate (lasertwin.bench.LaserConfig).
+        laser: the laser's power limits and slew rate (lasertwin.bench.LaserConfig): 30 W, the
+            rating of the paper's Sharplan 30C (a 30 W class surgical CO2 laser); 300 W/s, an
+            assumption (no datasheet gives how fast the 30C follows a remote power command; a
+            DC-excited CO2 tube follows its current within milliseconds), chosen slow: 0 to 30 W
+            in 100 ms, still 3 W per 10 ms tick, so the power can change between two rings
+            within one transfer.
         grid: solver grid (None: :func:`roi_grid`).
         method: "planned" (lasertwin.region.planner) or "ring" (today's defocus ring scan).
         scan: the ring scan (for "planned" its rings are the planner's ``ring_s``).
@@ -204,7 +209,7 @@ class RoiTrial:
             transmission = 1.0 - float(normal_reflectance())
             design = design_plan(banks, cfg.profile, initial_c, pc, p_max, transmission, self.scan.set_time_shares)
             shares = self.scan.time_shares()
-            planner = RegionPlanner(pc, design.bank, shares, transmission, p_max, cfg.profile, initial_c, design.plan_w)
+            planner = RegionPlanner(pc, design.bank, None, transmission, p_max, cfg.profile, initial_c, design.plan_w)
             self.controller: Any = PlannedController(planner, design, self.scan, cfg.beam, dt, p_max)
             self.design = design
             state_cols = tuple(f"ring_power_{j}_w" for j in range(self.scan.n_rings)) + tuple(
