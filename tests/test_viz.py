@@ -663,6 +663,11 @@ def test_roi_recording_holds_region_path_heat_and_series(tmp_path):
     # the spot entity carries one point per tick at the measured spot
     assert times_s(got[("/world/spot", False)]).size == len(res.series["time_s"])
     assert len(times_s(got[("/series/roi/temperature/mean_true", False)])) == len(res.series["time_s"])
+    # its own layout travels with it, and its series come before the images
+    views = {o for _, o in _views(out).values()}
+    assert {"world", "roi/surface", "roi/cem43", "notes/legend", "series/roi/temperature"} <= views
+    order = [c.entity_path for c in RrdReader(out).stream().to_chunks()]
+    assert max(i for i, e in enumerate(order) if e.startswith("/series/")) < order.index("/roi/surface")
     with pytest.raises(ParameterError):
         viz.record_roi_trial(res, tmp_path / "roi.txt")
     with pytest.raises(ParameterError):

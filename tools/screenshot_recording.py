@@ -160,6 +160,34 @@ def dark(px) -> int:
     return int((px.max(axis=-1) < 110).sum())
 
 
+def drawn_fraction(px) -> float:
+    """Share of pixels that are neither the viewer's flat background (white or near-white) nor the
+    mid-grey of an image still being decoded: dark or coloured pixels."""
+    spread = px.max(axis=-1) - px.min(axis=-1)
+    return float(((px.max(axis=-1) < 110) | (spread > 40)).mean())
+
+
+def busy_fraction(px) -> float:
+    """Share of pixels darker than the light theme's background (anything drawn)."""
+    return float((px.max(axis=-1) < 225).mean())
+
+
+def cpu_seconds(pgid: int) -> float:
+    """CPU time [s] used so far by every process of a process group (Linux /proc)."""
+    total = 0
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid:  # field 5 of stat: pgrp
+            total += int(fields[11]) + int(fields[12])  # utime, stime
+    return total / os.sysconf("SC_CLK_TCK")
+
+
 def check(png: bytes, views: dict, want_hot: bool) -> dict:
     """Per-view pixel counts and the pass/fail of each check on one screenshot."""
     img = _load(png)
@@ -175,10 +203,17 @@ def check(png: bytes, views: dict, want_hot: bool) -> dict:
                 out["failures"].append(f"{name}: no hot colours in the middle of the close-up ({row['hot_centre']} px)")
             if row["colourful"] < 200:
                 out["failures"].append(f"{name}: empty ({row['colourful']} coloured px)")
-        elif kind in ("plot", "image", "bench"):
-            need = {"plot": 250, "image": 150, "bench": 200}[kind]
-            if row["colourful"] < need:
-                out["failures"].append(f"{name}: looks empty ({row['colourful']} coloured px < {need})")
+        elif kind == "plot":
+            if row["colourful"] < 250:
+                out["failures"].append(f"{name}: empty axes ({row['colourful']} coloured px < 250)")
+        elif kind == "image":
+            row["drawn"] = round(drawn_fraction(_rect(img, frac, 0.2)), 3)
+            if row["drawn"] < 0.3:
+                out["failures"].append(f"{name}: no image ({100 * row['drawn']:.0f} % of its middle drawn)")
+        elif kind == "bench":
+            row["busy"] = round(busy_fraction(px), 3)
+            if row["busy"] < 0.05:
+                out["failures"].append(f"{name}: empty ({100 * row['busy']:.0f} % drawn)")
         elif kind == "text":
             row["dark"] = dark(px)
             if row["dark"] < 1500:
@@ -292,6 +327,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--hot", default="", help="trial times [s] (of --times) whose close-up must show hot colours")
     ap.add_argument("--max-s", type=float, default=None, help="fail if not fully drawn this many s after opening")
     ap.add_argument("--give-up-s", type=float, default=240.0, help="stop waiting for a full draw after this long")
+    ap.add_argument("--settle-s", type=float, default=60.0, help="how long a view may take to redraw after a time change")
     ap.add_argument("--pi", action="store_true", help="the recording has no adaptive plot")
     ap.add_argument("--time-field", default="0.882,0.986", help="time field position (fractions of the viewport)")
     args = ap.parse_args(argv)
@@ -316,22 +352,30 @@ def main(argv: list[str] | None = None) -> int:
             time.sleep(1.0)
             png = session.screenshot()
             age = time.monotonic() - t_open
+            cpu = cpu_seconds(session.procs[1].pid)
             res = check(png, views, want_hot=False)
             name = f"load_{k:02d}.png"
             (args.out / name).write_bytes(png)
-            report["shots"].append({"file": name, "after_s": round(age, 1), "ok": res["ok"], "failures": res["failures"]})
-            print(f"[{age:6.1f} s] {name}: {'drawn' if res['ok'] else '; '.join(res['failures'])}", flush=True)
+            report["shots"].append({"file": name, "after_s": round(age, 1), "browser_cpu_s": round(cpu, 1), "ok": res["ok"],
+                                    "failures": res["failures"]})
+            print(f"[{age:6.1f} s, browser CPU {cpu:5.1f} s] {name}: {'drawn' if res['ok'] else '; '.join(res['failures'])}",
+                  flush=True)
             k += 1
             if res["ok"]:
                 drawn_at = age
+                report["fully_drawn_browser_cpu_s"] = round(cpu, 1)
                 break
         report["fully_drawn_s"] = drawn_at
         ok = drawn_at is not None and (args.max_s is None or drawn_at <= args.max_s)
         for t in times:
             session.set_time(t, (fx * WIDTH, fy * HEIGHT))
-            time.sleep(2.0)
-            png = session.screenshot()
-            res = check(png, views, want_hot=t in hot_times)
+            t_set = time.monotonic()
+            while True:  # the views at a new time are drawn once its images are decoded
+                time.sleep(2.0)
+                png = session.screenshot()
+                res = check(png, views, want_hot=t in hot_times)
+                if res["ok"] or time.monotonic() - t_set > args.settle_s:
+                    break
             name = f"t_{t:g}s.png"
             (args.out / name).write_bytes(png)
             report["shots"].append({"file": name, "trial_time_s": t, "ok": res["ok"], "failures": res["failures"],
@@ -350,8 +394,9 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(work, ignore_errors=True)
         (args.out / "report.json").write_text(json.dumps(report, indent=1))
     drawn = report.get("fully_drawn_s")
+    cpu = report.get("fully_drawn_browser_cpu_s")
     print(f"{'OK' if ok else 'FAIL'}: {rrd.name} ({report['size_bytes'] / 1e6:.2f} MB) fully drawn "
-          f"{'after %.1f s' % drawn if drawn is not None else 'never'}"
+          f"{'after %.1f s (browser CPU %.1f s)' % (drawn, cpu) if drawn is not None else 'never'}"
           f"{'' if args.max_s is None else ' (limit %g s)' % args.max_s}")
     return 0 if ok else 1
 

@@ -358,17 +358,20 @@ class TrialRecorder:
         spot = self.plane.to_world(np.append(np.mean(self._spots, axis=0) if self._spots else np.zeros(2), 0.0))
         return bp.trial_blueprint(getattr(self.config, "controller", "adaptive") == "adaptive", duration_s=duration_s,
                                   specimen_centre_m=spot, specimen_normal=self.plane.normal,
-                                  closeup_distance_m=max(0.06, 12.0 * self._crop_half_m()),
+                                  closeup_distance_m=min(0.12, max(0.05, 4.0 * self._crop_half_m())),
                                   camera_bounds_px=self._camera_bounds(), section_bounds_px=self._section_bounds())
 
     def _key_points(self, bounds: tuple[float, float, float, float] | None, entries: tuple, top: bool) -> tuple | None:
+        """Key of the overlays: one labelled point per entry near the right edge of the cropped view
+        (the viewer draws a label to the left of its point), stacked 1/9 of the height apart, at
+        the top or the bottom (where the image is cold)."""
         if bounds is None:
             return None
         u0, u1, v0, v1 = bounds
         step = (v1 - v0) / 9.0
         vs = [v0 + step * (k + 0.7) for k in range(len(entries))] if top else \
              [v1 - step * (len(entries) - k - 0.3) for k in range(len(entries))]
-        return [[u0 + 0.17 * (u1 - u0), v] for v in vs], [e[0] for e in entries], [e[1] for e in entries]
+        return [[u1 - 0.02 * (u1 - u0), v] for v in vs], [e[0] for e in entries], [e[1] for e in entries]
 
     def _log_notes(self, rec: Any, result: Any) -> None:
         import rerun as rr
