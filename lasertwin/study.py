@@ -45,6 +45,7 @@ from . import __version__
 from . import _validate as check
 from . import plugins
 from ._io import check_output_dir, write_csv, write_json
+from .pool import run_pool
 from .exceptions import OutputError, ParameterError
 from .tissue import TISSUE_NAMES, sample_specimen
 from .twin import Trial, TrialConfig, TrialResult, run_trial
@@ -206,35 +207,6 @@ def run_recorded(config: TrialConfig, options: Any, robot: Any = None,
     return result, recorder.close(result)
 
 
-def _pool_map(func: Any, jobs: list[tuple], workers: int, on_done: Any = None) -> list[Any]:
-    """``func(*job)`` for each job, over ``workers`` processes that die with this one (serial for
-    one worker or one job), in job order; ``on_done(value)`` as each finishes.  An interrupt
-    terminates the workers at once; what ``on_done`` already handled stays handled."""
-    out: dict[int, Any] = {}
-    if workers == 1 or len(jobs) <= 1:
-        for i, job in enumerate(jobs):
-            out[i] = func(*job)
-            if on_done is not None:
-                on_done(out[i])
-        return [out[i] for i in range(len(jobs))]
-    from concurrent.futures import as_completed
-
-    from .sweep.processes import stop_pool, worker_pool
-
-    pool = worker_pool(min(workers, len(jobs)))
-    finished = False
-    try:
-        futures = {pool.submit(func, *job): i for i, job in enumerate(jobs)}
-        for fut in as_completed(futures):
-            out[futures[fut]] = fut.result()
-            if on_done is not None:
-                on_done(out[futures[fut]])
-        finished = True
-    finally:
-        stop_pool(pool, finished)
-    return [out[i] for i in range(len(jobs))]
-
-
 def run_trials(
     specs: list[TrialSpec], workers: int | None = None, progress: bool = True, light_snapshots: bool = False,
     on_done: Any = None,
@@ -252,7 +224,7 @@ def run_trials(
             on_done(item)
 
     try:
-        return _pool_map(_trial_worker, [(spec, light_snapshots) for spec in specs], workers, done)
+        return run_pool(_trial_worker, [(spec, light_snapshots) for spec in specs], workers, done)
     finally:
         bar.close()
 
@@ -553,7 +525,7 @@ def run_study(study: StudyConfig, out_dir: str | os.PathLike | None = None, work
         if again:
             rerun = dict((s.label, r) for s, r in run_trials(again, workers=workers, progress=False, light_snapshots=True))
             chosen = [(spec, rerun.get(spec.label, res)) for spec, res in chosen]
-        _pool_map(_record_worker, [(spec, res, str(p)) for (spec, res), p in zip(chosen, paths)], workers)
+        run_pool(_record_worker, [(spec, res, str(p)) for (spec, res), p in zip(chosen, paths)], workers)
         for (spec, _), p in zip(chosen, paths):
             key = spec.tissue if record == "median" else spec.label
             recordings[key] = {"file": str(p.relative_to(out)), "trial": spec.label}
