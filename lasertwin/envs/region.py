@@ -27,7 +27,8 @@ position minus the centroid, specimen-plane axes, shape (2,)), ``power_w`` (the 
 command), ``fresh``, ``laser_on``.
 
 Reward: -((mean - r)^2 + ``spread_weight`` * SD^2) [K^2] on the newest fresh frame, minus
-``trip_penalty`` on an interlock trip or a runaway; ``terminated`` on those, ``truncated`` at the
+``trip_penalty`` [K^2] per frame left on an interlock trip or a runaway (as the spot task);
+``terminated`` on those, ``truncated`` at the
 profile's end; ``info`` has the true region mean, SD and peak, and the true surface maximum.
 Seeds as :class:`lasertwin.envs.spot.SpotHeatingEnv`: ``reset(seed=s)`` draws the specimen and
 camera seed of trial ``<tissue>_0`` of a study with seed ``s``.
@@ -80,7 +81,7 @@ class RegionHeatingEnv(gym.Env):
         lateral_accel_m_per_s2: the slew limit of the target's velocity [m/s^2] (None: 60 % of
             the robot's ``max_accel_m_per_s2``).
         spread_weight: weight of the region's SD^2 in the reward.
-        trip_penalty: [K^2] subtracted on a trip or a runaway.
+        trip_penalty: [K^2] per frame left, subtracted on a trip or a runaway.
         render_mode: None or "rgb_array"; record: a .rrd path, or None.
     """
 
@@ -92,7 +93,7 @@ class RegionHeatingEnv(gym.Env):
                  camera: CameraConfig = CameraConfig(roi_size_px=96), image: bool = False,
                  lateral_speed_m_per_s: float = 0.08, lateral_accel_m_per_s2: float | None = None,
                  spread_weight: float = 1.0,
-                 trip_penalty: float = 1.0e4, render_mode: str | None = None, record: str | None = None) -> None:
+                 trip_penalty: float = 100.0, render_mode: str | None = None, record: str | None = None) -> None:
         if tissue is not None and tissue not in TISSUE_NAMES:
             raise ParameterError("tissue", tissue, "None or one of " + ", ".join(TISSUE_NAMES))
         region = region if region is not None else Region.disc()
@@ -296,7 +297,7 @@ class RegionHeatingEnv(gym.Env):
         reward = -((m_now - r_now) ** 2 + self.spread_weight * s_now**2)
         terminated = tripped or runaway
         if terminated:
-            reward -= self.trip_penalty
+            reward -= self.trip_penalty * (self._n - self._k + 1)  # every frame left, at the penalty
             ev = bench.interlock.event
             info["interlock"] = ev.as_dict() if ev is not None else None
         truncated = (not terminated) and self._k >= self._n

@@ -36,7 +36,9 @@ tick), ``laser_on``.  Before the first frame arrives the readings hold the untou
 
 Reward: -(T_peak - r)^2 [K^2] on the newest fresh frame (``reward_on="measured"``, the paper's
 error; held between frames) or -(T_true - r(t))^2 at the tick (``"true"``); minus
-``trip_penalty`` [K^2] on the step the interlock trips or the trial runs away.  ``terminated`` on
+``trip_penalty`` [K^2, default 100: 10 K off] for every frame left in the profile on the step the
+interlock trips or the trial runs away, so that ending an episode early never pays (a fixed
+penalty would make an early trip cheaper than tracking badly to the end).  ``terminated`` on
 a trip or a runaway (true surface past the bench's validity limit), ``truncated`` at the
 profile's end.  ``info`` carries the true temperature and the series columns of the step (a
 reading not taken this tick is None).
@@ -90,7 +92,7 @@ class SpotHeatingEnv(gym.Env):
         action: one of ACTION_MODES.
         image: add the camera window to the observation.
         reward_on: "measured" or "true".
-        trip_penalty: [K^2] subtracted on an interlock trip or a runaway.
+        trip_penalty: [K^2] per frame left, subtracted on an interlock trip or a runaway.
         render_mode: None or "rgb_array" (the MuJoCo scene, headless, beside the camera window).
         record: path of a Rerun .rrd file that each episode is recorded into (one file per
             episode: ``name.rrd``, ``name-1.rrd``, ...), or None.
@@ -100,7 +102,7 @@ class SpotHeatingEnv(gym.Env):
 
     def __init__(self, tissue: str | None = "gelatin", profile: Profile | None = None,
                  template: TrialConfig | None = None, fidelity: str = "full", action: str = "d_f",
-                 image: bool = False, reward_on: str = "measured", trip_penalty: float = 1.0e4,
+                 image: bool = False, reward_on: str = "measured", trip_penalty: float = 100.0,
                  render_mode: str | None = None, record: str | None = None) -> None:
         if tissue is not None and tissue not in TISSUE_NAMES:
             raise ParameterError("tissue", tissue, "None or one of " + ", ".join(TISSUE_NAMES))
@@ -304,7 +306,7 @@ class SpotHeatingEnv(gym.Env):
             reward = -(truth.t_true_c - info["reference_c"]) ** 2 if math.isfinite(truth.t_true_c) else -self.trip_penalty
         terminated = tripped or runaway
         if terminated:
-            reward -= self.trip_penalty
+            reward -= self.trip_penalty * (self._n - self._k + 1)  # every frame left, at the penalty
             ev = bench.interlock.event
             info["interlock"] = ev.as_dict() if ev is not None else None
         truncated = (not terminated) and self._k >= self._n
