@@ -215,12 +215,14 @@ def _study(args: argparse.Namespace) -> int:
     from .tissue import TISSUE_NAMES
 
     tissues = tuple(args.tissue) if args.tissue else TISSUE_NAMES
-    from .twin import TrialConfig
+    from dataclasses import replace
 
     from .plugins import parse_params
 
     config = StudyConfig(tissues=tissues, trials=args.trials, controller=args.controller, seed=args.seed,
-                         controller_params=parse_params(args.controller_params), template=TrialConfig(fidelity=args.fidelity))
+                         controller_params=parse_params(args.controller_params))
+    # the fidelity on StudyConfig's own template (its other defaults kept)
+    config = replace(config, template=replace(config.template, fidelity=args.fidelity))
     t0 = time.perf_counter()
     outcome = run_study(config, args.out, workers=args.workers, progress=not args.no_progress, record=args.record,
                         fresh=args.fresh)
