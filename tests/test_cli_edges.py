@@ -9,7 +9,6 @@ append) that loses and duplicates nothing on resume, an unexpected exception (on
 
 import errno
 import json
-import math
 from pathlib import Path
 
 import pytest
@@ -255,16 +254,26 @@ def test_debug_shows_the_traceback_with_the_same_code(failing_benchmark, capsys,
     assert "Traceback" in capsys.readouterr().err
 
 
-def test_dry_run_of_a_grid_near_the_cap_costs_no_minutes(sandbox, capsys):
-    # 4 keys x 56 values = 9.8 million trials, just under the 10 million cap: counted from the
-    # spec, checked on a covering sample (every value of every key), never materialised.
+def huge_grid(bad=None):
+    """4 keys x 56 values = 9.8 million trials, just under the 10 million cap."""
     lows = {"beam.power_w": 0.5, "camera.netd_k": 0.0, "camera.latency_s": 0.0, "camera.emissivity_setting": 0.9}
-    grid = "\n".join(f'"{k}" = [{", ".join(str(low + 1e-3 * i) for i in range(56))}]' for k, low in lows.items())
-    (sandbox / "huge.toml").write_text(f'[base]\n"profile.ramp_s" = 0.5\n"profile.hold_s" = 0.5\n[grid]\n{grid}\n')
+    lists = {k: [low + 1e-3 * i for i in range(56)] for k, low in lows.items()}
+    if bad:
+        lists[bad[0]][-1] = bad[1]
+    grid = "\n".join(f'"{k}" = [{", ".join(map(str, v))}]' for k, v in lists.items())
+    return f'[base]\n"profile.ramp_s" = 0.5\n"profile.hold_s" = 0.5\n[grid]\n{grid}\n'
+
+
+def test_dry_run_of_a_grid_near_the_cap_costs_no_minutes(sandbox, capsys):
+    # Counted from the spec, checked value by value, never materialised (9.8 million configs
+    # would take hours to build and tens of gigabytes to hold).
+    (sandbox / "huge.toml").write_text(huge_grid())
     code, out, err = run_cli(["sweep", "{t}/huge.toml", "--dry-run"], sandbox, capsys)
     assert code == 0, err
     n = 56 ** 4
-    assert f"= {n} trials" in out and f"of {n} configs built and valid" in out
-    built = int(out.split("(")[1].split(" of ")[0])
-    assert built == 1 + 4 * 55  # the first trial, then each other value of each key once
-    assert math.prod([56] * 4) == n < 10_000_000
+    assert n < 10_000_000 and f"= {n} trials" in out
+    assert f"{1 + 4 * 56} checks: every tissue, every grid value" in out
+    # the last value of the last key is checked too, and refused naming the key and the value
+    (sandbox / "bad.toml").write_text(huge_grid(bad=("camera.emissivity_setting", 1.5)))
+    code, out, err = run_cli(["sweep", "{t}/bad.toml", "--dry-run"], sandbox, capsys)
+    assert code == INPUT and err.strip().splitlines()[0].startswith("lasertwin: error: [grid] camera.emissivity_setting=1.5")

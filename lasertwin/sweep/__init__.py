@@ -58,9 +58,9 @@ next run does again.  Pool workers die with their parent, even a SIGKILLed one
 owner (:mod:`.lock`).
 
 Size.  A sweep of up to :data:`.plan.FULL_CHECK_TRIALS` trials has every config built before
-the first trial; a larger one is checked on a covering sample (every tissue, grid value, draw
-and replicate) and built as it runs (:func:`check_plan`, :func:`iter_plan`), so neither
-``--dry-run`` nor a resume of a large grid materialises it.
+the first trial; a larger one is checked value by value (every tissue, every grid value, both
+ends of every random range, each applied alone: :func:`check_plan`) and built as it runs
+(:func:`iter_plan`), so neither ``--dry-run`` nor a resume of a large grid materialises it.
 
 Modules: :mod:`.spec` (the file), :mod:`.plan`, :mod:`.backends`, :mod:`.processes`,
 :mod:`.table` (trials.csv), :mod:`.lock`, :mod:`.run`, :mod:`.report`, :mod:`.command` (the

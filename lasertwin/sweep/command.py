@@ -10,7 +10,7 @@ from pathlib import Path
 from .._io import check_output_dir
 from ..exceptions import ParameterError
 from .backends import BACKENDS
-from .plan import check_plan, find_trial
+from .plan import FULL_CHECK_TRIALS, check_plan, find_trial
 from .report import format_summary
 from .run import WORKERS_PER_CORE, max_workers, rerun_trial, run_sweep
 from .spec import load_sweep
@@ -59,9 +59,9 @@ def run_sweep_from_args(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("results") / "sweep" / spec.name
     if args.dry_run:
         built = check_plan(spec)
-        checked = (f"all {built} configs built and valid" if built == spec.n_trials else
-                   f"{built} of {spec.n_trials} configs built and valid, covering every tissue, grid value, draw and "
-                   "replicate; the rest are built as they run")
+        checked = (f"all {built} configs built and valid" if spec.n_trials <= FULL_CHECK_TRIALS else
+                   f"{built} checks: every tissue, every grid value, the ends of every random range, each "
+                   "value alone; the configs are built as their trials run")
         print(f"sweep {spec.name}: {spec.n_points} points x {spec.trials_per_point} = {spec.n_trials} trials; "
               f"swept: {', '.join(spec.swept_keys) or '(nothing)'}; config OK ({checked})")
         return 0

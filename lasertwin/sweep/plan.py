@@ -129,47 +129,43 @@ def plan_sweep(spec: SweepSpec) -> list[SweepTrial]:
     return list(iter_plan(spec))
 
 
-def _covering_indices(spec: SweepSpec, cap: int) -> list[int]:
-    """Trial indices that between them use every tissue, every value of every grid key, every
-    draw and every replicate (the first ``cap`` of them)."""
-    draws = max(spec.draws, 1)
-    shape = spec.grid_shape
-
-    def index(t: int, g: int, d: int, k: int) -> int:
-        return ((t * spec.n_grid + g) * draws + d) * spec.trials_per_point + k
-
-    out: dict[int, None] = {}
-    for t in range(len(spec.tissues)):
-        out[index(t, 0, 0, 0)] = None
-    for axis, n in enumerate(shape):
-        for i in range(n):
-            coords = [0] * len(shape)
-            coords[axis] = i
-            out[index(0, int(np.ravel_multi_index(coords, shape)), 0, 0)] = None
-            if len(out) >= cap:
-                return list(out)[:cap]
-    for d in range(min(draws, cap)):
-        out[index(0, 0, d, 0)] = None
-    for k in range(min(spec.trials_per_point, cap)):
-        out[index(0, 0, 0, k)] = None
-    return list(out)[:cap]
+#: Replicates built by the check of a large sweep (specimens are drawn inside valid ranges).
+_CHECK_REPLICATES = 100
 
 
 def check_plan(spec: SweepSpec, full: int = FULL_CHECK_TRIALS) -> int:
-    """Build trial configs to validate the sweep; ParameterError naming the key on a bad one.
+    """Validate the sweep by building trial configs; ParameterError naming the key on a bad one.
+    Returns the number of configs built or values checked.
 
-    A sweep of at most ``full`` trials has every config built.  A larger one has ``full``
-    configs built that between them use every tissue, every value of every grid key, every draw
-    and every replicate (as far as ``full`` allows), so its cost does not grow with the grid's
-    size; a combination invalid only together is found when its trial runs (an error row).
-    Returns the number of configs built."""
+    A sweep of at most ``full`` trials has every config built.  A larger one is checked at a
+    cost that does not grow with the product of its lists: the first trial of every tissue and
+    the first :data:`_CHECK_REPLICATES` replicates are built, and every value of every grid key,
+    both ends of every uniform or loguniform range and every choice is applied alone to the
+    first trial's config (so each dataclass validates it).  A combination of values that is
+    invalid only together stops the run when its trial is reached, naming the key; the rows
+    finished by then are kept."""
     if spec.n_trials <= full:
         return sum(1 for _ in iter_plan(spec))
-    indices = _covering_indices(spec, full)
-    for i in indices:
-        tissue, g, d, k = _coordinates(spec, i)
-        _build(spec, tissue, g, d, k, i)
-    return len(indices)
+    draws = max(spec.draws, 1)
+    checked = 0
+    first = None
+    for t, tissue in enumerate(spec.tissues):
+        trial = _build(spec, tissue, 0, 0, 0, t * spec.n_grid * draws * spec.trials_per_point)
+        first = first or trial
+        checked += 1
+    assert first is not None
+    for k in range(1, min(spec.trials_per_point, _CHECK_REPLICATES)):
+        _build(spec, first.tissue, 0, 0, k, k)
+        checked += 1
+    for key, values in spec.grid:
+        for value in values:
+            _apply(first.config, "grid", key, value)
+            checked += 1
+    for key, dist in spec.random:
+        for value in dist.args:
+            _apply(first.config, "random", key, value)
+            checked += 1
+    return checked
 
 
 def plan_trial(spec: SweepSpec, tissue: str, grid_index: int, draw_index: int, replicate: int) -> SweepTrial:
