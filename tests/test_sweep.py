@@ -392,3 +392,22 @@ def test_one_sweep_at_a_time_per_folder_and_a_stale_lock_is_taken_over(tmp_path,
         out = run_sweep(spec, tmp_path, backend="serial", limit=1, progress=False, plot=False)
     assert out.ran == 1 and f"stale lock of sweep pid {holder.pid}" in caplog.text
     assert (tmp_path / ".lock").read_text() == ""  # a clean end leaves no owner behind
+
+
+def test_lazy_plan_names_and_skips_without_building_and_one_lock_per_process(tmp_path):
+    from lasertwin.exceptions import OutputError
+    from lasertwin.sweep import iter_plan
+    from lasertwin.sweep.lock import folder_lock
+    from lasertwin.sweep.plan import trial_id_of
+
+    spec = parse_sweep(small(trials_per_point=2))
+    trials = plan_sweep(spec)
+    assert [trial_id_of(spec, i) for i in range(spec.n_trials)] == [t.trial_id for t in trials]
+    assert list(iter_plan(spec, skip={0, 5, 11})) == [t for t in trials if t.index not in {0, 5, 11}]
+    # record locks do not exclude threads of one process: a set of held folders does
+    with folder_lock(tmp_path):
+        with pytest.raises(OutputError, match="in this process"):
+            with folder_lock(tmp_path):
+                pass
+    with folder_lock(tmp_path):  # released on exit
+        pass
