@@ -66,13 +66,15 @@ _MEMORYLESS = 40.0
 
 
 def _step_top_numpy(c, decay, gain_gz, gain_b, prT, pr, pz_top, q, qint, dt, top):
-    """c <- decay c + gain_gz (prT q) + gain_b; qint += dt prT q; top <- pr[:n] (c pz_top), n = top.size."""
+    """c <- decay c + gain_gz (prT q) + gain_b; qint += dt prT q; top <- pr[:n] (c pz_top), n = top.size;
+    returns sum(q)."""
     qm = prT @ q
     c *= decay
     c += gain_gz * qm[:, None]
     c += gain_b
     qint += dt * qm
     top[:] = pr[:top.size] @ (c @ pz_top)
+    return float(q.sum())
 
 
 if _njit is not None:
@@ -101,6 +103,10 @@ if _njit is not None:
             for a in range(nr):
                 acc += pr[i, a] * tm[a]
             top[i] = acc
+        total = 0.0
+        for i in range(nr):
+            total += q[i]
+        return total
 
     _step_top = _step_top_fused
 else:  # pragma: no cover
@@ -417,8 +423,9 @@ class AxisymSolver:
         if type(q) is not np.ndarray or q.dtype != np.float64 or q.shape != self._qint.shape:
             raise ParameterError("ring_power_w", f"array of shape {np.shape(q)}", f"float64 of shape {self._qint.shape} [W]")
         decay, gain_gz, gain_b = self._coeffs(dt_s)
-        _step_top(self._c, decay, gain_gz, gain_b, self._prT, self._pr, self._pz_top, q, self._qint, dt_s, self._top)
-        self._absorbed_j += dt_s * float(q.sum()) * self.absorbed_fraction
+        total = _step_top(self._c, decay, gain_gz, gain_b, self._prT, self._pr, self._pz_top, q, self._qint, dt_s,
+                          self._top)
+        self._absorbed_j += dt_s * total * self.absorbed_fraction
         self.time_s += dt_s
 
     # ---------------------------------------------------------------- read-out

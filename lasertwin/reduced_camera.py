@@ -47,9 +47,11 @@ except ImportError:  # pragma: no cover - numba is a declared dependency
 __all__ = ["ReducedCamera"]
 
 
-def _table_args(table: Any) -> tuple:
-    """(x0, inv_dx, values, slopes, top, root4) of one of the camera's uniform tables."""
-    return (float(table.x0), float(table.inv_dx), table.values, table.slopes, float(table.top), bool(table.root4))
+def _table_args(table: Any) -> tuple[np.ndarray, list[float]]:
+    """((values; slopes) as one (2, n) array, [x0, inv_dx, top, root4]) of one of the camera's
+    uniform tables."""
+    return (np.ascontiguousarray(np.vstack([table.values, table.slopes])),
+            [float(table.x0), float(table.inv_dx), float(table.top), float(bool(table.root4))])
 
 
 if _njit is not None:
@@ -67,32 +69,25 @@ if _njit is not None:
         return pos * slopes[i] + values[i]
 
     @_njit(cache=True, nogil=True)
-    def _render_blurred(scene, ring, bg, n_rows, n_cols, br, bc, tx0, tinv, tval, tslope, ttop, troot,
-                        fx0, finv, fval, fslope, ftop, froot):  # pragma: no cover - compiled
+    def _frame(scene, ring, bg, br, bc, to_tab, from_tab, prm, noise, r0, c0):  # pragma: no cover - compiled
+        """The crop's reading: scene -> detector radiance (the camera's table) -> blur -> reading
+        (its inverse table), then noise, bias and quantisation in ThermalCamera.expose's order.
+        ``prm``: the two tables' (x0, inv_dx, top, root4), netd, bias, quantisation step.
+        Returns (image, the noise-free image's sum: NaN or inf if a value was not finite)."""
         n_src, k = scene.shape
         rad = np.empty(n_src)
         for p in range(n_src):
             acc = bg[p]
             for j in range(k):
                 acc += scene[p, j] * ring[j]
-            rad[p] = _lookup(acc, tx0, tinv, tval, tslope, ttop, troot)
-        lr = rad.reshape((n_rows, n_cols))
-        tmp = br @ lr
-        out = tmp @ bc
+            rad[p] = _lookup(acc, prm[0], prm[1], to_tab[0], to_tab[1], prm[2], prm[3] != 0.0)
+        out = (br @ rad.reshape((br.shape[1], bc.shape[0]))) @ bc
+        netd, bias, quant = prm[8], prm[9], prm[10]
+        inv_q = 1.0 / quant if quant > 0.0 else 0.0
+        total = 0.0
         for i in range(out.shape[0]):
             for j in range(out.shape[1]):
-                out[i, j] = _lookup(out[i, j], fx0, finv, fval, fslope, ftop, froot)
-        return out
-
-    @_njit(cache=True, nogil=True)
-    def _finish(image, noise, r0, c0, netd, bias, quant):  # pragma: no cover - compiled
-        """Noise, bias and quantisation in place, as ThermalCamera.expose orders them; returns
-        the noise-free image's sum (NaN or inf if a value was not finite)."""
-        total = 0.0
-        inv_q = 1.0 / quant if quant > 0.0 else 0.0
-        for i in range(image.shape[0]):
-            for j in range(image.shape[1]):
-                v = image[i, j]
+                v = _lookup(out[i, j], prm[4], prm[5], from_tab[0], from_tab[1], prm[6], prm[7] != 0.0)
                 total += v
                 if netd > 0.0:
                     v += noise[r0 + i, c0 + j] * netd
@@ -100,8 +95,8 @@ if _njit is not None:
                     v += bias
                 if quant > 0.0:
                     v = np.rint(v * inv_q) * quant
-                image[i, j] = v
-        return total
+                out[i, j] = v
+        return out, total
 
 
 def _blur_matrix(kernel: np.ndarray, first: int, n_out: int, lo: int, hi: int) -> np.ndarray:
@@ -157,7 +152,8 @@ class ReducedCamera(ThermalCamera):
         self.crop_shape = (r1 - r0, c1 - c0)
         to_det, from_det, reading, kernel = self.radiometry()
         self._to_det, self._from_det, self._read = to_det, from_det, reading
-        self._tables = _table_args(to_det) + _table_args(from_det)
+        (self._to_tab, p_to), (self._from_tab, p_from) = _table_args(to_det), _table_args(from_det)
+        self._prm = np.array(p_to + p_from + [config.netd_k, self.bias_k, config.quantisation_k])
         m = (kernel.size - 1) // 2
         R0, C0 = self.crop_origin
         ra, rb = max(R0 - m, 0), min(R0 + self.crop_shape[0] + m, DETECTOR_SHAPE_PX[0])
@@ -191,8 +187,10 @@ class ReducedCamera(ThermalCamera):
         """Noise-free reading [degC] of the crop from top-ring temperatures (nr,) [degC]."""
         if self._blur is not None and _njit is not None:
             br, bc = self._blur
-            return _render_blurred(self._scene, ring_surface_c, self._bg, self._src_shape[0], self._src_shape[1],
-                                   br, bc, *self._tables)
+            prm = self._prm.copy()
+            prm[8:] = 0.0  # no noise, bias or quantisation
+            return _frame(self._scene, ring_surface_c, self._bg, br, bc, self._to_tab, self._from_tab, prm,
+                          self._no_noise, 0, 0)[0]
         t = self._scene @ ring_surface_c[:self._cols]
         if self._has_bg:
             t += self._bg
@@ -219,14 +217,15 @@ class ReducedCamera(ThermalCamera):
         # the drop is drawn first, as the full camera does (its render draws nothing)
         if cfg.drop_probability > 0.0 and rng.random() < cfg.drop_probability:
             return None
-        image = self.render(surface_c)
-        if _njit is not None:
+        if self._blur is not None and _njit is not None:
             noise = rng.standard_normal((cfg.roi_size_px,) * 2) if cfg.netd_k > 0.0 else self._no_noise
-            total = _finish(image, noise, self.noise_slice[0].start, self.noise_slice[1].start, cfg.netd_k,
-                            self.bias_k, cfg.quantisation_k)
+            br, bc = self._blur
+            image, total = _frame(self._scene, surface_c, self._bg, br, bc, self._to_tab, self._from_tab, self._prm,
+                                  noise, self.noise_slice[0].start, self.noise_slice[1].start)
             if not math.isfinite(total):
                 raise ParameterError("surface_c", "array with non-finite values in view", "finite values [degC]")
-        else:  # pragma: no cover - numba is a declared dependency
+        else:  # no blur (or no numba): numpy, the camera's own operations
+            image = self.render(surface_c)
             if not np.isfinite(image.sum()):
                 raise ParameterError("surface_c", "array with non-finite values in view", "finite values [degC]")
             if cfg.netd_k > 0.0:
