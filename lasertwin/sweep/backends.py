@@ -14,7 +14,10 @@ from .plan import SweepTrial
 from .processes import stop_pool, worker_pool
 from .table import METRIC_COLUMNS
 
-__all__ = ["BACKENDS", "Outcomes", "RUNNERS", "execute", "choose_backend", "ray_available", "import_ray"]
+__all__ = [
+    "BACKENDS", "CONNECT_TIMEOUT_S", "Outcomes", "RUNNERS", "execute", "choose_backend", "ray_available", "import_ray",
+    "parse_address", "check_address",
+]
 
 BACKENDS = ("auto", "ray", "process", "serial")
 
@@ -156,10 +159,44 @@ def ray_available() -> bool:
     return importlib.util.find_spec("ray") is not None
 
 
+#: How long :func:`check_address` waits for a Ray head to accept a connection [s].
+CONNECT_TIMEOUT_S = 5.0
+_ADDRESS_FORM = "auto, HOST:PORT (a cluster's GCS, e.g. head:6379) or ray://HOST:PORT (Ray Client, e.g. head:10001)"
+
+
+def parse_address(address: str) -> tuple[str, int] | None:
+    """(host, port) of a Ray ``address`` ("host:port" or "ray://host:port"), None for "auto";
+    ParameterError if it is neither."""
+    if address == "auto":
+        return None
+    rest = address[len("ray://"):] if address.startswith("ray://") else address
+    host, sep, port = rest.rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host  # [ipv6]
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536 or "/" in host or " " in host:
+        raise ParameterError("address", address, _ADDRESS_FORM)
+    return host, int(port)
+
+
+def check_address(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    """Fail fast, in one line, if nothing accepts TCP connections at the Ray ``address``
+    (instead of Ray's own retries, which can take minutes)."""
+    target = parse_address(address)
+    if target is None:
+        return
+    try:
+        socket.create_connection(target, timeout=timeout_s).close()
+    except OSError as err:
+        reason = "timed out" if isinstance(err, TimeoutError) else (err.strerror or str(err))
+        raise LaserTwinError(f"cannot reach Ray at {address} ({reason} within {timeout_s:g} s): is the cluster "
+                             "up and the address right?") from None
+
+
 def choose_backend(backend: str, address: str | None) -> str:
     check.choice("backend", backend, BACKENDS)
     if address and backend not in ("auto", "ray"):
         raise ParameterError("address", address, "only with backend 'ray' (or 'auto')")
+    if address:
+        parse_address(address)
     if backend == "auto":
         return "ray" if (address or ray_available()) else "process"
     return backend

@@ -17,7 +17,7 @@ import numpy as np
 from .. import __version__
 from .._io import check_output_dir, write_csv, write_json
 from ..exceptions import OutputError, ParameterError
-from .backends import RUNNERS, choose_backend
+from .backends import RUNNERS, check_address, choose_backend
 from .lock import folder_lock
 from .plan import FULL_CHECK_TRIALS, SweepTrial, check_plan, find_trial, iter_plan, plan_sweep, trial_id_of
 from .report import plot_sweep, summarise_sweep, write_parquet
@@ -145,6 +145,8 @@ def run_sweep(
         check_plan(spec)
     if out.is_dir():
         _check_out(spec, out)  # a folder that cannot take this sweep is refused before a byte is written
+    if chosen == "ray" and address:
+        check_address(address)  # in seconds, not after Ray's minutes of retries
     out.mkdir(parents=True, exist_ok=True)
     with folder_lock(out):
         return _run_locked(spec, trials, out, chosen, workers, address, limit, retry_errors, progress, plot)
