@@ -12,7 +12,8 @@ Every flag, path and input file is checked before work starts.  Every error is o
 stderr (``lasertwin: error: ...``) and a distinct exit code (:data:`EXIT_CODES`, docs/cli.md):
 
     0 ok; 1 a trial or a check failed; 2 usage (argparse); 3 input (a bad value, path, config
-    file or output folder); 4 system (the OS refused: disk full, permission, I/O); 5 internal
+    file or output folder); 4 system (the OS or environment refused: disk full, permission, I/O,
+    no Rerun viewer or display); 5 internal
     error (a bug: rerun with --debug for the traceback); 128 + N stopped by signal N (130
     SIGINT / Ctrl-C, 143 SIGTERM); 141 stdout closed (broken pipe).
 
