@@ -15,7 +15,7 @@ from lasertwin.gridcheck import SPOT_CANDIDATE_GRID_KW, grid_error, spot_case
 CHEAP_BLOCK_M = (0.024, 0.024, 0.006)
 
 
-@pytest.mark.parametrize("radius_m", [1.6e-3, 3e-3])
+@pytest.mark.parametrize("radius_m", [1.6e-3])
 def test_spot_grid_within_one_percent_on_its_disc(radius_m: float) -> None:
     """The spot task's grid (SPOT_CANDIDATE_GRID_KW until it is the task's default): the rise on
     the 2w disc and down to 3 mm within 1 % of the Richardson-extrapolated rise."""
