@@ -24,8 +24,8 @@ from .blueprint import TIMELINE, roi_blueprint, trial_blueprint
 from .colour import JPEG_QUALITY, colormap_rgb, temperature_range_c
 from .geometry import SECTION_MAX_WIDTH_PX, SECTION_PIXEL_M
 from .options import DEFAULT_GRPC_URL, DEFAULT_SNAPSHOT_PERIOD_S, ViewerOptions, add_viewer_args, viewer_options
-from .recorder import (STREAM_RANGE_MARGIN_K, STREAM_SECTION_HALF_WIDTH_M, TrialRecorder, open_recorder,
-                       record_from_options, record_trial)
+from .record import open_recorder, record_from_options, record_trial
+from .recorder import STREAM_RANGE_MARGIN_K, STREAM_SECTION_HALF_WIDTH_M, TrialRecorder
 from .roi import record_roi_trial
 
 __all__ = [

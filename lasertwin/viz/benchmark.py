@@ -13,7 +13,7 @@ import numpy as np
 from .. import layout
 from .geometry import camera_window
 from .options import DEFAULT_SNAPSHOT_PERIOD_S
-from .recorder import record_trial
+from .record import record_trial
 from .scene import default_robot_model
 
 __all__ = ["synthetic_result", "run_benchmark", "chunk_count"]

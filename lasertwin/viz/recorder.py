@@ -29,8 +29,6 @@ target + :data:`STREAM_RANGE_MARGIN_K`), written in the legend.
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
 import json
 import math
 import os
@@ -46,10 +44,10 @@ from .. import layout
 from ..exceptions import ParameterError, ViewerError
 from . import blueprint as bp
 from . import colour, geometry, rrdfile, scene, series, viewer
-from .options import DEFAULT_GRPC_URL, ViewerOptions, grpc_address, rrd_path
+from .options import DEFAULT_GRPC_URL
+from .result import check_outputs, check_result, config_text, content_recording_id, fmt
 
-__all__ = ["TrialRecorder", "record_trial", "open_recorder", "record_from_options", "STREAM_RANGE_MARGIN_K",
-           "STREAM_SECTION_HALF_WIDTH_M", "CROP_MIN_HALF_WIDTH_M", "check_result", "content_recording_id"]
+__all__ = ["TrialRecorder", "STREAM_RANGE_MARGIN_K", "STREAM_SECTION_HALF_WIDTH_M", "CROP_MIN_HALF_WIDTH_M"]
 
 #: Head room of the streaming colour range above the target [K] (overshoot stays visible).
 STREAM_RANGE_MARGIN_K = 5.0
@@ -58,66 +56,11 @@ STREAM_RANGE_MARGIN_K = 5.0
 STREAM_SECTION_HALF_WIDTH_M = 0.03
 #: Smallest half-width of the cropped camera and section views [m]; otherwise 3 spot radii.
 CROP_MIN_HALF_WIDTH_M = 4e-3
-_OVERLAYS = (("1/e^2 spot radius", (255, 255, 255)), ("T_peak fit disc", (0, 220, 0)),
-             ("Laplacian fit disc", (0, 200, 255)), ("controller ROI", (255, 230, 0)))
-_SECTION_KEY = (("beam axis", (255, 255, 255)), ("1/e^2 spot (top row)", (255, 255, 255)))
-
-
-def check_result(result: Any) -> tuple[dict[str, np.ndarray], list[Any]]:
-    """(series as float arrays, snapshots) of a TrialResult; ParameterError if it is not one."""
-    for attr in ("series", "config", "snapshots"):
-        if not hasattr(result, attr):
-            raise ParameterError("result", type(result).__name__, f"a TrialResult (it has no .{attr})")
-    s = {k: np.asarray(v, dtype=np.float64) for k, v in result.series.items()}
-    if "time_s" not in s or s["time_s"].ndim != 1:
-        raise ParameterError("result.series", sorted(s), "a dict with a 1-D 'time_s' column")
-    n = s["time_s"].size
-    bad = [k for k, v in s.items() if v.shape != (n,)]
-    if bad:
-        raise ParameterError("result.series", f"columns {bad} not of length {n}", "1-D columns of one length")
-    if n and not (np.all(np.isfinite(s["time_s"])) and np.all(np.diff(s["time_s"]) > 0)):
-        raise ParameterError("result.series['time_s']", "non-increasing or non-finite times", "strictly increasing [s]")
-    snaps = list(result.snapshots or [])
-    times = [float(sn.time_s) for sn in snaps]
-    if any(not math.isfinite(t) for t in times) or any(b <= a for a, b in zip(times, times[1:])):
-        raise ParameterError("result.snapshots", "non-increasing snapshot times", "strictly increasing time_s [s]")
-    return s, snaps
-
-
-def _config_text(cfg: Any) -> str | None:
-    if not (dataclasses.is_dataclass(cfg) and not isinstance(cfg, type)):
-        return None
-    from .. import __version__
-    from ..config import to_dict
-
-    return json.dumps({"lasertwin_version": __version__, "config": to_dict(cfg)}, indent=1)
-
-
-def content_recording_id(config: Any, s: dict[str, np.ndarray]) -> str:
-    """A UUID from the trial's config and series: equal for the same trial, different otherwise."""
-    h = hashlib.sha256()
-    h.update((_config_text(config) or repr(config)).encode())
-    for key in sorted(s):
-        h.update(key.encode())
-        h.update(np.ascontiguousarray(s[key], dtype=np.float64).tobytes())
-    return str(uuid.UUID(bytes=h.digest()[:16], version=5))
-
-
-def _outputs(path: Any, spawn: Any, connect: Any) -> tuple[Path | None, bool, str | None]:
-    target = rrd_path(path) if path is not None else None
-    if not isinstance(spawn, bool):
-        raise ParameterError("spawn", spawn, "True or False")
-    if connect is True:
-        connect = DEFAULT_GRPC_URL
-    if connect is False:
-        connect = None
-    if connect is not None:
-        grpc_address(connect)
-    return target, spawn, connect
-
-
-def _fmt(value: Any) -> str:
-    return f"{value:.4g}" if isinstance(value, (float, int, np.floating, np.integer)) else str(value)
+# Keys of the overlays: label text in a darker shade of each overlay's colour (the viewer draws a
+# label in its point's colour on a light pill, where white or yellow text would not read).
+_OVERLAYS = (("white ring: 1/e^2 radius", (90, 90, 90)), ("green: T_peak fit disc", (0, 140, 0)),
+             ("cyan: Laplacian fit disc", (0, 130, 170)), ("yellow box: controller ROI", (150, 120, 0)))
+_SECTION_KEY = (("white line: beam axis", (90, 90, 90)), ("white bar: 1/e^2 spot", (90, 90, 90)))
 
 
 class TrialRecorder:
@@ -165,7 +108,7 @@ class TrialRecorder:
         for attr in ("specimen", "camera"):
             if not hasattr(config, attr):
                 raise ParameterError("config", type(config).__name__, f"a TrialConfig (it has no .{attr})")
-        target, spawn, connect = _outputs(path, spawn, connect)
+        target, spawn, connect = check_outputs(path, spawn, connect)
         period = None
         if snapshot_rate_hz is not None:
             period = 1.0 / check.in_range("snapshot_rate_hz", snapshot_rate_hz, 0.01, 1000.0, "Hz")
@@ -362,16 +305,16 @@ class TrialRecorder:
                                   camera_bounds_px=self._camera_bounds(), section_bounds_px=self._section_bounds())
 
     def _key_points(self, bounds: tuple[float, float, float, float] | None, entries: tuple, top: bool) -> tuple | None:
-        """Key of the overlays: one labelled point per entry near the right edge of the cropped view
-        (the viewer draws a label to the left of its point), stacked 1/9 of the height apart, at
-        the top or the bottom (where the image is cold)."""
+        """Key of the overlays: one labelled point per entry (the viewer centres a label on its
+        point) at 28 % of the cropped view's width, stacked 1/12 of its height apart, at the top
+        or the bottom (where the image is cold, away from the spot)."""
         if bounds is None:
             return None
         u0, u1, v0, v1 = bounds
-        step = (v1 - v0) / 9.0
-        vs = [v0 + step * (k + 0.7) for k in range(len(entries))] if top else \
-             [v1 - step * (len(entries) - k - 0.3) for k in range(len(entries))]
-        return [[u1 - 0.02 * (u1 - u0), v] for v in vs], [e[0] for e in entries], [e[1] for e in entries]
+        step = (v1 - v0) / 12.0
+        vs = [v0 + step * (k + 0.6) for k in range(len(entries))] if top else \
+             [v1 - step * (len(entries) - k - 0.4) for k in range(len(entries))]
+        return [[u0 + 0.28 * (u1 - u0), v] for v in vs], [e[0] for e in entries], [e[1] for e in entries]
 
     def _log_notes(self, rec: Any, result: Any) -> None:
         import rerun as rr
@@ -394,9 +337,9 @@ class TrialRecorder:
             "the actual value under the commanded one.",
         ]
         if result is not None:
-            legend.append("**Metrics**\n\n" + "".join(f"* {k}: {_fmt(v)}\n" for k, v in getattr(result, "metrics", {}).items()))
+            legend.append("**Metrics**\n\n" + "".join(f"* {k}: {fmt(v)}\n" for k, v in getattr(result, "metrics", {}).items()))
         rec.log("notes/legend", rr.TextDocument("\n\n".join(legend), media_type="text/markdown"), static=True)
-        text = _config_text(cfg)
+        text = config_text(cfg)
         if text is not None:
             # The recording carries what made it: version and full config (rerun it with
             # lasertwin.config.from_dict(TrialConfig, json.loads(text)["config"])).
@@ -612,80 +555,3 @@ class TrialRecorder:
             if self._stage_path is not None and os.path.exists(self._stage_path):
                 os.unlink(self._stage_path)
             self._stage_path = None
-
-
-def open_recorder(config: Any, options: ViewerOptions, **kwargs: Any) -> TrialRecorder:
-    """A :class:`TrialRecorder` for ``config`` to where ``options`` say (a disabled one, whose
-    methods do nothing, if ``options.enabled`` is False).  A viewer that cannot be reached raises
-    ViewerError here, before the trial runs."""
-    if not isinstance(options, ViewerOptions):
-        raise ParameterError("options", options, "a ViewerOptions (see viewer_options)")
-    if not options.enabled:
-        return TrialRecorder(config, **kwargs)
-    return TrialRecorder(config, options.save, spawn=options.spawn, connect=options.connect, **kwargs)
-
-
-def record_trial(
-    result: Any,
-    path: str | os.PathLike | None = None,
-    *,
-    spawn: bool = False,
-    connect: str | bool | None = None,
-    robot_model: Any = None,
-    include_robot: bool = True,
-    tissue_plane: layout.TissuePlane | None = None,
-    grid: Any = None,
-    snapshot_rate_hz: float | None = None,
-    temperature_range: tuple[float, float] | None = None,
-    application_id: str = "lasertwin",
-    recording_id: str | None = None,
-    jpeg_quality: int = colour.JPEG_QUALITY,
-) -> Path | None:
-    """Record one finished trial for the Rerun viewer.
-
-    Args:
-        result: a :class:`lasertwin.twin.TrialResult` (series, config, snapshots).
-        path: .rrd file to write (atomically: temp file beside it, then rename), or None.
-        spawn: start a local viewer and stream to it.
-        connect: stream to a running viewer at this gRPC URL (True: the default URL).
-        robot_model: the MuJoCo ``MjModel`` to draw (None: :func:`lasertwin.robot.load_model` of
-            the result's robot config; if that fails, a warning and no robot).
-        include_robot: False: no robot at all (and no model is loaded).
-        tissue_plane: pose of the specimen's top face (None: the model's ``tissue_plane`` site,
-            else :func:`lasertwin.layout.default_tissue_plane`).
-        grid: the solver grid (None: ``result.config.grid``, else ``bioheat.Grid.default()``).
-        snapshot_rate_hz: keep at most this many snapshots per simulated second (None: all).
-        temperature_range: colour range (lo, hi) [degC] (None: :func:`temperature_range_c`).
-        application_id, recording_id: Rerun ids (recording_id None: derived from the trial's
-            config and series, see :func:`content_recording_id`).
-        jpeg_quality: JPEG quality of the images, 1-100.
-
-    Returns:
-        The written path, or None when no file was asked for.
-    """
-    _, snaps = check_result(result)
-    _outputs(path, spawn, connect)
-    t_range = colour.check_range(temperature_range) if temperature_range is not None else colour.temperature_range_c(result)
-    half = None
-    if snaps:
-        half = min(max(3.0 * max(float(sn.spot_radius_m) for sn in snaps), 2e-3), 0.04)
-    if include_robot and robot_model is None and (path is not None or spawn or connect):
-        robot_model = scene.default_robot_model(result.config)
-    with TrialRecorder(
-        result.config, path, spawn=spawn, connect=connect, robot_model=robot_model, include_robot=include_robot,
-        tissue_plane=tissue_plane, grid=grid, snapshot_rate_hz=snapshot_rate_hz, temperature_range=t_range,
-        section_half_width_m=half, application_id=application_id, recording_id=recording_id,
-        jpeg_quality=jpeg_quality,
-    ) as recorder:
-        for snap in snaps:
-            recorder.snapshot(snap)
-        return recorder.close(result)
-
-
-def record_from_options(result: Any, options: ViewerOptions, **kwargs: Any) -> Path | None:
-    """:func:`record_trial` to where ``options`` say (nothing if ``options.enabled`` is False)."""
-    if not isinstance(options, ViewerOptions):
-        raise ParameterError("options", options, "a ViewerOptions (see viewer_options)")
-    if not options.enabled:
-        return None
-    return record_trial(result, options.save, spawn=options.spawn, connect=options.connect, **kwargs)

@@ -16,7 +16,7 @@ from ..exceptions import ParameterError
 from . import blueprint as bp
 from . import colour, geometry, rrdfile, series
 from .options import rrd_path
-from .recorder import content_recording_id
+from .result import content_recording_id
 
 __all__ = ["record_roi_trial", "ROI_IMAGES_PER_CHUNK"]
 

@@ -50,13 +50,11 @@ def temp_beside(target: Path, tag: str) -> str:
 
 
 def _first_time(chunk: Any) -> int:
+    """Earliest ``sim_time`` of a chunk [ns] (-1 without that timeline)."""
     batch = chunk.to_record_batch()
-    names = [n for n in batch.schema.names if n not in ("rerun.controls.RowId",)]
-    for name in names:
-        if name == "sim_time":
-            col = batch.column(name).cast("int64").to_numpy(zero_copy_only=False)
-            return int(col.min()) if col.size else 0
-    return -1
+    if "sim_time" not in batch.schema.names or batch.num_rows == 0:
+        return -1
+    return int(batch.column("sim_time").cast("int64").to_numpy(zero_copy_only=False).min())
 
 
 def write_ordered(target: Path, *, application_id: str, recording_id: str, blueprint: Any,
