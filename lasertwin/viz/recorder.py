@@ -29,7 +29,6 @@ target + :data:`STREAM_RANGE_MARGIN_K`), written in the legend.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import uuid
