@@ -26,7 +26,7 @@ def _make(fidelity: str, profile: Any):
 
 
 def steps_per_second(fidelity: str = "full", steps: int = 1000, vector: str | None = None, n: int = 2,
-                     duration_s: float = 90.0) -> float:
+                     duration_s: float = 90.0, per_cpu_second: bool = False) -> float:
     """Environment steps per second (summed over the copies of a vector env), resets excluded.
 
     Args:
@@ -35,6 +35,8 @@ def steps_per_second(fidelity: str = "full", steps: int = 1000, vector: str | No
         vector: None (one env), "sync" or "async".
         n: copies of a vector env.
         duration_s: the episode's length [s]; longer than ``steps`` frames, so no reset is timed.
+        per_cpu_second: one env only: steps per second of this process's CPU time (the figure
+            per core, whatever else the machine runs) instead of per second of wall time.
     """
     import gymnasium as gym
 
@@ -46,12 +48,12 @@ def steps_per_second(fidelity: str = "full", steps: int = 1000, vector: str | No
         env.reset(seed=0)
         a = np.zeros(1)
         env.step(a)  # first call: the JIT kernels load
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(steps):
             env.step(a)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         env.close()
-        return steps / wall
+        return (steps / cpu) if per_cpu_second else (steps / wall)
     cls = {"sync": gym.vector.SyncVectorEnv, "async": gym.vector.AsyncVectorEnv}[vector]
     vec = cls([lambda: _make(fidelity, profile) for _ in range(n)])
     vec.reset(seed=list(range(n)))
@@ -75,10 +77,12 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
           f"on {os.cpu_count()} cores; one step = one 10 ms camera frame)")
     for fidelity in ("full", "fast"):
         single = steps_per_second(fidelity, steps)
+        per_core = steps_per_second(fidelity, steps, per_cpu_second=True)
         sync = steps_per_second(fidelity, steps // 2, "sync", n)
         async_ = steps_per_second(fidelity, steps // 2, "async", n)
-        out[fidelity] = {"single": single, "sync": sync, "async": async_}
-        print(f"  {fidelity:>4}: single {single:8.0f}/s ({single * 0.01:5.1f}x real time), "
-              f"SyncVectorEnv x{n} {sync:8.0f}/s, AsyncVectorEnv x{n} {async_:8.0f}/s")
+        out[fidelity] = {"single": single, "per_cpu_second": per_core, "sync": sync, "async": async_}
+        print(f"  {fidelity:>4}: single {single:7.0f}/s wall, {per_core:7.0f}/s per CPU second "
+              f"({per_core * 0.01:5.1f}x real time per core); SyncVectorEnv x{n} {sync:7.0f}/s, "
+              f"AsyncVectorEnv x{n} {async_:7.0f}/s (wall)")
     out["load_average"] = load
     return out
