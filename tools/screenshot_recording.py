@@ -308,6 +308,8 @@ class Session:
         self.key("a", "KeyA", 65, modifiers=2)  # Ctrl+A
         self.dev.call("Input.insertText", text=f"{seconds:g}s")
         self.key("Enter", "Enter", 13)
+        # park the pointer on the empty part of the top bar: no tooltip in the screenshot
+        self.dev.call("Input.dispatchMouseEvent", type="mouseMoved", x=0.3 * WIDTH, y=15)
 
     def stop(self) -> None:
         try:

@@ -143,7 +143,7 @@ class TrialRecorder:
         self._live: Any = None
         self._viewer_url: str | None = None
         self._closed = not self.enabled
-        self._w_max = 0.0
+        self._widths: list[float] = []
         self._spots: list[np.ndarray] = []
         self._frame_geometry: tuple | None = None
         if not self.enabled:
@@ -263,7 +263,9 @@ class TrialRecorder:
 
     # -- crops, blueprint, notes ---------------------------------------------------------------
     def _crop_half_m(self) -> float:
-        w = self._w_max if self._w_max > 0 else 0.0
+        """Half-width of the cropped views [m]: 3 spot radii of the median spot (a brief wide spot
+        at the start would otherwise shrink the hold's heat to a dot), at least CROP_MIN_HALF_WIDTH_M."""
+        w = float(np.median(self._widths)) if self._widths else 0.0
         return max(3.0 * w, CROP_MIN_HALF_WIDTH_M)
 
     def _camera_bounds(self) -> tuple[float, float, float, float] | None:
@@ -414,7 +416,7 @@ class TrialRecorder:
         if image is not None:
             items += self._frame_items(frame, image, spot, w)
         items += self._section_items(section, spot, w)
-        self._w_max = max(self._w_max, w)
+        self._widths.append(w)
         self._spots.append(spot)
         return items
 
