@@ -115,12 +115,20 @@ def test_cli_reports_bad_values_naming_the_flag(argv, name, capsys, tmp_path, mo
     assert not list(tmp_path.iterdir())  # nothing half-written
 
 
-@pytest.mark.parametrize("argv,flag", [(["study", "--tissue", "kidney"], "--tissue"), (["bench", "nothing"], "name"),
-                                       (["study", "--controller", "mpc"], "--controller")])
+@pytest.mark.parametrize("argv,flag", [(["study", "--tissue", "kidney"], "--tissue"), (["bench", "nothing"], "name")])
 def test_cli_rejects_unknown_choices(argv, flag, capsys):
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2 and flag in capsys.readouterr().err
+
+
+def test_cli_rejects_an_unknown_controller_before_any_trial(capsys, tmp_path, monkeypatch):
+    # --controller takes a plug-in spec, so an unknown one is an input error (3), not argparse's
+    monkeypatch.chdir(tmp_path)
+    assert main(["study", "--controller", "mpc"]) == 3
+    err = capsys.readouterr().err
+    assert "controller='mpc'" in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())
 
 
 def test_a_rejected_solver_step_leaves_the_state_as_it_was():
