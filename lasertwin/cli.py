@@ -113,8 +113,19 @@ def _add_study(sub: Any) -> None:
     study.set_defaults(handler=_study)
 
 
+def _controller_spec(text: str) -> str:
+    """--controller's syntax (a usage error); loading it is checked before work (an input error)."""
+    from .plugins import parse_spec
+
+    try:
+        parse_spec(text)
+    except ParameterError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return text
+
+
 def _add_controller_args(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--controller", default="adaptive", metavar="SPEC",
+    parser.add_argument("--controller", default="adaptive", metavar="SPEC", type=_controller_spec,
                         help="adaptive (default), pi, fixed, or your own: path/to/file.py:ClassName or "
                              "package.module:ClassName (checked before any trial; its file's SHA-256 is recorded)")
     parser.add_argument("--controller-params", action="extend", nargs="+", default=[], metavar="FILE.toml|KEY=VALUE",
