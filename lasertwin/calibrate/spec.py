@@ -118,13 +118,14 @@ class CalibrationSpec:
 
     @property
     def fingerprint(self) -> str:
-        """Hash of what decides the ABC run (not the name, workers or the predictive study)."""
+        """Hash of what decides the ABC run (not the name, the workers, the predictive study, nor the
+        number of generations: a run continues to more of them, or stops at fewer)."""
         import hashlib
 
         from ..config import to_dict
 
         d = to_dict(self)
-        for k in ("name", "workers", "predict_tissues", "predict_draws"):
+        for k in ("name", "workers", "predict_tissues", "predict_draws", "generations"):
             d.pop(k)
         d["logs"] = [_file_digest(p) for p in self.logs]
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
