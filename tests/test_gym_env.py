@@ -192,3 +192,14 @@ def test_render_and_record(tmp_path):
     assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3 and img.std() > 0
     e.close()
     assert (tmp_path / "ep.rrd").stat().st_size > 1000
+
+
+def test_a_rejected_reset_leaves_the_episode_as_it_was(env):
+    env.reset(seed=5)
+    env.step(np.array([0.3]))
+    for options in ({"d_f_m": np.nan}, {"unknown": 1}, {"preposition": 3}):
+        with pytest.raises(ParameterError, match="options"):
+            env.reset(seed=6, options=options)
+    assert env.trial_config == plan_trials(StudyConfig(tissues=("gelatin",), trials=1, seed=5, template=env.template))[0].config
+    second = env.step(np.array([0.3]))[4]
+    assert second["time_s"] == env.frame_period_s and math.isfinite(second["t_true_c"])  # the episode goes on

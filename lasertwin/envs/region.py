@@ -200,6 +200,11 @@ class RegionHeatingEnv(gym.Env):
         unknown = sorted(set(options) - {"action"})
         if unknown:
             raise ParameterError(f"options.{unknown[0]}", options[unknown[0]], "action (the pre-positioning command)")
+        if "action" in options:
+            a = np.asarray(options["action"], dtype=np.float64).reshape(-1)
+            if a.shape != (4,) or not np.all(np.isfinite(a)):
+                raise ParameterError("options.action", options["action"], "4 finite numbers in [-1, 1]")
+        self._ready = False
         study_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31 - 1))
         tissue = self.tissue if self.tissue is not None else TISSUE_NAMES[int(self.np_random.integers(len(TISSUE_NAMES)))]
         cfg = self._trial_config(study_seed, tissue)

@@ -204,6 +204,15 @@ class SpotHeatingEnv(gym.Env):
         unknown = sorted(set(options) - {"preposition", "d_f_m"})
         if unknown:
             raise ParameterError(f"options.{unknown[0]}", options[unknown[0]], "preposition or d_f_m")
+        lo, hi = self._d_range
+        d0 = options.get("d_f_m")
+        if "d_f_m" in options and (isinstance(d0, bool) or not isinstance(d0, (int, float, np.floating))
+                                   or not math.isfinite(d0)):
+            raise ParameterError("options.d_f_m", d0, f"a finite distance [m] (clipped to [{lo:g}, {hi:g}])")
+        pre = options.get("preposition")
+        if pre is not None and not callable(getattr(pre, "update", None)):
+            raise ParameterError("options.preposition", type(pre).__name__, "a controller (an object with update)")
+        self._ready = False
         study_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31 - 1))
         tissue = self.tissue if self.tissue is not None else TISSUE_NAMES[int(self.np_random.integers(len(TISSUE_NAMES)))]
         cfg = self._trial_config(study_seed, tissue)
@@ -215,13 +224,8 @@ class SpotHeatingEnv(gym.Env):
         self.initial_c = task.initial_c
         self.profile = cfg.profile
         if "d_f_m" in options:
-            d0 = options["d_f_m"]
-            lo, hi = self._d_range
-            if isinstance(d0, bool) or not isinstance(d0, (int, float, np.floating)) or not math.isfinite(d0):
-                raise ParameterError("options.d_f_m", d0, f"a finite distance [m] (clipped to [{lo:g}, {hi:g}])")
             first = Command(min(max(float(d0), lo), hi))
         else:
-            pre = options.get("preposition")
             controller = copy.deepcopy(pre) if pre is not None else AdaptiveController(cfg.adaptive)
             first = task.start(bench, controller)
         self.first_d_f_m = first.d_f_m
