@@ -72,10 +72,18 @@ def stop_pool(pool: ProcessPoolExecutor, finished: bool) -> None:
     workers first (an interrupt must not wait a trial's length for them)."""
     if not finished:
         # The executor keeps its processes in a private dict; there is no public terminate.
-        procs = getattr(pool, "_processes", None) or {}
-        for proc in list(procs.values()):
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        for proc in procs:
             try:
                 proc.terminate()
             except (OSError, AttributeError):  # already gone
+                pass
+        for proc in procs:  # SIGTERM is not caught by a worker; SIGKILL any that is stuck anyway
+            try:
+                proc.join(timeout=2.0)
+                if proc.is_alive():
+                    proc.kill()
+                    proc.join(timeout=2.0)
+            except (OSError, AttributeError, ValueError, AssertionError):
                 pass
     pool.shutdown(wait=True, cancel_futures=True)
