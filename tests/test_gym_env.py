@@ -48,9 +48,10 @@ SMALL_REGION = dict(region=Region.disc(radius_m=2e-3), margin_m=1e-3, camera=Cam
 
 
 def test_check_env_passes_spot():
-    e = gym.make("lasertwin/SpotHeating-v0", profile=SHORT)
-    check_env(e.unwrapped)  # with the rgb_array render (headless MuJoCo)
-    e.close()
+    for fidelity in ("fast", "full"):
+        e = gym.make("lasertwin/SpotHeating-v0", profile=SHORT, fidelity=fidelity)
+        check_env(e.unwrapped, skip_render_check=fidelity == "full")  # the full render: test_render_and_record
+        e.close()
 
 
 def test_check_env_passes_region():
@@ -116,7 +117,7 @@ def test_same_seed_same_episode_other_seed_other_specimen(env):
 
 
 def test_random_tissue_is_drawn_from_the_seed():
-    e = envs.SpotHeatingEnv(tissue=None, profile=SHORT)
+    e = envs.SpotHeatingEnv(tissue=None, profile=SHORT, fidelity="fast")
     tissues = {e.reset(seed=s)[1]["tissue"] for s in range(6)}
     assert e.reset(seed=3)[1]["tissue"] == e.reset(seed=3)[1]["tissue"]
     assert len(tissues) > 1
@@ -167,7 +168,7 @@ def test_other_controllers_run_as_policies(env):
 
 
 def test_vector_envs():
-    kwargs = dict(profile=Profile(target_c=40.0, ramp_s=0.05, hold_s=0.05))
+    kwargs = dict(profile=Profile(target_c=40.0, ramp_s=0.05, hold_s=0.05), fidelity="fast")
     fns = [lambda: gym.make("lasertwin/SpotHeating-v0", **kwargs) for _ in range(2)]
     for vec_cls in (gym.vector.SyncVectorEnv, gym.vector.AsyncVectorEnv):
         vec = vec_cls(fns)
