@@ -162,7 +162,9 @@ def run_roi_from_args(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------------- benchmark
 def run_benchmark(quick: bool = False) -> dict[str, Any]:
-    """Wall time of a region trial on gelatin (9 s of the profile with ``quick``, else 90 s)."""
+    """Wall time of a planned region trial on gelatin (9 s of the profile with ``quick``, else
+    90 s): the planner's build (response banks, ripple, design) and its cost per re-plan, and the
+    loop's cost per tick."""
     prof = Profile(ramp_s=2.0, hold_s=7.0) if quick else Profile()
     cfg = RoiConfig(profile=prof, snapshot_period_s=0.0)
     t0 = time.perf_counter()
@@ -170,16 +172,23 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     build = time.perf_counter() - t0
     res = trial.run()
     n = len(res.series["time_s"])
+    m = res.metrics
     figures = {
         "simulated_s": prof.duration_s,
         "build_s": build,
+        "bank_build_s": m.get("bank_build_s", float("nan")),
+        "design_s": m.get("design_wall_s", float("nan")),
+        "replan_mean_ms": 1e3 * m.get("replan_wall_mean_s", float("nan")),
+        "replan_max_ms": 1e3 * m.get("replan_wall_max_s", float("nan")),
         "wall_s": res.wall_time_s,
         "ms_per_tick": 1e3 * res.wall_time_s / n,
         "real_time_factor": prof.duration_s / res.wall_time_s,
         "grid_shape": list(trial.solver.grid.shape),
         "mean_substeps": float(np.nanmean(res.series["substeps"])),
     }
-    print(f"roi: {prof.duration_s:g} s region trial (10 mm disc, gelatin), grid {figures['grid_shape']}")
-    print(f"  build {build:.2f} s, run {res.wall_time_s:.2f} s = {figures['ms_per_tick']:.2f} ms per 10 ms tick "
+    print(f"roi: {prof.duration_s:g} s planned region trial (10 mm disc, gelatin), grid {figures['grid_shape']}")
+    print(f"  build {build:.2f} s (one response bank {figures['bank_build_s']:.2f} s, design {figures['design_s']:.2f} s), "
+          f"re-plan {figures['replan_mean_ms']:.1f} ms mean, {figures['replan_max_ms']:.1f} ms max")
+    print(f"  run {res.wall_time_s:.2f} s = {figures['ms_per_tick']:.2f} ms per 10 ms tick "
           f"({figures['real_time_factor']:.1f}x real time), {figures['mean_substeps']:.1f} solver sub-steps per tick")
     return figures

@@ -121,7 +121,7 @@ class PlannerConfig:
     peak_excess_k: float = 8.0
     hot_excess_k: float = 0.0
     power_spread_weight_k2_per_w2: float = 0.0
-    ripple_cycles: float = 2.0
+    ripple_cycles: float = 1.5
 
     def __post_init__(self) -> None:
         s = check.array("ring_s", self.ring_s, (None,), min_value=0.0)
@@ -190,7 +190,7 @@ class _Spot:
 
 
 def scan_ripple_k_per_w(solver: BioheatSolver, region: Region, scan: Any, spot_radius_m: float, cycles: float = 2.0,
-                        dt_s: float = 0.01) -> float:
+                        dt_s: float = 0.02) -> float:
     """The moving spot's ripple on ``solver``'s model: 1 W along the scan's path (a copy of
     ``scan``, a :class:`lasertwin.region.scan.RingScan`) for ``cycles`` cycles with the moving-beam
     step; over the last cycle, the largest rise of a surface point within the region's largest
@@ -230,6 +230,9 @@ class ResponseBank:
         n_intervals: responses kept, 1 to n_intervals intervals after the pulse.
         cell_m: lateral cell of the model's grid [m].
         boundary: face conditions (default the twin's).
+        scan: the ring scan (a :class:`lasertwin.region.scan.RingScan`) whose moving spot's
+            ripple is simulated on the model (:func:`scan_ripple_k_per_w`); None: no ripple.
+        ripple_cycles: scan cycles of that simulation (the last one is measured; 0: none).
 
     Attributes:
         g: (n_rings, n_intervals, n_zones) band-mean rise [K per W transmitted].
@@ -238,7 +241,7 @@ class ResponseBank:
 
     def __init__(self, tissue: Tissue, region: Region, bands: RegionZones, ring_s: Sequence[float], spot_radius_m: float,
                  interval_s: float, n_intervals: int, cell_m: float = 5e-4, boundary: Boundary | None = None,
-                 scan: Any = None, ripple_cycles: float = 2.0) -> None:
+                 scan: Any = None, ripple_cycles: float = 1.5) -> None:
         t0 = time.perf_counter()
         if isinstance(n_intervals, bool) or not isinstance(n_intervals, (int, np.integer)) or not 1 <= n_intervals <= 10000:
             raise ParameterError("n_intervals", n_intervals, "an integer in [1, 10000]")
