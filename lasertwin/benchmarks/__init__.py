@@ -23,9 +23,8 @@ BENCHMARKS: dict[str, str] = {
     "faults": "lasertwin.benchmarks.faults:run_benchmark",
     "sweep": "lasertwin.sweep.benchmark:run_benchmark",
     "roi": "lasertwin.region.cli:run_benchmark",
-    "grid": "lasertwin.gridcheck:run_benchmark",
-    "fast": "lasertwin.fast_bench:run_benchmark",
-    "arm": "lasertwin.kinematic_arm:run_benchmark",
+    "grid": "lasertwin.benchmarks.grid:run_benchmark",
+    "fast": "lasertwin.benchmarks.fast:run_benchmark",
     "gym": "lasertwin.envs.benchmark:run_benchmark",
 }
 
