@@ -143,7 +143,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.write:
         table = golden_table(args.study_dir, args.commit)
-        args.golden.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+        # no key sorting: the column order is part of the table
+        args.golden.write_text(json.dumps(table, indent=1) + "\n", encoding="utf-8")
         print(f"wrote {args.golden} ({len(table['trials'])} trials)")
         return 0
     try:

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Mutation testing of the loop and task modules with mutmut 3 ([tool.mutmut] in pyproject.toml), in
+# a scratch copy of the repository (mutmut writes a mutants/ tree; nothing in the working tree
+# changes).  docs/testing.md explains the choices and lists the equivalent survivors.
+#
+#   tools/mutation.sh [DEST] [TESTS...]
+#     DEST   scratch folder (default /tmp/lasertwin-mutation; emptied first)
+#     TESTS  test files to select instead of pyproject's list (e.g. to score an older suite)
+#   MUTMUT_CHILDREN=2 (parallel mutants), MUTMUT_ONLY="lasertwin.safety*" (a mutant-name glob)
+set -euo pipefail
+repo="$(cd "$(dirname "$0")/.." && pwd)"
+dest="${1:-/tmp/lasertwin-mutation}"
+shift || true
+case "$dest" in /|"$repo"|"$repo"/*) echo "refusing DEST=$dest (must be a scratch folder outside the repo)" >&2; exit 2;; esac
+rm -rf "$dest" && mkdir -p "$dest"
+(cd "$repo" && tar cf - --exclude=.venv --exclude=.git --exclude=mutants --exclude=results --exclude=__pycache__ \
+    --exclude='*.egg-info' lasertwin models tests tools pyproject.toml setup.py) | (cd "$dest" && tar xf -)
+cd "$dest"
+if [ "$#" -gt 0 ]; then  # another test selection, e.g. the suite before a change
+    python - "$@" <<'PY'
+import re, sys
+text = open("pyproject.toml", encoding="utf-8").read()
+sel = "pytest_add_cli_args_test_selection = [" + ", ".join(f'"{t}"' for t in sys.argv[1:]) + "]"
+text = re.sub(r"^pytest_add_cli_args_test_selection = \[.*\]$", sel, text, flags=re.M)
+open("pyproject.toml", "w", encoding="utf-8").write(text)
+PY
+fi
+start=$(date +%s)
+mutmut run --max-children "${MUTMUT_CHILDREN:-2}" ${MUTMUT_ONLY:+"$MUTMUT_ONLY"} > mutmut-run.log 2>&1 || true
+echo "mutmut ran $(( $(date +%s) - start )) s; log: $dest/mutmut-run.log"
+mutmut results --all true > results.txt
+python "$repo/tools/mutation_score.py" --equivalent "$repo/tools/equivalent_mutants.txt" --json scores.json < results.txt
