@@ -352,7 +352,11 @@ def main(argv: list[str] | None = None) -> int:
         k = 0
         while time.monotonic() - t_open < args.give_up_s:
             time.sleep(1.0)
-            png = session.screenshot()
+            try:
+                png = session.screenshot()
+            except CdpError as err:  # the page is busy ingesting: not drawn yet, ask again
+                print(f"[{time.monotonic() - t_open:6.1f} s] {err}", flush=True)
+                continue
             age = time.monotonic() - t_open
             cpu = cpu_seconds(session.procs[1].pid)
             res = check(png, views, want_hot=False)
