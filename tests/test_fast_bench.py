@@ -106,6 +106,12 @@ def test_short_trial_matches_the_full_level() -> None:
 
 
 def test_trial_config_fast_runs_through_the_runner() -> None:
-    res = run_trial(TrialConfig(fidelity="fast", profile=Profile(ramp_s=1.0, hold_s=1.0)))
+    res = run_trial(TrialConfig(fidelity="fast", profile=Profile(ramp_s=1.0, hold_s=1.0)), snapshot_period_s=1.0)
     assert res.status == "ok" and np.all(np.isnan(res.series["q1"]))
     assert np.isfinite(res.metrics["rmse_measured_k"])
+    snap = res.snapshots[-1]  # pictures: the 3-D grid's surface and section, a picture frame
+    grid = Grid.default()
+    assert snap.surface_c.shape == grid.shape[:2] and snap.section_c.shape == (grid.shape[0], grid.shape[2])
+    assert snap.frame is not None and snap.frame.image_c.dtype == np.float32
+    k = int(round(snap.time_s / 0.01))
+    assert snap.surface_c.max() == pytest.approx(res.series["t_true_c"][k], abs=0.05)
