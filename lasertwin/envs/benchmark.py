@@ -3,11 +3,13 @@
 Steps ``lasertwin/SpotHeating-v0`` under a constant mid-range action (the physics costs the same
 whatever the policy) at each fidelity level: one environment in this process, then
 ``gymnasium.vector.SyncVectorEnv`` and ``AsyncVectorEnv`` of ``n`` copies (one process per copy).
-Resets are not timed: a reset rebuilds the specimen, camera and solver.
+Resets are not timed: a reset rebuilds the specimen, camera and solver.  ``quick`` (a smoke
+check) times 100 steps and leaves out the full level's vector environments.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from typing import Any
@@ -69,7 +71,7 @@ def steps_per_second(fidelity: str = "full", steps: int = 1000, vector: str | No
 
 def run_benchmark(quick: bool = False) -> dict[str, Any]:
     """Print and return steps per second, single and vectorised, for each fidelity level."""
-    steps = 200 if quick else 2000
+    steps = 100 if quick else 2000
     n = min(2, os.cpu_count() or 1)
     out: dict[str, Any] = {"steps": steps, "copies": n, "cpu_count": os.cpu_count()}
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -78,11 +80,15 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     for fidelity in ("full", "fast"):
         single = steps_per_second(fidelity, steps)
         per_core = steps_per_second(fidelity, steps, per_cpu_second=True)
-        sync = steps_per_second(fidelity, steps // 2, "sync", n)
-        async_ = steps_per_second(fidelity, steps // 2, "async", n)
+        if quick and fidelity == "full":  # a smoke check: the vector envs on the fast level only
+            sync = async_ = float("nan")
+        else:
+            sync = steps_per_second(fidelity, steps // 2, "sync", n)
+            async_ = steps_per_second(fidelity, steps // 2, "async", n)
         out[fidelity] = {"single": single, "per_cpu_second": per_core, "sync": sync, "async": async_}
+        vec = ("vector envs not timed (quick)" if math.isnan(sync) else
+               f"SyncVectorEnv x{n} {sync:7.0f}/s, AsyncVectorEnv x{n} {async_:7.0f}/s (wall)")
         print(f"  {fidelity:>4}: single {single:7.0f}/s wall, {per_core:7.0f}/s per CPU second "
-              f"({per_core * 0.01:5.1f}x real time per core); SyncVectorEnv x{n} {sync:7.0f}/s, "
-              f"AsyncVectorEnv x{n} {async_:7.0f}/s (wall)")
+              f"({per_core * 0.01:5.1f}x real time per core); {vec}")
     out["load_average"] = load
     return out
