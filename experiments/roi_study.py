@@ -37,7 +37,10 @@ def figure(folders: list[str], out: str = "docs/img/region_heating.png") -> None
             t, m = row["tissue"], row["method"]
             table.append(row)
             if row["specimen_index"] == 0:
-                cases.setdefault(t, {})[m] = dict(np.load(row["npz"]))
+                d = dict(np.load(row["npz"]))
+                if row["interlock"]:
+                    d["note"] = f"interlock at {row['interlock']['time_s']:.0f} s"
+                cases.setdefault(t, {})[m] = d
     ordered = {t: cases[t] for t in TISSUE_NAMES if t in cases}
     print(write_comparison_png(ordered, out, title="10 mm disc, ramp and hold to 50 degC (first specimen of each tissue)"))
     for method in sorted({r["method"] for r in table}):
@@ -46,6 +49,7 @@ def figure(folders: list[str], out: str = "docs/img/region_heating.png") -> None
             if not rows:
                 continue
             vals = {k: [r["metrics"].get(k, float("nan")) for r in rows] for k in KEYS}
+            vals = {k: v for k, v in vals.items() if np.isfinite(v).any()}
             trips = sum(r["interlock"] is not None for r in rows)
             print(f"{method:8s} {t:8s} n={len(rows)} trips={trips} " + " ".join(
                 f"{k}={np.nanmean(v):.3g}[{np.nanmin(v):.3g},{np.nanmax(v):.3g}]" for k, v in vals.items()))

@@ -13,9 +13,14 @@ One concept per module:
 * :mod:`.planner`: :class:`RegionPlanner`: the ring powers, dwell shares and spot size chosen by
   bounded least squares on the linear model (superposed modal-solver responses), re-planned
   over a receding horizon on the camera image.
+* :mod:`.controller`: :class:`PlannedController` (the planner's ring powers and dwell on the
+  scan, power as the actuator) and :class:`DefocusController` (today's ring scan).
+* :mod:`.task`: :class:`RegionTask`, the region task on the shared bench (interlock, faults),
+  driven by :func:`lasertwin.runner.run`.
 * :mod:`.metrics`, :mod:`.pictures`: the clinician's figures, dose maps, comparison figures.
-* :mod:`.trial`: one closed-loop region trial on the full twin.
-* :mod:`.cli`: ``lasertwin roi`` and ``lasertwin bench roi``.
+* :mod:`.trial`: :class:`RoiConfig` -> :class:`RoiTrial` (bench + task + controller + runner).
+* :mod:`.cli`: ``lasertwin roi`` (the study over methods, tissues, drawn specimens) and
+  ``lasertwin bench roi``.
 """
 
 from __future__ import annotations

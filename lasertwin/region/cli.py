@@ -167,6 +167,8 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     loop's cost per tick."""
     prof = Profile(ramp_s=2.0, hold_s=7.0) if quick else Profile()
     cfg = RoiConfig(profile=prof, snapshot_period_s=0.0)
+    if quick:  # one candidate spot: one response bank instead of three
+        cfg = replace(cfg, planner=replace(cfg.planner, spot_radii_m=(5e-3,)))
     t0 = time.perf_counter()
     trial = RoiTrial(cfg)
     build = time.perf_counter() - t0

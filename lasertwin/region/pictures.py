@@ -120,13 +120,14 @@ def write_comparison_png(cases: dict[str, dict[str, Any]], path: str | Path, *, 
             for rr, style in ((radius_m, "c-"), (radius_m + margin_m, "c--")):
                 ax_map.plot(rr * 1e3 * np.cos(th), rr * 1e3 * np.sin(th), style, lw=0.8)
             ax_map.set_aspect("equal")
-            ax_map.set_title(f"{tissue}, {method}: surface at the end [degC]", fontsize=8)
+            note = f" ({d['note']})" if d.get("note") else ""
+            ax_map.set_title(f"{tissue}, {method}: surface at the end{note} [degC]", fontsize=8)
             ax_map.tick_params(labelsize=7)
             fig.colorbar(im, ax=ax_map, fraction=0.046)
             t = np.asarray(d["hist_t_s"])
             h = np.asarray(d["hist"])
             e = HISTOGRAM_EDGES_C
-            im2 = ax_h.pcolormesh(t, target_c + 0.5 * (e[1:] + e[:-1]), h.T, cmap="viridis", vmin=0.0, vmax=0.3,
+            im2 = ax_h.pcolormesh(t, target_c + 0.5 * (e[1:] + e[:-1]), h.T, cmap="viridis", vmin=0.0, vmax=0.12,
                                   shading="nearest")
             for off in (-2.0, 2.0):
                 ax_h.axhline(target_c + off, color="w", ls=":", lw=0.8)
