@@ -47,9 +47,13 @@ __all__ = ["HeatingCase", "GridError", "spot_case", "region_case", "grid_error",
 RISE_FLOOR = 0.1
 #: Depths of the section's probes below the spot's centre [m].
 DEPTHS_M = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 3e-3)
-#: A finer graded grid for the spot task (the issue's reference: lateral growth 1.06, cells at
-#: most 1 mm, depth growth 1.15); :func:`report` (``lasertwin bench grid``) prints its figure beside the default's.
-SPOT_CANDIDATE_GRID_KW = dict(lateral_growth=1.06, max_lateral_cell_m=1e-3, depth_growth=1.15)
+#: A grid for the spot task within the contract (``Grid.graded(**SPOT_CANDIDATE_GRID_KW)``): 0.15 mm
+#: core cells, lateral growth 1.1 up to 2 mm cells, the default depth grading: 91 x 91 x 35 cells
+#: (2.7x the default's), <= 0.82 % on the 2w disc and <= 0.54 % to 3 mm for 1.6, 3 and 6 mm spots
+#: at 2, 20, 90 s.  (The issue's reference grid, lateral growth 1.06, cells <= 1 mm, depth growth
+#: 1.15, gives <= 0.73 % with 119 x 119 x 58 cells, 7.7x.)  :func:`report` (``lasertwin bench
+#: grid``) prints its figure beside the default's.
+SPOT_CANDIDATE_GRID_KW = dict(core_cell_m=1.5e-4, lateral_growth=1.1, max_lateral_cell_m=2e-3)
 
 
 @dataclass(frozen=True)

@@ -10,8 +10,8 @@ from lasertwin.gridcheck import SPOT_CANDIDATE_GRID_KW, grid_error, spot_case
 
 #: The cheap form: the spot grid's grading on a 24 x 24 x 6 mm block.  The error on the 2w disc
 #: is set by the cells near the spot (in 2 s heat spreads < 1 mm), and the worst case of the full
-#: benchmark (w = 1.6 mm at 2 s) gives the same figure on this block as on the 80 x 80 x 20 mm one
-#: (0.74 % against 0.73 %) at a hundredth of the cost.
+#: benchmark's smallest spot (w = 1.6 mm at 2 s) gives the same figure on this block as on the
+#: 80 x 80 x 20 mm one (0.75 % against 0.76 %) at a fraction of the cost.
 CHEAP_BLOCK_M = (0.024, 0.024, 0.006)
 
 
