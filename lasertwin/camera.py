@@ -984,7 +984,11 @@ class ThermalCamera:
 
     # -- measurement support -------------------------------------------------------------------
 
-    def _fit_weights(self, frame: Frame, spot_xy_m: Any, radius_m: float, degree: int) -> tuple:
+    def fit_weights(self, frame: Frame, spot_xy_m: Any, radius_m: float, degree: int) -> tuple:
+        """The local least-squares fit of a frame around ``spot_xy_m`` as weights: (flat pixel
+        indices of the stencil within ``radius_m`` [m], weights giving T_peak [degC], weights
+        giving the Laplacian [K/m^2]) for a polynomial of ``degree`` in plane coordinates;
+        cached per frame geometry and spot (the loop's frames share them)."""
         try:
             key: tuple | None = (frame.row0, frame.col0, frame.image_c.shape, float(spot_xy_m[0]), float(spot_xy_m[1]),
                                  len(spot_xy_m), float(radius_m), degree)
@@ -1051,7 +1055,7 @@ def peak_temperature(
         CameraError: the spot is not in the frame or too few specimen pixels surround it.
     """
     _check_frame(frame, camera)
-    flat, w_t, _ = camera._fit_weights(frame, spot_xy_m, radius_m, degree)
+    flat, w_t, _ = camera.fit_weights(frame, spot_xy_m, radius_m, degree)
     return float(w_t @ frame.image_c.ravel()[flat])
 
 
@@ -1061,7 +1065,7 @@ def surface_laplacian(
     """f(T_surf): the surface Laplacian d2T/dx2 + d2T/dy2 at the spot [K/m^2], as 2 (a_xx + a_yy)
     of a least-squares 2-D polynomial in plane coordinates fitted within ``radius_m``."""
     _check_frame(frame, camera)
-    flat, _, w_lap = camera._fit_weights(frame, spot_xy_m, radius_m, degree)
+    flat, _, w_lap = camera.fit_weights(frame, spot_xy_m, radius_m, degree)
     return float(w_lap @ frame.image_c.ravel()[flat])
 
 

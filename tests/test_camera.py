@@ -196,8 +196,8 @@ def test_measurement_noise_matches_the_fit_weights():
         frame = cam.expose(i * 0.01, surface, spot)
         peaks.append(peak_temperature(frame, spot, cam))
         laps.append(surface_laplacian(frame, spot, cam))
-    _, w_t, _ = cam._fit_weights(frame, spot, 0.9e-3, 4)
-    _, _, w_l = cam._fit_weights(frame, spot, 1.2e-3, 4)
+    _, w_t, _ = cam.fit_weights(frame, spot, 0.9e-3, 4)
+    _, _, w_l = cam.fit_weights(frame, spot, 1.2e-3, 4)
     assert np.std(peaks) == pytest.approx(0.03 * np.linalg.norm(w_t), rel=0.08)
     assert np.std(laps) == pytest.approx(0.03 * np.linalg.norm(w_l), rel=0.08)
     assert abs(np.mean(peaks) - 51.0) < 0.02
