@@ -2,7 +2,7 @@
 # Browser check of a short trial's recording (issue 16): install Chromium when it is missing,
 # record an 8 s trial with `lasertwin run`'s recorder, open it in Rerun's bundled web viewer in
 # headless Chromium and check the screenshots (heat in the footprint, plots drawn, no empty
-# view), failing unless it is fully drawn within 30 s of opening.
+# view), failing unless it is fully drawn within BROWSER_MAX_S seconds of opening (default 30).
 # Usage: tools/ci_browser_check.sh [OUT_DIR]   (inside the project's venv)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,4 +29,4 @@ result, path = run_recorded(config, viz.ViewerOptions(save=Path(sys.argv[1])))
 print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB), status {result.status}")
 PY
 echo "== browser check =="
-python tools/screenshot_recording.py "$out/short.rrd" --out "$out/shots" --times 3,8 --hot 3,8 --max-s 30
+python tools/screenshot_recording.py "$out/short.rrd" --out "$out/shots" --times 3,8 --hot 3,8 --max-s "${BROWSER_MAX_S:-30}"
