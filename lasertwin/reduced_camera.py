@@ -58,7 +58,7 @@ if _njit is not None:
 
     @_njit(cache=True, nogil=True, inline="always")
     def _lookup(x, x0, inv_dx, values, slopes, top, root4):  # pragma: no cover - compiled
-        # the camera's _UniformTable.__call__, one value, the same operations in the same order
+        # the camera's UniformTable.__call__, one value, the same operations in the same order
         if root4:
             x = np.sqrt(np.sqrt(max(x, 0.0)))
         pos = x * inv_dx

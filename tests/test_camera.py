@@ -476,12 +476,12 @@ def test_gather_kernel_is_scipy_csr_product_bit_for_bit():
     # the exposure's direct csr_matvec call must equal the public sparse product exactly
     from scipy import sparse as _sp
 
-    from lasertwin import camera as _camera
+    from lasertwin.camera import sampling
 
     rng = np.random.default_rng(3)
     mat = _sp.random(300, 500, density=0.02, format="csr", random_state=rng, dtype=np.float64)
     v = rng.standard_normal(500)
-    assert np.array_equal(_camera._gather(mat, v), mat @ v)
-    assert np.array_equal(_camera._gather(mat, v[::2].copy()[:250].repeat(2)), mat @ v[::2][:250].repeat(2))
+    assert np.array_equal(sampling.csr_gather(mat, v), mat @ v)
+    assert np.array_equal(sampling.csr_gather(mat, v[::2].copy()[:250].repeat(2)), mat @ v[::2][:250].repeat(2))
     with pytest.raises(ValueError):
-        _camera._gather(mat, v[:499])  # wrong length: the public product's own error
+        sampling.csr_gather(mat, v[:499])  # wrong length: the public product's own error
