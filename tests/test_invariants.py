@@ -21,6 +21,7 @@ the part under test:
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -274,3 +275,43 @@ def test_interlock_trips_when_a_push_moves_the_spot_off_target(robot):
     assert k == int(np.argmax(s["spot_offset_m"] > limit))  # the first tick past the limit
     assert s["time_s"][k] >= 1.0
     _assert_dark_after_trip(result, energy)
+
+
+# ----------------------------------------------------- edges of the loop (killed mutants, see docs/testing.md)
+def test_interlock_limits_are_the_documented_ranges_with_units():
+    from lasertwin.exceptions import ParameterError
+
+    # closed or open at the documented ends, and the message names the unit
+    for name, ok, bad, unit in (("max_temperature_c", (20.0, 200.0), (19.99, 200.01), "[degC]"),
+                                ("frame_timeout_s", (1e-6, 10.0), (0.0, 10.01), "[s]"),
+                                ("max_spot_offset_m", (1e-9, 0.05), (0.0, 0.0501), "[m]"),
+                                ("prediction_horizon_s", (0.0, 1.0), (-1e-9, 1.01), "[s]")):
+        for value in ok:
+            assert getattr(SafetyConfig(**{name: value}), name) == value
+        for value in bad:
+            with pytest.raises(ParameterError, match=rf"{name}=.* is invalid: allowed .*{re.escape(unit)}"):
+                SafetyConfig(**{name: value})
+    with pytest.raises(ParameterError, match=r"enabled=1 is invalid: allowed True or False"):
+        SafetyConfig(enabled=1)
+
+
+def test_an_external_trip_records_its_value_and_latches():
+    from lasertwin.safety import Interlock
+
+    lock = Interlock(SafetyConfig())
+    event = lock.trip(1.25, "command outside workspace", 2)
+    assert event.as_dict() == {"time_s": 1.25, "reason": "command outside workspace", "value": 2.0}
+    assert lock.trip(2.0, "again", 3.0) is None and lock.event is event
+    assert Interlock(SafetyConfig(enabled=False)).trip(1.0, "x", 1.0) is None
+
+
+def test_runner_rejects_a_controller_without_update_and_keeps_snapshots_by_default(robot):
+    from lasertwin.exceptions import ParameterError
+    from lasertwin.runner import run
+
+    trial = Trial(TrialConfig(profile=Profile(target_c=50.0, ramp_s=0.1, hold_s=0.1)), robot)
+    with pytest.raises(ParameterError, match="controller"):
+        run(trial.bench, trial.task, object())
+    out = run(trial.bench, trial.task, trial.controller, snapshot_period_s=0.1)
+    assert [s.time_s for s in out.snapshots] == pytest.approx([0.0, 0.1])
+    assert all(s.frame is not None for s in out.snapshots)  # full frames unless asked for light ones
