@@ -516,15 +516,15 @@ def test_accepts_the_optics_footprint() -> None:
 
 
 def test_fused_step_kernel_equals_the_numpy_reference():
-    from lasertwin.bioheat import _step_and_top, _step_and_top_numpy
+    from lasertwin.bioheat.kernel import step_and_top, step_and_top_numpy
 
     rng = np.random.default_rng(0)
     u = rng.random((7, 5, 4))
     decay, w = rng.random((7, 5, 4)), rng.normal(size=(7, 5, 4))
     qm = rng.random((7, 5))
     u2, top, top2 = u.copy(), np.empty((7, 5)), np.empty((7, 5))
-    _step_and_top(u, decay, qm, w, top)
-    _step_and_top_numpy(u2, decay, qm, w, top2)
+    step_and_top(u, decay, qm, w, top)
+    step_and_top_numpy(u2, decay, qm, w, top2)
     np.testing.assert_allclose(u, u2, rtol=1e-14)
     np.testing.assert_allclose(top, top2, rtol=1e-12)
 

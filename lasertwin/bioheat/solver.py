@@ -1,166 +1,27 @@
-"""Heat conduction in the irradiated tissue block: c_v dT/dt = kappa lap T + mu_a I exp(-mu_a z).
-
-What it models
---------------
-A homogeneous rectangular block (the specimen, by default layout.SPECIMEN_SIZE_M = 80 x 80 x 20
-mm) whose top face z = 0 is irradiated; z is the depth (positive downward), x and y are the
-specimen frame's lateral coordinates, centred on the middle of the top face.  Light transmitted
-into the tissue is absorbed by Beer-Lambert's law; scattering is negligible at 10.6 um.  Perfusion
-is absent (ex-vivo specimens).  Properties do not depend on temperature.
-
-Discretisation (why it is exact in time and fast)
--------------------------------------------------
-Finite volumes on a graded rectilinear grid (:class:`Grid`): conservative two-point fluxes
-kappa/(distance between centres) between neighbours; at each face a per-unit-area conductance to
-the face temperature: fixed -> kappa/(d/2), convective -> 1/(1/h + (d/2)/kappa), insulated -> 0
-(d: the width of the cell beside the face).  Because kappa and c_v are uniform and the grid is a
-tensor product, the semi-discrete system is a Kronecker sum,
-
-    c_v (Vx(x)Vy(x)Vz) dT/dt = -(Kx(x)Vy(x)Vz + Vx(x)Ky(x)Vz + Vx(x)Vy(x)Kz) (T - T_ref) + S + b,
-
-with 1-D widths V and 1-D stiffness matrices K.  The three 1-D generalised eigenproblems
-K phi = lambda V phi (Phi^T V Phi = I) diagonalise it: with T - T_ref = (Phi_x(x)Phi_y(x)Phi_z) c,
-every mode obeys dc/dt = -Lambda c + s with Lambda = (lx_i + ly_j + lz_k)/c_v.  A step of dt with
-the source held constant is then integrated *exactly*:
-
-    c <- exp(-Lambda dt) c + (1 - exp(-Lambda dt))/Lambda s,
-
-unconditionally stable for any dt (no CFL limit although the top cells are microns thick).  The
-laser source is separable, S = Q(x, y) (x) g(z): Q is the cell power (cell-averaged irradiance x
-cell area; optics.gaussian_cell_average is exact, so a spot a few cells wide keeps its power) and
-g_k = exp(-mu_a z_k) - exp(-mu_a z_{k+1}) is the exact Beer-Lambert fraction absorbed in layer k,
-so the total absorbed is P (1 - exp(-mu_a depth)) on any grid.  Its modal transform is
-(Phi_x^T Q Phi_y) (x) (Phi_z^T g): two small matmuls per step, never a 3-D transform.
-
-Speed.  The per-step cost is a few passes over the nx*ny*nz modes, so the work went into
-making those passes few and short:
-
-* the laser part of the state is stored as u with c = gain (.) gz (.) u (gain = (1 -
-  exp(-Lambda dt))/Lambda, gz = Phi_z^T g/c_v), which turns the update into
-  u <- exp(-Lambda dt) u + Qm: two in-place passes, no temporary (a change of dt rescales u once);
-* z modes with lz dt/c_v > 40 decay by < 4e-18 per step: they keep no memory, equal the last
-  source exactly (to double precision), and are neither stored nor stepped (7 of the 35 z modes
-  of the default grid at 10 ms);
-* the top-cell map is one weighted reduction over the stored z modes plus a precomputed
-  lateral weight times the last source, followed by two small matmuls;
-* a second modal part c_h (the initial field after :meth:`BioheatSolver.set_tissue`, and the
-  constant boundary forcing b when an ambient or face temperature differs from T_ref) is
-  stepped only when non-zero; with the default boundary (ambient = face temperatures = the
-  tissue's initial temperature) it is zero.
-
-A numba kernel fuses the per-step passes over the stored modes and the top-cell contraction
-into one pass (the numpy reference gives the same numbers and is tested equal); what a step
-costs is printed by ``lasertwin bench solver`` and kept in the README.
-
-Energy bookkeeping is exact and costs nothing per step: for piecewise-constant sources the modal
-ODE gives the time integral of the state in closed form,  int c dt = (int s dt - (c - c0))/Lambda
-(Lambda > 0; a mode with Lambda = 0 exists only in an all-insulated block, where no face loses
-heat).  Each face's heat loss is a fixed linear functional of the cell temperatures beside it
-(rank one in modal space), so the ledger only accumulates int Qm dt (an nx x ny array) per step
-and evaluates the losses when read.  Stored energy is c_v sum V (T - T_ref).
-
-Chosen values and where they come from
---------------------------------------
-* Top surface: effective convection EFFECTIVE_SURFACE_H_W_PER_M2_K = 200 W/(m^2 K) to ambient.
-  The lab's FEM code uses effective values of 80-500 W/(m^2 K), which include evaporation
-  (docs/parameters.md); 200 is inside that range and matches the prototype figures
-  there.  Linearised radiation h_rad = 4 eps sigma T_amb^3 (~6 W/(m^2 K)) can be added; it is off
-  by default because the effective coefficient already contains it.
-* Sides: free convection FREE_CONVECTION_H_W_PER_M2_K = 10 W/(m^2 K) (free convection is 5-25,
-  parameters.md).  Bottom: fixed at ambient; the specimen lies on a table at room temperature.
-  Heat hardly reaches either within a 90 s trial (diffusion length ~4 mm), so these matter little.
-* Ambient temperature defaults to the tissue's initial temperature; T_ref (the temperature of
-  the zero modal state) is the tissue's initial temperature.
-* Grid criterion: the top cell must be no thicker than the absorption depth, mu_a dz_0 <= 1
-  (it then absorbs at most 1 - 1/e of the power and the top-cell temperature, which is what
-  :meth:`BioheatSolver.surface_temperature_c` reports, represents the absorbing layer).  The
-  energy is deposited exactly whatever the grid; the criterion guards the surface reading.
-* Default grid (:meth:`Grid.default`): the specimen block, 55 x 55 x 35 cells.  Lateral: 0.2 mm
-  cells over +-1.3 mm (a 1 mm spot is 10 cells across; 0.1 mm cells growing by 10 % change
-  its centre temperature by 0.4 % at 1 s and < 0.11 % from 10 s on) growing by 20 % per cell
-  up to 4 mm cells at +-40 mm.  Depth: a 1 um
-  top cell (1/mu_a is >= 12 um for every tissue; 1 um also admits a nearly surface-absorbing
-  test tissue, mu_a = 1e6 1/m) growing by 30 % per cell up to 2.5 mm cells at 20 mm.  It keeps
-  the centre temperature of a 1, 3 and 10 mm spot within 0.52 % of the closed forms for 1-90 s
-  (the depth grading dominates the error; tests/test_bioheat.py); a 2 um top cell (32 layers)
-  already reaches 0.8 % at 1 s, so the 1 um top cell buys a 2x margin for 3 more layers.
-"""
+"""The exact-in-time modal solver of the heat equation in the block (:class:`BioheatSolver`) and
+its energy bookkeeping (:class:`EnergyLedger`); see :mod:`lasertwin.bioheat`."""
 
 from __future__ import annotations
 
 import math
-import resource
-import time
-import tracemalloc
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
 from scipy.linalg import eigh_tridiagonal
 
-from . import _validate as check
-from .exceptions import ParameterError
-from .layout import SPECIMEN_SIZE_M
-from .tissue import Tissue
+from .. import _validate as check
+from ..exceptions import ParameterError
+from ..tissue import Tissue
+from .grid import FACE_NAMES, STEFAN_BOLTZMANN_W_PER_M2_K4, Boundary, Face, Grid
+from .kernel import step_and_top
 
-try:  # numba fuses the per-step passes over the modes; numpy gives the same numbers, slower
-    from numba import njit as _njit
-except ImportError:  # pragma: no cover - numba is a declared dependency
-    _njit = None
+__all__ = ["EnergyLedger", "BioheatSolver"]
 
-__all__ = [
-    "EFFECTIVE_SURFACE_H_W_PER_M2_K",
-    "FREE_CONVECTION_H_W_PER_M2_K",
-    "STEFAN_BOLTZMANN_W_PER_M2_K4",
-    "FACE_NAMES",
-    "Grid",
-    "Face",
-    "Boundary",
-    "EnergyLedger",
-    "BioheatSolver",
-]
-
-#: Effective top-surface loss coefficient [W/(m^2 K)]: convection + evaporation + radiation.
-#: Source: the lab's FEM code uses effective 80-500 W/(m^2 K) (docs/parameters.md).
-EFFECTIVE_SURFACE_H_W_PER_M2_K = 200.0
-#: Free convection to room air on the sides [W/(m^2 K)]; free convection is 5-25 (parameters.md).
-FREE_CONVECTION_H_W_PER_M2_K = 10.0
-STEFAN_BOLTZMANN_W_PER_M2_K4 = 5.670374419e-8
-#: The six faces of the block; "top" is the irradiated surface z = 0, "bottom" is z = depth.
-FACE_NAMES: tuple[str, ...] = ("top", "bottom", "x_min", "x_max", "y_min", "y_max")
-_KINDS = ("fixed", "insulated", "convective")
 _KELVIN = 273.15
 #: A z mode with lz dt / c_v > 40 decays by exp(-40) ~ 4e-18 per step, below double precision:
 #: it keeps no memory of earlier steps, so it is not stored or stepped, only evaluated.
 _MEMORYLESS = 40.0
-
-
-def _step_and_top_numpy(u: np.ndarray, decay: np.ndarray, qm: np.ndarray, w_top: np.ndarray, top: np.ndarray) -> None:
-    """u <- decay * u + qm (broadcast over z); top <- sum_z w_top * u.  The reference version."""
-    u *= decay
-    u += qm[:, :, None]
-    nx, ny, k = u.shape
-    top[:] = np.matmul(w_top.reshape(nx * ny, 1, k), u.reshape(nx * ny, k, 1)).reshape(nx, ny)
-
-
-if _njit is not None:
-
-    @_njit(cache=True, nogil=True)
-    def _step_and_top_fused(u, decay, qm, w_top, top):  # pragma: no cover - compiled
-        nx, ny, k = u.shape
-        for i in range(nx):
-            for j in range(ny):
-                q = qm[i, j]
-                acc = 0.0
-                for c in range(k):
-                    v = u[i, j, c] * decay[i, j, c] + q
-                    u[i, j, c] = v
-                    acc += w_top[i, j, c] * v
-                top[i, j] = acc
-
-    _step_and_top = _step_and_top_fused
-else:  # pragma: no cover
-    _step_and_top = _step_and_top_numpy
 
 
 @dataclass(frozen=True, eq=False)
@@ -176,254 +37,6 @@ class _Coeffs:
     w_top_slow: np.ndarray
     w_top_fast: np.ndarray
     gain_b: np.ndarray | None
-
-
-# --------------------------------------------------------------------------------------- grid
-def _edges(name: str, value: Any) -> np.ndarray:
-    out = check.array(name, value, (None,), unit="m")
-    if out.size < 2:
-        raise ParameterError(name, f"array of {out.size} edges", "at least 2 edges (1 cell)")
-    if not np.all(np.diff(out) > 0.0):
-        raise ParameterError(name, "non-increasing edges", "strictly increasing edges [m]")
-    out.setflags(write=False)
-    return out
-
-
-def _geometric(first_m: float, growth: float, max_m: float, length_m: float) -> np.ndarray:
-    """Cell widths starting at ``first_m``, each ``growth`` times the last, capped at ``max_m``,
-    summing exactly to ``length_m`` (all scaled by one factor <= 1 so the ratio stays ``growth``)."""
-    widths: list[float] = []
-    total = 0.0
-    w = first_m
-    while total < length_m * (1.0 - 1e-12):
-        widths.append(min(w, max_m))
-        total += widths[-1]
-        w *= growth
-    out = np.array(widths)
-    return out * (length_m / out.sum())
-
-
-@dataclass(frozen=True, eq=False)
-class Grid:
-    """Rectilinear finite-volume grid of the block, edges in [m].
-
-    x, y: specimen frame, centred on the middle of the top face; z: depth below the surface,
-    ``z_edges_m[0] == 0`` (the irradiated face), increasing downward.
-    """
-
-    x_edges_m: np.ndarray
-    y_edges_m: np.ndarray
-    z_edges_m: np.ndarray
-
-    def __post_init__(self) -> None:
-        for name in ("x_edges_m", "y_edges_m", "z_edges_m"):
-            object.__setattr__(self, name, _edges(name, getattr(self, name)))
-        if self.z_edges_m[0] != 0.0:
-            raise ParameterError("z_edges_m[0]", float(self.z_edges_m[0]), "0 (the irradiated surface)")
-
-    @property
-    def shape(self) -> tuple[int, int, int]:
-        return (self.x_edges_m.size - 1, self.y_edges_m.size - 1, self.z_edges_m.size - 1)
-
-    @property
-    def n_cells(self) -> int:
-        nx, ny, nz = self.shape
-        return nx * ny * nz
-
-    @property
-    def x_centres_m(self) -> np.ndarray:
-        return 0.5 * (self.x_edges_m[1:] + self.x_edges_m[:-1])
-
-    @property
-    def y_centres_m(self) -> np.ndarray:
-        return 0.5 * (self.y_edges_m[1:] + self.y_edges_m[:-1])
-
-    @property
-    def z_centres_m(self) -> np.ndarray:
-        return 0.5 * (self.z_edges_m[1:] + self.z_edges_m[:-1])
-
-    @property
-    def dx_m(self) -> np.ndarray:
-        return np.diff(self.x_edges_m)
-
-    @property
-    def dy_m(self) -> np.ndarray:
-        return np.diff(self.y_edges_m)
-
-    @property
-    def dz_m(self) -> np.ndarray:
-        return np.diff(self.z_edges_m)
-
-    @classmethod
-    def graded(
-        cls,
-        *,
-        size_m: tuple[float, float, float] = SPECIMEN_SIZE_M,
-        core_half_width_m: float = 1.25e-3,
-        core_cell_m: float = 2.0e-4,
-        lateral_growth: float = 1.2,
-        max_lateral_cell_m: float = 4.0e-3,
-        top_cell_m: float = 1.0e-6,
-        depth_growth: float = 1.3,
-        max_depth_cell_m: float = 2.5e-3,
-    ) -> "Grid":
-        """Graded grid: a uniform lateral core around x = y = 0 with cells growing geometrically
-        outward, and a thin top layer growing geometrically with depth.
-
-        Args:
-            size_m: block (x width, y width, depth) [m], centred laterally on 0.
-            core_half_width_m: half-width of the uniform lateral core [m].
-            core_cell_m: lateral cell width in the core [m] (the core holds an odd number of
-                cells, so one cell is centred on x = 0).
-            lateral_growth: ratio of neighbouring lateral cell widths outside the core (>= 1).
-            max_lateral_cell_m: cap on the lateral cell width [m].
-            top_cell_m: thickness of the top cell [m] (the widths are scaled down by at most one
-                growth factor so that they fill the depth exactly).
-            depth_growth: ratio of neighbouring cell thicknesses (>= 1).
-            max_depth_cell_m: cap on the cell thickness [m].
-        """
-        if not (isinstance(size_m, (tuple, list, np.ndarray)) and len(size_m) == 3):
-            raise ParameterError("size_m", size_m, "(x width, y width, depth) [m]")
-        sx, sy, sz = (check.positive(f"size_m[{i}]", v, "m") for i, v in enumerate(size_m))
-        core_cell = check.positive("core_cell_m", core_cell_m, "m")
-        core_half = check.positive("core_half_width_m", core_half_width_m, "m")
-        g_lat = check.in_range("lateral_growth", lateral_growth, 1.0, 3.0)
-        max_lat = check.positive("max_lateral_cell_m", max_lateral_cell_m, "m")
-        top = check.positive("top_cell_m", top_cell_m, "m")
-        g_z = check.in_range("depth_growth", depth_growth, 1.0, 3.0)
-        max_z = check.positive("max_depth_cell_m", max_depth_cell_m, "m")
-        if max_lat < core_cell:
-            raise ParameterError("max_lateral_cell_m", max_lat, f">= core_cell_m = {core_cell:g} [m]")
-        if max_z < top:
-            raise ParameterError("max_depth_cell_m", max_z, f">= top_cell_m = {top:g} [m]")
-        if top >= sz:
-            raise ParameterError("top_cell_m", top, f"< depth size_m[2] = {sz:g} [m]")
-
-        def lateral(width: float, name: str) -> np.ndarray:
-            half = 0.5 * width
-            n_core = int(round(2.0 * core_half / core_cell)) | 1  # odd: a cell centred on 0
-            while n_core > 1 and n_core * core_cell > width:
-                n_core -= 2
-            core_edges = (np.arange(n_core + 1) - 0.5 * n_core) * core_cell
-            rest = half - core_edges[-1]
-            if rest < -1e-15:
-                raise ParameterError(name, width, f"> the core width {n_core * core_cell:g} [m]")
-            if rest <= 1e-12 * half:
-                return core_edges * (half / core_edges[-1])
-            outer = _geometric(core_cell * g_lat, g_lat, max_lat, rest)
-            right = core_edges[-1] + np.cumsum(outer)
-            right[-1] = half
-            return np.concatenate([-right[::-1], core_edges, right])
-
-        z = np.concatenate([[0.0], np.cumsum(_geometric(top, g_z, max_z, sz))])
-        z[-1] = sz
-        return cls(lateral(sx, "size_m[0]"), lateral(sy, "size_m[1]"), z)
-
-    @classmethod
-    def default(cls) -> "Grid":
-        """The grid used by the study (see the module docstring): the specimen block."""
-        return cls.graded()
-
-    @classmethod
-    def uniform(cls, size_m: tuple[float, float, float], shape: tuple[int, int, int]) -> "Grid":
-        """Uniform grid of ``shape`` cells over a block of ``size_m`` [m] (lateral centred on 0)."""
-        sx, sy, sz = (check.positive(f"size_m[{i}]", v, "m") for i, v in enumerate(size_m))
-        n = [int(check.in_range(f"shape[{i}]", v, 1, 10**6)) for i, v in enumerate(shape)]
-        return cls(np.linspace(-sx / 2, sx / 2, n[0] + 1), np.linspace(-sy / 2, sy / 2, n[1] + 1),
-                   np.linspace(0.0, sz, n[2] + 1))
-
-    def refined(self) -> "Grid":
-        """Every cell halved along each axis (for convergence studies)."""
-        def half(e: np.ndarray) -> np.ndarray:
-            mid = 0.5 * (e[1:] + e[:-1])
-            out = np.empty(2 * e.size - 1)
-            out[0::2], out[1::2] = e, mid
-            return out
-        return Grid(half(self.x_edges_m), half(self.y_edges_m), half(self.z_edges_m))
-
-
-# ---------------------------------------------------------------------------------- boundary
-@dataclass(frozen=True)
-class Face:
-    """Thermal condition of one face of the block.
-
-    Attributes:
-        kind: "fixed" (temperature held), "insulated" (no flux) or "convective" (flux
-            h (T_surface - T_face)).
-        h_w_per_m2_k: heat transfer coefficient for "convective" [W/(m^2 K)], >= 0 (0 = insulated).
-        temperature_c: the face's fixed or ambient temperature [degC]; None = the boundary's ambient.
-    """
-
-    kind: str
-    h_w_per_m2_k: float = 0.0
-    temperature_c: float | None = None
-
-    def __post_init__(self) -> None:
-        check.choice("kind", self.kind, _KINDS)
-        object.__setattr__(self, "h_w_per_m2_k", check.non_negative("h_w_per_m2_k", self.h_w_per_m2_k, "W/(m^2 K)"))
-        if self.kind != "convective" and self.h_w_per_m2_k != 0.0:
-            raise ParameterError("h_w_per_m2_k", self.h_w_per_m2_k, f"0 for a {self.kind!r} face")
-        if self.temperature_c is not None:
-            object.__setattr__(self, "temperature_c",
-                               check.in_range("temperature_c", self.temperature_c, -50.0, 200.0, "degC"))
-
-    @classmethod
-    def fixed(cls, temperature_c: float | None = None) -> "Face":
-        return cls("fixed", 0.0, temperature_c)
-
-    @classmethod
-    def insulated(cls) -> "Face":
-        return cls("insulated")
-
-    @classmethod
-    def convective(cls, h_w_per_m2_k: float, temperature_c: float | None = None) -> "Face":
-        return cls("convective", h_w_per_m2_k, temperature_c)
-
-
-@dataclass(frozen=True)
-class Boundary:
-    """Conditions on the six faces.  Defaults: see the module docstring.
-
-    Attributes:
-        top: the irradiated face z = 0.
-        bottom: the face on the table, z = depth.
-        x_min, x_max, y_min, y_max: the sides.
-        ambient_c: ambient (room) temperature [degC]; None = the tissue's initial temperature.
-        top_radiation: add linearised radiation h_rad = 4 eps sigma T_amb^3 to the top face
-            (eps: the tissue's emissivity).  Off by default: the effective h contains it.
-    """
-
-    top: Face = field(default_factory=lambda: Face.convective(EFFECTIVE_SURFACE_H_W_PER_M2_K))
-    bottom: Face = field(default_factory=Face.fixed)
-    x_min: Face = field(default_factory=lambda: Face.convective(FREE_CONVECTION_H_W_PER_M2_K))
-    x_max: Face = field(default_factory=lambda: Face.convective(FREE_CONVECTION_H_W_PER_M2_K))
-    y_min: Face = field(default_factory=lambda: Face.convective(FREE_CONVECTION_H_W_PER_M2_K))
-    y_max: Face = field(default_factory=lambda: Face.convective(FREE_CONVECTION_H_W_PER_M2_K))
-    ambient_c: float | None = None
-    top_radiation: bool = False
-
-    def __post_init__(self) -> None:
-        for name in FACE_NAMES:
-            if not isinstance(getattr(self, name), Face):
-                raise ParameterError(name, getattr(self, name), "a Face")
-        if self.ambient_c is not None:
-            object.__setattr__(self, "ambient_c", check.in_range("ambient_c", self.ambient_c, -50.0, 200.0, "degC"))
-        if not isinstance(self.top_radiation, bool):
-            raise ParameterError("top_radiation", self.top_radiation, "True or False")
-
-    @classmethod
-    def insulated(cls, *, ambient_c: float | None = None, top_radiation: bool = False,
-                  **faces: Face) -> "Boundary":
-        """Every face insulated, except those given as keywords (e.g. ``top=Face.convective(200)``)."""
-        for name in faces:
-            check.choice("face", name, FACE_NAMES)
-        kw: dict[str, Any] = {n: Face.insulated() for n in FACE_NAMES}
-        kw.update(faces)
-        return cls(**kw, ambient_c=ambient_c, top_radiation=top_radiation)
-
-    def face(self, name: str) -> Face:
-        check.choice("face", name, FACE_NAMES)
-        return getattr(self, name)
 
 
 @dataclass(frozen=True)
@@ -714,7 +327,7 @@ class BioheatSolver:
         top = np.empty(qm.shape)
         # One pass updates the modes and contracts them to the top-cell map (read out every step
         # by the camera), instead of two passes to step and one to read.
-        _step_and_top(self._u, co.decay_slow, qm, co.w_top_slow, top)
+        step_and_top(self._u, co.decay_slow, qm, co.w_top_slow, top)
         self._top_slow = top
         self._qm_last = qm
         if self._ch is not None or self._bm is not None:
@@ -763,7 +376,7 @@ class BioheatSolver:
         Raises:
             ParameterError: bad arguments; the state is then unchanged.
         """
-        from .optics import gaussian_cell_average
+        from ..optics import gaussian_cell_average
 
         dt = check.positive("dt_s", dt_s, "s")
         frac = check.in_range("max_shift_fraction", max_shift_fraction, 0.0, 4.0, lo_open=True)
