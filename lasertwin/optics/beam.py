@@ -29,11 +29,10 @@ power on a tilted plane exceeds the transmitted power by (k tan theta)^2 / 4 to 
 (3.4e-5 at 30 degrees, 3e-4 at 60, 3.3e-3 at the 80 degree limit); the tests check this figure.
 
 Cell averages (what the solver consumes, every 10 ms): at normal incidence, and for tilts whose
-first-order error bound is below :data:`FAST_PATH_TOLERANCE` (about 1e-3 rad at the defaults; the
-robot's residual tilt is ~1e-4 rad), the exact separable erf form of a circular spot.  Otherwise tensor Gauss-Legendre panels sized to the smallest beam radius over the
-spot, restricted to the cells near it (panel averages exact to ~1e-9 of the peak; slower: ``lasertwin
-bench optics`` prints both).  A separable form in the ellipse frame would not be exact: the beam radius varies along
-the major axis, and the grid's axes need not be the ellipse's.
+first-order error bound is below :data:`FAST_PATH_TOLERANCE`, the exact separable erf form of a
+circular spot; otherwise tensor Gauss-Legendre panels over the cells near the spot
+(:mod:`lasertwin.optics.cells` gives both and their accuracy).  The Fresnel reflectance R is
+:mod:`lasertwin.optics.fresnel`.
 
 Values and where they come from (docs/parameters.md)
 -----------------------------------------------------------------------
@@ -41,10 +40,7 @@ Values and where they come from (docs/parameters.md)
 * waist 168 um at the fibre output and power 0.88 W: comet-lab/Laser-Stylus-MQP laser control code,
   the same lab's later CO2 setup (the paper gives neither).  Consistent with a 530 um hollow-core
   waveguide (w0 ~ 0.643 x bore radius ~ 170 um, derived).
-* refractive index of the tissue surface: water at 10.6 um, n + ik ~ 1.18 + 0.07i (Hale & Querry
-  1973, Appl. Opt. 12, 555; k = mu_a lambda / (4 pi) with mu_a ~ 8.3e4 1/m agrees), giving a
-  normal-incidence reflectance ((n-1)^2 + k^2)/((n+1)^2 + k^2) ~ 0.78 %.  Water-rich tissue is
-  taken as water; bone (10-20 % water) is the least certain.
+* refractive index of the tissue surface: water at 10.6 um (:mod:`lasertwin.optics.fresnel`).
 
 Discrepancy in the paper's Eq. 2
 --------------------------------
@@ -58,38 +54,31 @@ waist w0 (1/e^2 intensity radius = 1/e field radius, the likely origin of the wo
 
 from __future__ import annotations
 
-import cmath
 import math
-import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.special import erf
 
-from . import _validate as check
-from .exceptions import ParameterError, UnreachableError
-from .layout import TissuePlane, default_tissue_plane
+from .. import _validate as check
+from ..exceptions import ParameterError, UnreachableError
+from ..layout import TissuePlane, default_tissue_plane
+from .cells import CellEdges, clip_cells, panel_nodes, separable_average
+from .fresnel import REFLECTION_MODES, WATER_REFRACTIVE_INDEX, fresnel, index_arg, normal_reflectance
 
 __all__ = [
     "WAVELENGTH_M",
     "DEFAULT_POWER_W",
     "DEFAULT_WAIST_M",
     "DEFAULT_FOCAL_DISTANCE_M",
-    "WATER_REFRACTIVE_INDEX",
-    "REFLECTION_MODES",
     "MAX_INCIDENCE_ANGLE_RAD",
     "FAST_PATH_TOLERANCE",
     "BeamMissError",
     "FocusSetting",
     "GaussianBeam",
     "Footprint",
-    "CellEdges",
     "default_beam",
     "footprint",
-    "gaussian_cell_average",
-    "fresnel_reflectance",
-    "normal_reflectance",
 ]
 
 #: CO2 laser wavelength [m] (paper).
@@ -100,11 +89,6 @@ DEFAULT_POWER_W = 0.88
 DEFAULT_WAIST_M = 168e-6
 #: Waist position in front of the emitting end [m]: 0 = fibre-delivered, waist at the tip (paper).
 DEFAULT_FOCAL_DISTANCE_M = 0.0
-#: Complex refractive index n + ik of water at 10.6 um (Hale & Querry 1973), used for tissue.
-WATER_REFRACTIVE_INDEX = complex(1.18, 0.07)
-#: "fresnel": angle-dependent unpolarised reflectance from the complex index; "normal": the
-#: normal-incidence value at every angle; "none": no reflection (all power enters the tissue).
-REFLECTION_MODES = ("fresnel", "normal", "none")
 #: Largest accepted incidence angle [rad].  Beyond it the spot is > 5.8x elongated and the paraxial
 #: single-angle model degrades; at tan(theta) >= pi w0 / lambda part of the divergence cone misses
 #: the plane altogether.
@@ -113,18 +97,12 @@ MAX_INCIDENCE_ANGLE_RAD = math.radians(80.0)
 #: error of that approximation, relative to the peak irradiance, is below this.  1e-5 of a 30 K
 #: rise is 0.3 mK, a hundredth of the camera's NETD; it admits tilts up to ~1e-3 rad at w0 = 168 um.
 FAST_PATH_TOLERANCE = 1e-5
-
-# Gauss-Legendre panels for the tilted path: with m nodes on a panel of length <= _PANEL[m] * w,
-# the panel average of exp(-2 x^2 / w^2) is exact to 1e-9 of its peak (worst case over panel
-# positions, found by comparing with the erf form).  m -> largest panel length / w.
-_PANEL = {2: 0.015, 3: 0.10, 4: 0.28, 5: 0.52, 6: 0.80, 7: 1.10, 8: 1.40}
 # The tilted path integrates only over the box around the 1/e^2 ellipse scaled by this: outside it
 # the irradiance is below exp(-2 * 4^2) = 1.3e-14 of the local on-axis value.
 _SUPPORT_RADII = 4.0
 # Constants of the fast-path error bound (see Footprint.fast_path_error_bound).
 _G_W_SLOPE = 0.416  # max_u u |4u^2 - 2| exp(-2u^2)
 _G_ELLIPSE = 0.5 + 0.368  # ln cos(theta) ~ -theta^2/2, plus max_u 2u^2 exp(-2u^2) = 1/e
-_MAX_NODES_PER_AXIS = 4096
 
 
 class BeamMissError(ParameterError, UnreachableError):
@@ -316,7 +294,7 @@ class GaussianBeam:
             index = WATER_REFRACTIVE_INDEX
         else:
             check.choice("reflection", reflection, REFLECTION_MODES)
-            index = _index_arg(refractive_index)
+            index = index_arg(refractive_index)
         p = plane.rotation.T @ (pos - plane.origin_m)
         u = plane.rotation.T @ rot[:, 2]
         u = u / math.sqrt(float(u @ u))
@@ -429,7 +407,7 @@ class Footprint:
         elif reflection == "normal":
             refl = normal_reflectance(index)
         else:
-            refl = _fresnel(cos_t, sin_t, index)
+            refl = fresnel(cos_t, sin_t, index)
         put(self, "reflectance", refl)
         put(self, "transmitted_power_w", beam.power_w * (1.0 - refl))
         put(self, "_coef", 2.0 * self.transmitted_power_w * cos_t / math.pi)
@@ -518,7 +496,7 @@ class Footprint:
             raise ParameterError("edges", edges, "a lasertwin.optics.CellEdges")
         xe, ye, hx, hy = edges.x_edges_m, edges.y_edges_m, edges.x_widths_m, edges.y_widths_m
         if self.uses_fast_path:
-            return _separable_average(xe, ye, hx, hy, self.centre_m, self.spot_radius_m, self.transmitted_power_w)
+            return separable_average(xe, ye, hx, hy, self.centre_m, self.spot_radius_m, self.transmitted_power_w)
         return self._tilted_cell_average(xe, ye, hx, hy)
 
     def _tilted_cell_average(self, xe: np.ndarray, ye: np.ndarray, hx: np.ndarray, hy: np.ndarray) -> np.ndarray:
@@ -534,8 +512,8 @@ class Footprint:
             c = self.centre_m + a0 * e1
             half = np.sqrt((sa * e1) ** 2 + (sb * e1[::-1]) ** 2)
             lo, hi = c - half, c + half
-        xs = _clip_cells(xe, lo[0], hi[0])
-        ys = _clip_cells(ye, lo[1], hi[1])
+        xs = clip_cells(xe, lo[0], hi[0])
+        ys = clip_cells(ye, lo[1], hi[1])
         if xs is None or ys is None:
             return out
         (ix0, ix1, xa, xb), (iy0, iy1, ya, yb) = xs, ys
@@ -546,8 +524,8 @@ class Footprint:
         dcorn = self.axial_distance_m + corners_x * self._u[0] + corners_y * self._u[1]
         dmin = 0.0 if dcorn.min() <= 0.0 <= dcorn.max() else float(np.abs(dcorn).min())
         wmin = beam.waist_m * math.sqrt(1.0 + (dmin / beam.rayleigh_range_m) ** 2)
-        xn, xw = _panel_nodes(xa, xb, wmin)
-        yn, yw = _panel_nodes(ya, yb, wmin)
+        xn, xw = panel_nodes(xa, xb, wmin)
+        yn, yw = panel_nodes(ya, yb, wmin)
         vals = self._eval(xn.reshape(-1, 1) - self.centre_m[0], yn.reshape(1, -1) - self.centre_m[1])
         nbx, qx = xn.shape
         nby, qy = yn.shape
@@ -563,67 +541,6 @@ class Footprint:
         )
 
 
-# ---------------------------------------------------------------------- Fresnel
-def fresnel_reflectance(incidence_angle_rad: Any, refractive_index: complex = WATER_REFRACTIVE_INDEX) -> float:
-    """Unpolarised Fresnel reflectance (|r_s|^2 + |r_p|^2)/2 from air into a medium of complex
-    index n + ik (k >= 0 absorbing) at an incidence angle in [0, pi/2] [rad]."""
-    theta = check.in_range("incidence_angle_rad", incidence_angle_rad, 0.0, math.pi / 2, "rad")
-    return _fresnel(math.cos(theta), math.sin(theta), _index_arg(refractive_index))
-
-
-def normal_reflectance(refractive_index: complex = WATER_REFRACTIVE_INDEX) -> float:
-    """Normal-incidence reflectance ((n-1)^2 + k^2)/((n+1)^2 + k^2); 0.78 % for water at 10.6 um."""
-    n = _index_arg(refractive_index)
-    return ((n.real - 1.0) ** 2 + n.imag**2) / ((n.real + 1.0) ** 2 + n.imag**2)
-
-
-def _fresnel(cos_t: float, sin_t: float, n: complex) -> float:
-    # q = N cos(theta_t) = sqrt(N^2 - sin^2): the principal root has Im >= 0, the decaying wave.
-    n2 = n * n
-    q = cmath.sqrt(n2 - sin_t * sin_t)
-    rs = (cos_t - q) / (cos_t + q)
-    rp = (n2 * cos_t - q) / (n2 * cos_t + q)
-    return 0.5 * (abs(rs) ** 2 + abs(rp) ** 2)
-
-
-# ---------------------------------------------------------------------- the shared erf form
-def gaussian_cell_average(
-    x_edges_m: np.ndarray,
-    y_edges_m: np.ndarray,
-    centre_m: tuple[float, float],
-    radius_m: float,
-    power_w: float,
-) -> np.ndarray:
-    """Cell-averaged irradiance [W/m^2], shape (nx, ny), of I(r) = 2P/(pi w^2) exp(-2 r^2/w^2).
-
-    Exact: the Gaussian is separable, so each cell's power is a product of two erf differences.
-
-    Args:
-        x_edges_m, y_edges_m: cell edges, increasing, in [m].
-        centre_m: spot centre (x, y) in [m].
-        radius_m: 1/e^2 radius w in [m].
-        power_w: total power P of the spot over the infinite plane in [W].
-    """
-    xe = np.asarray(x_edges_m, dtype=np.float64)
-    ye = np.asarray(y_edges_m, dtype=np.float64)
-    return _separable_average(xe, ye, np.diff(xe), np.diff(ye), centre_m, radius_m, power_w)
-
-
-def _separable_average(
-    xe: np.ndarray, ye: np.ndarray, hx: np.ndarray, hy: np.ndarray,
-    centre_m: Any, radius_m: float, power_w: float,
-) -> np.ndarray:
-    # The strip fractions are divided by the strip widths before the one (nx, ny) product, so the
-    # 2-D work is a single broadcast multiply.
-    s = math.sqrt(2.0) / radius_m
-    fx = erf(s * (xe - centre_m[0]))
-    fy = erf(s * (ye - centre_m[1]))
-    px = (fx[1:] - fx[:-1]) * (0.5 * power_w) / hx  # power per x strip / strip width
-    py = (fy[1:] - fy[:-1]) * 0.5 / hy
-    return px[:, None] * py[None, :]
-
-
-# ---------------------------------------------------------------------- helpers
 def _conic(
     c: float, w: float, d: float, k: float, cos_t: float, sin_t: float
 ) -> tuple[float, float | None, float | None]:
@@ -643,49 +560,6 @@ def _conic(
     return a0, math.sqrt(q / big_a), math.sqrt(q)
 
 
-def _clip_cells(edges: np.ndarray, lo: float, hi: float):
-    """Cells [i0, i1) of ``edges`` meeting [lo, hi], and each one's clipped interval, or None."""
-    i0 = max(int(np.searchsorted(edges, lo, side="right")) - 1, 0)
-    i1 = min(int(np.searchsorted(edges, hi, side="left")), edges.size - 1)
-    if i1 <= i0 or hi <= edges[0] or lo >= edges[-1]:
-        return None
-    a = np.maximum(edges[i0:i1], lo)
-    b = np.minimum(edges[i0 + 1:i1 + 1], hi)
-    return i0, i1, a, b
-
-
-_GL_CACHE: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
-
-
-def _composite_rule(m: int, s: int) -> tuple[np.ndarray, np.ndarray]:
-    """Nodes and weights on [0, 1]: s equal panels of m-point Gauss-Legendre."""
-    key = (m, s)
-    if key not in _GL_CACHE:
-        t, wt = np.polynomial.legendre.leggauss(m)
-        starts = np.arange(s) / s
-        nodes = (starts[:, None] + (t[None, :] + 1.0) / (2.0 * s)).ravel()
-        weights = np.tile(wt / (2.0 * s), s)
-        _GL_CACHE[key] = (nodes, weights)
-    return _GL_CACHE[key]
-
-
-def _panel_nodes(a: np.ndarray, b: np.ndarray, w: float) -> tuple[np.ndarray, np.ndarray]:
-    """Nodes (n, q) and weights (n, q) integrating over each interval [a_i, b_i] with panels short
-    enough for a Gaussian of 1/e^2 radius >= w; the cheapest (m, s) by nodes per interval."""
-    ratio = float((b - a).max()) / w
-    best = None
-    for m, lmax in _PANEL.items():
-        s = max(1, math.ceil(ratio / lmax))
-        if best is None or m * s < best[0] * best[1]:
-            best = (m, s)
-    m, s = best
-    if m * s * a.size > _MAX_NODES_PER_AXIS:
-        s = max(1, _MAX_NODES_PER_AXIS // (m * a.size))
-    nodes, weights = _composite_rule(m, s)
-    length = (b - a)[:, None]
-    return a[:, None] + length * nodes[None, :], length * weights[None, :]
-
-
 def _det3(m: np.ndarray) -> float:
     (a, b, c), (d, e, f), (g, h, i) = m.tolist()
     return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
@@ -695,44 +569,3 @@ def _distance_arg(name: str, value: Any) -> float | np.ndarray:
     if np.ndim(value) == 0:
         return check.finite(name, value, "m")
     return check.array(name, value, unit="m")
-
-
-class CellEdges:
-    """The edges of a rectilinear grid's cells, specimen x and y [m], checked once (finite,
-    strictly increasing, at least two each), with their widths.  Treat them as read-only."""
-
-    __slots__ = ("x_edges_m", "y_edges_m", "x_widths_m", "y_widths_m")
-
-    def __init__(self, x_edges_m: Any, y_edges_m: Any) -> None:
-        xe, hx = _edges_arg("x_edges_m", x_edges_m)
-        ye, hy = _edges_arg("y_edges_m", y_edges_m)
-        self.x_edges_m, self.y_edges_m, self.x_widths_m, self.y_widths_m = xe, ye, hx, hy
-
-
-def _edges_arg(name: str, value: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Validated cell edges and their widths (the hot path: no copy, one diff)."""
-    try:
-        edges = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ParameterError(name, value, "a 1-D array of increasing edges [m]") from None
-    if edges.ndim != 1 or edges.size < 2:
-        raise ParameterError(name, f"array of shape {edges.shape}", "a 1-D array of at least 2 edges [m]")
-    widths = edges[1:] - edges[:-1]
-    # diff > 0 is False for NaN; with increasing edges, finiteness of both ends covers the rest
-    if not (widths > 0.0).all() or not (math.isfinite(edges[0]) and math.isfinite(edges[-1])):
-        raise ParameterError(name, _short_edges(edges), "finite, strictly increasing edges [m]")
-    return edges, widths
-
-
-def _short_edges(edges: np.ndarray) -> str:
-    return f"array of {edges.size} edges from {edges[0]:g} to {edges[-1]:g}"
-
-
-def _index_arg(value: Any) -> complex:
-    try:
-        n = complex(value)
-    except (TypeError, ValueError):
-        raise ParameterError("refractive_index", value, "a complex number n + ik") from None
-    if not (math.isfinite(n.real) and math.isfinite(n.imag)) or n.real <= 0.0 or n.imag < 0.0:
-        raise ParameterError("refractive_index", value, "n + ik with finite n > 0 and k >= 0")
-    return n
