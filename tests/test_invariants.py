@@ -315,3 +315,33 @@ def test_runner_rejects_a_controller_without_update_and_keeps_snapshots_by_defau
     out = run(trial.bench, trial.task, trial.controller, snapshot_period_s=0.1)
     assert [s.time_s for s in out.snapshots] == pytest.approx([0.0, 0.1])
     assert all(s.frame is not None for s in out.snapshots)  # full frames unless asked for light ones
+
+
+def test_interlock_rules_on_known_readings():
+    from lasertwin.safety import Interlock
+
+    c = SafetyConfig()  # 60 degC, 50 ms horizon over the last 3 frame intervals, 0.1 s timeout, 1 mm
+
+    def feed(readings, dt=0.01):
+        lock = Interlock(c, check_stale=False)
+        for k, y in enumerate(readings):
+            lock.check(k * dt, True, y, 0.0)
+        return lock.event
+
+    # rate over 3 intervals, (55.6 - 50) / 0.03 = 187 K/s: 55.6 + 9.3 > 60 trips
+    assert feed([50.0, 55.0, 55.0, 55.6]).time_s == pytest.approx(0.03)
+    # (50.5 - 50) / 0.03 = 17 K/s: 50.5 + 0.8 does not (the 58s in between are not the ends)
+    assert feed([50.0, 58.0, 58.0, 50.5]) is None
+    assert feed([59.97] * 4) is None  # no rise: no extrapolation
+    assert feed([60.0] * 4) is None  # at the limit is not over it
+    assert feed([60.0, 60.0, 60.0, 60.0001]).reason == "over temperature"
+    # no fresh frame: past (not at) the timeout after the last fresh one, or after t = 0
+    lock = Interlock(c, check_stale=False)
+    assert lock.check(0.05, True, 30.0, 0.0) is None and lock.check(0.15, False, None, 0.0) is None
+    assert lock.check(0.2, False, None, 0.0).as_dict() == {"time_s": 0.2, "reason": "no fresh frame", "value": pytest.approx(0.15)}
+    lock = Interlock(c, check_stale=False)
+    assert lock.check(0.1, False, None, 0.0) is None and lock.check(0.11, False, None, 0.0).reason == "no fresh frame"
+    # spot off target: past (not at) 1 mm, with its offset
+    lock = Interlock(c, check_stale=False)
+    assert lock.check(0.0, True, 30.0, 1e-3) is None
+    assert lock.check(0.01, True, 30.0, 2e-3).as_dict() == {"time_s": 0.01, "reason": "spot off target", "value": 2e-3}
