@@ -310,7 +310,7 @@ def test_runner_rejects_a_controller_without_update_and_keeps_snapshots_by_defau
     from lasertwin.runner import run
 
     trial = Trial(TrialConfig(profile=Profile(target_c=50.0, ramp_s=0.1, hold_s=0.1)), robot)
-    with pytest.raises(ParameterError, match="controller"):
+    with pytest.raises(ParameterError, match=r"^controller='object' is invalid: allowed an object with update\(ControllerInput, IntensityLimits\)$"):
         run(trial.bench, trial.task, object())
     out = run(trial.bench, trial.task, trial.controller, snapshot_period_s=0.1)
     assert [s.time_s for s in out.snapshots] == pytest.approx([0.0, 0.1])
