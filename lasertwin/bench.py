@@ -42,7 +42,7 @@ from .focus import FocusMap
 from .optics import CellEdges, GaussianBeam, footprint
 from .robot import PandaTwin, RobotConfig
 from .safety import Interlock, SafetyConfig
-from .signals import Command, Observation, TickTruth
+from .signals import Command, FrameQueue, Observation, TickTruth
 from .tissue import Tissue, get_tissue
 
 __all__ = ["FIDELITIES", "VALIDITY_LIMIT_C", "LaserConfig", "BenchConfig", "Bench", "Snapshot"]
@@ -221,7 +221,7 @@ class Bench:
         self._power_w = cfg.beam.power_w
         self._k = 0
         self._laser_on = True
-        self._pending: list[Any] = []
+        self._queue = FrameQueue()
         self.last_truth: TickTruth | None = None
         self._ready = True
         return self._observe()
@@ -276,22 +276,12 @@ class Bench:
         c0 = time.perf_counter()
         t = self._k * self.frame_period_s
         faults = self.faults
-        if faults.property_step_due(t):
-            sp = self.solver.tissue
-            fc = self.config.faults
-            self.solver.set_tissue(sp.with_(
-                absorption_per_m=sp.absorption_per_m * fc.absorption_scale,
-                conductivity_w_per_m_k=sp.conductivity_w_per_m_k * fc.conductivity_scale,
-            ))
+        faults.step_properties(self.solver, t)
         surface = self.solver.surface_temperature_c()
         self._surface = surface
         frame = faults.frame(self.camera.expose(t, surface, spot_xy_m=self.aim_xy_m), t)
-        pending = self._pending
-        if frame is not None:
-            pending.append(frame)
-        fresh = None  # the newest frame that has arrived; older arrived ones are stale
-        while pending and pending[0].arrival_time_s <= t + 1e-9:
-            fresh = pending.pop(0)
+        self._queue.push(frame)
+        fresh = self._queue.arrived(t)
         self._t_true = self._probe(surface, self._fp.centre_m)
         is_fresh = self.interlock.is_fresh(fresh)
         self._fresh = is_fresh

@@ -45,7 +45,7 @@ from .layout import SPECIMEN_CENTRE_M
 from .optics import footprint
 from .reduced_camera import ReducedCamera
 from .safety import Interlock
-from .signals import Command, Observation, TickTruth
+from .signals import Command, FrameQueue, Observation, TickTruth
 
 try:  # numba: the ring powers of the tick's two spots and their mean in one call
     from numba import njit as _njit
@@ -176,7 +176,7 @@ class FastBench:
         self._power_w = cfg.beam.power_w
         self._k = 0
         self._laser_on = True
-        self._pending: list[Any] = []
+        self._queue = FrameQueue()
         self.last_truth: TickTruth | None = None
         self._snapshot_camera: ThermalCamera | None = None
         self._ready = True
@@ -229,22 +229,12 @@ class FastBench:
         c0 = time.perf_counter()
         t = self._k * self.frame_period_s
         faults = self.faults
-        if faults.property_step_due(t):
-            sp = self.solver.tissue
-            fc = self.config.faults
-            self.solver.set_tissue(sp.with_(
-                absorption_per_m=sp.absorption_per_m * fc.absorption_scale,
-                conductivity_w_per_m_k=sp.conductivity_w_per_m_k * fc.conductivity_scale,
-            ))
+        faults.step_properties(self.solver, t)
         surface = self.solver.inner_surface_c()
         self._surface = surface
         frame = faults.frame(self.camera.expose(t, surface), t)
-        pending = self._pending
-        if frame is not None:
-            pending.append(frame)
-        fresh = None
-        while pending and pending[0].arrival_time_s <= t + 1e-9:
-            fresh = pending.pop(0)
+        self._queue.push(frame)
+        fresh = self._queue.arrived(t)
         self._t_true = float(self._centre @ surface[:self._centre.size])
         is_fresh = self.interlock.is_fresh(fresh)
         self._fresh = is_fresh

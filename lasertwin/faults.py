@@ -152,6 +152,17 @@ class FaultInjector:
         c = self.config
         return c.bad_command_m if _within(t, c.bad_command_start_s, c.bad_command_s) else None
 
+    def step_properties(self, solver: Any, t: float) -> None:
+        """Apply the specimen's property step to ``solver`` (``tissue``/``set_tissue``) once,
+        at the first call with ``t`` at or past ``property_step_s``."""
+        if self.property_step_due(t):
+            c = self.config
+            sp = solver.tissue
+            solver.set_tissue(sp.with_(
+                absorption_per_m=sp.absorption_per_m * c.absorption_scale,
+                conductivity_w_per_m_k=sp.conductivity_w_per_m_k * c.conductivity_scale,
+            ))
+
     def property_step_due(self, t: float) -> bool:
         if not self.property_step_done and t >= self.config.property_step_s:
             self.property_step_done = True

@@ -25,7 +25,7 @@ import numpy as np
 from . import _validate as check
 from .exceptions import ParameterError
 
-__all__ = ["Command", "Observation", "TickTruth"]
+__all__ = ["Command", "Observation", "TickTruth", "FrameQueue"]
 
 
 @dataclass(frozen=True)
@@ -122,3 +122,26 @@ class TickTruth:
     spot_offset_m: float
     laser_on: bool
     qpos: np.ndarray
+
+
+class FrameQueue:
+    """Frames on their way to the controller: each arrives at its ``arrival_time_s``; at a tick
+    the controller gets the newest that has arrived (older arrived ones are stale and dropped)."""
+
+    __slots__ = ("_pending",)
+
+    def __init__(self) -> None:
+        self._pending: list[Any] = []
+
+    def push(self, frame: Any) -> None:
+        """Queue a frame (None, a dropped frame, is ignored)."""
+        if frame is not None:
+            self._pending.append(frame)
+
+    def arrived(self, t_s: float) -> Any:
+        """The newest frame that has arrived by ``t_s`` [s] (to 1 ns), or None."""
+        pending = self._pending
+        fresh = None
+        while pending and pending[0].arrival_time_s <= t_s + 1e-9:
+            fresh = pending.pop(0)
+        return fresh
