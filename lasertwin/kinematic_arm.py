@@ -31,7 +31,7 @@ import numpy as np
 
 from . import _validate as check
 from . import layout
-from .exceptions import ParameterError, UnreachableError
+from .exceptions import ParameterError
 from .robot import FocusCommand, RobotConfig, trapezoid_advance
 
 __all__ = ["SERVO_LAG_S", "DEFAULT_FOCUS_RANGE_M", "KinematicArm", "focus_range_m", "servo_lag_s", "identify_servo_lag"]
@@ -134,14 +134,10 @@ class KinematicArm:
     def command_focus_distance(self, d_f_m: float) -> FocusCommand:
         """As :meth:`lasertwin.robot.PandaTwin.command_focus_distance`."""
         d = d_f_m if type(d_f_m) is float and math.isfinite(d_f_m) else check.finite("d_f_m", d_f_m, "m")
-        lo, hi = self.focus_range_m
-        accepted = min(max(d, lo), hi)
-        saturated = accepted != d
-        if saturated and self.config.on_unreachable == "raise":
-            raise UnreachableError(f"d_f={d:g} m is outside the reachable range [{lo:g}, {hi:g}] m")
-        self._target = accepted
-        self._saturations += int(saturated)
-        return FocusCommand(requested_m=d, accepted_m=accepted, saturated=saturated)
+        command = FocusCommand.clipped(d, self.focus_range_m, self.config.on_unreachable)
+        self._target = command.accepted_m
+        self._saturations += int(command.saturated)
+        return command
 
     def command_tip_xy(self, xy_m: Any, velocity_m_per_s: Any = (0.0, 0.0)) -> None:
         """Refused: the surrogate moves along the beam axis only."""

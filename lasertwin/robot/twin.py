@@ -29,6 +29,17 @@ class FocusCommand:
     accepted_m: float
     saturated: bool
 
+    @classmethod
+    def clipped(cls, d_f_m: float, focus_range_m: tuple[float, float], on_unreachable: str) -> "FocusCommand":
+        """A finite d_f command [m] clipped into ``focus_range_m`` and flagged, or rejected with
+        :class:`UnreachableError` when ``on_unreachable`` is "raise" (never silently followed)."""
+        lo, hi = focus_range_m
+        accepted = min(max(d_f_m, lo), hi)
+        saturated = accepted != d_f_m
+        if saturated and on_unreachable == "raise":
+            raise UnreachableError(f"d_f={d_f_m:g} m is outside the reachable range [{lo:g}, {hi:g}] m")
+        return cls(requested_m=d_f_m, accepted_m=accepted, saturated=saturated)
+
 
 @dataclass(frozen=True)
 class LateralCommand:
@@ -128,15 +139,10 @@ class PandaTwin:
         Outside the range the command is clipped and flagged (``on_unreachable="saturate"``) or
         rejected with :class:`UnreachableError` (``"raise"``), never silently followed.
         """
-        d = check.finite("d_f_m", d_f_m, "m")
-        lo, hi = self.focus_range_m
-        accepted = min(max(d, lo), hi)
-        saturated = accepted != d
-        if saturated and self.config.on_unreachable == "raise":
-            raise UnreachableError(f"d_f={d:g} m is outside the reachable range [{lo:g}, {hi:g}] m")
-        self._target = accepted
-        self._saturations += int(saturated)
-        return FocusCommand(requested_m=d, accepted_m=accepted, saturated=saturated)
+        command = FocusCommand.clipped(check.finite("d_f_m", d_f_m, "m"), self.focus_range_m, self.config.on_unreachable)
+        self._target = command.accepted_m
+        self._saturations += int(command.saturated)
+        return command
 
     def command_tip_xy(self, xy_m: Any, velocity_m_per_s: Any = (0.0, 0.0)) -> LateralCommand:
         """Set where the beam's spot should be (world x, y) [m] at the end of the next IK period,
