@@ -53,7 +53,7 @@ def test_trial_config_rejects_bad_input():
 def test_paper_initial_values_on_gelatin_give_a_sensible_first_second(robot):
     cfg = TrialConfig(specimen=get_tissue("gelatin"), profile=Profile(ramp_s=20.0, hold_s=70.0))
     trial = Trial(cfg, robot)
-    trial.config = replace(cfg, profile=Profile(ramp_s=20.0, hold_s=1.0))  # only the first second
+    trial.task.duration_s = 1.0  # the paper's profile, run for its first second only
     res = trial.run()
     s = res.series
     first = s["time_s"] <= 1.0
