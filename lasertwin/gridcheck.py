@@ -39,7 +39,8 @@ from .exceptions import ParameterError
 from .optics import gaussian_cell_average, normal_reflectance
 from .tissue import Tissue, get_tissue
 
-__all__ = ["HeatingCase", "GridError", "spot_case", "region_case", "grid_error", "SPOT_CANDIDATE_GRID_KW", "RISE_FLOOR",
+__all__ = ["HeatingCase", "GridError", "spot_case", "region_case", "grid_error", "CONTRACT_ORDER", "REFERENCE_GRID_KW",
+           "RISE_FLOOR",
            "report"]
 
 #: Errors are relative to the local rise, or to this fraction of the centre's rise where the
@@ -47,13 +48,13 @@ __all__ = ["HeatingCase", "GridError", "spot_case", "region_case", "grid_error",
 RISE_FLOOR = 0.1
 #: Depths of the section's probes below the spot's centre [m].
 DEPTHS_M = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 3e-3)
-#: A grid for the spot task within the contract (``Grid.graded(**SPOT_CANDIDATE_GRID_KW)``): 0.15 mm
-#: core cells, lateral growth 1.1 up to 2 mm cells, the default depth grading: 91 x 91 x 35 cells
-#: (2.7x the default's), <= 0.82 % on the 2w disc and <= 0.54 % to 3 mm for 1.6, 3 and 6 mm spots
-#: at 2, 20, 90 s.  (The issue's reference grid, lateral growth 1.06, cells <= 1 mm, depth growth
-#: 1.15, gives <= 0.73 % with 119 x 119 x 58 cells, 7.7x.)  :func:`report` (``lasertwin bench
-#: grid``) prints its figure beside the default's.
-SPOT_CANDIDATE_GRID_KW = dict(core_cell_m=1.5e-4, lateral_growth=1.1, max_lateral_cell_m=2e-3)
+#: The order p of the two-level estimate: below the scheme's 2, as the three-level estimate
+#: observes on the graded grids (``grid_error(..., levels=3)``); the lower p gives the larger, so
+#: the safer, error estimate.
+CONTRACT_ORDER = 1.8
+#: The issue's reference grid (lateral growth 1.06, cells <= 1 mm, depth growth 1.15: 7x the
+#: default's cells), which :func:`report` (``lasertwin bench grid``) checks beside the default.
+REFERENCE_GRID_KW = dict(core_half_width_m=1.25e-3, lateral_growth=1.06, max_lateral_cell_m=1e-3, depth_growth=1.15)
 
 
 @dataclass(frozen=True)
@@ -211,24 +212,25 @@ def _region_default_grid() -> Grid:
 
 
 def report(quick: bool = False) -> dict[str, Any]:
-    """Each task's default grid: its estimated error where the task reads (and the finer spot
-    grid's), two levels with p = 2 (a third level of the finer grid would hold 50 M modes).
-    ``quick``: the spot radii 1.6 and 6 mm only."""
+    """Each task's default grid: its estimated error where the task reads, two levels with
+    p = :data:`CONTRACT_ORDER` (a third level of the default grid would hold 28 M cells); and the
+    issue's reference grid (not in ``quick``).  ``quick``: the spot radii 1.6 and 6 mm only."""
     levels = 2
     spot_radii = (1.6e-3, 6e-3) if quick else (1.6e-3, 3e-3, 6e-3)
     t0 = time.process_time()
     rows: dict[str, Any] = {}
-    grids = {"spot (default grid)": Grid.default(),
-             "spot (finer grid)": Grid.graded(**SPOT_CANDIDATE_GRID_KW)}
+    grids = {"spot (default grid)": Grid.default()}
+    if not quick:
+        grids["spot (reference grid)"] = Grid.graded(**REFERENCE_GRID_KW)
     print(f"grid accuracy: Richardson estimate ({levels} levels) of the rise's relative error where each task reads")
     for label, g in grids.items():
-        errs = [grid_error(g, spot_case(w), levels) for w in spot_radii]
+        errs = [grid_error(g, spot_case(w), levels, CONTRACT_ORDER) for w in spot_radii]
         worst = max(errs, key=lambda e: e.surface)
         rows[label] = {"surface": worst.surface, "depth": max(e.depth for e in errs), "worst_probe": worst.worst_probe,
                        "order": worst.order, "shape": list(g.shape),
                        "per_radius": {f"{w * 1e3:g} mm": e.surface for w, e in zip(spot_radii, errs)}}
     g = _region_default_grid()
-    e = grid_error(g, region_case(), levels)
+    e = grid_error(g, region_case(), levels, CONTRACT_ORDER)
     rows["region (default grid)"] = {"surface": e.surface, "depth": e.depth, "worst_probe": e.worst_probe,
                                      "order": e.order, "shape": list(g.shape)}
     for label, r in rows.items():
@@ -236,6 +238,6 @@ def report(quick: bool = False) -> dict[str, Any]:
         print(f"  {label:<24} {'x'.join(map(str, r['shape'])):>12} cells: surface {100 * r['surface']:5.2f} %, "
               f"depth to 3 mm {100 * r['depth']:5.2f} % (worst surface probe: t = {t:g} s, "
               f"r = {math.hypot(x, y) * 1e3:.1f} mm; p = {r['order']:.2f})")
-    print(f"  contract: <= 1 %; finer spot grid = Grid.graded(**{SPOT_CANDIDATE_GRID_KW}); "
+    print(f"  contract: <= 1 %; reference grid = Grid.graded(**{REFERENCE_GRID_KW}); "
           f"{time.process_time() - t0:.1f} s CPU")
     return rows

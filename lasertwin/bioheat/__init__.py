@@ -75,10 +75,13 @@ Chosen values and where they come from
   (it then absorbs at most 1 - 1/e of the power and the top-cell temperature, which is what
   :meth:`BioheatSolver.surface_temperature_c` reports, represents the absorbing layer).  The
   energy is deposited exactly whatever the grid; the criterion guards the surface reading.
-* Default grid (:meth:`Grid.default`): the specimen block, 55 x 55 x 35 cells.  Lateral: 0.2 mm
-  cells over +-1.3 mm (a 1 mm spot is 10 cells across; 0.1 mm cells growing by 10 % change
-  its centre temperature by 0.4 % at 1 s and < 0.11 % from 10 s on) growing by 20 % per cell
-  up to 4 mm cells at +-40 mm.  Depth: a 1 um
+* Default grid (:meth:`Grid.default`): the specimen block, 85 x 85 x 35 cells.  Lateral: 0.2 mm
+  cells over +-3.1 mm (a 1 mm spot is 10 cells across; 0.1 mm cells growing by 10 % change
+  its centre temperature by 0.4 % at 1 s and < 0.11 % from 10 s on) growing by 12 % per cell
+  up to 4 mm cells at +-40 mm.  The core's width and the gentle growth are the grid contract's
+  (:mod:`lasertwin.gridcheck`): off the axis, out to the 2w disc of the study's 1.6-6 mm spots,
+  a narrower core (+-1.25 mm) growing by 20 % was 2 % off the Richardson-extrapolated rise.
+  Depth: a 1 um
   top cell (1/mu_a is >= 12 um for every tissue; 1 um also admits a nearly surface-absorbing
   test tissue, mu_a = 1e6 1/m) growing by 30 % per cell up to 2.5 mm cells at 20 mm.  It keeps
   the centre temperature of a 1, 3 and 10 mm spot within 0.52 % of the closed forms for 1-90 s
