@@ -2,6 +2,7 @@
 stays safe (true peak within 2 K of the interlock limit), finite, and finishes."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -120,3 +121,43 @@ def test_every_fault_of_the_matrix_stays_safe_finite_and_finishes(robot, name):
     for key in ("t_true_c", "d_f_actual_m", "i_delivered_w_per_m2", "spot_radius_m"):
         assert np.all(np.isfinite(res.series[key])), key
     assert len(res.series["time_s"]) == 350
+
+
+def test_fault_limits_are_the_documented_ranges_with_units():
+    # each end of each range, open or closed as documented, and the message's value and unit
+    for name, ok, bad, unit in (("push_force_n", ((1e3, -1e3, 0.0),), ((1e3 + 1e-9, 0.0, 0.0),), "|components| <= 1000 N"),
+                                ("bias_k", (-100.0, 100.0), (-100.001, 100.001), "[K]"),
+                                ("bad_command_m", (-100.0, 100.0), (-100.001, 100.001), "[m]"),
+                                ("power_drift_per_s", (-1.0, 1.0), (-1.001, 1.001), "[1/s]"),
+                                ("extra_drop_probability", (0.0, 1.0), (-1e-9, 1.001), "[0, 1]"),
+                                ("absorption_scale", (0.01, 100.0), (0.0099, 100.01), "[0.01, 100]"),
+                                ("conductivity_scale", (0.01, 100.0), (0.0099, 100.01), "[0.01, 100]"),
+                                ("extra_noise_k", (0.0, 5.0), (-1e-9,), "[K]"),
+                                ("freeze_s", (0.0, 5.0), (-1e-9,), "[s]"),
+                                ("drop_burst_start_s", (0.0, math.inf), (-1e-9, math.nan, True, "1"), "a time >= 0 [s] (inf: never)"),
+                                ("property_step_s", (0.0, math.inf), (-1e-9, math.nan, False, "1"), "a time >= 0 [s] (inf: never)")):
+        for value in ok:
+            got = getattr(FaultConfig(**{name: value}), name)
+            assert got == value and type(got) is type(value if name == "push_force_n" else 1.0)
+        for value in bad:
+            shown = re.escape(str(list(value) if name == "push_force_n" else value))
+            if isinstance(value, str):
+                shown = f"'{value}'"
+            with pytest.raises(ParameterError, match=rf"^{name}={shown} is invalid: allowed .*{re.escape(unit)}"):
+                FaultConfig(**{name: value})
+
+
+def test_only_a_changed_frame_is_copied_and_a_frozen_frame_keeps_its_shape_rule():
+    # no fault at this instant: the very frame goes through, and the fault stream is not drawn
+    rng = np.random.default_rng(4)
+    inj = FaultInjector(FaultConfig(bias_k=2.0, bias_start_s=5.0, latency_spike_start_s=5.0, latency_spike_s=1.0,
+                                    latency_spike_extra_s=0.1), rng)
+    f = frame(1.0)
+    assert inj.frame(f, 1.0) is f
+    assert rng.random() == np.random.default_rng(4).random()
+    # a frozen camera whose window changed shape delivers the new image, not the stale one
+    inj = FaultInjector(FaultConfig(freeze_start_s=1.0, freeze_s=1.0), np.random.default_rng(0))
+    inj.frame(frame(1.0, 40.0), 1.0)
+    bigger = Frame(image_c=np.full((8, 8), 45.0), exposure_time_s=1.1, arrival_time_s=1.115, row0=0, col0=0,
+                   plane_xy_m=np.zeros((8, 8, 2)), on_specimen=np.ones((8, 8), bool))
+    assert inj.frame(bigger, 1.1) is bigger
