@@ -32,6 +32,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 from . import _validate as check
 from .bioheat import BioheatSolver, Boundary, Grid
@@ -55,6 +56,17 @@ FIDELITIES = ("full", "fast")
 VALIDITY_LIMIT_C = 100.0
 #: [px] Side of the camera pictures' square around the aim point (~24 mm: a 10 mm disc and its margins fit).
 PICTURE_SIZE_PX = 96
+
+
+_BLAS: list[ThreadpoolController] = []
+
+
+def _blas_controller() -> ThreadpoolController:
+    """The process's BLAS libraries, found once (finding them costs milliseconds; a limit then
+    costs microseconds)."""
+    if not _BLAS:
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0]
 
 
 @dataclass(frozen=True)
@@ -293,10 +305,18 @@ class Bench:
     def step(self, command: Command) -> Observation:
         """Run one tick under ``command`` (module docstring); returns the next tick's observation.
 
+        BLAS is held to one thread for the tick: the tick's matrix products are small (the grid's
+        modes, the camera's stencils), and a threaded product only contends for the cores (on a
+        loaded 2-core machine the default grid's ran several times slower).
+
         Raises:
             ParameterError: ``command`` is not a Command, or the bench was not reset; the state is
                 then unchanged.
         """
+        with _blas_controller().limit(limits=1, user_api="blas"):
+            return self._step(command)
+
+    def _step(self, command: Command) -> Observation:
         if type(command) is not Command:
             raise ParameterError("command", command, "a lasertwin.signals.Command")
         if not self._ready:

@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from . import _validate as check
 from .exceptions import ParameterError
@@ -109,41 +108,38 @@ def run(
     snapshots: list[Any] = []
     control_s = 0.0
     status = "ok"
-    # The per-tick matrix products are small: BLAS threads only contend for the cores (on a loaded
-    # 2-core machine a threaded product on the 85 x 85 grid made a trial several times slower).
-    with threadpool_limits(limits=1, user_api="blas"):
-        obs = bench.reset(task.start(bench, controller))
-        wall0 = time.perf_counter()
-        try:
-            for k in range(n):
-                if snap_every and k % snap_every == 0:
-                    snap = bench.snapshot(snapshot_frames)
-                    if on_snapshot is not None:
-                        on_snapshot(snap)
-                    if keep_snapshots:
-                        snapshots.append(snap)
-                c0 = time.perf_counter()
-                command = task.act(k, obs, controller, s)
-                control_s += time.perf_counter() - c0
-                obs = bench.step(command)
-                truth = bench.last_truth
-                for col, attr in truth_cols:
-                    col[k] = getattr(truth, attr)
-                for col, value in zip(q_cols, truth.qpos.tolist()):
-                    col[k] = value
-                if state is not None:
-                    for key, value in state().items():
-                        if key in s:
-                            s[key][k] = value
-                task.after_step(k, truth, bench, s)
-                if progress is not None and k % 100 == 0:
-                    progress(k * dt / task.duration_s)
-                if not (truth.t_true_c < limit and truth.surface_max_c < limit):  # NaN too
-                    status = "runaway"
-                    s = {c: v[: k + 1] for c, v in s.items()}
-                    break
-        finally:
-            bench.release()
+    obs = bench.reset(task.start(bench, controller))
+    wall0 = time.perf_counter()
+    try:
+        for k in range(n):
+            if snap_every and k % snap_every == 0:
+                snap = bench.snapshot(snapshot_frames)
+                if on_snapshot is not None:
+                    on_snapshot(snap)
+                if keep_snapshots:
+                    snapshots.append(snap)
+            c0 = time.perf_counter()
+            command = task.act(k, obs, controller, s)
+            control_s += time.perf_counter() - c0
+            obs = bench.step(command)
+            truth = bench.last_truth
+            for col, attr in truth_cols:
+                col[k] = getattr(truth, attr)
+            for col, value in zip(q_cols, truth.qpos.tolist()):
+                col[k] = value
+            if state is not None:
+                for key, value in state().items():
+                    if key in s:
+                        s[key][k] = value
+            task.after_step(k, truth, bench, s)
+            if progress is not None and k % 100 == 0:
+                progress(k * dt / task.duration_s)
+            if not (truth.t_true_c < limit and truth.surface_max_c < limit):  # NaN too
+                status = "runaway"
+                s = {c: v[: k + 1] for c, v in s.items()}
+                break
+    finally:
+        bench.release()
     wall = time.perf_counter() - wall0
     metrics = task.finish(s, dt)
     metrics["runaway"] = float(status == "runaway")
