@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from threadpoolctl import ThreadpoolController
@@ -40,13 +40,14 @@ from .camera import CameraConfig, SurfaceProbe, ThermalCamera, peak_temperature
 from .exceptions import ParameterError
 from .faults import FaultConfig, FaultInjector
 from .focus import FocusMap
+from .laser import LaserConfig, LaserSource
 from .optics import CellEdges, GaussianBeam, footprint
 from .robot import PandaTwin, RobotConfig
 from .safety import Interlock, SafetyConfig
 from .signals import Command, FrameQueue, Observation, TickTruth
 from .tissue import Tissue, get_tissue
 
-__all__ = ["FIDELITIES", "VALIDITY_LIMIT_C", "LaserConfig", "BenchConfig", "Bench", "Snapshot"]
+__all__ = ["FIDELITIES", "VALIDITY_LIMIT_C", "LaserConfig", "BenchConfig", "Bench", "Snapshot", "gate_command"]
 
 #: Fidelity levels: "full" (MuJoCo arm, 3-D solver, full camera) or "fast" (the reduced twin of
 #: :mod:`lasertwin.fast_bench`, for the paper's normal beam on the specimen's axis).
@@ -69,23 +70,40 @@ def _blas_controller() -> ThreadpoolController:
     return _BLAS[0]
 
 
-@dataclass(frozen=True)
-class LaserConfig:
-    """The laser source's limits, for tasks that command its output power.
+def gate_command(time_s: float, d_f_m: float, laser_on: bool, fresh: bool, t_measured_c: float | None,
+                 offset_m: float, interlock: Interlock, faults: FaultInjector, robot: Any,
+                 on_accept: Callable[[], None] | None = None) -> tuple[bool, float]:
+    """One tick of the safety gate between a task's focus command and the arm, for both benches.
 
-    Attributes:
-        max_power_w: highest output power [W]; the paper's Sharplan 30C is rated to 30 W.
-        slew_w_per_s: fastest change of the output power [W/s] (inf: a step within one frame).
+    While the laser is on and ``interlock.check`` passes, the command (or a fault's override) goes
+    to the arm, and a command outside the workspace trips the interlock; ``on_accept`` then sends
+    the rest of the command (the lateral aim).  Once tripped, the shutter closes for good and the
+    fibre is retracted to the far end of the focus range.
+
+    Args:
+        time_s: the tick's time [s].
+        d_f_m: the commanded fibre-tip distance [m] (the last one while the laser is off).
+        laser_on: the shutter's state before the tick.
+        fresh, t_measured_c, offset_m: what the interlock checks (a fresh frame, its T_peak
+            [degC] or None, the spot's offset from its target [m]).
+        interlock, faults, robot: the bench's (``robot`` takes ``command_focus_distance``).
+
+    Returns:
+        (laser_on, the d_f command in force [m]).
     """
-
-    max_power_w: float = 30.0
-    slew_w_per_s: float = math.inf
-
-    def __post_init__(self) -> None:
-        check.in_range("max_power_w", self.max_power_w, 0.0, 200.0, "W", lo_open=True)
-        s = self.slew_w_per_s
-        if isinstance(s, bool) or not isinstance(s, (int, float)) or math.isnan(s) or s <= 0.0:
-            raise ParameterError("slew_w_per_s", s, "a rate > 0 [W/s] (inf: no limit)")
+    if laser_on and interlock.check(time_s, fresh, t_measured_c, offset_m) is None:
+        override = faults.command_override_m(time_s)
+        sent = robot.command_focus_distance(d_f_m if override is None else override)
+        if sent.saturated:
+            interlock.trip(time_s, "command outside workspace", sent.requested_m)
+        if on_accept is not None:
+            on_accept()
+    if laser_on and interlock.tripped:
+        laser_on = False  # shutter closed, fibre retracted; latched
+        d_f_m = robot.focus_range_m[1]
+    if not laser_on:
+        robot.command_focus_distance(d_f_m)
+    return laser_on, d_f_m
 
 
 @dataclass(frozen=True)
@@ -230,7 +248,7 @@ class Bench:
         self._fp = footprint(cfg.beam, self._tip_pos, rot, self.plane)
         self._prev_scale = 1.0
         self._q_prev = self._fp.cell_average_on(self._edges)
-        self._power_w = cfg.beam.power_w
+        self.laser = LaserSource(cfg.laser, cfg.beam.power_w)
         self._k = 0
         self._laser_on = True
         self._queue = FrameQueue()
@@ -333,21 +351,15 @@ class Bench:
         target = self._target_xy  # where the spot should be now: the aim, or the last lateral command
         offset = float(np.hypot(*(fp.centre_m - target)))
         d_cmd = command.d_f_m if self._laser_on else self._d_cmd
+
+        def lateral_command() -> None:
+            self._command_lateral(command)
+            self._target_xy = command.tip_xy_m
+
         t_meas = self._t_meas if self._fresh else None
-        if self._laser_on and interlock.check(t, self._fresh, t_meas, offset) is None:
-            override = faults.command_override_m(t)
-            sent = robot.command_focus_distance(d_cmd if override is None else override)
-            if sent.saturated:
-                interlock.trip(t, "command outside workspace", sent.requested_m)
-            if lateral:
-                self._command_lateral(command)
-                self._target_xy = command.tip_xy_m
-        if self._laser_on and interlock.tripped:
-            self._laser_on = False  # shutter closed, fibre retracted; latched
-            d_cmd = robot.focus_range_m[1]
-        if not self._laser_on:
-            robot.command_focus_distance(d_cmd)
-        self._d_cmd = d_cmd
+        self._laser_on, self._d_cmd = gate_command(t, d_cmd, self._laser_on, self._fresh, t_meas, offset, interlock,
+                                                   faults, robot, lateral_command if lateral else None)
+        d_cmd = self._d_cmd
         push = faults.push_force_n(t)
         robot.data.xfrc_applied[self._hand, :3] = 0.0 if push is None else push
         robot.step(dt)
@@ -357,7 +369,7 @@ class Bench:
         fp_end = footprint(self.config.beam, self._tip_pos, rot, self.plane)
         scale = faults.power_scale(t + dt) if self._laser_on else 0.0
         if command.power_w is not None and self._laser_on:
-            scale *= self._slew_power(command.power_w, dt) / self.config.beam.power_w
+            scale *= self.laser.slew(command.power_w, dt) / self.config.beam.power_w
         if self.config.moving_beam:
             c3 = time.perf_counter()
             self.timings_s["optics"] += c3 - c2
@@ -382,14 +394,6 @@ class Bench:
         self._fp = fp_end
         self._k = k + 1
         return self._observe()
-
-    def _slew_power(self, power_w: float, dt: float) -> float:
-        """The source's output after one frame of slewing towards ``power_w`` [W]."""
-        lim = self.config.laser
-        want = min(power_w, lim.max_power_w)
-        step = lim.slew_w_per_s * dt
-        self._power_w = min(max(want, self._power_w - step), self._power_w + step)
-        return self._power_w
 
     def release(self) -> None:
         """Take the faults' push off the arm (end of a trial)."""

@@ -34,13 +34,14 @@ from typing import Any
 import numpy as np
 
 from .axisym import AxisymGrid, AxisymSolver, RadialSampler
-from .bench import PICTURE_SIZE_PX, BenchConfig, Snapshot
+from .bench import PICTURE_SIZE_PX, BenchConfig, Snapshot, gate_command
 from .bioheat import Grid
 from .camera import WINDOW_MODES, ThermalCamera, peak_temperature
 from .exceptions import ParameterError
 from .faults import FaultInjector
 from .focus import FocusMap
 from .kinematic_arm import KinematicArm
+from .laser import LaserSource
 from .layout import SPECIMEN_CENTRE_M
 from .optics import footprint
 from .reduced_camera import ReducedCamera
@@ -173,7 +174,7 @@ class FastBench:
         self._spot = self._spot_at(self.robot.focus_distance_m())
         self._q_prev = self._ring_power(self._spot[1], self._p_t)
         self._q_mean = np.zeros_like(self._q_prev)
-        self._power_w = cfg.beam.power_w
+        self.laser = LaserSource(cfg.laser, cfg.beam.power_w)
         self._k = 0
         self._laser_on = True
         self._queue = FrameQueue()
@@ -264,16 +265,7 @@ class FastBench:
         interlock = self.interlock
         d_cmd = command.d_f_m if self._laser_on else self._d_cmd
         t_meas = self._t_meas if self._fresh else None
-        if self._laser_on and interlock.check(t, self._fresh, t_meas, 0.0) is None:
-            override = faults.command_override_m(t)
-            sent = robot.command_focus_distance(d_cmd if override is None else override)
-            if sent.saturated:
-                interlock.trip(t, "command outside workspace", sent.requested_m)
-        if self._laser_on and interlock.tripped:
-            self._laser_on = False
-            d_cmd = robot.focus_range_m[1]
-        if not self._laser_on:
-            robot.command_focus_distance(d_cmd)
+        self._laser_on, d_cmd = gate_command(t, d_cmd, self._laser_on, self._fresh, t_meas, 0.0, interlock, faults, robot)
         self._d_cmd = d_cmd
         robot.step(dt)
         c2 = time.perf_counter()
@@ -283,7 +275,7 @@ class FastBench:
         self._tip_pos = self._tip_at(tip_d)
         scale = faults.power_scale(t + dt) if self._laser_on else 0.0
         if command.power_w is not None and self._laser_on:
-            scale *= self._slew_power(command.power_w, dt) / self.config.beam.power_w
+            scale *= self.laser.slew(command.power_w, dt) / self.config.beam.power_w
         p_t = self._p_t * scale
         _ring_mean(self._r2_edges, w_end, p_t, self._q_prev, self._q_mean)
         c3 = time.perf_counter()
@@ -299,13 +291,6 @@ class FastBench:
         self._spot = (d_end, w_end)
         self._k = k + 1
         return self._observe()
-
-    def _slew_power(self, power_w: float, dt: float) -> float:
-        lim = self.config.laser
-        want = min(power_w, lim.max_power_w)
-        step = lim.slew_w_per_s * dt
-        self._power_w = min(max(want, self._power_w - step), self._power_w + step)
-        return self._power_w
 
     def release(self) -> None:
         """Nothing to release (no push on a kinematic arm)."""
