@@ -204,3 +204,30 @@ def test_a_rejected_reset_leaves_the_episode_as_it_was(env):
     assert env.trial_config == plan_trials(StudyConfig(tissues=("gelatin",), trials=1, seed=5, template=env.template))[0].config
     second = env.step(np.array([0.3]))[4]
     assert second["time_s"] == env.frame_period_s and math.isfinite(second["t_true_c"])  # the episode goes on
+
+
+def test_end_of_step_penalises_every_frame_left_and_says_why() -> None:
+    from types import SimpleNamespace
+
+    from lasertwin.envs.episode import end_of_step
+
+    released = []
+    event = SimpleNamespace(as_dict=lambda: {"rule": "rate"})
+    bench = SimpleNamespace(interlock=SimpleNamespace(event=event), release=lambda: released.append(True))
+    info: dict = {}
+    reward, term, trunc = end_of_step(bench, info, -2.0, tripped=True, runaway=False, frames_left=7,
+                                      trip_penalty=100.0, at_end=False)
+    assert (reward, term, trunc) == (-702.0, True, False)
+    assert info == {"interlock": {"rule": "rate"}, "status": "interlock"} and released == [True]
+    bench.interlock.event = None
+    info = {}
+    assert end_of_step(bench, info, -1.0, tripped=False, runaway=False, frames_left=1, trip_penalty=100.0,
+                       at_end=True) == (-1.0, False, True)
+    assert info == {"status": "ok"} and len(released) == 2
+    info = {}
+    assert end_of_step(bench, info, -1.0, tripped=False, runaway=False, frames_left=5, trip_penalty=100.0,
+                       at_end=False) == (-1.0, False, False)
+    assert info == {} and len(released) == 2
+    assert end_of_step(bench, info, 0.0, tripped=False, runaway=True, frames_left=3, trip_penalty=10.0,
+                       at_end=False) == (-30.0, True, False)
+    assert info["status"] == "runaway"

@@ -53,6 +53,7 @@ from ..study import StudyConfig, plan_trials
 from ..tasks import Profile
 from ..tissue import TISSUE_NAMES
 from ..twin import TrialConfig
+from .episode import end_of_step
 from .view import EpisodeView
 
 __all__ = ["RegionHeatingEnv"]
@@ -300,16 +301,11 @@ class RegionHeatingEnv(gym.Env):
         out = self._observation(obs)
         _, m_now, s_now, r_now = self._reading
         reward = -((m_now - r_now) ** 2 + self.spread_weight * s_now**2)
-        terminated = tripped or runaway
-        if terminated:
-            reward -= self.trip_penalty * (self._n - self._k + 1)  # every frame left, at the penalty
-            ev = bench.interlock.event
-            info["interlock"] = ev.as_dict() if ev is not None else None
-        truncated = (not terminated) and self._k >= self._n
+        reward, terminated, truncated = end_of_step(bench, info, reward, tripped=tripped, runaway=runaway,
+                                                    frames_left=self._n - self._k + 1,
+                                                    trip_penalty=self.trip_penalty, at_end=self._k >= self._n)
         if terminated or truncated:
             self._ready = False
-            bench.release()
-            info["status"] = "runaway" if runaway else ("interlock" if bench.interlock.event is not None else "ok")
         self._view.step(self, info, terminated or truncated)
         return out, float(reward), bool(terminated), bool(truncated), info
 

@@ -63,6 +63,7 @@ from ..study import StudyConfig, plan_trials
 from ..tasks import Profile
 from ..tissue import TISSUE_NAMES
 from ..twin import TrialConfig
+from .episode import end_of_step
 from .view import EpisodeView
 
 __all__ = ["ACTION_MODES", "SpotHeatingEnv", "ControllerPolicy"]
@@ -308,16 +309,11 @@ class SpotHeatingEnv(gym.Env):
             reward = -self._error_k**2
         else:
             reward = -(truth.t_true_c - info["reference_c"]) ** 2 if math.isfinite(truth.t_true_c) else -self.trip_penalty
-        terminated = tripped or runaway
-        if terminated:
-            reward -= self.trip_penalty * (self._n - self._k + 1)  # every frame left, at the penalty
-            ev = bench.interlock.event
-            info["interlock"] = ev.as_dict() if ev is not None else None
-        truncated = (not terminated) and self._k >= self._n
+        reward, terminated, truncated = end_of_step(bench, info, reward, tripped=tripped, runaway=runaway,
+                                                    frames_left=self._n - self._k + 1,
+                                                    trip_penalty=self.trip_penalty, at_end=self._k >= self._n)
         if terminated or truncated:
             self._ready = False
-            bench.release()
-            info["status"] = "runaway" if runaway else ("interlock" if bench.interlock.event is not None else "ok")
         self._view.step(self, info, terminated or truncated)
         return out, float(reward), bool(terminated), bool(truncated), info
 
