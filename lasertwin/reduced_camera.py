@@ -228,16 +228,8 @@ class ReducedCamera(ThermalCamera):
             image = self.render(surface_c)
             if not np.isfinite(image.sum()):
                 raise ParameterError("surface_c", "array with non-finite values in view", "finite values [degC]")
-            if cfg.netd_k > 0.0:
-                noise = rng.standard_normal((cfg.roi_size_px,) * 2)[self.noise_slice]
-                noise *= cfg.netd_k
-                image += noise
-            if self.bias_k != 0.0:
-                image += self.bias_k
-            if cfg.quantisation_k > 0.0:
-                image *= 1.0 / cfg.quantisation_k
-                np.rint(image, out=image)
-                image *= cfg.quantisation_k
+            self.apply_readout(image, rng.standard_normal((cfg.roi_size_px,) * 2)[self.noise_slice]
+                               if cfg.netd_k > 0.0 else None)
         image.flags.writeable = False
         t_s = float(time_s)
         return Frame(image_c=image, exposure_time_s=t_s, arrival_time_s=t_s + cfg.latency_s, row0=self.crop_origin[0],

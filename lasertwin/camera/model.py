@@ -403,6 +403,21 @@ class ThermalCamera:
             return self._reading(t)
         return t
 
+    def apply_readout(self, image: np.ndarray, noise: np.ndarray | None) -> None:
+        """The detector's readout on a noise-free reading [degC], in place: + NETD x ``noise``
+        (standard normals of the image's shape; None when NETD is 0), + the bias, then the
+        quantisation step."""
+        cfg = self.config
+        if noise is not None and cfg.netd_k > 0.0:
+            noise *= cfg.netd_k
+            image += noise
+        if self.bias_k != 0.0:
+            image += self.bias_k
+        if cfg.quantisation_k > 0.0:
+            image *= 1.0 / cfg.quantisation_k
+            np.rint(image, out=image)
+            image *= cfg.quantisation_k
+
     def expose(
         self, time_s: float, surface_c: Any, spot_xy_m: Any = None, full: bool = False
     ) -> Frame | None:
@@ -437,16 +452,7 @@ class ThermalCamera:
         rng = self.rng
         if cfg.drop_probability > 0.0 and rng.random() < cfg.drop_probability:
             return None
-        if cfg.netd_k > 0.0:
-            noise = rng.standard_normal(image.shape)
-            noise *= cfg.netd_k
-            image += noise
-        if self.bias_k != 0.0:
-            image += self.bias_k
-        if cfg.quantisation_k > 0.0:
-            image *= 1.0 / cfg.quantisation_k
-            np.rint(image, out=image)
-            image *= cfg.quantisation_k
+        self.apply_readout(image, rng.standard_normal(image.shape) if cfg.netd_k > 0.0 else None)
         image.flags.writeable = False
         frame = Frame(
             image_c=image,
