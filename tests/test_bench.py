@@ -85,6 +85,7 @@ def test_the_shutter_closes_on_a_trip_and_no_light_reaches_the_tissue_after(robo
     off = t >= out.interlock["time_s"] - 1e-9
     assert np.all(out.series["laser_on"][off] == 0.0) and np.all(out.series["laser_on"][~off] == 1.0)
     assert np.all(out.series["i_delivered_w_per_m2"][off] == 0.0)
+    assert out.interlock["value"] == 2.0  # the d_f that was asked for [m]
     # retracted to the far end of the reach
     assert out.series["d_f_command_m"][-1] == pytest.approx(robot.focus_range_m[1], abs=0)
 
@@ -111,3 +112,76 @@ def test_bench_edges_reject_bad_input_and_leave_state_as_it_was(robot):
         from lasertwin.optics import GaussianBeam
 
         BenchConfig(beam=GaussianBeam(power_w=40.0))
+
+
+# ------------------------------------------------- edges found by mutation testing (docs/testing.md)
+def test_bench_config_ranges_name_the_value_and_unit():
+    from types import SimpleNamespace
+
+    from lasertwin.robot import RobotConfig
+
+    cases = [
+        (LaserConfig, dict(slew_w_per_s=0.0), r"^slew_w_per_s=0\.0 is invalid: allowed a rate > 0 \[W/s\] \(inf: no limit\)$"),
+        (LaserConfig, dict(slew_w_per_s=True), r"^slew_w_per_s=True is invalid"),
+        (BenchConfig, dict(seed=-1), r"^seed=-1 is invalid: allowed an integer >= 0$"),
+        (BenchConfig, dict(seed=1.0), r"^seed=1\.0 is invalid: allowed an integer >= 0$"),
+        (BenchConfig, dict(aim_xy_m=(0.0, math.nan)), r"^aim_xy_m=.* is invalid: allowed finite values \[m\]$"),
+        (BenchConfig, dict(validity_limit_c=29.99), r"^validity_limit_c=29\.99 is invalid: allowed \[30, 1000\] \[degC\]$"),
+        (BenchConfig, dict(validity_limit_c=1000.01), r"^validity_limit_c=1000\.01 is invalid"),
+        (BenchConfig, dict(moving_beam=1), r"^moving_beam=1 is invalid: allowed True or False$"),
+        (BenchConfig, dict(fidelity="medium"), r"^fidelity='medium' is invalid: allowed one of 'full', 'fast'$"),
+    ]
+    for cls, kwargs, message in cases:
+        with pytest.raises(ParameterError, match=message):
+            cls(**kwargs)
+    ok = BenchConfig(seed=np.int64(3), aim_xy_m=[0.001, -0.002], validity_limit_c=30.0, moving_beam=True)
+    assert ok.aim_xy_m == (0.001, -0.002) and type(ok.aim_xy_m[0]) is float
+    assert BenchConfig(validity_limit_c=1000.0).validity_limit_c == 1000.0
+    assert LaserConfig(slew_w_per_s=math.inf).slew_w_per_s == math.inf
+    other = SimpleNamespace(config=RobotConfig(max_speed_m_per_s=0.2))
+    with pytest.raises(ParameterError, match=r"^robot=.* is invalid: allowed a PandaTwin built for config\.robot$"):
+        Bench(BenchConfig(), other)
+
+
+def test_power_commands_slew_at_the_lasers_rate_and_timings_only_grow(robot):
+    # a 10 W/s source (0.1 W per 10 ms tick) asked for 0 W for 6 ticks, then for 0.25 W above the
+    # beam's power for 10: down 0.6 W, then up to the new power, which it holds
+    from lasertwin.optics import WATER_REFRACTIVE_INDEX, normal_reflectance
+
+    cfg = TrialConfig(profile=SHORT).bench_config()
+    cfg = BenchConfig(**{**cfg.__dict__, "laser": LaserConfig(max_power_w=30.0, slew_w_per_s=10.0)})
+    bench = Bench(cfg, robot)
+    p0 = cfg.beam.power_w
+    bench.reset(Command(0.3))
+    into_tissue = 1.0 - normal_reflectance(WATER_REFRACTIVE_INDEX)  # the fibre is held vertical (test_invariants)
+    expected, p = [], p0
+    before = dict(bench.timings_s)
+    for k in range(16):
+        want = 0.0 if k < 6 else p0 + 0.25
+        p = min(max(want, p - 0.1), p + 0.1)
+        expected.append(p)
+        bench.step(Command(0.3, power_w=want))
+        assert bench.last_truth.delivered_power_w == pytest.approx(p * into_tissue, rel=1e-7)
+        now = dict(bench.timings_s)
+        assert all(now[part] >= before[part] >= 0.0 for part in ("camera", "robot", "optics", "solver"))
+        before = now
+    assert expected[5] == pytest.approx(p0 - 0.6) and expected[-1] == pytest.approx(p0 + 0.25)
+    assert expected[-2] == pytest.approx(p0 + 0.25)  # reached, and held
+
+
+def test_a_snapshot_is_the_pose_and_footprint_of_the_last_tick(robot):
+    cfg = TrialConfig(profile=SHORT).bench_config()
+    bench = Bench(cfg, robot)
+    bench.reset(Command(0.25))
+    for _ in range(3):
+        bench.step(Command(0.2))
+    snap = bench.snapshot(with_frame=False)
+    truth = bench.last_truth
+    pos, rot = robot.fibre_tip_pose()
+    assert snap.time_s == pytest.approx(0.03, abs=1e-12) and snap.frame is None
+    np.testing.assert_array_equal(snap.tip_position_m, pos)
+    np.testing.assert_array_equal(snap.tip_rotation, rot)
+    np.testing.assert_array_equal(snap.qpos, truth.qpos)
+    np.testing.assert_array_equal(snap.spot_centre_m, truth.spot_centre_m)
+    assert snap.spot_radius_m == truth.spot_radius_m
+    np.testing.assert_array_equal(snap.surface_c, bench.surface_temperature_c())
