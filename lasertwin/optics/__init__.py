@@ -3,8 +3,9 @@ pose on the tissue plane.
 
 One concept per module:
 
-* :mod:`lasertwin.optics.beam`    - the Gaussian beam, Eq. 2 (:class:`FocusSetting`) and the
-  footprint of a pose on the tissue plane (:class:`Footprint`);
+* :mod:`lasertwin.optics.beam`    - the Gaussian beam and Eq. 2 (:class:`FocusSetting`);
+* :mod:`lasertwin.optics.footprint` - the footprint of a pose on the tissue plane
+  (:class:`Footprint`, :class:`BeamMissError`);
 * :mod:`lasertwin.optics.cells`   - cell averages of a spot on the solver's grid (:class:`CellEdges`,
   :func:`gaussian_cell_average`, the quadrature panels of tilted spots);
 * :mod:`lasertwin.optics.fresnel` - the Fresnel reflectance of the tissue surface.
