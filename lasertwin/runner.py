@@ -77,6 +77,7 @@ def run(
     on_snapshot: Callable[[Any], Any] | None = None,
     keep_snapshots: bool = True,
     snapshot_frames: bool = True,
+    on_series: Callable[[dict[str, np.ndarray], int], Any] | None = None,
 ) -> RunResult:
     """Run ``task`` on ``bench`` with ``controller`` to the task's end (or to a runaway).
 
@@ -118,6 +119,8 @@ def run(
                     on_snapshot(snap)
                 if keep_snapshots:
                     snapshots.append(snap)
+                if on_series is not None:
+                    on_series(s, k)
             c0 = time.perf_counter()
             command = task.act(k, obs, controller, s)
             control_s += time.perf_counter() - c0

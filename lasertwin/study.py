@@ -188,7 +188,8 @@ def run_recorded(config: TrialConfig, options: Any, robot: Any = None,
                  progress: Any = None) -> tuple[TrialResult, Path | None]:
     """Run one trial into a Rerun recording (``options``: a :class:`lasertwin.viz.ViewerOptions`;
     a disabled one records nothing).  Snapshots stream into the recorder one at a time, so a 90 s
-    trial's frames never sit in memory at once; a failed trial leaves no half-written file.
+    trial's frames never sit in memory at once, and a live viewer gets the series as they grow;
+    a failed trial leaves no half-written file.
 
     Returns:
         the result and the path of the written .rrd (None if nothing was saved).
@@ -199,7 +200,7 @@ def run_recorded(config: TrialConfig, options: Any, robot: Any = None,
     try:
         result = Trial(config, robot).run(
             progress=progress, snapshot_period_s=options.snapshot_period_s if options.enabled else None,
-            on_snapshot=recorder.snapshot, keep_snapshots=False,
+            on_snapshot=recorder.snapshot, keep_snapshots=False, on_series=recorder.stream_series,
         )
     except BaseException:
         recorder.abort()

@@ -688,3 +688,63 @@ def test_the_recording_carries_its_version_and_full_config(recorded):
     back = from_dict(TrialConfig, meta["config"])
     assert back.specimen == result.config.specimen and back.seed == result.config.seed
     np.testing.assert_array_equal(back.grid.x_edges_m, result.config.grid.x_edges_m)
+
+
+# ---------------------------------------------------------------------------------------------- keys
+
+
+def test_camera_key_sits_above_every_ring_and_section_keys_side_by_side(tmp_path):
+    """No label of the camera's key covers a ring or the spot at any time, even when the spot
+    grows late to 2.5 times its median radius (as at the end of a hold), the key's rows are apart,
+    and the section's two labels share a row, apart."""
+    result = make_result()
+    n = len(result.snapshots)
+    snaps = [dataclasses.replace(sn, spot_radius_m=2e-3 if i < n - 2 else 5e-3) for i, sn in enumerate(result.snapshots)]
+    path = viz.record_trial(dataclasses.replace(result, snapshots=snaps), tmp_path / "grow.rrd", include_robot=False)
+    data = read(path)
+    key = np.array(column(data[("/world/camera/image/key", True)], "Points2D:positions")[0])
+    assert key.shape == (4, 2)
+    ring_v = [p[1] for strips in column(data[("/world/camera/image/stencil", False)], "LineStrips2D:strips")
+              for strip in strips for p in strip]
+    spot_v = [p[1] for p in first(data[("/world/camera/image/spot", False)], "Points2D:positions")]
+    rows = np.sort(key[:, 1])
+    gap = float(np.min(np.diff(rows)))
+    assert gap > 0 and rows[-1] + 0.5 * gap <= min(min(ring_v), min(spot_v))
+    section = np.array(column(data[("/section/key", True)], "Points2D:positions")[0])
+    assert section.shape == (2, 2) and section[0, 1] == section[1, 1]
+    width = abs(section[1, 0] - section[0, 0]) * 2  # at 1/4 and 3/4 of the view
+    assert abs(section[1, 0] - section[0, 0]) >= 0.45 * width
+
+
+# ---------------------------------------------------------------------------------------------- live
+
+
+def test_series_slices_rejoin_to_the_whole():
+    s = make_result().series
+    cuts = [0, 1, 57, 150, 151, N_TICKS]
+    for key, col in s.items():
+        parts = [viz.series.slice_rows(s, a, b)[key] for a, b in zip(cuts[:-1], cuts[1:])]
+        np.testing.assert_array_equal(np.concatenate(parts), col)
+
+
+def test_live_viewer_gets_the_series_as_the_run_goes(tmp_path, monkeypatch):
+    """What a live viewer receives (its gRPC sink swapped for a file): series chunks of the first
+    snapshots arrive before the last snapshot, and every sample exactly once by the end."""
+    live = tmp_path / "live.rrd"
+    monkeypatch.setattr(viz.viewer, "check_viewer", lambda url, timeout_s=None: None)
+    monkeypatch.setattr(rr, "GrpcSink", lambda url: rr.FileSink(str(live)))
+    result = make_result()
+    rec = viz.TrialRecorder(result.config, connect="rerun+http://127.0.0.1:9/proxy", include_robot=False,
+                            temperature_range=(20.0, 55.0))
+    for snap in result.snapshots:
+        rec.stream_series(result.series, int(round(snap.time_s / 0.01)))
+        rec.snapshot(snap)
+    assert rec.close(result) is None
+    order = [(c.entity_path, c.is_static, c.to_record_batch()) for c in RrdReader(live).stream().to_chunks()]
+    temporal = [(e, b) for e, st, b in order if not st]
+    first_series = min(i for i, (e, _) in enumerate(temporal) if e == "/series/temperature/true")
+    last_image = max(i for i, (e, _) in enumerate(temporal) if e == "/world/camera/image")
+    assert first_series < last_image
+    got = np.sort(np.concatenate([b.column("sim_time").cast("int64").to_numpy() for e, b in temporal
+                                  if e == "/series/temperature/true"])) / 1e9
+    np.testing.assert_allclose(got, result.series["time_s"], atol=1e-9)

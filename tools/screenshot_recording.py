@@ -6,9 +6,12 @@ screenshots at a few trial times and check what a person would see.
 
 How: the .rrd is served over HTTP (with CORS) from this process; ``rerun --serve-web URL``
 serves only the bundled web viewer (no gRPC proxy, which would keep a core busy); Chromium runs
-headless on SwiftShader (WebGL2; WebGPU finds no adapter headless) and is driven over the
-DevTools protocol (tools/cdp.py, standard library only).  The trial time is set by typing into
-the time panel's time field.
+headless with WebGL2 on a software rasteriser (WebGPU finds no adapter headless) and is driven
+over the DevTools protocol (tools/cdp.py, standard library only).  The rasteriser is Mesa's
+llvmpipe through ANGLE's GL backend when the machine has it (``--renderer auto``), with the page
+composited in software (``--disable-gpu-compositing``), else Chromium's own SwiftShader: on this
+2-core machine the viewer's frames cost about 2.5 times less CPU on llvmpipe (figures in the
+README).  The trial time is set by typing into the time panel's time field.
 
 Checks on each screenshot, on the default blueprint's view rectangles (:data:`VIEWS`, fractions
 of the viewport measured on the layout of lasertwin.viz.blueprint.trial_blueprint):
@@ -49,10 +52,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from cdp import CdpError, DevTools  # noqa: E402
 
 WIDTH, HEIGHT = 1600, 1000
-CHROMIUM_FLAGS = ["--headless=new", "--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader",
-                  "--enable-unsafe-swiftshader", "--no-first-run", "--no-default-browser-check",
+CHROMIUM_FLAGS = ["--headless=new", "--no-sandbox", "--use-gl=angle", "--no-first-run", "--no-default-browser-check",
                   "--disable-background-timer-throttling", "--disable-renderer-backgrounding",
                   f"--window-size={WIDTH},{HEIGHT}", "--hide-scrollbars", "--mute-audio"]
+# WebGL on a software rasteriser: Mesa's llvmpipe via ANGLE's GL-on-EGL backend (Chromium blocks
+# software GL unless told otherwise), page composited on the CPU; or Chromium's SwiftShader.
+RENDERER_FLAGS = {
+    "llvmpipe": ["--use-angle=gl-egl", "--ignore-gpu-blocklist", "--disable-gpu-compositing"],
+    "swiftshader": ["--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
+}
+WEBGL_RENDERER_JS = ("(() => { const g = document.createElement('canvas').getContext('webgl2'); if (!g) return 'no WebGL2';"
+                     " const e = g.getExtension('WEBGL_debug_renderer_info');"
+                     " return e ? g.getParameter(e.UNMASKED_RENDERER_WEBGL) : g.getParameter(g.RENDERER); })()")
 
 # View rectangles (x0, y0, x1, y1) as fractions of the viewport, for the default trial layout.
 # Filled in by measure_layout() from the blueprint's shares and the viewer's chrome.
@@ -86,9 +97,9 @@ class _CorsHandler(http.server.SimpleHTTPRequestHandler):
         pass
 
 
-def serve_dir(directory: Path) -> tuple[http.server.ThreadingHTTPServer, int]:
+def serve_dir(directory: Path, handler: type = _CorsHandler) -> tuple[http.server.ThreadingHTTPServer, int]:
     port = free_port()
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", port), functools.partial(_CorsHandler, directory=str(directory)))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", port), functools.partial(handler, directory=str(directory)))
     threading.Thread(target=server.serve_forever, daemon=True).start()
     return server, port
 
@@ -172,20 +183,30 @@ def busy_fraction(px) -> float:
     return float((px.max(axis=-1) < 225).mean())
 
 
-def cpu_seconds(pgid: int) -> float:
-    """CPU time [s] used so far by every process of a process group (Linux /proc)."""
-    total = 0
+def cpu_by_process(pgid: int) -> dict[str, float]:
+    """CPU time [s] used so far by the processes of a process group (Linux /proc), by Chromium
+    process type (browser, renderer, gpu-process, utility...)."""
+    out: dict[str, float] = {}
     for entry in os.listdir("/proc"):
         if not entry.isdigit():
             continue
         try:
             with open(f"/proc/{entry}/stat") as f:
                 fields = f.read().rsplit(")", 1)[1].split()
+            if int(fields[2]) != pgid:  # field 5 of stat: pgrp
+                continue
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                cmd = f.read().replace(b"\0", b" ").decode(errors="replace")
         except OSError:
             continue
-        if int(fields[2]) == pgid:  # field 5 of stat: pgrp
-            total += int(fields[11]) + int(fields[12])  # utime, stime
-    return total / os.sysconf("SC_CLK_TCK")
+        kind = next((w.split("=", 1)[1] for w in cmd.split() if w.startswith("--type=")), "browser")
+        out[kind] = out.get(kind, 0.0) + (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime
+    return out
+
+
+def cpu_seconds(pgid: int) -> float:
+    """CPU time [s] used so far by every process of a process group (Linux /proc)."""
+    return sum(cpu_by_process(pgid).values())
 
 
 def check(png: bytes, views: dict, want_hot: bool) -> dict:
@@ -256,11 +277,24 @@ def trial_views(adaptive: bool = True) -> dict[str, tuple[float, float, float, f
 
 # ---------------------------------------------------------------------------------------------- driving
 class Session:
-    """Web viewer + headless Chromium on one recording; stop() ends every process it started."""
+    """Web viewer + headless Chromium on one recording; stop() ends every process it started.
 
-    def __init__(self, rrd: Path, work: Path) -> None:
+    ``renderer``: "llvmpipe", "swiftshader" or "auto" (llvmpipe if Chromium gets it, checked on
+    a blank page, else SwiftShader); :attr:`webgl_renderer` names the one in use and
+    :attr:`rrd_requested_at` is when the viewer asked for the file (time.monotonic())."""
+
+    def __init__(self, rrd: Path, work: Path, renderer: str = "auto") -> None:
         self.procs: list[subprocess.Popen] = []
-        self.http, http_port = serve_dir(rrd.parent)
+        self.rrd_requested_at: float | None = None
+        session = self
+
+        class Handler(_CorsHandler):
+            def do_GET(self) -> None:
+                if self.path.split("?")[0].endswith(".rrd") and session.rrd_requested_at is None:
+                    session.rrd_requested_at = time.monotonic()
+                super().do_GET()
+
+        self.http, http_port = serve_dir(rrd.parent, Handler)
         rrd_url = f"http://127.0.0.1:{http_port}/{urllib.parse.quote(rrd.name)}"
         web_port = free_port()
         self.procs.append(subprocess.Popen(
@@ -268,11 +302,24 @@ class Session:
             stdout=subprocess.DEVNULL, stderr=open(work / "rerun.log", "w"), start_new_session=True))
         wait_port(web_port, 20)
         self.viewer_url = f"http://127.0.0.1:{web_port}/?url={urllib.parse.quote(rrd_url, safe='')}&renderer=webgl"
+        if renderer not in ("auto", *RENDERER_FLAGS):
+            raise RuntimeError(f"renderer {renderer!r} is not one of auto, {', '.join(RENDERER_FLAGS)}")
+        for name in (("llvmpipe", "swiftshader") if renderer == "auto" else (renderer,)):
+            self._start_browser(work, name)
+            self.webgl_renderer = str(self.dev.evaluate(WEBGL_RENDERER_JS))
+            self.renderer = name
+            if renderer != "auto" or name != "llvmpipe" or "llvmpipe" in self.webgl_renderer:
+                break
+            self.dev.close()
+            _stop(self.procs.pop())
+        self.dev.call("Emulation.setDeviceMetricsOverride", width=WIDTH, height=HEIGHT, deviceScaleFactor=1, mobile=False)
+
+    def _start_browser(self, work: Path, renderer: str) -> None:
         dev_port = free_port()
         self.procs.append(subprocess.Popen(
-            [chromium_binary(), *CHROMIUM_FLAGS, f"--remote-debugging-port={dev_port}",
-             f"--user-data-dir={work / 'profile'}", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=open(work / "chromium.log", "w"), start_new_session=True))
+            [chromium_binary(), *CHROMIUM_FLAGS, *RENDERER_FLAGS[renderer], f"--remote-debugging-port={dev_port}",
+             f"--user-data-dir={work / ('profile-' + renderer)}", "about:blank"],
+            stdout=subprocess.DEVNULL, stderr=open(work / f"chromium-{renderer}.log", "w"), start_new_session=True))
         wait_port(dev_port, 30)
         page = None
         deadline = time.monotonic() + 20
@@ -283,7 +330,6 @@ class Session:
         if page is None:
             raise RuntimeError("Chromium shows no page target")
         self.dev = DevTools(page["webSocketDebuggerUrl"])
-        self.dev.call("Emulation.setDeviceMetricsOverride", width=WIDTH, height=HEIGHT, deviceScaleFactor=1, mobile=False)
 
     def open(self) -> float:
         self.dev.call("Page.navigate", url=self.viewer_url)
@@ -332,6 +378,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--settle-s", type=float, default=60.0, help="how long a view may take to redraw after a time change")
     ap.add_argument("--pi", action="store_true", help="the recording has no adaptive plot")
     ap.add_argument("--time-field", default="0.882,0.986", help="time field position (fractions of the viewport)")
+    ap.add_argument("--renderer", default="auto", choices=["auto", *RENDERER_FLAGS],
+                    help="WebGL rasteriser (auto: llvmpipe when Chromium gets it, else SwiftShader)")
     args = ap.parse_args(argv)
     rrd = args.rrd.resolve()
     if not rrd.is_file():
@@ -346,7 +394,11 @@ def main(argv: list[str] | None = None) -> int:
     work = Path(tempfile.mkdtemp(prefix="rrdshot-"))
     session = None
     try:
-        session = Session(rrd, work)
+        session = Session(rrd, work, args.renderer)
+        report["renderer"] = session.renderer
+        report["webgl_renderer"] = session.webgl_renderer
+        print(f"WebGL on {session.webgl_renderer} ({session.renderer})", flush=True)
+        cpu0 = cpu_by_process(session.procs[-1].pid)
         t_open = session.open()
         drawn_at = None
         k = 0
@@ -358,7 +410,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"[{time.monotonic() - t_open:6.1f} s] {err}", flush=True)
                 continue
             age = time.monotonic() - t_open
-            cpu = cpu_seconds(session.procs[1].pid)
+            by_kind = {kind: v - cpu0.get(kind, 0.0) for kind, v in cpu_by_process(session.procs[-1].pid).items()}
+            cpu = sum(by_kind.values())
             res = check(png, views, want_hot=False)
             name = f"load_{k:02d}.png"
             (args.out / name).write_bytes(png)
@@ -370,8 +423,12 @@ def main(argv: list[str] | None = None) -> int:
             if res["ok"]:
                 drawn_at = age
                 report["fully_drawn_browser_cpu_s"] = round(cpu, 1)
+                report["fully_drawn_cpu_by_process_s"] = {kind: round(v, 1) for kind, v in by_kind.items() if v >= 0.05}
                 break
         report["fully_drawn_s"] = drawn_at
+        if session.rrd_requested_at is not None:  # the viewer's own start (its wasm) before it asks for the file
+            report["recording_requested_s"] = round(session.rrd_requested_at - t_open, 1)
+        report["load_average"] = [float(v) for v in open("/proc/loadavg").read().split()[:3]]
         ok = drawn_at is not None and (args.max_s is None or drawn_at <= args.max_s)
         for t in times:
             session.set_time(t, (fx * WIDTH, fy * HEIGHT))
@@ -401,9 +458,12 @@ def main(argv: list[str] | None = None) -> int:
         (args.out / "report.json").write_text(json.dumps(report, indent=1))
     drawn = report.get("fully_drawn_s")
     cpu = report.get("fully_drawn_browser_cpu_s")
+    asked = report.get("recording_requested_s")
     print(f"{'OK' if ok else 'FAIL'}: {rrd.name} ({report['size_bytes'] / 1e6:.2f} MB) fully drawn "
           f"{'after %.1f s (browser CPU %.1f s)' % (drawn, cpu) if drawn is not None else 'never'}"
-          f"{'' if args.max_s is None else ' (limit %g s)' % args.max_s}")
+          f"{'' if asked is None else ', the viewer asked for the file after %.1f s' % asked}"
+          f"{'' if args.max_s is None else ' (limit %g s)' % args.max_s}, renderer {report.get('renderer')}, "
+          f"load average {' '.join(str(v) for v in report.get('load_average', []))}")
     return 0 if ok else 1
 
 

@@ -21,10 +21,14 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["TIMELINE", "SERIES_COLOURS", "trial_blueprint", "roi_blueprint", "closeup_eye"]
+__all__ = ["TIMELINE", "SERIES_COLOURS", "CROPPED_VIEW_ASPECT", "trial_blueprint", "roi_blueprint", "closeup_eye"]
 
 #: Timeline of every temporal entity: simulation time in [s].
 TIMELINE = "sim_time"
+
+#: Width / height of the camera and section views in the default trial layout in a 1600 x 1000
+#: window (about 440 x 280 px), rounded down: a view's bounds no wider than this fill it by height.
+CROPPED_VIEW_ASPECT = 1.5
 
 #: One colour per series (Tableau 10 and its darker and lighter companions, all apart in hue
 #: or in lightness).  ``*_band``: a wide translucent line drawn under a thin line of the same

@@ -11,7 +11,7 @@ off, so it depends only on the trial):
   thermal camera as a Pinhole whose image is the snapshot's frame;
 * ``world/camera/image``: the thermal frame (colour-mapped JPEG), the spot centre, the 1/e^2
   circle, the fit discs of T_peak and of the Laplacian and the controller's region of interest,
-  with a key of the overlays in the corner of the cropped view (``.../key``);
+  with a key of the overlays in a band above the cropped view (``.../key``);
 * ``section``: the depth section through the spot on square pixels (:func:`lasertwin.viz.geometry.section_geometry`);
 * ``series/...`` (:mod:`lasertwin.viz.series`) and ``notes/legend``, ``notes/config``.
 
@@ -20,7 +20,8 @@ series first, chunks compacted, so that a viewer draws it within seconds.  Its r
 derived from the trial's config and series (the same trial gives the same recording; two
 different trials never merge in a viewer) unless one is given.  Live viewers (``spawn``,
 ``connect``) are checked before anything runs (:mod:`lasertwin.viz.viewer`) and get the
-snapshots as they come, then the series at the end.
+snapshots as they come, and the series as they grow when the run calls
+:meth:`TrialRecorder.stream_series` (``lasertwin run`` does), the rest of them at the end.
 
 Images share one colour range per trial (:func:`record_trial`: initial temperature to the
 hottest of the run; :class:`TrialRecorder` alone, which cannot know the run in advance: up to the
@@ -46,7 +47,7 @@ from . import colour, geometry, rrdfile, scene, series, viewer
 from .options import DEFAULT_GRPC_URL
 from .result import check_outputs, check_result, config_text, content_recording_id, fmt
 
-__all__ = ["TrialRecorder", "STREAM_RANGE_MARGIN_K", "STREAM_SECTION_HALF_WIDTH_M", "CROP_MIN_HALF_WIDTH_M"]
+__all__ = ["TrialRecorder", "STREAM_RANGE_MARGIN_K", "STREAM_SECTION_HALF_WIDTH_M", "CROP_MIN_HALF_WIDTH_M", "KEY_BAND_SHARE"]
 
 #: Head room of the streaming colour range above the target [K] (overshoot stays visible).
 STREAM_RANGE_MARGIN_K = 5.0
@@ -55,6 +56,9 @@ STREAM_RANGE_MARGIN_K = 5.0
 STREAM_SECTION_HALF_WIDTH_M = 0.03
 #: Smallest half-width of the cropped camera and section views [m]; otherwise 3 spot radii.
 CROP_MIN_HALF_WIDTH_M = 4e-3
+#: Least share of the camera view's height given to the overlays' key, above the crop [-]: 4 rows
+#: of labels (~22 px each) in the default layout's ~280 px tall view.
+KEY_BAND_SHARE = 1.0 / 3.0
 # Keys of the overlays: label text in a darker shade of each overlay's colour (the viewer draws a
 # label in its point's colour on a light pill, where white or yellow text would not read).
 _OVERLAYS = (("white ring: 1/e^2 radius", (90, 90, 90)), ("green: T_peak fit disc", (0, 140, 0)),
@@ -146,6 +150,8 @@ class TrialRecorder:
         self._widths: list[float] = []
         self._spots: list[np.ndarray] = []
         self._frame_geometry: tuple | None = None
+        self._live_rows = 0
+        self._live_styled: set[str] = set()
         if not self.enabled:
             return
 
@@ -303,19 +309,39 @@ class TrialRecorder:
         return bp.trial_blueprint(getattr(self.config, "controller", "adaptive") == "adaptive", duration_s=duration_s,
                                   specimen_centre_m=spot, specimen_normal=self.plane.normal,
                                   closeup_distance_m=min(0.12, max(0.05, 4.0 * self._crop_half_m())),
-                                  camera_bounds_px=self._camera_bounds(), section_bounds_px=self._section_bounds())
+                                  camera_bounds_px=self._camera_view_bounds(), section_bounds_px=self._section_bounds())
 
-    def _key_points(self, bounds: tuple[float, float, float, float] | None, entries: tuple, top: bool) -> tuple | None:
-        """Key of the overlays: one labelled point per entry (the viewer centres a label on its
-        point) at 28 % of the cropped view's width, stacked 1/12 of its height apart, at the top
-        or the bottom (where the image is cold, away from the spot)."""
-        if bounds is None:
+    def _camera_view_bounds(self) -> tuple[float, float, float, float] | None:
+        """(u0, u1, v0, v1) of the camera view [px]: the crop round the spot with a band above it
+        for the key (:data:`KEY_BAND_SHARE` of the view's height at least, more when the crop is
+        wide, so that the view is filled by height and the key's rows keep their screen spacing)."""
+        b = self._camera_bounds()
+        if b is None:
             return None
-        u0, u1, v0, v1 = bounds
-        step = (v1 - v0) / 12.0
-        vs = [v0 + step * (k + 0.6) for k in range(len(entries))] if top else \
-             [v1 - step * (len(entries) - k - 0.4) for k in range(len(entries))]
-        return [[u0 + 0.28 * (u1 - u0), v] for v in vs], [e[0] for e in entries], [e[1] for e in entries]
+        u0, u1, v0, v1 = b
+        h = v1 - v0
+        band = max(KEY_BAND_SHARE / (1.0 - KEY_BAND_SHARE) * h, (u1 - u0) / bp.CROPPED_VIEW_ASPECT - h)
+        return u0, u1, v0 - band, v1
+
+    def _camera_key(self) -> tuple | None:
+        """Key of the camera overlays: one labelled point per overlay (the viewer centres a label
+        on its point), centred across the view, stacked in the band above the crop, so that no
+        label covers the spot or a ring however wide the spot grows within the crop."""
+        view, crop = self._camera_view_bounds(), self._camera_bounds()
+        if view is None or crop is None:
+            return None
+        u0, u1, top, v0 = view[0], view[1], view[2], crop[2]
+        step = (v0 - top) / len(_OVERLAYS)
+        points = [[0.5 * (u0 + u1), top + step * (k + 0.5)] for k in range(len(_OVERLAYS))]
+        return points, [e[0] for e in _OVERLAYS], [e[1] for e in _OVERLAYS]
+
+    def _section_key(self) -> tuple:
+        """Key of the section overlays: side by side near the bottom (the cold depth), at 1/4 and
+        3/4 of the width (clear of the beam axis in the middle)."""
+        u0, u1, v0, v1 = self._section_bounds()
+        n = len(_SECTION_KEY)
+        points = [[u0 + (u1 - u0) * (2 * k + 1) / (2 * n), v1 - 0.08 * (v1 - v0)] for k in range(n)]
+        return points, [e[0] for e in _SECTION_KEY], [e[1] for e in _SECTION_KEY]
 
     def _log_notes(self, rec: Any, result: Any) -> None:
         import rerun as rr
@@ -345,11 +371,11 @@ class TrialRecorder:
             # The recording carries what made it: version and full config (rerun it with
             # lasertwin.config.from_dict(TrialConfig, json.loads(text)["config"])).
             rec.log("notes/config", rr.TextDocument(text, media_type="text/plain"), static=True)
-        key = self._key_points(self._camera_bounds(), _OVERLAYS, top=True)
+        key = self._camera_key()
         if key is not None:
             rec.log("world/camera/image/key", rr.Points2D(key[0], labels=key[1], colors=key[2], radii=[0.01],
                                                           show_labels=True, draw_order=30), static=True)
-        key = self._key_points(self._section_bounds(), _SECTION_KEY, top=False)
+        key = self._section_key()
         rec.log("section/key", rr.Points2D(key[0], labels=key[1], colors=key[2], radii=[0.01], show_labels=True,
                                            draw_order=30), static=True)
 
@@ -477,6 +503,15 @@ class TrialRecorder:
                 colors=[(255, 255, 255, 110), (255, 255, 255)], radii=[line * 0.5, line], draw_order=10)),
         ]
 
+    def stream_series(self, s: dict[str, np.ndarray], k: int) -> None:
+        """Send the series rows ``< k`` that a live viewer has not had yet (rows past ``k`` are not
+        filled yet); a no-op without a live viewer.  The file gets the whole series at :meth:`close`."""
+        if self._live is None or self._closed or k <= self._live_rows or "time_s" not in s:
+            return
+        items = series.trial_series(series.slice_rows(s, self._live_rows, k))
+        series.send_series(self._live, items, styled=self._live_styled)
+        self._live_rows = k
+
     # -- end -------------------------------------------------------------------------------------
     def close(self, result: Any = None) -> Path | None:
         """Log the result's time series and metrics (if given), finish the live stream and write
@@ -493,7 +528,9 @@ class TrialRecorder:
         viewer_error: Exception | None = None
         try:
             if self._live is not None:
-                viewer_error = self._finish_live(result, items)
+                rest = items if s is None or not self._live_rows else \
+                    series.trial_series(series.slice_rows(s, self._live_rows, s["time_s"].size))
+                viewer_error = self._finish_live(result, rest)
             if self._stage is not None:
                 self._stage.flush()
                 self._stage.disconnect()
@@ -526,7 +563,7 @@ class TrialRecorder:
         try:
             if result is not None:
                 self._log_notes(live, result)
-                series.send_series(live, items)
+                series.send_series(live, items, styled=self._live_styled)
                 live.send_blueprint(self._blueprint(None), make_active=False, make_default=True)
             live.flush(timeout_sec=viewer.FLUSH_TIMEOUT_S)
         except Exception as e:  # a viewer gone or too slow; Rerun raises a RuntimeError

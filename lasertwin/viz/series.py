@@ -11,7 +11,7 @@ import numpy as np
 
 from .blueprint import SERIES_COLOURS, TIMELINE
 
-__all__ = ["Series", "trial_series", "roi_series", "send_series", "ns"]
+__all__ = ["Series", "trial_series", "roi_series", "send_series", "slice_rows", "ns"]
 
 _THIN_PX = 1.5
 _BAND_PX = 5.0
@@ -95,14 +95,24 @@ def roi_series(s: dict[str, np.ndarray]) -> list[Series]:
     return out
 
 
-def send_series(rec: Any, series: list[Series]) -> None:
+def slice_rows(s: dict[str, np.ndarray], start: int, stop: int) -> dict[str, np.ndarray]:
+    """Rows ``start:stop`` of every column of a series dict (what a live viewer has not had yet)."""
+    return {key: np.asarray(col)[start:stop] for key, col in s.items()}
+
+
+def send_series(rec: Any, series: list[Series], styled: set[str] | None = None) -> None:
     """Log each series' style (static, flushed first: the viewer meets the style before the
-    samples) and send its samples in one column."""
+    samples) and send its samples in one column.  ``styled``: paths whose style was sent
+    already (skipped; the new ones are added), for a stream that gets a series piece by piece."""
     import rerun as rr
 
-    for item in series:
+    new = [item for item in series if styled is None or item.path not in styled]
+    for item in new:
         rec.log(item.path, rr.SeriesLines(names=[item.name], colors=[item.colour], widths=[item.width_px]), static=True)
-    rec.flush()
+    if styled is not None:
+        styled.update(item.path for item in new)
+    if new:
+        rec.flush()
     for item in series:
         rec.send_columns(item.path, indexes=[rr.TimeColumn(TIMELINE, duration=ns(item.time_s))],
                          columns=rr.Scalars.columns(scalars=item.values))
