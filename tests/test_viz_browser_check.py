@@ -64,3 +64,29 @@ def test_grey_placeholder_is_not_an_image_and_grey_is_not_hot():
     hot = sr.hot(inferno) / 4
     assert 40 <= hot <= 110  # the orange-to-yellow top of the map, not its dark half
     assert sr.hot(inferno[:, :128]) == 0
+
+
+def test_region_layout_blank_fails_every_view_and_drawn_passes():
+    views = sr.roi_views()
+    blank = np.full((sr.HEIGHT, sr.WIDTH, 3), 255)
+    res = sr.check(_png(blank), views, want_hot=True)
+    assert all(any(f.startswith(name + ":") for f in res["failures"]) for name in views)
+    lut = colour.lut()
+    cold = blank.copy()
+    for name, frac in views.items():
+        kind = name.split(":")[0]
+        if kind in ("image", "heatmap"):
+            _fill(cold, frac, lut[40])
+        elif kind == "scene":
+            _fill(cold, frac, (0, 200, 255))
+        elif kind == "text":
+            _fill(cold, frac, 30)
+        else:
+            x0, y0, x1, y1 = frac
+            _fill(cold, (x0, y0 + 0.5 * (y1 - y0), x1, y0 + 0.5 * (y1 - y0) + 0.004), (31, 119, 180))
+    res = sr.check(_png(cold), views, want_hot=True)
+    assert res["failures"] == ["heatmap:region surface: no hot colours in the heat map (0 px)"]
+    hot = cold.copy()
+    x0, y0, x1, y1 = views["heatmap:region surface"]
+    _fill(hot, (x0 + 0.1 * (x1 - x0), y0 + 0.1 * (y1 - y0), x0 + 0.3 * (x1 - x0), y0 + 0.3 * (y1 - y0)), lut[235])
+    assert sr.check(_png(hot), views, want_hot=True)["ok"]

@@ -21,6 +21,9 @@ of the viewport measured on the layout of lasertwin.viz.blueprint.trial_blueprin
 * plots: every plot has coloured line pixels beyond its legend's (not empty axes);
 * no empty view: the camera and section views have coloured pixels (image or overlays), the
   text view has text (a "No data" view has neither);
+* a region-task recording (``--layout roi``): the scan view has its coloured outlines, the
+  region's surface heat map shows hot colours somewhere (at ``--hot`` times), both maps are
+  drawn, the plots and the legend as above;
 
 and "fully drawn" is the first screenshot after opening at which all of them hold: its time
 is reported (``--max-s``: fail if later).  Exit 0 when every check passes, 1 otherwise; a JSON
@@ -227,10 +230,17 @@ def check(png: bytes, views: dict, want_hot: bool) -> dict:
         elif kind == "plot":
             if row["colourful"] < 250:
                 out["failures"].append(f"{name}: empty axes ({row['colourful']} coloured px < 250)")
-        elif kind == "image":
+        elif kind in ("image", "heatmap"):
             row["drawn"] = round(drawn_fraction(_rect(img, frac, 0.2)), 3)
             if row["drawn"] < 0.3:
                 out["failures"].append(f"{name}: no image ({100 * row['drawn']:.0f} % of its middle drawn)")
+            if kind == "heatmap":
+                row["hot"] = hot(px)
+                if want_hot and row["hot"] < 30:
+                    out["failures"].append(f"{name}: no hot colours in the heat map ({row['hot']} px)")
+        elif kind == "scene":
+            if row["colourful"] < 200:
+                out["failures"].append(f"{name}: empty ({row['colourful']} coloured px)")
         elif kind == "bench":
             row["busy"] = round(busy_fraction(px), 3)
             if row["busy"] < 0.05:
@@ -272,6 +282,34 @@ def trial_views(adaptive: bool = True) -> dict[str, tuple[float, float, float, f
     }
     if adaptive:
         views["plot:adaptive"] = (mid_r, rr_[3] + title, 1.0, rr_[4])
+    return views
+
+
+def roi_views(dwell: bool = True) -> dict[str, tuple[float, float, float, float]]:
+    """View rectangles of lasertwin.viz.blueprint.roi_blueprint (as :func:`trial_views`): left
+    rows 4 : 3 : 2 (the scan in 3-D; the region's surface heat beside its dose; the legend),
+    right rows 3 : 2 : 2 : 2 (temperatures, spread, spot radius beside d_f, dwell shares)."""
+    top, bottom, title = 34 / HEIGHT, 1 - 56 / HEIGHT, 24 / HEIGHT
+    split = 11 / 20
+    h = bottom - top
+
+    def rows(shares: list[int]) -> list[float]:
+        return [top + h * sum(shares[:k]) / sum(shares) for k in range(len(shares) + 1)]
+
+    lr, rr_ = rows([4, 3, 2]), rows([3, 2, 2, 2] if dwell else [3, 2, 2])
+    mid_r = split + (1 - split) / 2
+    views = {
+        "scene:scan": (0.0, lr[0] + title, split, lr[1]),
+        "heatmap:region surface": (0.0, lr[1] + title, split / 2, lr[2]),
+        "image:dose": (split / 2, lr[1] + title, split, lr[2]),
+        "text:legend": (0.0, lr[2] + title, split, lr[3]),
+        "plot:temperature": (split, rr_[0] + title, 1.0, rr_[1]),
+        "plot:spread": (split, rr_[1] + title, 1.0, rr_[2]),
+        "plot:spot radius": (split, rr_[2] + title, mid_r, rr_[3]),
+        "plot:focus": (mid_r, rr_[2] + title, 1.0, rr_[3]),
+    }
+    if dwell:
+        views["plot:dwell"] = (split, rr_[3] + title, 1.0, rr_[4])
     return views
 
 
@@ -377,6 +415,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--give-up-s", type=float, default=240.0, help="stop waiting for a full draw after this long")
     ap.add_argument("--settle-s", type=float, default=60.0, help="how long a view may take to redraw after a time change")
     ap.add_argument("--pi", action="store_true", help="the recording has no adaptive plot")
+    ap.add_argument("--layout", default="trial", choices=["trial", "roi", "roi-nodwell"],
+                    help="the recording's default layout: a trial's or a region task's (with or without dwell plot)")
     ap.add_argument("--time-field", default="0.882,0.986", help="time field position (fractions of the viewport)")
     ap.add_argument("--renderer", default="auto", choices=["auto", *RENDERER_FLAGS],
                     help="WebGL rasteriser (auto: llvmpipe when Chromium gets it, else SwiftShader)")
@@ -386,7 +426,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"screenshot_recording: no such file {rrd}", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
-    views = trial_views(adaptive=not args.pi)
+    views = trial_views(adaptive=not args.pi) if args.layout == "trial" else roi_views(dwell=args.layout == "roi")
     times = [float(t) for t in args.times.split(",") if t.strip()]
     hot_times = {float(t) for t in args.hot.split(",") if t.strip()}
     fx, fy = (float(v) for v in args.time_field.split(","))

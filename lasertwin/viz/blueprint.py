@@ -60,11 +60,16 @@ def _whole_trial(duration_s: float | None) -> dict[str, Any]:
                                                             end=rrb.TimeRangeBoundary.absolute(seconds=float(duration_s))))}
 
 
-def _plot(origin: str, name: str, duration_s: float | None, legend: str | None) -> Any:
+def _plot(origin: str, name: str, duration_s: float | None, legend: str | None, y_max: float | None = None) -> Any:
+    """A time-series view; ``y_max``: y-axis from 0 to this (a near-constant positive quantity
+    then reads as constant, not as its jitter blown up to the plot's height)."""
     import rerun.blueprint as rrb
 
     corner = rrb.PlotLegend(visible=False) if legend is None else rrb.PlotLegend(corner=getattr(rrb.Corner2D, legend))
-    return rrb.TimeSeriesView(origin=origin, name=name, plot_legend=corner, **_whole_trial(duration_s))
+    y = {}
+    if y_max is not None and np.isfinite(y_max) and y_max > 0:
+        y = {"axis_y": rrb.ScalarAxis(range=(0.0, float(y_max)))}
+    return rrb.TimeSeriesView(origin=origin, name=name, plot_legend=corner, **_whole_trial(duration_s), **y)
 
 
 def closeup_eye(target_m: Sequence[float], normal: Sequence[float], distance_m: float = 0.12) -> tuple[np.ndarray, np.ndarray]:
@@ -146,9 +151,11 @@ def trial_blueprint(adaptive: bool = True, *, duration_s: float | None = None, s
 
 def roi_blueprint(*, duration_s: float | None = None, specimen_centre_m: Sequence[float] | None = None,
                   specimen_normal: Sequence[float] = (0.0, 0.0, 1.0), closeup_distance_m: float = 0.05,
-                  dwell: bool = True) -> Any:
+                  dwell: bool = True, spot_radius_max_m: float | None = None, focus_max_m: float | None = None) -> Any:
     """The default layout of a region-task recording: the scan (region, margin, path, spot) in 3-D,
-    the region's surface heat and final dose, the region's plots over the whole trial, the legend."""
+    the region's surface heat and final dose, the region's plots over the whole trial, the legend.
+    ``spot_radius_max_m``, ``focus_max_m``: tops of those plots' y-axes [m], which start at 0
+    (None: Rerun's automatic range)."""
     import rerun.blueprint as rrb
 
     eye = {}
@@ -163,13 +170,13 @@ def roi_blueprint(*, duration_s: float | None = None, specimen_centre_m: Sequenc
         rrb.Horizontal(rrb.Spatial2DView(origin="roi/surface", name="surface temperature over the region"),
                        rrb.Spatial2DView(origin="roi/cem43", name="final dose log10 CEM43 [min]")),
         rrb.TextDocumentView(origin="notes/legend", name="legend"),
-        row_shares=[4, 3, 1],
+        row_shares=[4, 3, 2],
     )
     plots = [
         _plot("series/roi/temperature", "region temperature: mean true, measured, min, max, r(t) [degC]", d, "RightBottom"),
         _plot("series/roi/spread", "spread over the region: SD true, measured [K]", d, "RightTop"),
-        rrb.Horizontal(_plot("series/roi/spot_radius", "spot radius w [m]", d, None),
-                       _plot("series/roi/focus", "focus distance d_f [m]", d, None)),
+        rrb.Horizontal(_plot("series/roi/spot_radius", "spot radius w [m]", d, None, spot_radius_max_m),
+                       _plot("series/roi/focus", "focus distance d_f [m]", d, None, focus_max_m)),
     ]
     shares = [3, 2, 2]
     if dwell:

@@ -57,13 +57,14 @@ STREAM_SECTION_HALF_WIDTH_M = 0.03
 #: Smallest half-width of the cropped camera and section views [m]; otherwise 3 spot radii.
 CROP_MIN_HALF_WIDTH_M = 4e-3
 #: Least share of the camera view's height given to the overlays' key, above the crop [-]: 4 rows
-#: of labels (~22 px each) in the default layout's ~280 px tall view.
-KEY_BAND_SHARE = 1.0 / 3.0
+#: of labels (~22 px each) and a margin in the default layout's ~280 px tall view.
+KEY_BAND_SHARE = 0.4
 # Keys of the overlays: label text in a darker shade of each overlay's colour (the viewer draws a
 # label in its point's colour on a light pill, where white or yellow text would not read).
 _OVERLAYS = (("white ring: 1/e^2 radius", (90, 90, 90)), ("green: T_peak fit disc", (0, 140, 0)),
              ("cyan: Laplacian fit disc", (0, 130, 170)), ("yellow box: controller ROI", (150, 120, 0)))
-_SECTION_KEY = (("white line: beam axis", (90, 90, 90)), ("white bar: 1/e^2 spot", (90, 90, 90)))
+# The section's key lies on the cold (black) depth: light text.
+_SECTION_KEY = (("white line: beam axis", (235, 235, 235)), ("white bar: 1/e^2 spot", (235, 235, 235)))
 
 
 class TrialRecorder:
@@ -331,7 +332,7 @@ class TrialRecorder:
         if view is None or crop is None:
             return None
         u0, u1, top, v0 = view[0], view[1], view[2], crop[2]
-        step = (v0 - top) / len(_OVERLAYS)
+        step = (v0 - top) / (len(_OVERLAYS) + 0.5)  # half a row of margin above the crop
         points = [[0.5 * (u0 + u1), top + step * (k + 0.5)] for k in range(len(_OVERLAYS))]
         return points, [e[0] for e in _OVERLAYS], [e[1] for e in _OVERLAYS]
 

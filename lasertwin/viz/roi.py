@@ -24,6 +24,15 @@ __all__ = ["record_roi_trial", "ROI_IMAGES_PER_CHUNK"]
 ROI_IMAGES_PER_CHUNK = 100
 
 
+def _top(values: Any) -> float | None:
+    """A plot's y-axis top for a positive series: 1.25 times its largest finite value (None if none)."""
+    if values is None:
+        return None
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return 1.25 * float(v.max()) if v.size and v.max() > 0 else None
+
+
 def record_roi_trial(result: Any, path: str | os.PathLike, *, recording_id: str | None = None,
                      jpeg_quality: int = colour.JPEG_QUALITY) -> Path:
     """Write a Rerun recording of a :class:`lasertwin.roi.RoiResult` to ``path`` (.rrd, atomic).
@@ -119,7 +128,8 @@ def record_roi_trial(result: Any, path: str | os.PathLike, *, recording_id: str 
 
     duration = float(t[-1]) if t.size else None
     blueprint = bp.roi_blueprint(duration_s=duration, specimen_centre_m=plane.to_world(np.array([c[0], c[1], 0.0])),
-                                 specimen_normal=plane.normal, closeup_distance_m=max(0.03, 8.0 * half),
-                                 dwell=any(k.startswith("dwell_") for k in s))
+                                 specimen_normal=plane.normal, closeup_distance_m=max(0.015, 3.5 * half),
+                                 dwell=any(k.startswith("dwell_") for k in s),
+                                 spot_radius_max_m=_top(s.get("spot_radius_m")), focus_max_m=_top(s.get("d_f_actual_m")))
     rid = recording_id or content_recording_id(cfg, s)
     return rrdfile.write_ordered(target, application_id="lasertwin-roi", recording_id=rid, blueprint=blueprint, first=first)
