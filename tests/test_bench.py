@@ -144,28 +144,28 @@ def test_bench_config_ranges_name_the_value_and_unit():
 
 
 def test_power_commands_slew_at_the_lasers_rate_and_timings_only_grow(robot):
-    # a 10 W/s source (0.1 W per 10 ms tick) asked for 0 W for 6 ticks, then for 0.25 W above the
-    # beam's power for 10: down 0.6 W, then up to the new power, which it holds
+    # a 40 W/s source (0.4 W per 10 ms tick) asked for 0 W for 2 ticks, then for 0.25 W above the
+    # beam's power for 4: down 0.8 W, then up to the new power in 3 ticks, which it then holds
     from lasertwin.optics import WATER_REFRACTIVE_INDEX, normal_reflectance
 
     cfg = TrialConfig(profile=SHORT).bench_config()
-    cfg = BenchConfig(**{**cfg.__dict__, "laser": LaserConfig(max_power_w=30.0, slew_w_per_s=10.0)})
+    cfg = BenchConfig(**{**cfg.__dict__, "laser": LaserConfig(max_power_w=30.0, slew_w_per_s=40.0)})
     bench = Bench(cfg, robot)
     p0 = cfg.beam.power_w
     bench.reset(Command(0.3))
     into_tissue = 1.0 - normal_reflectance(WATER_REFRACTIVE_INDEX)  # the fibre is held vertical (test_invariants)
     expected, p = [], p0
     before = dict(bench.timings_s)
-    for k in range(16):
-        want = 0.0 if k < 6 else p0 + 0.25
-        p = min(max(want, p - 0.1), p + 0.1)
+    for k in range(6):
+        want = 0.0 if k < 2 else p0 + 0.25
+        p = min(max(want, p - 0.4), p + 0.4)
         expected.append(p)
         bench.step(Command(0.3, power_w=want))
         assert bench.last_truth.delivered_power_w == pytest.approx(p * into_tissue, rel=1e-7)
         now = dict(bench.timings_s)
         assert all(now[part] >= before[part] >= 0.0 for part in ("camera", "robot", "optics", "solver"))
         before = now
-    assert expected[5] == pytest.approx(p0 - 0.6) and expected[-1] == pytest.approx(p0 + 0.25)
+    assert expected[1] == pytest.approx(p0 - 0.8) and expected[-1] == pytest.approx(p0 + 0.25)
     assert expected[-2] == pytest.approx(p0 + 0.25)  # reached, and held
 
 
