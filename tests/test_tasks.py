@@ -126,3 +126,41 @@ def test_finish_fills_time_and_reference_and_counts_the_time_over_the_limit():
     assert m["time_over_limit_s"] == pytest.approx(0.17, abs=1e-12)
     assert m["max_true_c"] == 56.0 and m["overshoot_k"] == 6.0
     assert (m["d_f_min_m"], m["d_f_max_m"]) == (0.2, 0.3)
+
+
+def test_start_asks_a_copy_of_the_controller_about_the_untouched_specimen_at_t0():
+    # the first command is what the controller would ask on a frame of the specimen at its initial
+    # temperature at t = 0 (no Laplacian, r(0)); the controller itself is not advanced
+    from types import SimpleNamespace
+
+    from lasertwin.focus import FocusMap
+    from lasertwin.optics import GaussianBeam
+
+    class Recording:
+        def __init__(self):
+            self.inputs = []
+
+        def update(self, m, limits):
+            self.inputs.append((m, limits))
+            return 0.5 * (limits.low_w_per_m2 + limits.high_w_per_m2)
+
+    focus = FocusMap(GaussianBeam(), (0.01, 0.5))
+    bench = SimpleNamespace(focus=focus)
+    p = Profile(target_c=50.0, ramp_s=2.0, hold_s=1.0)
+    controller = Recording()
+    command = SpotTask(p, 21.5).start(bench, controller)
+    assert controller.inputs == []  # a copy was asked
+    assert command.d_f_m == focus.distance_m(0.5 * (focus.limits.low_w_per_m2 + focus.limits.high_w_per_m2))[0]
+    # what it asked: a Spy's copy is itself, so its inputs show
+    seen = []
+
+    class Spy(Recording):
+        def __deepcopy__(self, memo):
+            seen.append(self)
+            return self
+
+    spy = Spy()
+    SpotTask(p, 21.5).start(bench, spy)
+    (m, limits), = spy.inputs
+    assert (m.time_s, m.t_peak_c, m.laplacian_k_per_m2, m.reference_c) == (0.0, 21.5, 0.0, 21.5)
+    assert limits == focus.limits and seen == [spy]
