@@ -152,7 +152,7 @@ def test_power_commands_slew_at_the_lasers_rate_and_timings_only_grow(robot):
     cfg = BenchConfig(**{**cfg.__dict__, "laser": LaserConfig(max_power_w=30.0, slew_w_per_s=40.0)})
     bench = Bench(cfg, robot)
     p0 = cfg.beam.power_w
-    bench.reset(Command(0.3))
+    bench.reset(Command(0.25))
     into_tissue = 1.0 - normal_reflectance(WATER_REFRACTIVE_INDEX)  # the fibre is held vertical (test_invariants)
     expected, p = [], p0
     before = dict(bench.timings_s)
@@ -160,7 +160,7 @@ def test_power_commands_slew_at_the_lasers_rate_and_timings_only_grow(robot):
         want = 0.0 if k < 2 else p0 + 0.25
         p = min(max(want, p - 0.4), p + 0.4)
         expected.append(p)
-        bench.step(Command(0.3, power_w=want))
+        bench.step(Command(0.25, power_w=want))
         assert bench.last_truth.delivered_power_w == pytest.approx(p * into_tissue, rel=1e-7)
         now = dict(bench.timings_s)
         assert all(now[part] >= before[part] >= 0.0 for part in ("camera", "robot", "optics", "solver"))
@@ -185,3 +185,11 @@ def test_a_snapshot_is_the_pose_and_footprint_of_the_last_tick(robot):
     np.testing.assert_array_equal(snap.spot_centre_m, truth.spot_centre_m)
     assert snap.spot_radius_m == truth.spot_radius_m
     np.testing.assert_array_equal(snap.surface_c, bench.surface_temperature_c())
+    # the depth section runs through the aim point: its top layer is the surface row there (two
+    # evaluations of the same modal field), heated from above, so warmer than the block's bottom
+    g = bench.solver.grid
+    i = int(np.argmin(np.abs(g.x_centres_m - bench.aim_xy_m[0])))
+    j = int(np.argmin(np.abs(g.y_centres_m - bench.aim_xy_m[1])))
+    assert snap.section_c.shape[0] == snap.surface_c.shape[0] and snap.section_c.shape[1] > 1
+    np.testing.assert_allclose(snap.section_c[:, 0], snap.surface_c[:, j], rtol=0, atol=1e-9)
+    assert snap.section_c[i, 0] > snap.section_c[i, -1] + 0.1
