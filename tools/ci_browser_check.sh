@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Browser check of a short trial's recording (issue 16): install Chromium when it is missing,
-# record an 8 s trial with `lasertwin run`'s recorder, open it in Rerun's bundled web viewer in
-# headless Chromium and check the screenshots (heat in the footprint, plots drawn, no empty
-# view), failing unless it is fully drawn within BROWSER_MAX_S seconds of opening (default 30).
+# Browser check of a short trial's recording (issue 16): install Chromium (and Mesa's software
+# GL, which the check prefers to Chromium's SwiftShader: 3-5 times less browser CPU here) when
+# missing, record an 8 s trial with `lasertwin run`'s recorder, open it in Rerun's bundled web
+# viewer in headless Chromium and check the screenshots (heat in the footprint, plots drawn, no
+# empty view), failing unless it is fully drawn within BROWSER_MAX_S seconds of opening (default 30).
 # Usage: tools/ci_browser_check.sh [OUT_DIR]   (inside the project's venv)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -11,6 +12,11 @@ if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/
   echo "== installing Chromium (apt) =="
   apt-get update -qq
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+fi
+if ! ldconfig -p 2>/dev/null | grep -q libEGL_mesa; then
+  echo "== installing Mesa's EGL and software GL (apt) =="
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null
 fi
 mkdir -p "$out"
 echo "== recording an 8 s trial =="
