@@ -42,7 +42,7 @@ def scores(status_by_mutant, equivalent=frozenset()):
     for name, status in status_by_mutant.items():
         mod = module_of(name)
         per[mod][status] += 1
-        if name in equivalent and status not in KILLED:
+        if name in equivalent and status in COUNTED and status not in KILLED:  # a survivor, not "not checked"
             per[mod]["equivalent"] += 1
     rows = {}
     total = Counter()
