@@ -126,7 +126,7 @@ def test_time_shares_of_the_scan_follow_the_request() -> None:
     got = scan.set_time_shares(want)
     np.testing.assert_allclose(got, want, atol=0.01)
     # the time the path is nearest each ring, sampled over ten cycles, is that share
-    t = np.arange(0.0, 20.0, 2e-3)
+    t = np.arange(scan.config.spin_up_s, scan.config.spin_up_s + 20.0, 2e-3)  # ten cycles after the spin-up
     ring = np.array([scan.nearest_ring(float(x)) for x in t])
     np.testing.assert_allclose(np.bincount(ring, minlength=4) / ring.size, got, atol=0.01)
 

@@ -85,9 +85,9 @@ def test_bad_configuration_raises(make) -> None:  # noqa: ANN001
 
 
 # -------------------------------------------------------------------------------- scan
-def _sample_path(scan: RingScan, t_end: float, h: float = 1e-3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _sample_path(scan: RingScan, t_end: float, h: float = 1e-3, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Times, points and ring indices, sampled forward in time (the plan keeps ~1 s of past)."""
-    t = np.arange(0.0, t_end, h)
+    t = np.arange(t0, t_end, h)
     pts, rings = [], []
     for x in t:
         pts.append(scan.point_m(float(x)))
@@ -120,7 +120,7 @@ def test_dwell_shares_set_the_time_on_each_ring() -> None:
     scan = RingScan(region, cfg, LIMITS.max_accel_m_per_s2, LIMITS.max_speed_m_per_s)
     shares = np.array([0.1, 0.3, 0.6])
     scan.set_dwell(shares)
-    t, _, ring = _sample_path(scan, 15.0)  # ten cycles
+    t, _, ring = _sample_path(scan, cfg.spin_up_s + 15.0, t0=cfg.spin_up_s)  # ten cycles after the spin-up
     on = np.array([np.count_nonzero(ring == j) for j in range(3)], dtype=float)
     # per cycle: 4 transfers (0, 1, 2, 1, back to 0), the rest of the 1.5 s split by the shares
     np.testing.assert_allclose(on / on.sum(), shares, atol=0.01)

@@ -10,9 +10,12 @@ One concept per module:
   mean through d_f at constant laser power, and per-ring dwell adaptation.
 * power as an actuator: the laser's limits and slew rate are the bench's
   :class:`lasertwin.bench.LaserConfig` (``RoiConfig.laser``: 30 W, 300 W/s).
-* :mod:`.planner`: :class:`RegionPlanner`: the ring powers, dwell shares and spot size chosen by
-  bounded least squares on the linear model (superposed modal-solver responses), re-planned
-  over a receding horizon on the camera image.
+* :mod:`.planner`: :class:`RegionPlanner`, receding-horizon re-planning of the ring powers on
+  the camera's band means; its pieces: :mod:`.planconfig` (:class:`PlannerConfig`), :mod:`.bank`
+  (:class:`ResponseBank`: the linear model, superposed modal-solver responses), :mod:`.lsq` (the
+  rows and the bounded least-squares solve), :mod:`.design` (:func:`design_plan`, the open-loop
+  design on the nominal model), :mod:`.modelcheck` (a design run on the model with the moving
+  spot, for the goal's instantaneous figures).
 * :mod:`.controller`: :class:`PlannedController` (the planner's ring powers and dwell on the
   scan, power as the actuator) and :class:`DefocusController` (today's ring scan).
 * :mod:`.task`: :class:`RegionTask`, the region task on the shared bench (interlock, faults),

@@ -2,11 +2,9 @@
 
 * :class:`PlannedController`: the planner's (:mod:`lasertwin.region.planner`) ring powers on
   the ring scan, with power and dwell as the actuators: d_f fixed at the designed spot radius,
-  the path from :class:`lasertwin.region.scan.RingScan`; every ``interval_s`` it re-plans and
-  sets each ring's power P_j = P0 / eta_j (eta_j: the share of ring j's power that lands in the
-  region) so that the power into the region stays the same through the cycle (else the whole
-  disc heats in pulses as the beam moves between rings that spill more or less), and the dwell
-  shares that give each ring its planned energy (:meth:`PlannedController._apply`).
+  the path from :class:`lasertwin.region.scan.RingScan` with the design's dwell shares; every
+  ``interval_s`` it re-plans and sets each ring's laser power from the plan
+  (:meth:`PlannedController._apply`).
 * :class:`DefocusController`: today's ring scan, :class:`lasertwin.region.defocus.RoiController`
   (MRAC on the region mean through d_f, dwell adaptation) at the beam's constant power.
 
@@ -28,7 +26,9 @@ from ..signals import Command
 from ..twin import Profile
 from .defocus import RoiController
 from .measurement import RegionMeasurement
-from .planner import Design, RegionPlanner
+from .design import Design
+from .lsq import power_cap_w
+from .planner import RegionPlanner
 from .scan import RingScan
 
 __all__ = ["spot_distance_m", "PlannedController", "DefocusController"]
@@ -78,14 +78,11 @@ class PlannedController:
         self.d_f_m = spot_distance_m(beam, design.bank.spot_radius_m)
         self._path = _ScanCommands(scan, frame_period_s)
         self.ring_power_w = np.zeros(scan.n_rings)
-        self.eta = np.maximum(design.bank.inside_fraction, 0.05)
         self.power_w = 0.0
         self._next_plan_s = 0.0
         cfg = planner.config
         ripple = design.bank.ripple_k_per_w
         profile, initial = planner.profile, planner.initial_c
-        from .planner import power_cap_w
-
         def cap(t_s: float) -> float:
             r = np.array([float(profile.reference_c(float(t_s), initial))])
             return float(power_cap_w(cfg, profile.target_c, r, ripple, self.max_power_w)[0])
@@ -100,27 +97,21 @@ class PlannedController:
             self._next_plan_s += self.planner.interval_s
 
     def _apply(self, q: np.ndarray) -> None:
-        """Ring j gets the power P_j = P0 / eta_j (eta_j: the share of ring j's power that lands in
-        the region), so that the power into the region stays the same all through the cycle, and
-        the dwell share f_j = q_j eta_j / sum(q eta), so that f_j P_j (1 - R) = q_j; each P_j is
-        held under the ripple's cap.  The planner is told what the scan could realize."""
-        eta = self.eta
-        total = float((q * eta).sum())
+        """Ring j gets the laser power P_j = q_j / (f_j (1 - R)) for its fixed share f_j of the
+        scan's time (the design's dwell), so that f_j P_j (1 - R) = q_j: the power is modulated
+        along the path; each P_j is held under the ripple's cap and the laser's limit, and the
+        planner is told what was applied."""
         cap = min(float(self.power_cap_w(self._next_plan_s + self.planner.interval_s)), self.max_power_w)
-        if total > 1e-9:
-            want = np.maximum(q * eta / total, self.planner.config.min_share)
-            self.shares = self.scan.set_time_shares(want / want.sum())
-        p0 = total / self.transmission
-        self.ring_power_w = np.minimum(p0 / eta, cap)
+        self.ring_power_w = np.minimum(q / (self.shares * self.transmission), cap)
         self.planner.applied(self.shares * self.ring_power_w * self.transmission)
 
     def first_command(self) -> Command:
         """The command at t = 0 (the bench pre-positions to it, laser off)."""
         xy, v = self._path.lateral(-self._path.dt)
         q0 = np.maximum(self.design.plan_w[0], 0.0)
-        p0 = float((q0 * self.eta).sum()) / self.transmission
         j = self.scan.nearest_ring(0.0)
-        return Command(self.d_f_m, xy, v, min(p0 / float(self.eta[j]), self.power_cap_w(0.0), self.max_power_w))
+        p0 = float(q0[j]) / (float(self.shares[j]) * self.transmission)
+        return Command(self.d_f_m, xy, v, min(p0, self.power_cap_w(0.0), self.max_power_w))
 
     def observe(self, m: RegionMeasurement) -> None:
         """One fresh frame's band means."""

@@ -92,6 +92,9 @@ class RegionZones:
         self.margin_m = float(check.non_negative("margin_m", margin_m, "m"))
         #: per band: True inside the region
         self.inside = np.arange(self.n_zones) < self.n_inside
+        #: each inside band's share of the region's area: the region is star-shaped about its
+        #: centroid, so the part with s <= S has S^2 of its area
+        self.inside_area_fraction = np.diff(self.s_edges**2)
         #: per band: True if the band lies wholly beyond the margin
         self.beyond_margin = np.concatenate([np.zeros(self.n_inside, bool), e[:-1] >= self.margin_m - 1e-12])
 

@@ -29,8 +29,13 @@ class ScanConfig:
         transition_s: duration of one radial transfer between neighbouring rings [s].
         accel_fraction: share of the robot's acceleration limit used by the rings' turning.
         max_rev_hz: most turns per second on any ring [1/s].
-        ring_s: explicit ring radii as fractions of R(theta) (increasing, in (0, 1.5]); empty:
-            ``n_rings`` evenly spaced out to the rim inset.
+        ring_s: explicit ring radii as fractions of R(theta) (increasing, in (0, 1.5]; one ring
+            is a circle turned at a constant rate); empty: ``n_rings`` evenly spaced out to the
+            rim inset.
+        transfer_accel_fraction: share of the robot's acceleration limit that a transfer's path
+            may use (the servos overshoot a path that uses all of it).
+        spin_up_s: the path starts at rest on the first ring and its turning rate rises to the
+            ring's on a raised cosine over this time [s] (the spot cannot jump to speed).
     """
 
     n_rings: int = 0
@@ -40,12 +45,14 @@ class ScanConfig:
     accel_fraction: float = 0.6
     max_rev_hz: float = 6.0
     ring_s: tuple[float, ...] = ()
+    transfer_accel_fraction: float = 0.95
+    spin_up_s: float = 0.3
 
     def __post_init__(self) -> None:
         if self.ring_s:
             rs = check.array("ring_s", self.ring_s, (None,), min_value=0.0)
-            if rs.size < 2 or rs.size > 12 or rs[0] <= 0.0 or rs[-1] > 1.5 or np.any(np.diff(rs) <= 0):
-                raise ParameterError("ring_s", list(self.ring_s), "2-12 increasing fractions in (0, 1.5]")
+            if rs.size > 12 or rs[0] <= 0.0 or rs[-1] > 1.5 or np.any(np.diff(rs) <= 0):
+                raise ParameterError("ring_s", list(self.ring_s), "1-12 increasing fractions in (0, 1.5]")
             object.__setattr__(self, "ring_s", tuple(float(v) for v in rs))
         if isinstance(self.n_rings, bool) or not isinstance(self.n_rings, (int, np.integer)) or not (
                 self.n_rings == 0 or 2 <= self.n_rings <= 12):
@@ -54,6 +61,8 @@ class ScanConfig:
         check.in_range("cycle_s", self.cycle_s, 0.2, 10.0, "s")
         check.in_range("transition_s", self.transition_s, 0.02, 1.0, "s")
         check.in_range("accel_fraction", self.accel_fraction, 0.05, 0.9)
+        check.in_range("transfer_accel_fraction", self.transfer_accel_fraction, 0.05, 0.95)
+        check.in_range("spin_up_s", self.spin_up_s, 0.02, 5.0, "s")
         check.in_range("max_rev_hz", self.max_rev_hz, 0.1, 50.0, "1/s")
 
 
@@ -134,14 +143,26 @@ class RingScan:
         return share / share.sum()
 
     def band_edges(self) -> np.ndarray:
-        """Annulus boundaries in s owned by the rings: 0, midpoints between rings, 1."""
+        """Annulus boundaries in s owned by the rings: 0, midpoints between rings, 1 (or, when the
+        last midpoint lies beyond the boundary, the last ring plus half its spacing)."""
         s = self.s_rings
-        return np.concatenate([[0.0], 0.5 * (s[1:] + s[:-1]), [1.0]])
+        mid = 0.5 * (s[1:] + s[:-1])
+        last = 1.0 if mid.size == 0 or mid[-1] < 1.0 else float(s[-1] + 0.5 * (s[-1] - s[-2]))
+        return np.concatenate([[0.0], mid, [last]])
 
     def omega_for(self, s: float) -> float:
         """Fastest turning rate [rad/s] on a ring at s: centripetal a_turn, speed, max_rev_hz."""
         r = max(s * self._r_max, 1e-6)
         return min(2 * math.pi * self.config.max_rev_hz, math.sqrt(self._a_turn / r), 0.9 * self._vmax / r)
+
+    @property
+    def period_s(self) -> float:
+        """The path's period [s]: ``cycle_s``, or for one ring the whole number of turns nearest
+        to it (at least one)."""
+        if self.n_rings > 1:
+            return float(self.config.cycle_s)
+        turn = 2 * math.pi / self.omega_for(float(self.s_rings[0]))
+        return turn * max(1, round(self.config.cycle_s / turn))
 
     def set_dwell(self, shares: Any) -> None:
         f = check.array("shares", shares, (self.n_rings,), min_value=0.0)
@@ -151,15 +172,16 @@ class RingScan:
 
     def transfer_s(self, s_a: float, s_b: float) -> float:
         """Shortest transfer duration (>= ``transition_s``, in 25 % steps) whose path keeps the
-        acceleration (centripetal, radial, tangential and Coriolis together) within 95 % of the
-        robot's limit on the circle of the region's largest radius; cached per ring pair."""
+        acceleration (centripetal, radial, tangential and Coriolis together) within the
+        robot's limit (``transfer_accel_fraction``) on the circle of the region's largest radius;
+        cached per ring pair."""
         key = (round(s_a, 12), round(s_b, 12))
         hit = self._transfer_cache.get(key)
         if hit is not None:
             return hit
         om_a, om_b = self.omega_for(s_a), self.omega_for(s_b)
         dur = self.config.transition_s
-        limit = 0.95 * self._a_max
+        limit = self.config.transfer_accel_fraction * self._a_max
         for _ in range(24):
             seg = _Segment(0.0, dur, s_a, s_b, 0.0, om_a, om_b, -1)
             h = dur / 200.0
@@ -223,6 +245,10 @@ class RingScan:
     def plan_until(self, t_s: float) -> None:
         cfg = self.config
         dwell_time = max(cfg.cycle_s - self.cycle_transfer_s(), 0.05 * len(self.visits))
+        if not self._segments:  # spin up from rest on the first ring: the robot starts at rest there
+            j = self.visits[0]
+            s = float(self.s_rings[j])
+            self._append(_Segment(0.0, cfg.spin_up_s, s, s, 0.0, 0.0, self.omega_for(s), j))
         while self._t_end <= t_s:
             j = self.visits[self._next_visit]
             s = float(self.s_rings[j])

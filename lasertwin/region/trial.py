@@ -10,8 +10,7 @@ scan (``"ring"``); :func:`lasertwin.runner.run` is the loop.
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -200,7 +199,7 @@ class RoiTrial:
         self.design = None
         if cfg.method == "planned":
             pc = cfg.planner
-            scan_cfg = ScanConfig(**{**{f: getattr(cfg.scan, f) for f in cfg.scan.__dataclass_fields__}, "ring_s": pc.ring_s})
+            scan_cfg = replace(cfg.scan, ring_s=pc.ring_s, accel_fraction=pc.turn_accel_fraction)
             self.scan = RingScan(cfg.region, scan_cfg, rc.max_accel_m_per_s2, rc.max_speed_m_per_s)
             zones = RegionZones(cfg.region, pc.n_inside_bands, pc.outside_edges_m, cfg.margin_m)
             n_int = int(math.ceil(cfg.profile.duration_s / pc.interval_s)) + pc.horizon_intervals + 1
@@ -209,7 +208,7 @@ class RoiTrial:
             transmission = 1.0 - float(normal_reflectance())
             design = design_plan(banks, cfg.profile, initial_c, pc, p_max, transmission, self.scan.set_time_shares)
             shares = self.scan.time_shares()
-            planner = RegionPlanner(pc, design.bank, None, transmission, p_max, cfg.profile, initial_c, design.plan_w)
+            planner = RegionPlanner(pc, design.bank, shares, transmission, p_max, cfg.profile, initial_c, design.plan_w)
             self.controller: Any = PlannedController(planner, design, self.scan, cfg.beam, dt, p_max)
             self.design = design
             state_cols = tuple(f"ring_power_{j}_w" for j in range(self.scan.n_rings)) + tuple(
@@ -220,8 +219,11 @@ class RoiTrial:
             inner = RoiController(cfg.control, self.scan, cfg.beam, grid, self.robot.focus_range_m)
             self.controller = DefocusController(inner, cfg.profile, initial_c, dt, self.robot.focus_range_m)
             state_cols = ("a_T", "a_f", "a_r") + tuple(f"dwell_{j}" for j in range(self.scan.n_rings))
-        self.task = RegionTask(cfg.region, cfg.profile, initial_c, grid, cfg.margin_m, cfg.scan.cycle_s, zones,
-                               self.scan.band_edges(), cfg.arrhenius, cfg.depth_dose_period_s, state_columns=state_cols,
+        # the task's logged annuli: the planner's inside bands (its rings may lie beyond the
+        # boundary), or the ring scan's own annuli
+        edges = zones.s_edges if zones is not None else self.scan.band_edges()
+        self.task = RegionTask(cfg.region, cfg.profile, initial_c, grid, cfg.margin_m, self.scan.period_s, zones,
+                               edges, cfg.arrhenius, cfg.depth_dose_period_s, state_columns=state_cols,
                                snapshot_period_s=cfg.snapshot_period_s)
 
     @property

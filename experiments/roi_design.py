@@ -1,0 +1,67 @@
+"""The region task's layout search on the planner's own model (issue 17).
+
+For each candidate layout (spot radius, ring radii as fractions of the disc's radius), the
+planner's open-loop design on the nominal tissue (response bank, BVLS power schedule, dwell
+shares), then :func:`lasertwin.region.modelcheck.check_design`: that plan run on the model's
+solver with the moving spot along the scan's path, which gives the goal's instantaneous figures
+(hottest point, +-2 K area share, hottest point beyond the margin) that the time-averaged bank
+cannot.  Prints one row per layout and the score (:func:`lasertwin.region.modelcheck.score`,
+0 when every term of the goal is met).  The plant never enters: this is the model.
+
+    python experiments/roi_design.py                    # gelatin, the default candidates
+    python experiments/roi_design.py --tissue bone --layout 9:1.3 --layout 6:0.3,0.65,1.0
+"""
+
+import argparse
+import json
+import time
+from dataclasses import replace
+
+from lasertwin.optics import normal_reflectance
+from lasertwin.region import Region, RoiConfig, RoiTrial, roi_grid
+from lasertwin.region.modelcheck import check_design, score
+from lasertwin.tissue import TISSUE_NAMES, get_tissue
+
+CANDIDATES = ("6:0.3,0.65,1.0", "8:0.5,1.05", "8:1.2", "9:1.3", "10:1.4", "10.5:1.45")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--tissue", default="gelatin", choices=TISSUE_NAMES)
+    p.add_argument("--layout", action="append", help="spot radius [mm]:ring fractions, e.g. 9:1.3")
+    p.add_argument("--dt", type=float, default=0.01, help="step of the model check [s]")
+    p.add_argument("--out", default=None, help="write the rows as JSON here")
+    p.add_argument("--accel-fraction", type=float, default=None, help="share of the arm's acceleration the rings turn at")
+    p.add_argument("--outside-limit", type=float, default=None, help="the planner's ceiling beyond the margin [degC]")
+    a = p.parse_args()
+    region = Region.disc((0.0, 0.0), 5e-3)
+    base = RoiConfig(specimen=get_tissue(a.tissue), grid=roi_grid(region, 2e-3, 5e-4), snapshot_period_s=0.0)
+    if a.accel_fraction is not None:
+        base = replace(base, planner=replace(base.planner, turn_accel_fraction=a.accel_fraction))
+    if a.outside_limit is not None:
+        base = replace(base, planner=replace(base.planner, outside_limit_c=a.outside_limit))
+    rows = []
+    for spec in a.layout or CANDIDATES:
+        w_mm, rings = spec.split(":")
+        ring_s = tuple(float(x) for x in rings.split(","))
+        cfg = replace(base, planner=replace(base.planner, spot_radii_m=(float(w_mm) * 1e-3,), ring_s=ring_s))
+        c0 = time.process_time()
+        trial = RoiTrial(cfg)  # builds the bank and the open-loop design; the bench is not stepped
+        c1 = time.process_time()
+        fig = check_design(trial.design, trial.scan, get_tissue(a.tissue), cfg.profile, cfg.specimen.initial_temperature_c,
+                           region, cfg.margin_m, 1.0 - normal_reflectance(), dt_s=a.dt)
+        row = {"spot_radius_mm": float(w_mm), "ring_s": ring_s, "design_cost_k": trial.design.cost_k,
+               "score": score(fig, cfg.profile.target_c), **fig, "design_cpu_s": c1 - c0,
+               "check_cpu_s": time.process_time() - c1}
+        rows.append(row)
+        print(f"w {w_mm:>4s} mm rings {rings:<14s} score {row['score']:5.2f} | SD cycle max {fig['sd_cycle_max_k']:.2f} K, "
+              f"area90 {fig['area90_fraction']:.2f}, peak {fig['peak_c']:.1f} degC, margin {fig['margin_peak_c']:.1f} degC, "
+              f"mean err {fig['mean_cycle_error_max_k']:.2f} K, ripple {fig['ripple_max_k']:.2f} K | design {c1 - c0:.0f} s, "
+              f"check {row['check_cpu_s']:.0f} s CPU", flush=True)
+    if a.out:
+        with open(a.out, "w") as fh:
+            json.dump(rows, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

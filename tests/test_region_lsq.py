@@ -1,0 +1,52 @@
+"""Tests of lasertwin.region.lsq: the inside rows are the area-weighted objective exactly, the
+solve keeps its bounds exactly, and the smoothing rows are the plan's differences."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lasertwin.region.lsq import inside_rows, smoothing_rows, solve_bounded
+
+
+def test_inside_rows_are_the_area_weighted_error_and_the_mean_row() -> None:
+    # ||A x - y||^2 = sum_t [ sum_b a_b (e_tb)^2 + w (sum_b a_b e_tb)^2 ], e = band rise - target
+    rng = np.random.default_rng(1)
+    n_t, n_b, n_v = 4, 5, 3
+    f = rng.normal(size=(n_t, n_b, n_v))
+    target = rng.normal(size=(n_t, n_b))
+    area = np.diff(np.linspace(0.0, 1.0, n_b + 1) ** 2)  # equal annuli in s: areas 1, 3, 5, 7, 9 / 25
+    x = rng.normal(size=n_v)
+    a, y = inside_rows(f, target, area, 2.5)
+    e = f @ x - target
+    expected = float(np.sum(e**2 * area[None, :]) + 2.5 * np.sum((e @ area) ** 2))
+    assert abs(float(np.sum((a @ x - y) ** 2)) - expected) < 1e-12 * max(1.0, expected)
+    assert a.shape == (n_t * (n_b + 1), n_v)
+
+
+def test_bounded_solve_keeps_its_bounds_and_is_least_squares_inside_them() -> None:
+    rng = np.random.default_rng(2)
+    a = rng.normal(size=(30, 6))
+    x_true = np.array([0.5, 2.0, -1.0, 0.2, 3.0, 0.1])
+    y = a @ x_true
+    ub = np.full(6, 1.0)
+    none = np.zeros((0, 6))
+    x = solve_bounded(a, y, none, np.zeros(0), 0.0, none, np.zeros(0), ub)
+    assert np.all(x >= 0.0) and np.all(x <= ub)  # exactly: BVLS returns points of the box
+    # with loose bounds the answer is the unconstrained least squares one (here exact)
+    x_free = solve_bounded(a, a @ np.abs(x_true) * 0.1, none, np.zeros(0), 0.0, none, np.zeros(0), np.full(6, 10.0))
+    np.testing.assert_allclose(x_free, np.abs(x_true) * 0.1, atol=1e-9)
+
+
+def test_a_broken_ceiling_enters_the_active_set() -> None:
+    # one variable pushed to 2 by the fit, a ceiling row x <= 1 with a heavy weight holds it near 1
+    a = np.array([[1.0]])
+    x = solve_bounded(a, np.array([2.0]), np.array([[1.0]]), np.array([1.0]), 1e6, np.zeros((0, 1)), np.zeros(0),
+                      np.array([10.0]))
+    assert abs(float(x[0]) - 1.0) < 1e-5
+
+
+def test_smoothing_rows_are_the_differences_of_the_plan() -> None:
+    rows, rhs = smoothing_rows(3, 2, 4.0, np.array([1.0, 2.0]))
+    q = np.array([1.5, 2.0, 1.5, 3.0, 0.5, 3.0])  # blocks (ring 0, ring 1)
+    got = rows @ q - rhs
+    np.testing.assert_allclose(got, 2.0 * np.array([0.5, 0.0, 0.0, 1.0, -1.0, 0.0]), atol=1e-15)
