@@ -138,7 +138,10 @@ def test_time_shares_of_the_scan_follow_the_request() -> None:
     lambda: PlannerConfig(gain_bounds=(1.2, 2.0)),
     lambda: RegionZones(REGION, 0),
     lambda: RegionZones(REGION, 3, (1e-3, 2e-3)),
-    lambda: ScanConfig(ring_s=(0.5,)),
+    lambda: ScanConfig(ring_s=(0.5, 0.4)),
+    lambda: ScanConfig(ring_s=(1.6,)),
+    lambda: ScanConfig(transfer_accel_fraction=1.0),
+    lambda: PlannerConfig(turn_accel_fraction=0.95),
 ])
 def test_bad_planner_configuration_raises(make) -> None:  # noqa: ANN001
     with pytest.raises(ParameterError):

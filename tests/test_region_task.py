@@ -15,7 +15,8 @@ from lasertwin.tissue import get_tissue
 from lasertwin.twin import Profile
 
 REGION = Region.disc((0.0, 0.0), 2.5e-3)
-PLANNER = PlannerConfig(ring_s=(0.3, 0.7, 1.1), spot_radii_m=(2.0e-3,), interval_s=0.5, horizon_s=2.0,
+# the default layout scaled to the smaller disc: one circle at 1.4 R under a spot of 2 R
+PLANNER = PlannerConfig(ring_s=(1.4,), spot_radii_m=(5.0e-3,), interval_s=0.5, horizon_s=2.0,
                         outside_edges_m=(0.0, 1e-3, 2e-3, 3e-3), n_inside_bands=3, ripple_cycles=0.0)
 
 

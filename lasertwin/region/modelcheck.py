@@ -43,7 +43,8 @@ def check_design(design: Any, scan: Any, tissue: Tissue, profile: Profile, initi
 
     Args:
         design: the open-loop design (bank, plan, time shares).
-        scan: the :class:`lasertwin.region.scan.RingScan` with the design's time shares set.
+        scan: the :class:`lasertwin.region.scan.RingScan` with the design's time shares set (a
+            copy of it is run from t = 0; ``scan`` itself is not advanced).
         tissue: the model's tissue (the nominal one).
         profile, initial_c: r(t) and its start [degC].
         region, margin_m: the region and the margin beyond it [m].
@@ -68,6 +69,10 @@ def check_design(design: Any, scan: Any, tissue: Tissue, profile: Profile, initi
     beyond = region.distance_outside_m(X, Y) > margin_m
     area = np.outer(g.dx_m, g.dy_m)[inside]
     a_tot = float(area.sum())
+    # the path is planned forward and forgets its past: run a fresh copy from t = 0
+    path = type(scan)(scan.region, scan.config, scan.max_accel_m_per_s2, scan.max_speed_m_per_s)
+    path.set_dwell(scan.dwell)
+    scan = path
     shares = np.asarray(design.shares, dtype=float)
     plan = np.maximum(np.asarray(design.plan_w, dtype=float), 0.0)
     n_plan = plan.shape[0]
