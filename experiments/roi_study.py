@@ -23,9 +23,40 @@ from lasertwin.region import add_roi_arguments, run_roi_from_args
 from lasertwin.region.pictures import write_comparison_png
 from lasertwin.tissue import TISSUE_NAMES
 
-KEYS = ("hold_max_abs_mean_cycle_error_k", "hold_sd_cycle_max_k", "hold_sd_cycle_mean_k", "hold_fraction_area90_within_2k",
-        "hold_fraction_area90_within_2k_cycle", "surface_peak_c", "margin_peak_c", "margin_cem43_max_min",
-        "arm_speed_max_m_per_s", "arm_accel_max_m_per_s2", "delivered_power_max_w", "replan_wall_mean_s", "replan_wall_max_s")
+KEYS = ("hold_max_abs_mean_cycle_error_k", "hold_rmse_mean_true_k", "hold_sd_cycle_max_k", "hold_sd_cycle_mean_k",
+        "hold_fraction_area90_within_2k", "hold_fraction_area90_within_2k_cycle", "surface_peak_c", "margin_peak_c",
+        "margin_cem43_max_min", "arm_speed_max_m_per_s", "arm_accel_max_m_per_s2", "delivered_power_max_w",
+        "delivered_power_slew_max_w_per_s", "replan_wall_mean_s", "replan_wall_max_s", "replan_cpu_mean_s", "replan_cpu_max_s")
+#: the README table's columns: (metric, format)
+TABLE = (("hold_max_abs_mean_cycle_error_k", "{:.2f}"), ("hold_sd_cycle_max_k", "{:.2f}"),
+         ("hold_fraction_area90_within_2k", "{:.2f}"), ("surface_peak_c", "{:.1f}"), ("margin_peak_c", "{:.1f}"),
+         ("margin_cem43_max_min", "{:.2g}"), ("arm_speed_max_m_per_s", "{:.3f}"), ("arm_accel_max_m_per_s2", "{:.2f}"),
+         ("delivered_power_max_w", "{:.1f}"))
+
+
+def _span(values: list[float], fmt: str) -> str:
+    v = np.array(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return "–"
+    lo, hi = fmt.format(v.min()), fmt.format(v.max())
+    return lo if lo == hi else f"{lo}–{hi}"
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """One line per method and tissue: n trials, interlock trips, each TABLE metric's range."""
+    out = ["| tissue | method | trials | interlock | " + " | ".join(k for k, _ in TABLE) + " |",
+           "| --- " * (4 + len(TABLE)) + "|"]
+    for method in sorted({r["method"] for r in rows}, reverse=True):
+        for t in TISSUE_NAMES:
+            sel = [r for r in rows if r["method"] == method and r["tissue"] == t]
+            if not sel:
+                continue
+            trips = [r["interlock"]["time_s"] for r in sel if r["interlock"]]
+            trip = "none" if not trips else f"{len(trips)} of {len(sel)} ({_span(trips, '{:.0f}')} s)"
+            cells = [_span([r["metrics"].get(k, float("nan")) for r in sel], f) for k, f in TABLE]
+            out.append(f"| {t} | {method} | {len(sel)} | {trip} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
 
 
 def figure(folders: list[str], out: str = "docs/img/region_heating.png") -> None:
@@ -41,6 +72,7 @@ def figure(folders: list[str], out: str = "docs/img/region_heating.png") -> None
                 if row["interlock"]:
                     d["note"] = f"interlock at {row['interlock']['time_s']:.0f} s"
                 cases.setdefault(t, {})[m] = d
+    print(markdown_table(table))
     ordered = {t: cases[t] for t in TISSUE_NAMES if t in cases}
     print(write_comparison_png(ordered, out, title="10 mm disc, ramp and hold to 50 degC (first specimen of each tissue)"))
     for method in sorted({r["method"] for r in table}):

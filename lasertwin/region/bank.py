@@ -53,31 +53,38 @@ class _Spot:
 
 def scan_ripple_k_per_w(solver: BioheatSolver, region: Region, scan: Any, spot_radius_m: float, cycles: float = 2.0,
                         dt_s: float = 0.02) -> float:
-    """The moving spot's ripple on ``solver``'s model: 1 W along the scan's path (a copy of
-    ``scan``, a :class:`lasertwin.region.scan.RingScan`) for ``cycles`` cycles with the moving-beam
-    step; over the last cycle, the largest rise of a surface point within the region's largest
-    radius + w above its own cycle average [K per W].  Linear: the ripple at P W is P times it."""
+    """The moving spot's ripple on ``solver``'s model [K per W].
+
+    1 W moves along the scan's path (a copy of ``scan``, a
+    :class:`lasertwin.region.scan.RingScan`, from t = 0) with the moving-beam step, and 1 W is
+    spread as the path's time average (each ring's map times its time share) on a second copy
+    of the model.  The model is linear, so the difference of the two is the ripple alone: the
+    response to the moving spot's deviation from its average, which settles into the path's
+    period within a cycle or two.  Returned: its largest value over the last of ``cycles``
+    periods (at least two) at a surface point within the region's largest radius + w.  The
+    ripple at P W is P times it."""
     path = type(scan)(region, scan.config, scan.max_accel_m_per_s2, scan.max_speed_m_per_s)
     path.set_dwell(scan.dwell)
     solver.reset()
     g = solver.grid
+    average = BioheatSolver(solver.tissue, g, solver.boundary)
+    shares = path.time_shares()
+    mean_map = sum(float(f) * ring_irradiance(g, region, float(s), spot_radius_m) for f, s in zip(shares, path.s_rings))
     X, Y = np.meshgrid(g.x_centres_m, g.y_centres_m, indexing="ij")
     near = np.hypot(X - region.centre_m[0], Y - region.centre_m[1]) <= region.max_radius_m + spot_radius_m
-    cycle = scan.config.cycle_s
-    n = int(round(cycles * cycle / dt_s))
-    n_last = int(round(cycle / dt_s))
+    period = path.period_s
+    n_last = max(1, int(round(period / dt_s)))
+    n = int(round(path.config.spin_up_s / dt_s)) + int(round(max(cycles, 2.0) * period / dt_s))
     prev = _Spot(path.point_m(0.0), spot_radius_m, 1.0)
-    acc = np.zeros(g.shape[:2])
     top = np.full(g.shape[:2], -np.inf)
     for k in range(n):
         cur = _Spot(path.point_m((k + 1) * dt_s), spot_radius_m, 1.0)
         solver.step_moving(dt_s, prev, cur)
+        average.step(dt_s, mean_map)
         prev = cur
         if k >= n - n_last:
-            ts = solver.surface_temperature_c()
-            acc += ts
-            np.maximum(top, ts, out=top)
-    return float(np.max((top - acc / n_last)[near]))
+            np.maximum(top, solver.surface_temperature_c() - average.surface_temperature_c(), out=top)
+    return float(np.max(top[near]))
 
 
 class ResponseBank:

@@ -163,12 +163,10 @@ def run_roi_from_args(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------------- benchmark
 def run_benchmark(quick: bool = False) -> dict[str, Any]:
     """Wall time of a planned region trial on gelatin (9 s of the profile with ``quick``, else
-    90 s): the planner's build (response banks, ripple, design) and its cost per re-plan, and the
-    loop's cost per tick."""
+    90 s): the planner's build (response banks, ripple, design) and its cost per re-plan (wall
+    and CPU), and the loop's cost per tick."""
     prof = Profile(ramp_s=2.0, hold_s=7.0) if quick else Profile()
     cfg = RoiConfig(profile=prof, snapshot_period_s=0.0)
-    if quick:  # one candidate spot: one response bank instead of three
-        cfg = replace(cfg, planner=replace(cfg.planner, spot_radii_m=(5e-3,)))
     t0 = time.perf_counter()
     trial = RoiTrial(cfg)
     build = time.perf_counter() - t0
@@ -182,6 +180,8 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
         "design_s": m.get("design_wall_s", float("nan")),
         "replan_mean_ms": 1e3 * m.get("replan_wall_mean_s", float("nan")),
         "replan_max_ms": 1e3 * m.get("replan_wall_max_s", float("nan")),
+        "replan_cpu_mean_ms": 1e3 * m.get("replan_cpu_mean_s", float("nan")),
+        "replan_cpu_max_ms": 1e3 * m.get("replan_cpu_max_s", float("nan")),
         "wall_s": res.wall_time_s,
         "ms_per_tick": 1e3 * res.wall_time_s / n,
         "real_time_factor": prof.duration_s / res.wall_time_s,
@@ -190,7 +190,8 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     }
     print(f"roi: {prof.duration_s:g} s planned region trial (10 mm disc, gelatin), grid {figures['grid_shape']}")
     print(f"  build {build:.2f} s (one response bank {figures['bank_build_s']:.2f} s, design {figures['design_s']:.2f} s), "
-          f"re-plan {figures['replan_mean_ms']:.1f} ms mean, {figures['replan_max_ms']:.1f} ms max")
+          f"re-plan {figures['replan_mean_ms']:.1f} ms mean, {figures['replan_max_ms']:.1f} ms max "
+          f"(CPU {figures['replan_cpu_mean_ms']:.1f} ms mean, {figures['replan_cpu_max_ms']:.1f} ms max)")
     print(f"  run {res.wall_time_s:.2f} s = {figures['ms_per_tick']:.2f} ms per 10 ms tick "
           f"({figures['real_time_factor']:.1f}x real time), {figures['mean_substeps']:.1f} solver sub-steps per tick")
     return figures

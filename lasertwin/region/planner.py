@@ -107,6 +107,8 @@ class RegionPlanner:
         self._rise_ends = np.zeros((self.q.shape[0] + 1, nb))  # rise at end e of the committed plan
         #: wall time of each re-plan [s]
         self.replan_wall_s: list[float] = []
+        #: CPU time of each re-plan [s] (this process; the wall time grows with the machine's load)
+        self.replan_cpu_s: list[float] = []
 
     # ---------------------------------------------------------------- measurement
     def model_rise_at(self, time_s: float) -> np.ndarray:
@@ -141,6 +143,7 @@ class RegionPlanner:
     def plan(self) -> np.ndarray:
         """Solve over the horizon from interval ``k`` and commit interval k's ring powers [W]."""
         w0 = time.perf_counter()
+        c0 = time.process_time()
         cfg = self.config
         bands = self.zones
         if self._off_n:
@@ -155,6 +158,7 @@ class RegionPlanner:
             x0 = self.first_plan_w[min(k, self.first_plan_w.shape[0] - 1)]
             self._commit(x0)
             self.replan_wall_s.append(time.perf_counter() - w0)
+            self.replan_cpu_s.append(time.process_time() - c0)
             return x0
         ends = np.arange(k + 1, k + h + 1)
         full = self.bank.rise(self.q[:k], k + h)  # free response of the committed plan
@@ -184,6 +188,7 @@ class RegionPlanner:
         x0 = x[:nj].copy()
         self._commit(x0)
         self.replan_wall_s.append(time.perf_counter() - w0)
+        self.replan_cpu_s.append(time.process_time() - c0)
         return x0
 
     def applied(self, q_w: np.ndarray) -> None:

@@ -214,5 +214,8 @@ class RegionTask:
             metrics["replan_wall_mean_s"] = float(w.mean())
             metrics["replan_wall_max_s"] = float(w.max())
             metrics["replans"] = float(w.size)
+            c = np.array(self._controller.planner.replan_cpu_s)
+            metrics["replan_cpu_mean_s"] = float(c.mean())
+            metrics["replan_cpu_max_s"] = float(c.max())
         metrics.update({f"goal_{k}": float(v) for k, v in region_goal(metrics, self.profile.target_c).items()})
         return metrics
