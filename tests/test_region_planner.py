@@ -21,7 +21,7 @@ from lasertwin.region import (
     ScanConfig,
     design_plan,
 )
-from lasertwin.region.planner import planner_grid, power_cap_w, ring_irradiance
+from lasertwin.region.planner import planner_grid, power_cap_w, ring_irradiance, scan_ripple_k_per_w
 from lasertwin.tissue import get_tissue
 from lasertwin.twin import Profile
 
@@ -152,3 +152,17 @@ def test_planner_grid_covers_the_zones() -> None:
     g = planner_grid(REGION, 3e-3, 5e-4)
     assert g.x_centres_m.max() >= REGION.radius_m + 3e-3
     assert math.isclose(float(np.min(g.dx_m)), 5e-4, rel_tol=1e-9)
+
+
+def test_ripple_is_the_moving_spots_deviation_and_falls_with_the_spot() -> None:
+    # The ripple is the moving spot's response minus that of its time average (both linear in
+    # the power): positive, and a wider spot passing at the same speed heats each point for
+    # longer at a lower irradiance, so its ripple per watt is smaller (~ w^-1.5 for a surface
+    # absorber).
+    region = Region.disc((0.0, 0.0), 2.5e-3)
+    scan = RingScan(region, ScanConfig(ring_s=(1.0,), cycle_s=0.5), 2.4, 0.3)
+    grid = planner_grid(region, 3e-3, 5e-4)
+    ripple = [scan_ripple_k_per_w(BioheatSolver(get_tissue("gelatin"), grid), region, scan, w, cycles=2.0)
+              for w in (1.5e-3, 3e-3)]
+    assert ripple[0] > ripple[1] > 0.0
+    assert ripple[0] / ripple[1] > 2.0 ** 1.0  # at least w^-1 (w^-1.5 for short passes)
