@@ -27,11 +27,16 @@ KEYS = ("hold_max_abs_mean_cycle_error_k", "hold_rmse_mean_true_k", "hold_sd_cyc
         "hold_fraction_area90_within_2k", "hold_fraction_area90_within_2k_cycle", "surface_peak_c", "margin_peak_c",
         "margin_cem43_max_min", "arm_speed_max_m_per_s", "arm_accel_max_m_per_s2", "delivered_power_max_w",
         "delivered_power_slew_max_w_per_s", "replan_wall_mean_s", "replan_wall_max_s", "replan_cpu_mean_s", "replan_cpu_max_s")
-#: the README table's columns: (metric, format)
-TABLE = (("hold_max_abs_mean_cycle_error_k", "{:.2f}"), ("hold_sd_cycle_max_k", "{:.2f}"),
-         ("hold_fraction_area90_within_2k", "{:.2f}"), ("surface_peak_c", "{:.1f}"), ("margin_peak_c", "{:.1f}"),
-         ("margin_cem43_max_min", "{:.2g}"), ("arm_speed_max_m_per_s", "{:.3f}"), ("arm_accel_max_m_per_s2", "{:.2f}"),
-         ("delivered_power_max_w", "{:.1f}"))
+#: the README table's columns: (metric, header, format)
+TABLE = (("hold_max_abs_mean_cycle_error_k", "mean, largest error [K]", "{:.2f}"),
+         ("hold_sd_cycle_max_k", "SD over a cycle, largest [K]", "{:.2f}"),
+         ("hold_fraction_area90_within_2k", "share of the hold with ≥ 90 % within ±2 K", "{:.2f}"),
+         ("surface_peak_c", "hottest point [°C]", "{:.1f}"),
+         ("margin_peak_c", "> 2 mm outside, hottest [°C]", "{:.1f}"),
+         ("margin_cem43_max_min", "> 2 mm outside, CEM43 [min]", "{:.2g}"),
+         ("arm_speed_max_m_per_s", "arm speed [m/s]", "{:.3f}"),
+         ("arm_accel_max_m_per_s2", "arm accel. [m/s²]", "{:.2f}"),
+         ("delivered_power_max_w", "power [W]", "{:.1f}"))
 
 
 def _span(values: list[float], fmt: str) -> str:
@@ -45,7 +50,7 @@ def _span(values: list[float], fmt: str) -> str:
 
 def markdown_table(rows: list[dict]) -> str:
     """One line per method and tissue: n trials, interlock trips, each TABLE metric's range."""
-    out = ["| tissue | method | trials | interlock | " + " | ".join(k for k, _ in TABLE) + " |",
+    out = ["| tissue | method | trials | interlock | " + " | ".join(h for _, h, _ in TABLE) + " |",
            "| --- " * (4 + len(TABLE)) + "|"]
     for method in sorted({r["method"] for r in rows}, reverse=True):
         for t in TISSUE_NAMES:
@@ -54,7 +59,7 @@ def markdown_table(rows: list[dict]) -> str:
                 continue
             trips = [r["interlock"]["time_s"] for r in sel if r["interlock"]]
             trip = "none" if not trips else f"{len(trips)} of {len(sel)} ({_span(trips, '{:.0f}')} s)"
-            cells = [_span([r["metrics"].get(k, float("nan")) for r in sel], f) for k, f in TABLE]
+            cells = [_span([r["metrics"].get(k, float("nan")) for r in sel], f) for k, _, f in TABLE]
             out.append(f"| {t} | {method} | {len(sel)} | {trip} | " + " | ".join(cells) + " |")
     return "\n".join(out)
 

@@ -44,6 +44,9 @@ class PlannerConfig:
         mean_weight: weight of the region mean's row against the area-weighted band rows.
         turn_accel_fraction: share of the robot's acceleration limit the scan's rings turn at
             (a circle has no transfers, and the servos follow it without overshoot).
+        spin_up_s: the scan's spin-up from rest [s] (:class:`lasertwin.region.scan.ScanConfig`):
+            a 0.116 m/s circle cannot start at speed without the spot lagging > 1 mm, which trips
+            the interlock's spot-offset check.
     """
 
     ring_s: tuple[float, ...] = (1.4,)
@@ -68,6 +71,7 @@ class PlannerConfig:
     ripple_cycles: float = 1.5
     mean_weight: float = 4.0
     turn_accel_fraction: float = 0.8
+    spin_up_s: float = 0.3
 
     def __post_init__(self) -> None:
         s = check.array("ring_s", self.ring_s, (None,), min_value=0.0)
@@ -99,6 +103,7 @@ class PlannerConfig:
         check.in_range("ripple_cycles", self.ripple_cycles, 0.0, 20.0)
         check.non_negative("mean_weight", self.mean_weight)
         check.in_range("turn_accel_fraction", self.turn_accel_fraction, 0.05, 0.9)
+        check.in_range("spin_up_s", self.spin_up_s, 0.0, 5.0, "s")
 
     @property
     def horizon_intervals(self) -> int:

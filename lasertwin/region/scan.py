@@ -35,7 +35,8 @@ class ScanConfig:
         transfer_accel_fraction: share of the robot's acceleration limit that a transfer's path
             may use (the servos overshoot a path that uses all of it).
         spin_up_s: the path starts at rest on the first ring and its turning rate rises to the
-            ring's on a raised cosine over this time [s] (the spot cannot jump to speed).
+            ring's on a raised cosine over this time [s] (the spot cannot jump to speed); 0: the
+            path starts at full speed and the robot's limiter takes the start (today's ring scan).
     """
 
     n_rings: int = 0
@@ -46,7 +47,7 @@ class ScanConfig:
     max_rev_hz: float = 6.0
     ring_s: tuple[float, ...] = ()
     transfer_accel_fraction: float = 0.95
-    spin_up_s: float = 0.3
+    spin_up_s: float = 0.0
 
     def __post_init__(self) -> None:
         if self.ring_s:
@@ -62,7 +63,7 @@ class ScanConfig:
         check.in_range("transition_s", self.transition_s, 0.02, 1.0, "s")
         check.in_range("accel_fraction", self.accel_fraction, 0.05, 0.9)
         check.in_range("transfer_accel_fraction", self.transfer_accel_fraction, 0.05, 0.95)
-        check.in_range("spin_up_s", self.spin_up_s, 0.02, 5.0, "s")
+        check.in_range("spin_up_s", self.spin_up_s, 0.0, 5.0, "s")
         check.in_range("max_rev_hz", self.max_rev_hz, 0.1, 50.0, "1/s")
 
 
@@ -245,7 +246,7 @@ class RingScan:
     def plan_until(self, t_s: float) -> None:
         cfg = self.config
         dwell_time = max(cfg.cycle_s - self.cycle_transfer_s(), 0.05 * len(self.visits))
-        if not self._segments:  # spin up from rest on the first ring: the robot starts at rest there
+        if not self._segments and cfg.spin_up_s > 0.0:  # spin up from rest on the first ring: the robot starts at rest there
             j = self.visits[0]
             s = float(self.s_rings[j])
             self._append(_Segment(0.0, cfg.spin_up_s, s, s, 0.0, 0.0, self.omega_for(s), j))

@@ -199,7 +199,7 @@ class RoiTrial:
         self.design = None
         if cfg.method == "planned":
             pc = cfg.planner
-            scan_cfg = replace(cfg.scan, ring_s=pc.ring_s, accel_fraction=pc.turn_accel_fraction)
+            scan_cfg = replace(cfg.scan, ring_s=pc.ring_s, accel_fraction=pc.turn_accel_fraction, spin_up_s=pc.spin_up_s)
             self.scan = RingScan(cfg.region, scan_cfg, rc.max_accel_m_per_s2, rc.max_speed_m_per_s)
             zones = RegionZones(cfg.region, pc.n_inside_bands, pc.outside_edges_m, cfg.margin_m)
             n_int = int(math.ceil(cfg.profile.duration_s / pc.interval_s)) + pc.horizon_intervals + 1
