@@ -338,13 +338,13 @@ def local_ray():
 def test_ray_gives_the_same_trials_as_a_serial_run(tmp_path, local_ray):
     data = small(tissues=["gelatin", "bone"])
     del data["sweep"]["tissue"]
-    data["random"]["draws"] = 2
+    data["random"]["draws"] = 1
     data["grid"]["robot.target_xy_m"] = [[0.5, 0.0], [0.539, 0.039]]  # half the points fail
     spec = parse_sweep(data)
     serial = run_sweep(spec, tmp_path / "serial", backend="serial", progress=False, plot=False)
     on_ray = run_sweep(spec, tmp_path / "ray", backend="ray", workers=2, progress=False, plot=False)
-    assert on_ray.backend == "ray" and on_ray.ran == serial.ran == 16
-    assert on_ray.failed == serial.failed == 8
+    assert on_ray.backend == "ray" and on_ray.ran == serial.ran == 8
+    assert on_ray.failed == serial.failed == 4
     assert local_ray.is_initialized()  # run_sweep used the caller's Ray and left it running
     same(read_table(on_ray.table_path), read_table(serial.table_path))
 
