@@ -16,7 +16,10 @@ echo "== wheel smoke: build"
 "$python" -m pip wheel --quiet --no-deps --wheel-dir "$work/dist" "$repo"
 wheel="$(ls "$work"/dist/lasertwin-*.whl)"
 echo "built $(basename "$wheel")"
-if ! "$python" -m zipfile -l "$wheel" | grep -q 'fibre_holder.xml'; then
+# the listing is read whole before matching: `grep -q` would stop reading at the first match, and
+# under pipefail the lister's broken pipe would fail the check on a wheel that is fine
+listing="$("$python" -m zipfile -l "$wheel")"
+if ! grep -q 'lasertwin/models/panda_laser/fibre_holder.xml' <<<"$listing"; then
     echo "FAIL: the wheel does not contain models/panda_laser/fibre_holder.xml" >&2
     exit 1
 fi
