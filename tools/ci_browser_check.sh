@@ -13,7 +13,7 @@ if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/
   apt-get update -qq
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
 fi
-if ! ldconfig -p 2>/dev/null | grep -q libEGL_mesa; then
+if ! grep -q libEGL_mesa <<<"$(ldconfig -p 2>/dev/null || true)"; then  # listing read whole: no broken pipe under pipefail
   echo "== installing Mesa's EGL and software GL (apt) =="
   apt-get update -qq
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null
