@@ -26,6 +26,7 @@ operator positions the fibre before firing), so that t = 0 is the moment the shu
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -59,15 +60,11 @@ VALIDITY_LIMIT_C = 100.0
 PICTURE_SIZE_PX = 96
 
 
-_BLAS: list[ThreadpoolController] = []
-
-
+@functools.cache
 def _blas_controller() -> ThreadpoolController:
     """The process's BLAS libraries, found once (finding them costs milliseconds; a limit then
     costs microseconds)."""
-    if not _BLAS:
-        _BLAS.append(ThreadpoolController())
-    return _BLAS[0]
+    return ThreadpoolController()
 
 
 def gate_command(time_s: float, d_f_m: float, laser_on: bool, fresh: bool, t_measured_c: float | None,
@@ -282,6 +279,11 @@ class Bench:
     def _world_xy(self, xy_specimen: Any) -> np.ndarray:
         return self.plane.to_world(np.array([xy_specimen[0], xy_specimen[1], 0.0]))[:2]
 
+    def _accept_lateral(self, command: Command) -> None:
+        """The gate let a lateral command through: send it, and aim the spot check at it."""
+        self._command_lateral(command)
+        self._target_xy = command.tip_xy_m
+
     def _command_lateral(self, command: Command) -> None:
         v = command.tip_velocity_m_per_s
         v_world = self.plane.rotation @ np.array([v[0], v[1], 0.0])
@@ -351,14 +353,10 @@ class Bench:
         target = self._target_xy  # where the spot should be now: the aim, or the last lateral command
         offset = float(np.hypot(*(fp.centre_m - target)))
         d_cmd = command.d_f_m if self._laser_on else self._d_cmd
-
-        def lateral_command() -> None:
-            self._command_lateral(command)
-            self._target_xy = command.tip_xy_m
-
         t_meas = self._t_meas if self._fresh else None
+        on_accept = functools.partial(self._accept_lateral, command) if lateral else None
         self._laser_on, self._d_cmd = gate_command(t, d_cmd, self._laser_on, self._fresh, t_meas, offset, interlock,
-                                                   faults, robot, lateral_command if lateral else None)
+                                                   faults, robot, on_accept)
         d_cmd = self._d_cmd
         push = faults.push_force_n(t)
         robot.data.xfrc_applied[self._hand, :3] = 0.0 if push is None else push
