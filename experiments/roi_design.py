@@ -22,7 +22,7 @@ from lasertwin.region import Region, RoiConfig, RoiTrial, roi_grid
 from lasertwin.region.modelcheck import check_design, score
 from lasertwin.tissue import TISSUE_NAMES, get_tissue
 
-CANDIDATES = ("6:0.3,0.65,1.0", "8:0.5,1.05", "8:1.2", "9:1.3", "10:1.4", "10.5:1.45")
+CANDIDATES = ("10:1.4", "10:1.2", "9:1.3", "9:1.15", "8:1.2", "8:1.1", "7:1.1", "7:1.05", "7:1.0", "6.5:1.0", "6:1.0", "12:1.0")
 
 
 def main() -> None:
@@ -32,7 +32,9 @@ def main() -> None:
     p.add_argument("--dt", type=float, default=0.01, help="step of the model check [s]")
     p.add_argument("--out", default=None, help="write the rows as JSON here")
     p.add_argument("--accel-fraction", type=float, default=None, help="share of the arm's acceleration the rings turn at")
-    p.add_argument("--outside-limit", type=float, default=None, help="the planner's ceiling beyond the margin [degC]")
+    p.add_argument("--outside-limit", type=float, default=None, help="the planner's ceiling on the band means beyond the margin [degC]")
+    p.add_argument("--cycle", type=float, default=None, help="the scan's out-and-back cycle over several rings [s]")
+    p.add_argument("--line-limit", default=None, help="the planner's ceiling on the margin's line [degC], or 'off'")
     a = p.parse_args()
     region = Region.disc((0.0, 0.0), 5e-3)
     base = RoiConfig(specimen=get_tissue(a.tissue), grid=roi_grid(region, 2e-3, 5e-4), snapshot_period_s=0.0)
@@ -40,6 +42,10 @@ def main() -> None:
         base = replace(base, planner=replace(base.planner, turn_accel_fraction=a.accel_fraction))
     if a.outside_limit is not None:
         base = replace(base, planner=replace(base.planner, outside_limit_c=a.outside_limit))
+    if a.cycle is not None:
+        base = replace(base, scan=replace(base.scan, cycle_s=a.cycle))
+    if a.line_limit is not None:
+        base = replace(base, planner=replace(base.planner, line_limit_c=None if a.line_limit == "off" else float(a.line_limit)))
     rows = []
     for spec in a.layout or CANDIDATES:
         w_mm, rings = spec.split(":")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lasertwin.region.lsq import inside_rows, smoothing_rows, solve_bounded
+from lasertwin.region.lsq import inside_rows, line_rows, smoothing_rows, solve_bounded
 
 
 def test_inside_rows_are_the_area_weighted_error_and_the_mean_row() -> None:
@@ -43,6 +43,40 @@ def test_a_broken_ceiling_enters_the_active_set() -> None:
     x = solve_bounded(a, np.array([2.0]), np.array([[1.0]]), np.array([1.0]), 1e6, np.zeros((0, 1)), np.zeros(0),
                       np.array([10.0]))
     assert abs(float(x[0]) - 1.0) < 1e-5
+
+
+def test_the_ceiling_is_one_sided_and_never_pulls_a_row_up() -> None:
+    # two variables fitted to (2, 0.2) under the ceilings x0 <= 1 and x1 <= 1: the first binds
+    # (x0 -> 1 within the penalty's leak, 1 / (1 + w) of the excess), the second is under its
+    # limit and must stay at its least-squares value 0.2 (a two-sided row would pull it to 1).
+    w = 1e4
+    x = solve_bounded(np.eye(2), np.array([2.0, 0.2]), np.eye(2), np.array([1.0, 1.0]), w, np.zeros((0, 2)),
+                      np.zeros(0), np.array([10.0, 10.0]))
+    np.testing.assert_allclose(x, [1.0 + 1.0 / (1.0 + w), 0.2], atol=1e-9)
+    # two rows that bind together, x0 + x1 <= 1 and x0 <= 0.3, against the fit (1, 1): the
+    # answer is the feasible set's point nearest to the fit
+    a_out = np.array([[1.0, 1.0], [1.0, 0.0]])
+    x = solve_bounded(np.eye(2), np.array([1.0, 1.0]), a_out, np.array([1.0, 0.3]), 1e6, np.zeros((0, 2)), np.zeros(0),
+                      np.array([10.0, 10.0]))
+    assert np.all(a_out @ x <= np.array([1.0, 0.3]) + 1e-5)
+    np.testing.assert_allclose(x, [0.3, 0.7], atol=1e-5)  # the closest point of the feasible set to (1, 1)
+
+
+def test_line_rows_add_the_ripple_of_the_ring_that_is_lit() -> None:
+    # 2 blocks x 2 rings; the ripple term sits on the row's own block and ring, one row set per ring
+    rng = np.random.default_rng(4)
+    f = rng.uniform(size=(3, 2, 4))  # 3 times, 2 points, 4 variables
+    room = rng.uniform(size=(3, 2))
+    blocks = np.array([0, 0, 1])
+    a, y = line_rows(f, room, blocks, 2, np.array([0.5, 2.0]))
+    assert a.shape == (2 * 3 * 2, 4) and np.all(y == np.tile(room.ravel(), 2))
+    extra = a - np.tile(f.reshape(-1, 4), (2, 1))
+    cols = {(r, c) for r, c in zip(*np.nonzero(extra))}
+    expected = {(j * 6 + t * 2 + p, blocks[t] * 2 + j) for j in range(2) for t in range(3) for p in range(2)}
+    assert cols == expected
+    np.testing.assert_allclose(extra[extra != 0], np.repeat([0.5, 2.0], 6))
+    a0, y0 = line_rows(f, room, blocks, 2, None)  # no ripple: the time average's rows alone
+    np.testing.assert_array_equal(a0, f.reshape(-1, 4))
 
 
 def test_smoothing_rows_are_the_differences_of_the_plan() -> None:

@@ -5,6 +5,7 @@ that is not its model (another specimen, another camera offset)."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -83,6 +84,38 @@ def test_design_meets_its_objective_within_the_laser_bounds(bank) -> None:
     assert np.all(d.plan_w >= 0.0) and np.all(d.plan_w <= 30.0 * 0.99 * shares + 1e-12)
     out = d.predicted_c[:, ZONES.beyond_margin]
     assert out.max() <= CFG.outside_limit_c + 1e-6
+
+
+def _line_max_c(bank: ResponseBank, plan_w: np.ndarray, ring_s: tuple[float, ...], spot_m: float) -> float:
+    """The hottest point of the margin's line (all of its cells) at the interval ends, from the
+    solver itself (not the bank)."""
+    solver = BioheatSolver(get_tissue("gelatin"), bank.grid)
+    maps = [ring_irradiance(bank.grid, REGION, s, spot_m) for s in ring_s]
+    top = -np.inf
+    for k in range(plan_w.shape[0]):
+        solver.step(CFG.interval_s, sum(plan_w[k, j] * maps[j] for j in range(len(maps))))
+        top = max(top, float(solver.surface_temperature_c()[bank.line_mask].max()))
+    return top
+
+
+def test_margin_ceiling_binds_on_the_line_not_on_the_band_mean() -> None:
+    # A ring 1 mm outside a 5 mm disc heats the surface beyond the 2 mm margin.  The surface
+    # there falls with the distance from the ring, so the line just beyond the margin is hotter
+    # than the mean of the 2-3 mm band: a plan whose band mean the old ceiling holds at L still
+    # puts the line above L.  The ceiling on the line refuses that plan; its own plan, run on the
+    # solver, keeps every cell of the line within the hinge's leak of L (working-set tolerance
+    # 1e-3 K plus (inside residual, < 9 K) / outside_weight 1e4, so < 0.01 K).
+    ring, spot = (1.4,), 2.5e-3
+    cfg = replace(CFG, ring_s=ring, spot_radii_m=(spot,), outside_limit_c=27.0)
+    bank = ResponseBank(get_tissue("gelatin"), REGION, ZONES, ring, spot, CFG.interval_s, N, CFG.cell_m)
+    one = lambda s: np.ones(1)  # noqa: E731
+    old = design_plan([bank], PROFILE, 21.0, replace(cfg, line_limit_c=None), 30.0, 0.99, one)
+    assert old.predicted_c[:, ZONES.beyond_margin].max() <= 27.0 + 0.01  # the band-mean ceiling holds ...
+    assert _line_max_c(bank, old.plan_w, ring, spot) > 27.0 + 0.01  # ... and lets the line through
+    new = design_plan([bank], PROFILE, 21.0, replace(cfg, line_limit_c=27.0), 30.0, 0.99, one)
+    assert _line_max_c(bank, new.plan_w, ring, spot) <= 27.0 + 0.01
+    # the price is the disc: less power, so the hold's inside bands fall short of r
+    assert new.predicted_c[-1, ZONES.inside].mean() < old.predicted_c[-1, ZONES.inside].mean()
 
 
 def test_power_cap_leaves_the_ripple_its_room() -> None:

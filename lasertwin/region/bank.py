@@ -17,7 +17,8 @@ from ..tissue import Tissue
 from .geometry import Region
 from .measurement import RegionZones
 
-__all__ = ["planner_grid", "ring_irradiance", "scan_ripple_k_per_w", "ResponseBank"]
+__all__ = ["planner_grid", "ring_irradiance", "scan_ripple_map_k_per_w", "scan_ripple_k_per_w", "margin_line_mask",
+           "ResponseBank"]
 
 
 def planner_grid(region: Region, reach_beyond_m: float, cell_m: float) -> Grid:
@@ -51,18 +52,17 @@ class _Spot:
         self.transmitted_power_w = power_w
 
 
-def scan_ripple_k_per_w(solver: BioheatSolver, region: Region, scan: Any, spot_radius_m: float, cycles: float = 2.0,
-                        dt_s: float = 0.02) -> float:
-    """The moving spot's ripple on ``solver``'s model [K per W].
+def scan_ripple_map_k_per_w(solver: BioheatSolver, region: Region, scan: Any, spot_radius_m: float, cycles: float = 2.0,
+                            dt_s: float = 0.02) -> np.ndarray:
+    """The moving spot's ripple on ``solver``'s model, point by point [K per W] (nx, ny).
 
     1 W moves along the scan's path (a copy of ``scan``, a
     :class:`lasertwin.region.scan.RingScan`, from t = 0) with the moving-beam step, and 1 W is
     spread as the path's time average (each ring's map times its time share) on a second copy
     of the model.  The model is linear, so the difference of the two is the ripple alone: the
     response to the moving spot's deviation from its average, which settles into the path's
-    period within a cycle or two.  Returned: its largest value over the last of ``cycles``
-    periods (at least two) at a surface point within the region's largest radius + w.  The
-    ripple at P W is P times it."""
+    period within a cycle or two.  Returned: each surface point's largest value over the last of
+    ``cycles`` periods (at least two).  The ripple at P W is P times it."""
     path = type(scan)(region, scan.config, scan.max_accel_m_per_s2, scan.max_speed_m_per_s)
     path.set_dwell(scan.dwell)
     solver.reset()
@@ -70,8 +70,6 @@ def scan_ripple_k_per_w(solver: BioheatSolver, region: Region, scan: Any, spot_r
     average = BioheatSolver(solver.tissue, g, solver.boundary)
     shares = path.time_shares()
     mean_map = sum(float(f) * ring_irradiance(g, region, float(s), spot_radius_m) for f, s in zip(shares, path.s_rings))
-    X, Y = np.meshgrid(g.x_centres_m, g.y_centres_m, indexing="ij")
-    near = np.hypot(X - region.centre_m[0], Y - region.centre_m[1]) <= region.max_radius_m + spot_radius_m
     period = path.period_s
     n_last = max(1, int(round(period / dt_s)))
     n = int(round(path.config.spin_up_s / dt_s)) + int(round(max(cycles, 2.0) * period / dt_s))
@@ -84,7 +82,42 @@ def scan_ripple_k_per_w(solver: BioheatSolver, region: Region, scan: Any, spot_r
         prev = cur
         if k >= n - n_last:
             np.maximum(top, solver.surface_temperature_c() - average.surface_temperature_c(), out=top)
+    return top
+
+
+def scan_ripple_k_per_w(solver: BioheatSolver, region: Region, scan: Any, spot_radius_m: float, cycles: float = 2.0,
+                        dt_s: float = 0.02) -> float:
+    """The largest value of :func:`scan_ripple_map_k_per_w` at a surface point within the
+    region's largest radius + w [K per W]."""
+    top = scan_ripple_map_k_per_w(solver, region, scan, spot_radius_m, cycles, dt_s)
+    g = solver.grid
+    X, Y = np.meshgrid(g.x_centres_m, g.y_centres_m, indexing="ij")
+    near = np.hypot(X - region.centre_m[0], Y - region.centre_m[1]) <= region.max_radius_m + spot_radius_m
     return float(np.max(top[near]))
+
+
+def margin_line_mask(region: Region, x_m: np.ndarray, y_m: np.ndarray, margin_m: float, width_m: float) -> np.ndarray:
+    """The points (x, y) [m] on the line just beyond the margin: distance to the region in
+    (margin, margin + width] [m].  Outside a region that the scan heats from within, the surface
+    falls with the distance, so the hottest point that the margin's goal reads (distance >
+    margin) lies on this line."""
+    d = region.distance_outside_m(x_m, y_m)
+    return (d > margin_m) & (d <= margin_m + width_m)
+
+
+def _undominated(g: np.ndarray) -> np.ndarray:
+    """Indices of the columns of ``g`` (responses x points) that no other column bounds from
+    above everywhere (of equal columns, the first): under any non-negative plan, the hottest
+    point of the set is one of them."""
+    n = g.shape[1]
+    keep = []
+    for p in range(n):
+        ge = np.all(g >= g[:, [p]], axis=0)
+        gt = np.any(g > g[:, [p]], axis=0)
+        ge[p] = False
+        if not np.any(ge & (gt | (np.arange(n) < p))):
+            keep.append(p)
+    return np.array(keep, dtype=int)
 
 
 class ResponseBank:
@@ -105,6 +138,13 @@ class ResponseBank:
 
     Attributes:
         g: (n_rings, n_intervals, n_zones) band-mean rise [K per W transmitted].
+        g_line: (n_rings, n_intervals, n_line) the rise of the points of the margin's line
+            (:func:`margin_line_mask`, one cell wide) that no other point of it bounds from above
+            [K per W transmitted].
+        line_zone: the zone whose camera mean corrects the line (the first band beyond the margin).
+        ripple_k_per_w, line_ripple_k_per_w: the moving spot's largest rise above its time
+            average per W on the path, in the region (and a spot radius around it) and on the
+            margin's line [K/W] (nan without ``scan``).
         build_s: wall time of the build [s].
     """
 
@@ -129,6 +169,14 @@ class ResponseBank:
         t_ref = solver.reference_temperature_c
         zero = np.zeros(grid.shape[:2])
         g = np.zeros((self.ring_s.size, self.n_intervals, bands.n_zones))
+        line = margin_line_mask(region, X, Y, bands.margin_m, cell_m).ravel()
+        if not line.any() or not bands.beyond_margin.any():
+            raise ParameterError("outside_edges_m", list(bands.outside_edges_m),
+                                 "bands beyond the margin, within the planner's grid")
+        self.line_zone = int(np.flatnonzero(bands.beyond_margin)[0])
+        #: (nx, ny) the margin line's points on the model's grid
+        self.line_mask = line.reshape(grid.shape[:2])
+        g_line = np.zeros((self.ring_s.size, self.n_intervals, int(line.sum())))
         inside = region.contains(X, Y) * np.outer(grid.dx_m, grid.dy_m)
         #: each ring's share of its power that lands inside the region
         self.inside_fraction = np.zeros(self.ring_s.size)
@@ -136,48 +184,68 @@ class ResponseBank:
             solver.reset()
             ring_map = ring_irradiance(grid, region, float(s), self.spot_radius_m)
             self.inside_fraction[j] = float((ring_map * inside).sum())
-            solver.step(dt, ring_map)
-            g[j, 0] = self.weights @ (solver.surface_temperature_c() - t_ref).ravel()
-            for i in range(1, self.n_intervals):
-                solver.step(dt, zero)
-                g[j, i] = self.weights @ (solver.surface_temperature_c() - t_ref).ravel()
+            for i in range(self.n_intervals):
+                solver.step(dt, ring_map if i == 0 else zero)
+                rise = (solver.surface_temperature_c() - t_ref).ravel()
+                g[j, i] = self.weights @ rise
+                g_line[j, i] = rise[line]
         self.g = g
-        #: the moving spot's ripple: hottest rise above the cycle average per W on the path [K/W]
-        self.ripple_k_per_w = float("nan") if scan is None or ripple_cycles <= 0 else scan_ripple_k_per_w(
-            solver, region, scan, self.spot_radius_m, cycles=max(ripple_cycles, 1.0))
+        keep = _undominated(g_line.reshape(-1, g_line.shape[2]))
+        self.g_line = g_line[:, :, keep]
+        #: (nx, ny) the margin line's points whose rise no other point's bounds (the ceiling's rows)
+        self.line_kept_mask = np.zeros(line.size, bool)
+        self.line_kept_mask[np.flatnonzero(line)[keep]] = True
+        self.line_kept_mask = self.line_kept_mask.reshape(grid.shape[:2])
+        #: the moving spot's ripple: hottest rise above the cycle average per W on the path
+        #: [K/W], in the region (and the spot around it) and on the margin's line
+        self.ripple_k_per_w = self.line_ripple_k_per_w = float("nan")
+        if scan is not None and ripple_cycles > 0:
+            top = scan_ripple_map_k_per_w(solver, region, scan, self.spot_radius_m, cycles=max(ripple_cycles, 1.0))
+            c = region.centre_m
+            near = np.hypot(X - c[0], Y - c[1]) <= region.max_radius_m + self.spot_radius_m
+            self.ripple_k_per_w = float(np.max(top[near]))
+            self.line_ripple_k_per_w = float(np.max(top.ravel()[line]))
         self.build_s = time.perf_counter() - t0
 
     @property
     def n_rings(self) -> int:
         return int(self.ring_s.size)
 
-    def _lagged(self, ends: np.ndarray, n_q: int) -> np.ndarray:
+    @property
+    def n_line(self) -> int:
+        """Points of the margin's line on the model's grid."""
+        return int(self.g_line.shape[2])
+
+    def _lagged(self, ends: np.ndarray, n_q: int, line: bool = False) -> np.ndarray:
         """(len(ends), n_q, n_zones, n_rings): the response at interval end e to a unit pulse in
-        interval i (zero where i >= e or the lag is beyond the bank)."""
+        interval i (zero where i >= e or the lag is beyond the bank); ``line``: of the margin's
+        line's points instead of the zones."""
+        g = self.g_line if line else self.g
         lag = ends[:, None] - np.arange(n_q)[None, :] - 1
         bad = (lag < 0) | (lag >= self.n_intervals)
-        padded = np.concatenate([self.g.transpose(1, 2, 0), np.zeros((1, self.zones.n_zones, self.n_rings))])
+        padded = np.concatenate([g.transpose(1, 2, 0), np.zeros((1, g.shape[2], self.n_rings))])
         return padded[np.where(bad, self.n_intervals, lag)]
 
-    def rise_at(self, q_w: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    def rise_at(self, q_w: np.ndarray, ends: np.ndarray, line: bool = False) -> np.ndarray:
         """Band-mean rise [K] (len(ends), n_zones) at the ends of the intervals ``ends`` (1 = the
-        end of the first interval) under the plan ``q_w`` (n, n_rings) [W]."""
+        end of the first interval) under the plan ``q_w`` (n, n_rings) [W]; ``line``: the rise of
+        the margin line's points (len(ends), n_line)."""
         q = np.asarray(q_w, dtype=float)
         e = np.asarray(ends, dtype=int)
         if q.shape[0] == 0:
-            return np.zeros((e.size, self.zones.n_zones))
-        return np.einsum("eibj,ij->eb", self._lagged(e, q.shape[0]), q, optimize=True)
+            return np.zeros((e.size, self.n_line if line else self.zones.n_zones))
+        return np.einsum("eibj,ij->eb", self._lagged(e, q.shape[0], line), q, optimize=True)
 
     def rise(self, q_w: np.ndarray, n_ends: int) -> np.ndarray:
         """Band-mean rise [K] (n_ends, n_zones) at the ends of intervals 1..n_ends under the plan
         ``q_w`` (n, n_rings) [W] (intervals beyond its length carry no power)."""
         return self.rise_at(q_w, np.arange(1, n_ends + 1))
 
-    def forced_matrix(self, n_ends: int, blocks: np.ndarray) -> np.ndarray:
+    def forced_matrix(self, n_ends: int, blocks: np.ndarray, line: bool = False) -> np.ndarray:
         """(n_ends, n_zones, n_blocks, n_rings): the rise at the ends of intervals 1..n_ends per
         unit power on each ring over each block; ``blocks`` (non-decreasing, from 0) gives the
-        block of each interval."""
+        block of each interval; ``line``: of the margin line's points instead of the zones."""
         b = np.asarray(blocks, dtype=int)
-        lagged = self._lagged(np.arange(1, n_ends + 1), b.size)  # (n_ends, n_int, nb, J)
+        lagged = self._lagged(np.arange(1, n_ends + 1), b.size, line)  # (n_ends, n_int, nb, J)
         starts = np.flatnonzero(np.r_[True, np.diff(b) != 0])
         return np.add.reduceat(lagged, starts, axis=1).transpose(0, 2, 1, 3)

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..twin import Profile
 from .bank import ResponseBank
-from .lsq import inside_rows, power_cap_w, smoothing_rows, solve_bounded
+from .lsq import inside_rows, line_rows, power_cap_w, smoothing_rows, solve_bounded
 from .planconfig import PlannerConfig
 
 __all__ = ["Design", "design_plan"]
@@ -47,6 +47,11 @@ def _design_one(bank: ResponseBank, profile: Profile, initial_c: float, config: 
                              bands.inside_area_fraction, config.mean_weight)
     a_out = f[:, bands.beyond_margin, :, :].reshape(-1, nv)
     y_out = np.full(a_out.shape[0], config.outside_limit_c - initial_c)
+    if config.line_limit_c is not None:
+        f_line = bank.forced_matrix(n, blocks, line=True).reshape(n, bank.n_line, nv)
+        a_l, y_l = line_rows(f_line, np.full((n, bank.n_line), config.line_limit_c - initial_c), blocks, f.shape[3],
+                             bank.line_ripple_k_per_w / (np.asarray(time_shares, dtype=float) * transmission))
+        a_out, y_out = np.vstack([a_out, a_l]), np.concatenate([y_out, y_l])
     sm, ysm = smoothing_rows(f.shape[2], f.shape[3], config.smooth_weight_k2_per_w2 / per_block, None)
     n_blk = f.shape[2]
     t_blk_end = bank.interval_s * np.minimum((np.arange(n_blk) + 1) * per_block, n)

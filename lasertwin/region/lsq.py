@@ -10,7 +10,7 @@ from scipy.optimize import lsq_linear
 
 from .planconfig import PlannerConfig
 
-__all__ = ["power_cap_w", "inside_rows", "solve_bounded", "smoothing_rows"]
+__all__ = ["power_cap_w", "inside_rows", "line_rows", "solve_bounded", "smoothing_rows"]
 
 
 def power_cap_w(config: PlannerConfig, target_c: float, reference_c: np.ndarray, ripple_k_per_w: float,
@@ -54,23 +54,72 @@ def inside_rows(f_in: np.ndarray, target_k: np.ndarray, area_fraction: np.ndarra
     return rows.reshape(-1, n_v), rhs.ravel()
 
 
+def line_rows(f_line: np.ndarray, room_k: np.ndarray, row_block: np.ndarray, n_rings: int,
+              ripple_k_per_q: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Ceiling rows ``A x <= y`` of the margin's line: at each time and point of the line, the
+    model's rise plus the moving spot's ripple stays within ``room_k``.
+
+    The ripple rides on the time average while ring j is lit at P_j = q_j / (f_j (1 - R)), so
+    its term is ``ripple_k_per_q[j] q_j`` of the row's block, one set of rows per ring (the
+    rings are lit one at a time).
+
+    Args:
+        f_line: (n_t, n_line, n_blocks n_rings) rise per unit of each variable [K per W].
+        room_k: (n_t, n_line) the rise each point may still take [K].
+        row_block: (n_t,) the decision block in force at each row's time.
+        n_rings: rings per block.
+        ripple_k_per_q: (n_rings,) the line's ripple per W of q_j [K/W], or None (no ripple).
+
+    Returns:
+        (A, y): (n_t n_line n_r, n_v) and (n_t n_line n_r,), n_r = n_rings with the ripple, else 1.
+    """
+    n_t, n_line, n_v = f_line.shape
+    rip = None if ripple_k_per_q is None else np.nan_to_num(np.asarray(ripple_k_per_q, dtype=float), nan=0.0)
+    if rip is None or not np.any(rip > 0.0):
+        return f_line.reshape(-1, n_v), np.asarray(room_k, dtype=float).ravel()
+    rows, rhs = [], []
+    col = np.asarray(row_block, dtype=int) * n_rings
+    for j in range(n_rings):
+        a = f_line.copy()
+        a[np.arange(n_t), :, col + j] += max(float(rip[j]), 0.0)
+        rows.append(a.reshape(-1, n_v))
+        rhs.append(np.asarray(room_k, dtype=float).ravel())
+    return np.vstack(rows), np.concatenate(rhs)
+
+
 def solve_bounded(a_in: np.ndarray, y_in: np.ndarray, a_out: np.ndarray, y_out: np.ndarray, w_out: float,
-           smooth: np.ndarray, y_smooth: np.ndarray, ub: np.ndarray, n_passes: int = 3) -> np.ndarray:
-    """Bounded least squares (scipy's BVLS, 0 <= x <= ``ub``) on the inside rows, the ceiling rows
-    ``a_out x <= y_out`` that the last pass broke (their active set, weighted by ``w_out``; at
-    most ``n_passes`` passes) and the smoothing rows."""
-    active = np.zeros(a_out.shape[0], bool)
-    x = np.zeros(ub.size)
-    for _ in range(n_passes):
-        a = np.vstack([a_in, math.sqrt(w_out) * a_out[active], smooth])
-        y = np.concatenate([y_in, math.sqrt(w_out) * y_out[active], y_smooth])
-        x = lsq_linear(a, y, bounds=(np.zeros(ub.size), ub), method="bvls").x
-        if a_out.shape[0] == 0:
+                  smooth: np.ndarray, y_smooth: np.ndarray, ub: np.ndarray, n_passes: int = 8,
+                  tol_k: float = 1e-3) -> np.ndarray:
+    """Bounded least squares (scipy's BVLS, 0 <= x <= ``ub``) on the inside rows, the smoothing
+    rows and the ceiling ``a_out x <= y_out`` as the one-sided penalty
+    ``w_out * sum(max(a_out x - y_out, 0)^2)``.
+
+    The hinge is exact: each ceiling row in the working set gets a slack s >= 0 and the row
+    a x + s = y (so a row under its limit costs nothing and is never pulled up to it), and the
+    working set is the rows that any pass broke by more than ``tol_k`` (constraint generation: it
+    only grows, at most ``n_passes`` passes).  With ``w_out`` large against the inside rows'
+    weights, the ceiling is broken by about (inside residual) / w_out at most: it acts as a
+    constraint, not as a trade against the inside rows."""
+    nv = ub.size
+    on = np.zeros(a_out.shape[0], bool)
+    sw = math.sqrt(w_out)
+
+    def solve() -> np.ndarray:
+        n_s = int(on.sum())
+        a = np.block([[a_in, np.zeros((a_in.shape[0], n_s))], [sw * a_out[on], sw * np.eye(n_s)],
+                      [smooth, np.zeros((smooth.shape[0], n_s))]])
+        y = np.concatenate([y_in, sw * y_out[on], y_smooth])
+        lb = np.zeros(nv + n_s)
+        hi = np.concatenate([ub, np.full(n_s, np.inf)])
+        return lsq_linear(a, y, bounds=(lb, hi), method="bvls").x[:nv]
+
+    x = solve()
+    for _ in range(n_passes if a_out.shape[0] else 0):
+        new = (a_out @ x > y_out + tol_k) & ~on
+        if not new.any():
             break
-        over = a_out @ x > y_out + 1e-9
-        if not np.any(over & ~active):
-            break
-        active |= over
+        on |= new
+        x = solve()
     return x
 
 

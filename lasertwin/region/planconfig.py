@@ -18,8 +18,9 @@ class PlannerConfig:
 
     Attributes:
         ring_s: the scan's ring radii as fractions of R(theta) (increasing, in (0, 1.5]).  The
-            default, one circle at 1.4 R under a 10 mm spot, is the layout that missed the goal
-            least on the model (``experiments/roi_design.py``; README, "Region heating").
+            default, one circle at 1.05 R under a 7 mm spot, is the layout that missed the goal
+            least on the model with the margin's line held at 45 degC
+            (``experiments/roi_design.py``; README, "Region heating").
         spot_radii_m: candidate 1/e^2 spot radii on the tissue [m]; the design picks one.
         interval_s: plan interval and re-plan period [s].
         horizon_s: receding horizon [s].
@@ -27,8 +28,13 @@ class PlannerConfig:
         design_block_s: decision block of the open-loop design [s].
         n_inside_bands: annuli of the region (equal in s).
         outside_edges_m: bands of the distance outside the region [m].
-        outside_limit_c: ceiling of the bands beyond the margin [degC].
-        outside_weight: weight of the ceiling's hinge rows against the inside rows.
+        outside_limit_c: ceiling of the band means beyond the margin [degC].
+        line_limit_c: ceiling of each point of the margin's line (the cells just beyond the
+            margin, where the goal's "hottest point beyond the margin" lies), the moving spot's
+            ripple there included [degC]; None: no ceiling on the line (the band means only).
+        outside_weight: weight of the ceilings' hinge rows against the inside rows (whose
+            weights are 1 to ``mean_weight``): large, so that a ceiling is broken by at most
+            about 1e-4 of the inside rows' residual, i.e. it acts as a constraint.
         smooth_weight_k2_per_w2: penalty on a change of q between blocks [K^2/W^2].
         gain_time_s: time constant of the per-band gain estimate [s].
         gain_bounds: bounds of the per-band gain.
@@ -49,16 +55,17 @@ class PlannerConfig:
             the interlock's spot-offset check.
     """
 
-    ring_s: tuple[float, ...] = (1.4,)
-    spot_radii_m: tuple[float, ...] = (10.0e-3,)
+    ring_s: tuple[float, ...] = (1.05,)
+    spot_radii_m: tuple[float, ...] = (7.0e-3,)
     interval_s: float = 0.5
     horizon_s: float = 6.0
     block_intervals: int = 2
     design_block_s: float = 2.0
     n_inside_bands: int = 5
     outside_edges_m: tuple[float, ...] = (0.0, 1e-3, 2e-3, 3e-3, 4.5e-3)
-    outside_limit_c: float = 50.0
-    outside_weight: float = 4.0
+    outside_limit_c: float = 45.0
+    line_limit_c: float | None = 45.0
+    outside_weight: float = 1e4
     smooth_weight_k2_per_w2: float = 2.0
     gain_time_s: float = 4.0
     gain_bounds: tuple[float, float] = (0.5, 2.0)
@@ -87,6 +94,8 @@ class PlannerConfig:
             raise ParameterError("block_intervals", self.block_intervals, "an integer in [1, 20]")
         check.in_range("design_block_s", self.design_block_s, dt, 30.0, "s")
         check.in_range("outside_limit_c", self.outside_limit_c, 0.0, 100.0, "degC")
+        if self.line_limit_c is not None:
+            check.in_range("line_limit_c", self.line_limit_c, 0.0, 100.0, "degC")
         check.non_negative("outside_weight", self.outside_weight)
         check.non_negative("smooth_weight_k2_per_w2", self.smooth_weight_k2_per_w2, "K^2/W^2")
         check.positive("gain_time_s", self.gain_time_s, "s")

@@ -16,9 +16,11 @@ q[k, j] (the time-averaged transmitted power on ring j in interval k, [W]) then 
     T_b(e dt) = T0_b + sum_{k < e} sum_j q[k, j] G[j, e - k - 1, b].
 
 Choosing q is then a linear least-squares problem with bounds: the inside bands' means on r(t)
-(weighted by their areas), the bands beyond the margin held under ``outside_limit_c`` (a hinge,
-added for the (band, time) pairs that the last solve put above it, the active set of the
-constraint), and a small penalty on changes of q.  The bounds 0 <= q_j <= f_j (1 - R) P_max are
+(weighted by their areas), the bands beyond the margin held under ``outside_limit_c`` and each
+point of the margin's line (the cells just beyond it, where the goal reads the hottest point
+outside) under ``line_limit_c``, the moving spot's ripple there included (hinges, added for the
+rows that the last solve put above them, the active set of the constraint), and a small penalty
+on changes of q.  The bounds 0 <= q_j <= f_j (1 - R) P_max are
 the laser's limits exactly: ring j gets the share f_j of the scan's time (its dwell), during which
 the laser runs at P_j = q_j / (f_j (1 - R)).
 
@@ -56,7 +58,7 @@ import numpy as np
 from ..twin import Profile
 from .bank import ResponseBank, planner_grid, ring_irradiance, scan_ripple_k_per_w
 from .design import Design, design_plan
-from .lsq import inside_rows, power_cap_w, smoothing_rows, solve_bounded
+from .lsq import inside_rows, line_rows, power_cap_w, smoothing_rows, solve_bounded
 from .planconfig import PlannerConfig
 
 __all__ = ["PlannerConfig", "ResponseBank", "Design", "design_plan", "RegionPlanner", "ring_irradiance",
@@ -177,6 +179,15 @@ class RegionPlanner:
         a_out = (fm[:, out] * g[out][None, :, None, None]).reshape(-1, nv)
         y_out = (cfg.outside_limit_c - t0b[out][None, :] - g[out][None, :] * free[:, out]
                  - self.offset_k[out][None, :]).ravel()
+        if cfg.line_limit_c is not None:
+            lz = self.bank.line_zone
+            nl = self.bank.n_line
+            f_line = self.bank.forced_matrix(h, blocks, line=True).reshape(h, nl, nv) * g[lz]
+            free_line = self.bank.rise_at(self.q[:k], ends, line=True)
+            room = cfg.line_limit_c - t0b[lz] - g[lz] * free_line - self.offset_k[lz]
+            per = self.time_shares if self.time_shares is not None else np.ones(nj)
+            a_l, y_l = line_rows(f_line, room, blocks, nj, g[lz] * self.bank.line_ripple_k_per_w / (per * self.transmission))
+            a_out, y_out = np.vstack([a_out, a_l]), np.concatenate([y_out, y_l])
         prev = self.q[k - 1] if k > 0 else (self.first_plan_w[0] if self.first_plan_w is not None else None)
         sm, ysm = smoothing_rows(nblk, nj, cfg.smooth_weight_k2_per_w2, prev)
         blk_end = np.array([ends[np.flatnonzero(blocks == m)[-1]] for m in range(nblk)]) * dt
