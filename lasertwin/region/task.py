@@ -33,7 +33,8 @@ REGION_COLUMNS = tuple(
     "time_s reference_c mean_true_c sd_true_c min_true_c max_true_c mean_measured_c sd_measured_c outside_peak_c "
     "margin_peak_c surface_max_c area_above_43_outside_m2 within_2k_area_fraction spot_radius_m d_f_command_m "
     "d_f_actual_m spot_offset_m spot_x_m spot_y_m path_x_m path_y_m power_command_w delivered_power_w laser_on "
-    "tip_x_m tip_y_m tip_z_m sd_cycle_true_c mean_cycle_true_c within_2k_cycle_area_fraction substeps".split()
+    "tip_x_m tip_y_m tip_z_m sd_cycle_true_c mean_cycle_true_c within_2k_cycle_area_fraction substeps "
+    "within_2k_measured_fraction".split()
 )
 #: Bins of the disc's temperature histogram, offsets from the target [K].
 HISTOGRAM_EDGES_C = np.arange(-10.0, 10.001, 0.25)
@@ -128,6 +129,10 @@ class RegionTask:
                 controller.observe(m)
             series["mean_measured_c"][k] = m.mean_c
             series["sd_measured_c"][k] = m.sd_c
+            # what the camera says of the +-2 K share: its disc pixels within 2 K of r
+            r = self.profile.reference_c(m.time_s, self.initial_c)
+            v = obs.frame.image_c[self.camera.inside]
+            series["within_2k_measured_fraction"][k] = float(np.mean(np.abs(v - r) <= 2.0))
         cmd = controller.command(obs.time_s)
         series["power_command_w"][k] = np.nan if cmd.power_w is None else cmd.power_w
         if cmd.tip_xy_m is not None:
@@ -181,9 +186,26 @@ class RegionTask:
             self.snapshots.append((t_end, ts.astype(np.float32)))
         self.final_surface_c = ts
 
+    def _camera_figures(self, s: dict[str, np.ndarray]) -> dict[str, float]:
+        """The hold's mean and +-2 K share as the camera reads them (its emissivity setting, its
+        noise): the cycle-averaged measured mean's largest error, over the same cycles as the
+        true one's, and the share of the hold's frames with >= 90 % of the disc's pixels within
+        2 K of r."""
+        hold = s["time_s"] >= self.profile.ramp_s
+        n = self._cycle_ticks
+        ends = np.flatnonzero(np.isfinite(s["mean_cycle_true_c"]) & hold)
+        m = s["mean_measured_c"]
+        errs = [abs(float(np.nanmean(m[max(k - n + 1, 0): k + 1])) - float(s["reference_c"][k])) for k in ends
+                if np.isfinite(m[max(k - n + 1, 0): k + 1]).any()]
+        w = s["within_2k_measured_fraction"][hold]
+        w = w[np.isfinite(w)]
+        return {"hold_max_abs_mean_cycle_error_measured_k": max(errs) if errs else float("nan"),
+                "hold_fraction_area90_within_2k_measured": float(np.mean(w >= 0.9)) if w.size else float("nan")}
+
     def finish(self, series: dict[str, np.ndarray], dt: float) -> dict[str, float]:
         s = series
         metrics = roi_metrics(s, self.profile)
+        metrics.update(self._camera_figures(s))
         sd = self.surface_dose
         metrics["region_cem43_min_min"] = float(sd.cem43_min[self.inside].min())
         metrics["region_cem43_median_min"] = float(np.median(sd.cem43_min[self.inside]))
