@@ -55,7 +55,7 @@ try:  # numba fuses the per-step passes; numpy gives the same numbers up to summ
 except ImportError:  # pragma: no cover - numba is a declared dependency
     _njit = None
 
-__all__ = ["AXISYM_FACES", "AxisymGrid", "AxisymSolver", "gaussian_ring_average", "RadialSampler"]
+__all__ = ["AXISYM_FACES", "AxisymGrid", "AxisymSolver", "gaussian_ring_average", "RadialSampler", "step_top_kernel"]
 
 #: The faces of the cylinder: the irradiated top, the bottom on the table, the curved side.
 AXISYM_FACES = ("top", "bottom", "side")
@@ -81,28 +81,16 @@ if _njit is not None:
 
     @_njit(cache=True, nogil=True)
     def _step_top_fused(c, decay, gain_gz, gain_b, prT, pr, pz_top, q, qint, dt, top):  # pragma: no cover
+        # the numpy version's operations, its three products through the same BLAS dgemv calls
+        # and the modes' update in one vectorised pass
         nr, nz = c.shape
-        qm = np.zeros(nr)
-        for i in range(nr):  # qm = pr^T q, column by column (independent lanes)
-            qi = q[i]
-            if qi != 0.0:
-                for a in range(nr):
-                    qm[a] += pr[i, a] * qi
-        tm = np.zeros(nr)
+        qm = np.dot(prT, q)
         for a in range(nr):
-            qint[a] += dt * qm[a]
-            acc = 0.0
             qa = qm[a]
+            qint[a] += dt * qa
             for b in range(nz):
-                v = c[a, b] * decay[a, b] + gain_gz[a, b] * qa + gain_b[a, b]
-                c[a, b] = v
-                acc += v * pz_top[b]
-            tm[a] = acc
-        for i in range(top.size):
-            acc = 0.0
-            for a in range(nr):
-                acc += pr[i, a] * tm[a]
-            top[i] = acc
+                c[a, b] = c[a, b] * decay[a, b] + gain_gz[a, b] * qa + gain_b[a, b]
+        top[:] = np.dot(pr[:top.size], np.dot(c, pz_top))
         total = 0.0
         for i in range(nr):
             total += q[i]
@@ -111,6 +99,10 @@ if _njit is not None:
     _step_top = _step_top_fused
 else:  # pragma: no cover
     _step_top = _step_top_numpy
+
+#: The solver's step (numba when present): step_top_kernel(c, decay, gain_gz, gain_b, prT, pr,
+#: pz_top, q, qint, dt, top) -> sum(q), for loops compiled around it (lasertwin.fast_loop).
+step_top_kernel = _step_top
 
 
 def _edges(name: str, value: Any) -> np.ndarray:
@@ -427,6 +419,24 @@ class AxisymSolver:
                           self._top)
         self._absorbed_j += dt_s * total * self.absorbed_fraction
         self.time_s += dt_s
+
+    def kernel_arrays(self, dt_s: float) -> tuple[np.ndarray, ...]:
+        """What :meth:`step_power` hands :data:`step_top_kernel` for a step of ``dt_s`` [s]:
+        (c, decay, gain_gz, gain_b, prT, pr, pz_top, qint, top), the state arrays themselves (a
+        compiled loop steps them in place, then reports its clock with :meth:`record_steps`)."""
+        decay, gain_gz, gain_b = self._coeffs(check.positive("dt_s", dt_s, "s"))
+        return (self._c, decay, gain_gz, gain_b, self._prT, self._pr, self._pz_top, self._qint, self._top)
+
+    @property
+    def absorbed_j(self) -> float:
+        """Energy absorbed since the reset [J] (the ledger's ``absorbed_j``)."""
+        return self._absorbed_j
+
+    def record_steps(self, time_s: float, absorbed_j: float) -> None:
+        """Set the clock [s] and the absorbed energy [J] after a compiled loop stepped
+        :meth:`kernel_arrays` in place, as :meth:`step_power` would have accumulated them."""
+        self.time_s = check.non_negative("time_s", time_s, "s")
+        self._absorbed_j = check.finite("absorbed_j", absorbed_j, "J")
 
     # ---------------------------------------------------------------- read-out
     def temperature_c(self) -> np.ndarray:

@@ -125,6 +125,14 @@ class Controller(Protocol):
     def state(self) -> dict[str, float]: ...
 
 
+def _nan_if_none(value: float | None) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _none_if_nan(value: float) -> float | None:
+    return None if math.isnan(value) else float(value)
+
+
 def _check_measurement(m: ControllerInput) -> None:
     check.finite("time_s", m.time_s, "s")
     check.finite("t_peak_c", m.t_peak_c, "degC")
@@ -229,6 +237,26 @@ class AdaptiveController:
         a_t, a_f, a_r = (float(v) for v in self.coefficients)
         return {"a_T": a_t, "a_f": a_f, "a_r": a_r, "error_k": float(self.error_k)}
 
+    def compiled_law(self) -> tuple[str, np.ndarray, np.ndarray]:
+        """("adaptive", parameters, state) for the fast level's compiled loop
+        (:mod:`lasertwin.fast_loop`): parameters (gains, lower, upper, dead zone [K], reference
+        time constant [s]); state (a_T, a_f, a_r, last frame time [s] or NaN, last saturation
+        side, reference model [degC] or NaN, error [K])."""
+        c = self.config
+        params = np.array([*self._gains, *self._lo, *self._hi, c.dead_zone_k, c.reference_time_constant_s])
+        state = np.array([*self.coefficients, _nan_if_none(self._last_time_s), float(self._last_saturation),
+                          _nan_if_none(self.model_c), self.error_k])
+        return "adaptive", params, state
+
+    def set_compiled_state(self, state: np.ndarray) -> None:
+        """The state a compiled loop left (:meth:`compiled_law`'s layout)."""
+        st = check.array("state", state, (7,), finite_only=False)
+        self.coefficients = st[:3].copy()
+        self._last_time_s = _none_if_nan(st[3])
+        self._last_saturation = int(st[4])
+        self.model_c = _none_if_nan(st[5])
+        self.error_k = float(st[6])
+
 
 @dataclass(frozen=True)
 class PIConfig:
@@ -283,6 +311,18 @@ class PIController:
     def state(self) -> dict[str, float]:
         return {"integral_w_per_m2": self.integral_w_per_m2, "error_k": float(self.error_k)}
 
+    def compiled_law(self) -> tuple[str, np.ndarray, np.ndarray]:
+        """("pi", (Kp, Ki), (integral [W/m^2], last frame time [s] or NaN, error [K]))."""
+        c = self.config
+        state = np.array([self.integral_w_per_m2, _nan_if_none(self._last_time_s), self.error_k])
+        return "pi", np.array([c.kp_w_per_m2_k, c.ki_w_per_m2_k_s]), state
+
+    def set_compiled_state(self, state: np.ndarray) -> None:
+        st = check.array("state", state, (3,), finite_only=False)
+        self.integral_w_per_m2 = float(st[0])
+        self._last_time_s = _none_if_nan(st[1])
+        self.error_k = float(st[2])
+
 
 @dataclass
 class FixedIntensityController:
@@ -308,3 +348,10 @@ class FixedIntensityController:
 
     def state(self) -> dict[str, float]:
         return {"error_k": float(self.error_k)}
+
+    def compiled_law(self) -> tuple[str, np.ndarray, np.ndarray]:
+        """("fixed", (I [W/m^2],), (error [K],))."""
+        return "fixed", np.array([self.intensity_w_per_m2]), np.array([self.error_k])
+
+    def set_compiled_state(self, state: np.ndarray) -> None:
+        self.error_k = float(check.array("state", state, (1,))[0])

@@ -195,6 +195,34 @@ class KinematicArm:
         decay = self._decay if s == T else math.exp(-s / tau)
         return xs - tau * k + (self._d_start - x0 + tau * k) * decay
 
+    # -- a compiled loop's view ------------------------------------------------------------------
+    def kernel_params(self) -> tuple[float, ...]:
+        """(IK period [s], servo lag [s], the lag's decay over a period, max accel [m/s^2], max
+        speed [m/s], reachable d_f low, high [m], 1.0 if an unreachable command raises)."""
+        c = self.config
+        lo, hi = self.focus_range_m
+        return (self._period, self.servo_lag_s, self._decay, c.max_accel_m_per_s2, c.max_speed_m_per_s, lo, hi,
+                float(c.on_unreachable == "raise"))
+
+    @property
+    def ticks_whole(self) -> bool:
+        """True when the arm sits at a segment's start and its segment is 10 ms: what a compiled
+        loop of whole periods can continue."""
+        return self._seg_left == 0
+
+    def kernel_state(self) -> np.ndarray:
+        """(reference x, its speed, target, measured d_f, x and d_f at the segment's start, time
+        steps, saturated commands) as floats [m, m/s, m, m, m, m, 1, 1]."""
+        return np.array([self._x, self._v, self._target, self._d, self._x_start, self._d_start, float(self._steps),
+                         float(self._saturations)])
+
+    def set_kernel_state(self, state: np.ndarray) -> None:
+        """The state after a compiled loop ran whole periods from :meth:`kernel_state`."""
+        st = check.array("state", state, (8,))
+        self._x, self._v, self._target, self._d, self._x_start, self._d_start = (float(v) for v in st[:6])
+        self._steps, self._saturations = int(st[6]), int(st[7])
+        self._seg_left = 0
+
     # -- measurements --------------------------------------------------------------------------
     def focus_distance_m(self) -> float:
         """Measured d_f [m]."""

@@ -44,7 +44,7 @@ try:  # numba fuses the scene, radiometry and blur of the few pixels into one ca
 except ImportError:  # pragma: no cover - numba is a declared dependency
     _njit = None
 
-__all__ = ["ReducedCamera"]
+__all__ = ["ReducedCamera", "frame_kernel"]
 
 
 def _table_args(table: Any) -> tuple[np.ndarray, list[float]]:
@@ -75,12 +75,9 @@ if _njit is not None:
         ``prm``: the two tables' (x0, inv_dx, top, root4), netd, bias, quantisation step.
         Returns (image, the noise-free image's sum: NaN or inf if a value was not finite)."""
         n_src, k = scene.shape
-        rad = np.empty(n_src)
+        rad = np.dot(scene, ring[:k])  # the scene through BLAS dgemv, as ThermalCamera's matrix product
         for p in range(n_src):
-            acc = bg[p]
-            for j in range(k):
-                acc += scene[p, j] * ring[j]
-            rad[p] = _lookup(acc, prm[0], prm[1], to_tab[0], to_tab[1], prm[2], prm[3] != 0.0)
+            rad[p] = _lookup(rad[p] + bg[p], prm[0], prm[1], to_tab[0], to_tab[1], prm[2], prm[3] != 0.0)
         out = (br @ rad.reshape((br.shape[1], bc.shape[0]))) @ bc
         netd, bias, quant = prm[8], prm[9], prm[10]
         inv_q = 1.0 / quant if quant > 0.0 else 0.0
@@ -97,6 +94,13 @@ if _njit is not None:
                     v = np.rint(v * inv_q) * quant
                 out[i, j] = v
         return out, total
+
+else:  # pragma: no cover
+    _frame = None
+
+#: The crop's compiled reading (None without numba): frame_kernel(scene, ring, bg, br, bc, to_tab,
+#: from_tab, prm, noise, r0, c0) -> (image, sum), for loops compiled around it (lasertwin.fast_loop).
+frame_kernel = _frame
 
 
 def _blur_matrix(kernel: np.ndarray, first: int, n_out: int, lo: int, hi: int) -> np.ndarray:
@@ -177,6 +181,24 @@ class ReducedCamera(ThermalCamera):
         self._no_noise = np.zeros((1, 1))
         self._crop_xy = self.plane_xy_m[R0:R0 + self.crop_shape[0], C0:C0 + self.crop_shape[1]]
         self._crop_on = self.on_specimen[R0:R0 + self.crop_shape[0], C0:C0 + self.crop_shape[1]]
+
+    def kernel_args(self) -> tuple | None:
+        """The crop's reading as :data:`frame_kernel` takes it: (scene, bg, blur rows, blur
+        columns, to-detector table, from-detector table, prm, noise origin (row, column) in the
+        region's draw); None when there is no blur or no numba (then :meth:`expose` is numpy)."""
+        if self._blur is None or frame_kernel is None:
+            return None
+        br, bc = self._blur
+        origin = np.array([self.noise_slice[0].start, self.noise_slice[1].start], dtype=np.int64)
+        return (self._scene, self._bg, br, bc, self._to_tab, self._from_tab, self._prm, origin)
+
+    def fit_stencil(self, radius_m: float, degree: int = 4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`ThermalCamera.fit_weights` of this camera's crop frames around its spot: (flat
+        pixel indices into the crop, T_peak weights, Laplacian weights) for ``radius_m`` [m]."""
+        blank = np.zeros(self.crop_shape)
+        frame = Frame(image_c=blank, exposure_time_s=0.0, arrival_time_s=0.0, row0=self.crop_origin[0],
+                      col0=self.crop_origin[1], plane_xy_m=self._crop_xy, on_specimen=self._crop_on)
+        return self.fit_weights(frame, self.spot_xy_m, radius_m, degree)
 
     @property
     def rings_read(self) -> int:

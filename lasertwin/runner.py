@@ -78,6 +78,7 @@ def run(
     keep_snapshots: bool = True,
     snapshot_frames: bool = True,
     on_series: Callable[[dict[str, np.ndarray], int], Any] | None = None,
+    compiled: bool | None = None,
 ) -> RunResult:
     """Run ``task`` on ``bench`` with ``controller`` to the task's end (or to a runaway).
 
@@ -92,6 +93,11 @@ def run(
             camera frames: stream them with ``on_snapshot`` and pass False instead).
         snapshot_frames: render the pictures' full camera frame into each snapshot (False: light
             snapshots, whose frames :meth:`Bench.picture_frame` can render later).
+        compiled: run the ticks in the bench's compiled loop (the fast level's
+            :meth:`FastBench.run_compiled`: the same numbers, tens of times cheaper).  None (default):
+            when the bench has one and it can represent the run (no snapshots, no live series, a
+            built-in controller, the spot task; ``bench.compiled_support`` says why not); True:
+            require it (ParameterError naming the reason if it cannot); False: the Python loop.
     """
     if not callable(getattr(controller, "update", None)):
         raise ParameterError("controller", type(controller).__name__, "an object with update(ControllerInput, IntensityLimits)")
@@ -109,10 +115,17 @@ def run(
     snapshots: list[Any] = []
     control_s = 0.0
     status = "ok"
+    if compiled is not None and not isinstance(compiled, bool):
+        raise ParameterError("compiled", compiled, "None, True or False")
     obs = bench.reset(task.start(bench, controller))
+    why = "compiled=False" if compiled is False else _compiled_reason(bench, task, controller, bool(snap_every) or on_series is not None)
+    if compiled and why:
+        raise ParameterError("compiled", True, f"a run the bench's compiled loop can represent ({why})")
     wall0 = time.perf_counter()
     try:
-        for k in range(n):
+        if not why:
+            s, status = bench.run_compiled(task, controller, n, progress)
+        for k in range(n if why else 0):
             if snap_every and k % snap_every == 0:
                 snap = bench.snapshot(snapshot_frames)
                 if on_snapshot is not None:
@@ -152,3 +165,13 @@ def run(
     timings = dict(bench.timings_s)
     timings["control"] = control_s
     return RunResult(s, metrics, status, event, bench.energy, wall, timings, snapshots)
+
+
+def _compiled_reason(bench: Any, task: Any, controller: Any, watched: bool) -> str:
+    """Why the run cannot go through ``bench.run_compiled`` ("" if it can)."""
+    support = getattr(bench, "compiled_support", None)
+    if support is None:
+        return f"the {type(bench).__name__} has no compiled loop (the fast level has)"
+    if watched:
+        return "snapshots and live series need the Python loop"
+    return support(task, controller) or ""

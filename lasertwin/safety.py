@@ -81,6 +81,11 @@ class Interlock:
         self._last_image: np.ndarray | None = None
         self._history: deque[tuple[float, float]] = deque(maxlen=4)
 
+    def kernel_state(self) -> tuple[float, np.ndarray, np.ndarray | None]:
+        """(time of the last fresh frame [s], the T_peak history (n, 2) of (time [s], T [degC]),
+        the last fresh image or None), for a compiled loop that continues this interlock."""
+        return self._last_fresh_s, np.array(self._history, dtype=float).reshape(-1, 2), self._last_image
+
     @property
     def tripped(self) -> bool:
         return self.event is not None

@@ -133,6 +133,11 @@ class FrameQueue:
     def __init__(self) -> None:
         self._pending: list[Any] = []
 
+    @property
+    def pending(self) -> tuple[Any, ...]:
+        """The frames queued and not yet arrived, oldest first."""
+        return tuple(self._pending)
+
     def push(self, frame: Any) -> None:
         """Queue a frame (None, a dropped frame, is ignored)."""
         if frame is not None:

@@ -165,6 +165,16 @@ class SpotTask:
         series["saturation"][k] = saturation
         return Command(self._d_cmd)
 
+    @property
+    def command_m(self) -> float:
+        """The d_f the task commands now [m] (after :meth:`start`)."""
+        return self._d_cmd
+
+    @property
+    def request_w_per_m2(self) -> float:
+        """The controller's last I_peak request [W/m^2] (NaN before the first)."""
+        return self._request
+
     def after_step(self, k: int, truth: TickTruth, bench: Any, series: dict[str, np.ndarray]) -> None:
         """Nothing beyond the truth columns the runner fills."""
 

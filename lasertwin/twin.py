@@ -183,11 +183,12 @@ class Trial:
         keep_snapshots: bool = True,
         snapshot_frames: bool = True,
         on_series: Callable[[dict[str, np.ndarray], int], Any] | None = None,
+        compiled: bool | None = None,
     ) -> TrialResult:
         """Run to the end of the profile (keywords: see :func:`lasertwin.runner.run`)."""
         out = run(self.bench, self.task, self.controller, progress=progress, snapshot_period_s=snapshot_period_s,
                   on_snapshot=on_snapshot, keep_snapshots=keep_snapshots, snapshot_frames=snapshot_frames,
-                  on_series=on_series)
+                  on_series=on_series, compiled=compiled)
         return TrialResult(self.config, out.series, out.metrics, out.wall_time_s, out.status, out.timings_s,
                            out.snapshots, out.interlock, out.energy)
 
