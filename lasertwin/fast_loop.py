@@ -92,7 +92,7 @@ def ring_mean(r2_edges, radius_m, power_w, q_prev, q_mean):  # pragma: no cover 
     return total
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _trip(s, t, code, value):  # pragma: no cover - compiled
     if s[S_IL_EVENT] == 0.0:
         s[S_IL_EVENT], s[S_IL_EVENT_T], s[S_IL_EVENT_VALUE] = code, t, value
@@ -158,7 +158,7 @@ def _arm_step(p, s):  # pragma: no cover - compiled
         s[S_ARM_D] = xs - tau * k + (s[S_ARM_D0] - x0 + tau * k) * p[P_ARM_DECAY]
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _reference(p, t):  # pragma: no cover - compiled
     if p[P_RAMP_S] == 0.0:
         return p[P_TARGET_C]
@@ -166,7 +166,7 @@ def _reference(p, t):  # pragma: no cover - compiled
     return p[P_INITIAL_C] + (p[P_TARGET_C] - p[P_INITIAL_C]) * frac
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _clip_side(p, v):  # pragma: no cover - compiled
     if v > p[P_I_HIGH]:
         return 1
@@ -221,10 +221,28 @@ def _controller(kind, cp, cs, t, temp, lap, r, p):  # pragma: no cover - compile
 @njit(cache=True, nogil=True)
 def _fit(image, flat, weights, buf):  # pragma: no cover - compiled
     """weights @ image.ravel()[flat] (the camera's fit), through the same BLAS dot."""
-    img = image.ravel()
+    n_cols = image.shape[1]
     for i in range(flat.size):
-        buf[i] = img[flat[i]]
+        buf[i] = image[flat[i] // n_cols, flat[i] % n_cols]
     return np.dot(weights, buf)
+
+
+@njit(cache=True, nogil=True)
+def _copy(dst, src):  # pragma: no cover - compiled
+    """dst[...] = src for two (h, w) images (a loop: numba's broadcasting assignment compiles slowly)."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@njit(cache=True, nogil=True)
+def _same(a, b):  # pragma: no cover - compiled
+    """np.array_equal for two (h, w) images of one shape."""
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            if a[i, j] != b[i, j]:
+                return False
+    return True
 
 
 @njit(cache=True, nogil=True)
@@ -323,7 +341,7 @@ def run_ticks(k0, k1, p, s, cols, out, solver, optics, cam, fits, queue, fresh_i
             if not math.isfinite(total_img):
                 return 2, k
             n = int(s[S_QUEUE_N])
-            q_img[n % cap] = image
+            _copy(q_img[n % cap], image)
             q_exp[n % cap] = t1
             s[S_QUEUE_N] = n + 1
         # the latency queue: the newest frame that has arrived (older arrived ones are dropped)
@@ -335,17 +353,24 @@ def run_ticks(k0, k1, p, s, cols, out, solver, optics, cam, fits, queue, fresh_i
             j += 1
         s[S_QUEUE_FIRST] = j
         s[S_T_TRUE] = np.dot(centre, surface[:nc])
-        s[S_SURF_MAX] = surface.max()
+        hottest = surface[0]
+        for i in range(1, surface.size):  # ndarray.max: NaN wins
+            v = surface[i]
+            if v > hottest or v != v:
+                hottest = v
+                if v != v:
+                    break
+        s[S_SURF_MAX] = hottest
         is_fresh = False
         if arrived >= 0:
             img = q_img[arrived % cap]
             is_fresh = True
-            if p[P_IL_STALE] != 0.0 and s[S_IL_HAVE_IMAGE] != 0.0 and np.array_equal(img, last_img):
+            if p[P_IL_STALE] != 0.0 and s[S_IL_HAVE_IMAGE] != 0.0 and _same(img, last_img):
                 is_fresh = False
             if is_fresh:
-                last_img[:] = img
+                _copy(last_img, img)
                 s[S_IL_HAVE_IMAGE] = 1.0
-                fresh_img[:] = img
+                _copy(fresh_img, img)
                 s[S_T_EXP] = q_exp[arrived % cap]
         s[S_FRESH] = 1.0 if is_fresh else 0.0
         s[S_T_MEAS] = _fit(fresh_img, flat_t, w_t, buf_t) if is_fresh else math.nan
