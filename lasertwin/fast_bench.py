@@ -298,13 +298,19 @@ class FastBench:
             return "a queued frame is late"
         return None
 
-    def run_compiled(self, task: SpotTask, controller: Any, n_ticks: int,
-                     progress: Any = None) -> tuple[dict[str, np.ndarray], str]:
+    def run_compiled(self, task: SpotTask, controller: Any, n_ticks: int, progress: Any = None, every: int = 0,
+                     at_tick: Any = None) -> tuple[dict[str, np.ndarray], str]:
         """Run ``n_ticks`` ticks of ``task`` under ``controller`` in :func:`lasertwin.fast_loop.run_ticks`
         (the numbers of the Python loop, bit for bit): returns (series, "ok" or "runaway"; a
         runaway's series end at its tick).  Afterwards the bench, the arm, the solver, the
         interlock and the controller hold the end state (snapshot() and energy work); stepping
-        on needs a :meth:`reset`.  ``progress``: as the runner's, every second of simulated time.
+        on needs a :meth:`reset`.
+
+        Args:
+            progress: called with the fraction done after every 100th tick, as by the runner.
+            every, at_tick: ``at_tick(k, series)`` before each tick k that is a multiple of
+                ``every`` (> 0), with the bench at tick k's start (for :meth:`snapshot`) and the
+                series filled up to row k (the runner's snapshots and live series).
 
         Raises:
             ParameterError: :meth:`compiled_support` says no (the state is then unchanged), or a
@@ -315,21 +321,27 @@ class FastBench:
         if why is not None:
             raise ParameterError("compiled", True, f"a run the compiled loop can represent ({why})")
         n = check_ticks(n_ticks)
+        if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 0:
+            raise ParameterError("every", every, "an integer >= 0 (0: no calls)")
         c0 = time.perf_counter()
         args, state = self._kernel_args(task, controller)
         p, s, cs = state
         kind = fast_loop.CONTROLLER_KINDS[controller.compiled_law()[0]]
         cols = np.array([task.columns.index(c) for c in fast_loop.KERNEL_COLUMNS], dtype=np.int64)
         out = np.full((len(task.columns), n), np.nan)
+        full = {c: out[i] for i, c in enumerate(task.columns)}
         k, stop = 0, 0
         while k < n and stop == 0:
-            k1 = min(n, k + 100)
+            if every and at_tick is not None and k % every == 0:
+                self._sync(s, k)
+                at_tick(k, full)
+            k1 = min(n, (k // 100 + 1) * 100, (k // every + 1) * every if every else n)
             stop, k_end = fast_loop.run_ticks(k, k1, p, s, cols, out, *args[:8], kind, args[8], cs, self.camera.rng)
             if progress is not None:
-                for j in range(k, (k_end + 1 if stop else k1), 100):
+                for j in range(-(-k // 100) * 100, (k_end + 1 if stop else k1), 100):
                     progress(j * self.frame_period_s / task.duration_s)
             k = k_end if stop == 0 else k_end + 1
-        self._unpack(task, controller, p, s, cs, out, k)
+        self._unpack(task, controller, s, cs, out, k)
         self.timings_s["compiled"] = time.perf_counter() - c0
         if stop == 2:
             raise ParameterError("surface_c", "array with non-finite values in view", "finite values [degC]")
@@ -388,20 +400,26 @@ class FastBench:
                 last_img, hist, cp)
         return args, (p, s, cs)
 
-    def _unpack(self, task: SpotTask, controller: Any, p: np.ndarray, s: np.ndarray, cs: np.ndarray, out: np.ndarray,
-                ticks: int) -> None:
-        """The end state of a compiled run into the bench's parts (the series stay in ``out``)."""
+    def _sync(self, s: np.ndarray, ticks: int) -> None:
+        """The bench's clock, arm, solver clock, spot and shutter from a compiled run's state
+        ``s`` after ``ticks`` ticks (what :meth:`snapshot` reads)."""
         S = fast_loop.S
         self.solver.record_steps(s[S.SOLVER_T], s[S.ABSORBED_J])
         self.robot.set_kernel_state(s[S.ARM_X:S.ARM_SAT + 1])
-        controller.set_compiled_state(cs)
-        if s[S.IL_EVENT] != 0.0:
-            self.interlock.trip(float(s[S.IL_EVENT_T]), fast_loop.TRIP_REASONS[int(s[S.IL_EVENT])], float(s[S.IL_EVENT_VALUE]))
         self._k = ticks
         self._laser_on = bool(s[S.LASER])
         self._d_cmd = float(s[S.D_CMD])
         self._spot = (float(s[S.SPOT_D]), float(s[S.SPOT_W]))
         self._tip_pos = self._tip_at(self.robot.focus_distance_m())
+
+    def _unpack(self, task: SpotTask, controller: Any, s: np.ndarray, cs: np.ndarray, out: np.ndarray,
+                ticks: int) -> None:
+        """The end state of a compiled run into the bench's parts (the series stay in ``out``)."""
+        S = fast_loop.S
+        self._sync(s, ticks)
+        controller.set_compiled_state(cs)
+        if s[S.IL_EVENT] != 0.0:
+            self.interlock.trip(float(s[S.IL_EVENT_T]), fast_loop.TRIP_REASONS[int(s[S.IL_EVENT])], float(s[S.IL_EVENT_VALUE]))
         if ticks > 0:
             cols = {c: out[i, ticks - 1] for i, c in enumerate(task.columns)}
             self.last_truth = TickTruth(

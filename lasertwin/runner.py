@@ -118,22 +118,26 @@ def run(
     if compiled is not None and not isinstance(compiled, bool):
         raise ParameterError("compiled", compiled, "None, True or False")
     obs = bench.reset(task.start(bench, controller))
-    why = "compiled=False" if compiled is False else _compiled_reason(bench, task, controller, bool(snap_every) or on_series is not None)
+    why = "compiled=False" if compiled is False else _compiled_reason(bench, task, controller)
     if compiled and why:
         raise ParameterError("compiled", True, f"a run the bench's compiled loop can represent ({why})")
+
+    def at_tick(k: int, series: dict[str, np.ndarray]) -> None:  # the snapshots, before tick k
+        snap = bench.snapshot(snapshot_frames)
+        if on_snapshot is not None:
+            on_snapshot(snap)
+        if keep_snapshots:
+            snapshots.append(snap)
+        if on_series is not None:
+            on_series(series, k)
+
     wall0 = time.perf_counter()
     try:
         if not why:
-            s, status = bench.run_compiled(task, controller, n, progress)
+            s, status = bench.run_compiled(task, controller, n, progress, snap_every, at_tick)
         for k in range(n if why else 0):
             if snap_every and k % snap_every == 0:
-                snap = bench.snapshot(snapshot_frames)
-                if on_snapshot is not None:
-                    on_snapshot(snap)
-                if keep_snapshots:
-                    snapshots.append(snap)
-                if on_series is not None:
-                    on_series(s, k)
+                at_tick(k, s)
             c0 = time.perf_counter()
             command = task.act(k, obs, controller, s)
             control_s += time.perf_counter() - c0
@@ -167,11 +171,9 @@ def run(
     return RunResult(s, metrics, status, event, bench.energy, wall, timings, snapshots)
 
 
-def _compiled_reason(bench: Any, task: Any, controller: Any, watched: bool) -> str:
+def _compiled_reason(bench: Any, task: Any, controller: Any) -> str:
     """Why the run cannot go through ``bench.run_compiled`` ("" if it can)."""
     support = getattr(bench, "compiled_support", None)
     if support is None:
         return f"the {type(bench).__name__} has no compiled loop (the fast level has)"
-    if watched:
-        return "snapshots and live series need the Python loop"
     return support(task, controller) or ""

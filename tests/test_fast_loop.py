@@ -115,8 +115,6 @@ def test_progress_is_reported_every_simulated_second_as_by_the_python_loop():
 
 def test_runner_refuses_compiled_for_what_it_cannot_run():
     trial = Trial(TrialConfig(fidelity="fast", profile=SHORT))
-    with pytest.raises(ParameterError, match="snapshots"):
-        run(trial.bench, trial.task, trial.controller, compiled=True, snapshot_period_s=1.0)
     faulty = Trial(TrialConfig(fidelity="fast", profile=SHORT, faults=FaultConfig(extra_noise_k=0.1)))
     with pytest.raises(ParameterError, match="faults other than power drift"):
         run(faulty.bench, faulty.task, faulty.controller, compiled=True)
@@ -169,3 +167,26 @@ def test_after_a_compiled_run_the_bench_needs_a_reset_and_snapshots_still_work()
     bench.reset(Command(0.3))
     bench.step(Command(0.3))
     assert bench.time_s == pytest.approx(0.01)
+
+
+def test_snapshots_and_live_series_match_the_python_loop():
+    taken = {False: [], True: []}
+    streamed = {False: [], True: []}
+    for compiled in (False, True):
+        trial = Trial(TrialConfig(fidelity="fast", profile=SHORT, seed=5))
+        result = run(trial.bench, trial.task, trial.controller, compiled=compiled, snapshot_period_s=0.7,
+                     on_snapshot=taken[compiled].append, keep_snapshots=True,
+                     on_series=lambda series, k, c=compiled: streamed[c].append((k, series["t_measured_c"][:k].copy())))
+        assert ("compiled" in result.timings_s) == compiled
+        assert [sn.time_s for sn in result.snapshots] == [sn.time_s for sn in taken[compiled]]
+    # 4 s at 0.7 s (70 ticks): snapshots before ticks 0, 70, ..., 350
+    assert [round(sn.time_s, 9) for sn in taken[True]] == [round(0.7 * j, 9) for j in range(6)]
+    for a, b in zip(taken[False], taken[True], strict=True):
+        assert a.time_s == b.time_s and a.spot_radius_m == b.spot_radius_m
+        np.testing.assert_array_equal(a.surface_c, b.surface_c)
+        np.testing.assert_array_equal(a.section_c, b.section_c)
+        np.testing.assert_array_equal(a.tip_position_m, b.tip_position_m)
+        np.testing.assert_array_equal(a.frame.image_c, b.frame.image_c)
+    assert [k for k, _ in streamed[True]] == [k for k, _ in streamed[False]] == [70 * j for j in range(6)]
+    for (_, a), (_, b) in zip(streamed[False], streamed[True]):
+        np.testing.assert_array_equal(a, b)
