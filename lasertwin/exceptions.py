@@ -21,10 +21,16 @@ class ParameterError(LaserTwinError, ValueError):
         self.name = name
         self.value = value
         self.allowed = allowed
+        self.detail = detail
         text = f"{name}={_short(value)} is invalid: allowed {allowed}"
         if detail:
             text += f" ({detail})"
         super().__init__(text)
+
+    def __reduce__(self) -> tuple:
+        # rebuilt from its own arguments (pickled from a worker process; the default would call
+        # __init__ with the message alone and fail, breaking the whole process pool)
+        return (type(self), (self.name, self.value, self.allowed, self.detail))
 
 
 class UnreachableError(LaserTwinError, ValueError):
@@ -42,6 +48,9 @@ class ControllerLoadError(LaserTwinError, ValueError):
     def __init__(self, message: str, reason: str) -> None:
         self.reason = reason
         super().__init__(message)
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (self.args[0], self.reason))  # picklable from a worker process
 
 
 class OutputError(LaserTwinError):

@@ -47,6 +47,7 @@ from . import plugins
 from ._io import check_output_dir, write_csv, write_json
 from .pool import run_pool
 from .exceptions import OutputError, ParameterError
+from .fidelity import warm_up
 from .tissue import TISSUE_NAMES, sample_specimen
 from .twin import Trial, TrialConfig, TrialResult, run_trial
 
@@ -224,6 +225,9 @@ def run_trials(
         if on_done is not None:
             on_done(item)
 
+    if workers > 1 and len(specs) > 1:
+        for level in sorted({spec.config.fidelity for spec in specs}):
+            warm_up(level)  # before the workers fork, so that they share it
     try:
         return run_pool(_trial_worker, [(spec, light_snapshots) for spec in specs], workers, done)
     finally:

@@ -77,7 +77,13 @@ def _run_process(trials: Iterable[SweepTrial], workers: int, address: str | None
     trials per worker in flight."""
     from concurrent.futures import FIRST_COMPLETED, wait
 
+    from ..fidelity import warm_up
+
     pending = iter(trials)
+    first = list(itertools.islice(pending, 1))
+    if first:
+        warm_up(getattr(first[0].config, "fidelity", "full"))  # before the workers fork, so that they share it
+    pending = itertools.chain(first, pending)
     pool = worker_pool(max(1, workers))
     running: dict[Any, SweepTrial] = {}
     finished = False

@@ -423,10 +423,11 @@ class TrialRecorder:
         if image is not None and image.ndim != 2:
             raise ParameterError("snapshot.frame.image_c", f"array of shape {image.shape}", "a 2-D image [degC]")
         poses = None
-        if self._moving:
-            q = np.asarray(snap.qpos, dtype=float).ravel()
+        q = np.asarray(snap.qpos, dtype=float).ravel()
+        if self._moving and not (q.size == self._qadr.size and np.all(np.isnan(q))):  # all NaN: a bench without joints
             if q.size != self._qadr.size or not np.all(np.isfinite(q)):
-                raise ParameterError("snapshot.qpos", f"array of shape {q.shape}", f"{self._qadr.size} finite joint angles [rad]")
+                raise ParameterError("snapshot.qpos", f"array of shape {q.shape}",
+                                     f"{self._qadr.size} finite joint angles [rad], or all NaN (no joints: the arm is not moved)")
             poses = scene.body_poses(self._model, self._data, self._qadr, q, self._moving)
 
         items: list[tuple[str, Any]] = []
