@@ -48,7 +48,7 @@ from .safety import Interlock, SafetyConfig
 from .signals import Command, FrameQueue, Observation, TickTruth
 from .tissue import Tissue, get_tissue
 
-__all__ = ["FIDELITIES", "VALIDITY_LIMIT_C", "LaserConfig", "BenchConfig", "Bench", "Snapshot", "gate_command"]
+__all__ = ["FIDELITIES", "VALIDITY_LIMIT_C", "LaserConfig", "BenchConfig", "Bench", "Snapshot", "gate_command", "one_blas_thread"]
 
 #: Fidelity levels: "full" (MuJoCo arm, 3-D solver, full camera) or "fast" (the reduced twin of
 #: :mod:`lasertwin.fast_bench`, for the paper's normal beam on the specimen's axis).
@@ -65,6 +65,13 @@ def _blas_controller() -> ThreadpoolController:
     """The process's BLAS libraries, found once (finding them costs milliseconds; a limit then
     costs microseconds)."""
     return ThreadpoolController()
+
+
+def one_blas_thread() -> Any:
+    """A context in which BLAS runs on one thread: a tick's matrix products are small, and a
+    threaded product only contends for the cores (several times slower on a loaded machine,
+    and with workers of a pool side by side)."""
+    return _blas_controller().limit(limits=1, user_api="blas")
 
 
 def gate_command(time_s: float, d_f_m: float, laser_on: bool, fresh: bool, t_measured_c: float | None,
@@ -333,7 +340,7 @@ class Bench:
             ParameterError: ``command`` is not a Command, or the bench was not reset; the state is
                 then unchanged.
         """
-        with _blas_controller().limit(limits=1, user_api="blas"):
+        with one_blas_thread():
             return self._step(command)
 
     def _step(self, command: Command) -> Observation:

@@ -35,7 +35,7 @@ import numpy as np
 
 from . import fast_loop
 from .axisym import AxisymGrid, AxisymSolver, RadialSampler
-from .bench import PICTURE_SIZE_PX, BenchConfig, Snapshot, gate_command
+from .bench import PICTURE_SIZE_PX, BenchConfig, Snapshot, gate_command, one_blas_thread
 from .bioheat import Grid
 from .camera import LAPLACIAN_RADIUS_M, PEAK_RADIUS_M, WINDOW_MODES, ThermalCamera, peak_temperature
 from .control import AdaptiveController, FixedIntensityController, PIController
@@ -230,6 +230,10 @@ class FastBench:
             ParameterError: not a Command, a lateral command, or the bench was not reset; the
                 state is then unchanged.
         """
+        with one_blas_thread():
+            return self._step(command)
+
+    def _step(self, command: Command) -> Observation:
         if type(command) is not Command:
             raise ParameterError("command", command, "a lasertwin.signals.Command")
         if command.tip_xy_m is not None:
@@ -323,6 +327,11 @@ class FastBench:
         n = check_ticks(n_ticks)
         if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 0:
             raise ParameterError("every", every, "an integer >= 0 (0: no calls)")
+        with one_blas_thread():
+            return self._run_compiled(task, controller, n, progress, every, at_tick)
+
+    def _run_compiled(self, task: SpotTask, controller: Any, n: int, progress: Any, every: int,
+                      at_tick: Any) -> tuple[dict[str, np.ndarray], str]:
         c0 = time.perf_counter()
         args, state = self._kernel_args(task, controller)
         p, s, cs = state
@@ -439,6 +448,10 @@ class FastBench:
         """The state now, for pictures: the true surface on the 3-D grid's centres and the depth
         section through the axis (from the rings), NaN joints, the footprint and (``with_frame``)
         a camera frame from :meth:`picture_frame`."""
+        with one_blas_thread():
+            return self._snapshot(with_frame)
+
+    def _snapshot(self, with_frame: bool) -> Snapshot:
         if self._x_sampler is None:
             self._x_sampler = RadialSampler(self.rings, np.abs(self.grid3d.x_centres_m - self.aim_xy_m[0])).matrix
         pos, rot = self.robot.fibre_tip_pose()

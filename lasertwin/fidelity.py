@@ -17,7 +17,7 @@ from typing import Any
 from .bench import FIDELITIES, Bench, BenchConfig
 from .exceptions import ParameterError
 
-__all__ = ["FIDELITIES", "make_bench", "warm_up"]
+__all__ = ["FIDELITIES", "make_bench"]
 
 
 def make_bench(config: BenchConfig, robot: Any = None) -> Any:
@@ -30,16 +30,3 @@ def make_bench(config: BenchConfig, robot: Any = None) -> Any:
         return FastBench(config)
     return Bench(config, robot)
 
-
-def warm_up(fidelity: str) -> None:
-    """Build once in this process what the first trial of ``fidelity`` builds once per process:
-    at the fast level, the compiled loop (from numba's cache, or compiled into it), the camera's
-    radiometric tables and its ray mapping.  Call it before forking workers, which then share
-    them instead of each loading them (the first fast trial of a process costs about a second
-    more than the next).  The full level has nothing worth it: no-op."""
-    if fidelity != "fast":
-        return
-    from .tasks import Profile
-    from .twin import Trial, TrialConfig
-
-    Trial(TrialConfig(fidelity="fast", profile=Profile(ramp_s=0.0, hold_s=0.02))).run()

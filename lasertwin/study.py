@@ -47,9 +47,8 @@ from . import plugins
 from ._io import check_output_dir, write_csv, write_json
 from .pool import run_pool
 from .exceptions import OutputError, ParameterError
-from .fidelity import warm_up
 from .tissue import TISSUE_NAMES, sample_specimen
-from .twin import Trial, TrialConfig, TrialResult, run_trial
+from .twin import Trial, TrialConfig, TrialResult, run_trial, warm_up
 
 __all__ = ["PAPER_RMSE_K", "RECORD_MODES", "StudyConfig", "StudyOutcome", "rerun_trial", "run_recorded", "record_from_snapshots", "trial_metadata", "TrialSpec", "plan_trials", "run_study", "format_table", "median_trial"]
 
@@ -149,11 +148,22 @@ def _robot_for(config: TrialConfig) -> Any:
     return _ROBOT
 
 
-def _trial_worker(spec: TrialSpec, light: bool) -> tuple[TrialSpec, TrialResult]:
-    """Run one trial; ``light``: keep light snapshots (no camera frames) for a later recording."""
+def _trial_worker(spec: TrialSpec, light: bool, out_dir: str | None = None) -> tuple[TrialSpec, TrialResult]:
+    """Run one trial; ``light``: keep light snapshots (no camera frames) for a later recording;
+    ``out_dir``: write its CSV and JSON there (in the worker: formatting a CSV costs about as
+    much as a fast trial, so the workers share it)."""
     trial = Trial(spec.config, _robot_for(spec.config))
     period = STUDY_SNAPSHOT_PERIOD_S if light else None
-    return spec, trial.run(snapshot_period_s=period, snapshot_frames=False)
+    result = trial.run(snapshot_period_s=period, snapshot_frames=False)
+    if out_dir is not None:
+        write_trial(Path(out_dir), spec, result)
+    return spec, result
+
+
+def write_trial(out: Path, spec: TrialSpec, result: TrialResult) -> None:
+    """A finished trial's files in a study folder ``out``: trials/<label>.csv and .json (atomic)."""
+    write_csv(out / "trials" / f"{spec.label}.csv", result.series)
+    write_json(out / "trials" / f"{spec.label}.json", trial_metadata(spec, result))
 
 
 def _record_worker(spec: TrialSpec, result: TrialResult, rrd_path: str) -> tuple[TrialSpec, str | None]:
@@ -211,10 +221,11 @@ def run_recorded(config: TrialConfig, options: Any, robot: Any = None,
 
 def run_trials(
     specs: list[TrialSpec], workers: int | None = None, progress: bool = True, light_snapshots: bool = False,
-    on_done: Any = None,
+    on_done: Any = None, out_dir: str | os.PathLike | None = None,
 ) -> list[tuple[TrialSpec, TrialResult]]:
     """Run trials over ``workers`` processes (default: the machine's cores), in plan order;
-    ``on_done((spec, result))`` as each finishes (e.g. to write it)."""
+    ``on_done((spec, result))`` as each finishes; ``out_dir``: each trial's files are written
+    there (:func:`write_trial`) by the worker that ran it, before ``on_done``."""
     workers = _workers(workers)
     bar = _progress(len(specs), progress)
 
@@ -229,7 +240,8 @@ def run_trials(
         for level in sorted({spec.config.fidelity for spec in specs}):
             warm_up(level)  # before the workers fork, so that they share it
     try:
-        return run_pool(_trial_worker, [(spec, light_snapshots) for spec in specs], workers, done)
+        out = None if out_dir is None else os.fspath(out_dir)
+        return run_pool(_trial_worker, [(spec, light_snapshots, out) for spec in specs], workers, done)
     finally:
         bar.close()
 
@@ -507,15 +519,12 @@ def run_study(study: StudyConfig, out_dir: str | os.PathLike | None = None, work
             if res is not None:
                 done[spec.label] = res
 
-    def write(item: tuple[TrialSpec, TrialResult]) -> None:
-        spec, res = item
-        if out is not None:
-            write_csv(out / "trials" / f"{spec.label}.csv", res.series)
-            write_json(out / "trials" / f"{spec.label}.json", trial_metadata(spec, res))
-
     todo = [spec for spec in specs if spec.label not in done]
-    light = out is not None and record != "none"
-    for spec, res in run_trials(todo, workers=workers, progress=progress, light_snapshots=light, on_done=write):
+    # Snapshots for the recordings: taken as the trials run at the full level (re-running its
+    # median trials would cost more than the snapshots); at the fast level the median trials run
+    # again with them (20 trials' snapshots, ~36 MB each, cost more to send back than 4 reruns).
+    light = out is not None and (record == "all" or (record == "median" and study.template.fidelity == "full"))
+    for spec, res in run_trials(todo, workers=workers, progress=progress, light_snapshots=light, out_dir=out):
         done[spec.label] = res
     results = [(spec, done[spec.label]) for spec in specs]
     recordings: dict[str, Any] = {}

@@ -44,6 +44,7 @@ __all__ = [
     "Trial",
     "run_trial",
     "trial_metrics",
+    "warm_up",
     "RUNAWAY_C",
 ]
 
@@ -191,6 +192,16 @@ class Trial:
                   on_series=on_series, compiled=compiled)
         return TrialResult(self.config, out.series, out.metrics, out.wall_time_s, out.status, out.timings_s,
                            out.snapshots, out.interlock, out.energy)
+
+
+def warm_up(fidelity: str) -> None:
+    """Build once in this process what the first trial of ``fidelity`` builds once per process:
+    at the fast level, the compiled loop (from numba's cache, or compiled into it), the camera's
+    radiometric tables and its ray mapping.  Call it before forking workers, which then share
+    them instead of each loading them (the first fast trial of a process costs about a second
+    more than the next).  The full level has nothing worth it: no-op."""
+    if fidelity == "fast":
+        Trial(TrialConfig(fidelity="fast", profile=Profile(ramp_s=0.0, hold_s=0.02))).run()
 
 
 def run_trial(

@@ -77,7 +77,7 @@ def _run_process(trials: Iterable[SweepTrial], workers: int, address: str | None
     trials per worker in flight."""
     from concurrent.futures import FIRST_COMPLETED, wait
 
-    from ..fidelity import warm_up
+    from ..twin import warm_up
 
     pending = iter(trials)
     first = list(itertools.islice(pending, 1))
