@@ -1,77 +1,116 @@
 """``lasertwin bench fast``: the fast fidelity level's figures.
 
 * the servo lag of the MuJoCo arm, identified for the kinematic surrogate;
-* the CPU of one fast 90 s trial against a full one (same specimen and seed);
-* the wall time of the study at the fast level (20 trials, 2 workers);
-* a 1000-trial fast sweep's wall time on 2 cores, extrapolated from a timed batch.
+* the CPU of one 90 s trial: fast (compiled loop and Python loop) against full, same specimen
+  and seed;
+* what a new process pays once: the import, the first fast trial (numba's cache loaded), and
+  (not ``--quick``) numba compiling the kernels into an empty cache;
+* ``lasertwin study --fidelity fast`` as a user runs it (a subprocess, 2 workers), without and
+  with its 4 Rerun recordings;
+* the 1000-trial fast sweep (experiments/sweep_fast_1000.toml) on 2 cores, run whole (``--quick``:
+  its first 40 trials, extrapolated).
 """
 
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
+import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 __all__ = ["run_benchmark"]
 
+_FIRST_TRIAL = """
+import time
+t0 = time.perf_counter()
+from lasertwin.tasks import Profile
+from lasertwin.twin import Trial, TrialConfig
+t1 = time.perf_counter()
+Trial(TrialConfig(fidelity="fast", profile=Profile(ramp_s=0.0, hold_s=0.02))).run()
+t2 = time.perf_counter()
+print(t1 - t0, t2 - t1)
+"""
 
-def _fast_trial_cpu(seed: int) -> float:
-    from ..twin import TrialConfig, run_trial
 
+def _python(code: str, env: dict[str, str] | None = None) -> list[float]:
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, **(env or {})})
+    return [float(v) for v in out.stdout.split()]
+
+
+def _cli_wall(args: list[str]) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "lasertwin.cli", *args], capture_output=True, text=True, check=True)
+    return time.perf_counter() - t0
+
+
+def _cpu(config: Any, **run: Any) -> tuple[float, Any]:
+    from ..twin import Trial
+
+    trial = Trial(config)
     t0 = time.process_time()
-    run_trial(TrialConfig(fidelity="fast", seed=seed))
-    return time.process_time() - t0
+    result = trial.run(**run)
+    return time.process_time() - t0, result
 
 
 def run_benchmark(quick: bool = False) -> dict[str, Any]:
     from ..kinematic_arm import SERVO_LAG_S, identify_servo_lag
-    from ..study import StudyConfig, run_study
     from ..tasks import Profile
-    from ..twin import TrialConfig, run_trial
+    from ..twin import TrialConfig, warm_up
 
     figures: dict[str, Any] = {}
     ident = identify_servo_lag(hold_s=0.6 if quick else 1.5)
     figures["servo_lag"] = {**ident, "constant_s": SERVO_LAG_S}
-    print("fast fidelity level")
+    print("fast fidelity level (CPU figures: time.process_time of this process)")
     print(f"  servo lag identified from the MuJoCo arm: {ident['lag_s'] * 1e3:.3f} ms (in use: {SERVO_LAG_S * 1e3:.3f} ms); "
           f"surrogate vs MuJoCo d_f {ident['rms_error_m'] * 1e6:.1f} um RMS, {ident['max_error_m'] * 1e6:.1f} um max "
           f"(MuJoCo's lag behind its reference: {ident['mujoco_max_lag_m'] * 1e6:.0f} um max)")
 
-    # one trial at each level: the full one shortened in quick mode (its cost is per tick)
     cfg = TrialConfig()
-    run_trial(replace(cfg, fidelity="fast", profile=Profile(ramp_s=0.5, hold_s=0.5)))  # warm: numba, tables, maps
-    t0 = time.process_time()
-    fast = run_trial(replace(cfg, fidelity="fast"))
-    fast_cpu = time.process_time() - t0
+    warm_up("fast")
+    fast_cpu, fast = _cpu(replace(cfg, fidelity="fast"), compiled=True)
+    python_cpu, _ = _cpu(replace(cfg, fidelity="fast"), compiled=False)
     full_s = 10.0 if quick else cfg.profile.duration_s
-    t0 = time.process_time()
-    run_trial(replace(cfg, profile=Profile(ramp_s=min(20.0, full_s / 2), hold_s=full_s - min(20.0, full_s / 2))))
-    full_cpu = (time.process_time() - t0) * cfg.profile.duration_s / full_s
-    timings = fast.timings_s
-    figures.update(fast_trial_cpu_s=fast_cpu, full_trial_cpu_s=full_cpu, ratio=full_cpu / fast_cpu,
-                   fast_timings_s=dict(timings))
-    print(f"  90 s trial, CPU: fast {fast_cpu:.2f} s, full {full_cpu:.1f} s{' (from a 10 s trial)' if quick else ''}: "
-          f"{full_cpu / fast_cpu:.0f}x (goal: >= 30x, fast <= 0.2 s)")
-    print("  fast trial's parts (wall): " + ", ".join(f"{k} {v:.2f} s" for k, v in timings.items()))
+    short = Profile(ramp_s=min(20.0, full_s / 2), hold_s=full_s - min(20.0, full_s / 2))
+    full_cpu = _cpu(replace(cfg, profile=short))[0] * cfg.profile.duration_s / full_s
+    figures.update(fast_trial_cpu_s=fast_cpu, fast_python_loop_cpu_s=python_cpu, full_trial_cpu_s=full_cpu,
+                   ratio=full_cpu / fast_cpu, fast_timings_s=dict(fast.timings_s))
+    print(f"  90 s trial, CPU: fast {fast_cpu:.3f} s (compiled loop; the Python loop {python_cpu:.2f} s), "
+          f"full {full_cpu:.1f} s{' (from a 10 s trial)' if quick else ''}: {full_cpu / fast_cpu:.0f}x "
+          f"(goal: >= 30x, fast <= 0.2 s)")
 
-    workers = min(2, os.cpu_count() or 1)
-    t0 = time.perf_counter()
-    run_study(StudyConfig(trials=1 if quick else 5, template=TrialConfig(fidelity="fast")), workers=workers,
-              progress=False, record="none")
-    study_wall = time.perf_counter() - t0
-    figures["study_wall_s"] = study_wall
-    print(f"  study at the fast level ({4 if quick else 20} trials, {workers} workers): {study_wall:.1f} s wall (goal: < 5 s for 20)")
+    imp, first = _python(_FIRST_TRIAL)
+    figures.update(import_s=imp, first_fast_trial_s=first)
+    line = f"  a new process: import {imp:.2f} s, first fast trial {first:.2f} s (numba's cache, camera tables)"
+    if not quick:
+        with tempfile.TemporaryDirectory() as cache:
+            compile_s = _python(_FIRST_TRIAL, env={"NUMBA_CACHE_DIR": cache})[1]
+        figures["first_fast_trial_empty_cache_s"] = compile_s
+        line += f"; {compile_s:.1f} s into an empty cache (compiling, once per install)"
+    print(line + " (wall)")
 
-    batch = 4 if quick else 20
-    t0 = time.perf_counter()
-    with ProcessPoolExecutor(workers) as pool:
-        cpus = list(pool.map(_fast_trial_cpu, range(batch)))
-    wall = time.perf_counter() - t0
-    per_trial_wall = wall / batch
-    figures.update(sweep_batch=batch, sweep_batch_wall_s=wall, sweep_1000_wall_s_estimate=1000 * per_trial_wall,
-                   sweep_trial_cpu_s=sum(cpus) / batch)
-    print(f"  sweep: {batch} fast trials on {workers} cores in {wall:.1f} s wall -> 1000 trials ~{1000 * per_trial_wall / 60:.1f} min "
-          f"(goal: < 10 min)")
+    workers = str(min(2, os.cpu_count() or 1))
+    with tempfile.TemporaryDirectory() as tmp:
+        study = ["study", "--fidelity", "fast", "--no-progress", "--workers", workers]
+        plain = _cli_wall([*study, "--out", str(Path(tmp) / "a"), "--record", "none"])
+        recorded = _cli_wall([*study, "--out", str(Path(tmp) / "b")])
+    figures.update(study_wall_s=plain, study_recorded_wall_s=recorded)
+    print(f"  `lasertwin study --fidelity fast --record none` (20 trials, {workers} workers): {plain:.1f} s wall "
+          f"(goal: < 5 s); with its 4 median-trial Rerun recordings (the default): {recorded:.1f} s")
+
+    toml = Path(__file__).resolve().parents[2] / "experiments" / "sweep_fast_1000.toml"
+    if toml.is_file():
+        limit = 40 if quick else 1000
+        with tempfile.TemporaryDirectory() as tmp:
+            wall = _cli_wall(["sweep", str(toml), "--backend", "process", "--workers", workers, "--no-progress",
+                              "--no-plot", "--out", tmp, "--limit", str(limit)])
+        figures.update(sweep_trials=limit, sweep_wall_s=wall, sweep_1000_wall_s_estimate=wall * 1000 / limit)
+        print(f"  sweep: {limit} fast trials of experiments/sweep_fast_1000.toml on {workers} cores in {wall:.1f} s wall"
+              f"{f' -> 1000 trials ~{wall * 1000 / limit / 60:.1f} min' if quick else ''} (goal: 1000 in < 10 min)")
+    else:  # an installed wheel has no experiments/
+        print("  sweep: experiments/sweep_fast_1000.toml not found (run from a source checkout)")
     return figures

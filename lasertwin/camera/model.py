@@ -215,7 +215,8 @@ class ThermalCamera:
     def _cached_mapping(self, s: int) -> None:
         """The pixel-to-grid map, shared (read-only) by cameras of the same geometry: a study or
         an environment builds the same camera for every trial, and the map is its costly part."""
-        key = (self.config, s, self.position_m.tobytes(), self.rotation.tobytes(), self.plane.origin_m.tobytes(),
+        c = self.config  # the fields the map depends on (not noise, radiometry, timing: a sweep varies those)
+        key = (c.window, c.focal_length_m, c.pixel_pitch_m, c.blur_sigma_px, c.interpolation, s, self.position_m.tobytes(), self.rotation.tobytes(), self.plane.origin_m.tobytes(),
                self.plane.rotation.tobytes(), self.x_centres_m.tobytes(), self.y_centres_m.tobytes())
         names = ("plane_xy_m", "on_specimen", "_map_row0", "_idx", "_w", "_bg_w")
         if key not in _MAPPINGS:

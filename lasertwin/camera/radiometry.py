@@ -9,6 +9,7 @@ saturate at the ends of the radiance table (-60 and 800 degC).
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -33,6 +34,15 @@ _KB = 1.380649e-23  # Boltzmann constant [J/K]
 _KELVIN = 273.15
 
 
+@functools.cache
+def _band_quadrature() -> tuple[np.ndarray, np.ndarray]:
+    """(wavelengths [m], weights [m]) of the 48-point Gauss-Legendre rule on the band (computed
+    once: numpy's leggauss costs tens of milliseconds, as much as a fast trial's camera)."""
+    nodes, weights = np.polynomial.legendre.leggauss(48)
+    lo, hi = BAND_M
+    return 0.5 * (hi - lo) * nodes + 0.5 * (hi + lo), 0.5 * (hi - lo) * weights
+
+
 def band_radiance(temperature_c: Any) -> np.ndarray:
     """Blackbody radiance in the 7.5-14 um band [W/(m^2 sr)] at ``temperature_c`` [degC].
 
@@ -42,10 +52,7 @@ def band_radiance(temperature_c: Any) -> np.ndarray:
     t_k = np.asarray(temperature_c, dtype=np.float64) + _KELVIN
     if np.any(~np.isfinite(t_k)) or np.any(t_k <= 0.0):
         raise ParameterError("temperature_c", temperature_c, "finite values > -273.15 [degC]")
-    nodes, weights = np.polynomial.legendre.leggauss(48)
-    lo, hi = BAND_M
-    lam = 0.5 * (hi - lo) * nodes + 0.5 * (hi + lo)
-    w = 0.5 * (hi - lo) * weights
+    lam, w = _band_quadrature()
     x = (_H * _C / (lam * _KB))[None, :] / t_k.reshape(-1, 1)
     spectral = 2.0 * _H * _C**2 / lam**5 / np.expm1(x)
     return (spectral @ w).reshape(t_k.shape)
