@@ -86,7 +86,7 @@ def main() -> None:
         results = dict(pool.map(_worker, jobs))
     for label, r in results.items():
         if "full" not in r:
-            r["full"] = earlier[label]
+            r["full"] = earlier[label]["full"]
     rows = {}
     print(f"{'trial':<11} {'RMSE full':>9} {'fast':>7} {'|d|':>7}   {'max T full':>10} {'fast':>7} {'|d|':>6}   "
           f"{'d_f RMS':>8}   {'CPU full':>8} {'fast':>6}")
