@@ -546,7 +546,9 @@ def run_study(study: StudyConfig, out_dir: str | os.PathLike | None = None, work
     wall = time.perf_counter() - wall0
     summary = summarise(study, results, wall)
     summary["recordings"] = recordings
-    cpu = {k: sum(r.timings_s.get(k, 0.0) for _, r in results) for k in ("camera", "control", "robot", "optics", "solver")}
+    # the loop's parts (the fast level's compiled loop is one part, "compiled"; a resumed trial has none)
+    parts = sorted({k for _, r in results for k in r.timings_s} or {"camera", "control", "robot", "optics", "solver"})
+    cpu = {k: sum(r.timings_s.get(k, 0.0) for _, r in results) for k in parts}
     summary["cpu_time_by_part_s"] = cpu
     summary["resumed_trials"] = len(specs) - len(todo)
     if out is not None:
