@@ -23,14 +23,17 @@ from lasertwin.region import add_roi_arguments, run_roi_from_args
 from lasertwin.region.pictures import write_comparison_png
 from lasertwin.tissue import TISSUE_NAMES
 
-KEYS = ("hold_max_abs_mean_cycle_error_k", "hold_rmse_mean_true_k", "hold_sd_cycle_max_k", "hold_sd_cycle_mean_k",
+KEYS = ("hold_max_abs_mean_cycle_error_k", "hold_max_abs_mean_cycle_error_measured_k",
+        "hold_fraction_area90_within_2k_measured", "hold_rmse_mean_true_k", "hold_sd_cycle_max_k", "hold_sd_cycle_mean_k",
         "hold_fraction_area90_within_2k", "hold_fraction_area90_within_2k_cycle", "surface_peak_c", "margin_peak_c",
         "margin_cem43_max_min", "arm_speed_max_m_per_s", "arm_accel_max_m_per_s2", "delivered_power_max_w",
         "delivered_power_slew_max_w_per_s", "replan_wall_mean_s", "replan_wall_max_s", "replan_cpu_mean_s", "replan_cpu_max_s")
 #: the README table's columns: (metric, header, format)
 TABLE = (("hold_max_abs_mean_cycle_error_k", "mean, largest error [K]", "{:.2f}"),
+         ("hold_max_abs_mean_cycle_error_measured_k", "mean, largest error, camera [K]", "{:.2f}"),
          ("hold_sd_cycle_max_k", "SD over a cycle, largest [K]", "{:.2f}"),
          ("hold_fraction_area90_within_2k", "share of the hold with ≥ 90 % within ±2 K", "{:.2f}"),
+         ("hold_fraction_area90_within_2k_measured", "the same, camera", "{:.2f}"),
          ("surface_peak_c", "hottest point [°C]", "{:.1f}"),
          ("margin_peak_c", "> 2 mm outside, hottest [°C]", "{:.1f}"),
          ("margin_cem43_max_min", "> 2 mm outside, CEM43 [min]", "{:.2g}"),
