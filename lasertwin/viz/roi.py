@@ -96,9 +96,13 @@ def record_roi_trial(result: Any, path: str | os.PathLike, *, recording_id: str 
     dose_jpeg = colour.jpeg(dose, (-3.0, max(float(dose.max()), 0.0) + 1e-6), quality)
     items = series.roi_series(s)
 
+    # the ring scan runs at the beam's power; the planner sets it (the delivered power's largest value)
+    power = (f"P = {cfg.beam.power_w:g} W" if cfg.method == "ring" else
+             f"planned power, at most {float(np.nanmax(s['delivered_power_w'])):.1f} W")
+
     def first(rec: Any) -> None:
         rec.log("notes/legend", rr.TextDocument(
-            f"# lasertwin region trial: {cfg.specimen.name}, P = {cfg.beam.power_w:g} W\n\n"
+            f"# lasertwin region trial: {cfg.specimen.name}, {cfg.method}, {power}\n\n"
             f"**roi/surface**: true surface temperature, inferno over {t_range[0]:g}..{t_range[1]:g} degC; "
             f"**roi/cem43**: log10 CEM43 [min] from -3; raster 0.1 mm over +-{half * 1e3:.1f} mm about the region "
             "centroid.  **3-D**: region outline (cyan), margin (dark cyan), commanded path (white), measured spot.",
