@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Wheel smoke test (issue 12/19): build the project's wheel, install it (not editable) into a fresh
-# venv, and run a short trial and `lasertwin run --nominal` from an empty temporary folder, so that
+# venv, and run a short trial at each fidelity and `lasertwin run --nominal` from an empty temporary folder, so that
 # nothing can come from the source tree (models/ must ship inside the wheel).
 #
 #   tools/wheel_smoke.sh            # uses python3 on PATH; PYTHON=... to choose another
@@ -38,6 +38,10 @@ from lasertwin.twin import Profile, TrialConfig, run_trial
 result = run_trial(TrialConfig(profile=Profile(ramp_s=1.0, hold_s=1.0)))
 assert result.status == "ok" and len(result.series["time_s"]) == 200, result.status
 print(f"short trial from the wheel: RMSE {result.metrics['rmse_measured_k']:.2f} K, status {result.status}")
+# the fast level's compiled loop from an installed package (numba compiles it into the install's cache)
+fast = run_trial(TrialConfig(fidelity="fast", profile=Profile(ramp_s=1.0, hold_s=1.0)))
+assert fast.status == "ok" and "compiled" in fast.timings_s, (fast.status, fast.timings_s)
+print(f"short fast trial from the wheel (compiled loop): RMSE {fast.metrics['rmse_measured_k']:.2f} K")
 PY
 MPLBACKEND=Agg "$work/venv/bin/lasertwin" run --tissue gelatin --nominal
 echo "wheel smoke: OK"
