@@ -432,9 +432,9 @@ class FastBench:
         if ticks > 0:
             cols = {c: out[i, ticks - 1] for i, c in enumerate(task.columns)}
             self.last_truth = TickTruth(
-                time_s=(ticks - 1) * self.frame_period_s, t_true_c=float(cols["t_true_c"]), surface_max_c=math.nan,
-                delivered_peak_w_per_m2=float(cols["i_delivered_w_per_m2"]),
-                delivered_power_w=float(cols["i_delivered_w_per_m2"]) * math.pi * self._spot[1] ** 2 / 2.0,
+                time_s=(ticks - 1) * self.frame_period_s, t_true_c=float(cols["t_true_c"]),
+                surface_max_c=float(s[S.LAST_SURF_MAX]), delivered_peak_w_per_m2=float(cols["i_delivered_w_per_m2"]),
+                delivered_power_w=float(s[S.LAST_P_T]),
                 d_f_command_m=self._d_cmd, d_f_actual_m=self._spot[0], spot_radius_m=self._spot[1],
                 spot_centre_m=self._aim_ro, spot_offset_m=0.0, laser_on=bool(cols["laser_on"]), qpos=self._nan_q)
         self._ready = False  # the queue and the interlock's memory stayed in the kernel: reset to step on

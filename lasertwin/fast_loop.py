@@ -51,8 +51,8 @@ class S:
     LASER, D_CMD, D_TASK, REQUEST, FRESH, T_EXP, T_MEAS, T_TRUE, SURF_MAX = range(9)
     ARM_X, ARM_V, ARM_TARGET, ARM_D, ARM_X0, ARM_D0, ARM_STEPS, ARM_SAT = range(9, 17)
     IL_LAST_FRESH, IL_HIST_N, IL_HAVE_IMAGE, IL_EVENT, IL_EVENT_T, IL_EVENT_VALUE = range(17, 23)
-    ABSORBED_J, SOLVER_T, QUEUE_FIRST, QUEUE_N, SPOT_D, SPOT_W = range(23, 29)
-    SIZE = 29
+    ABSORBED_J, SOLVER_T, QUEUE_FIRST, QUEUE_N, SPOT_D, SPOT_W, LAST_SURF_MAX, LAST_P_T = range(23, 31)
+    SIZE = 31
 
 
 # numba reads module-level ints as constants, not class attributes: P_DT, S_LASER, ...
@@ -327,6 +327,7 @@ def run_ticks(k0, k1, p, s, cols, out, solver, optics, cam, fits, queue, fresh_i
             out[cols[14], k], out[cols[15], k], out[cols[16], k] = cs[0], cs[1], cs[2]
         s[S_SPOT_D], s[S_SPOT_W] = d_end, w_end
         t_true, surf_max = s[S_T_TRUE], s[S_SURF_MAX]
+        s[S_LAST_SURF_MAX], s[S_LAST_P_T] = surf_max, p_t  # the tick's truth beyond the series
         # -- the next observation (FastBench._observe) --
         t1 = (k + 1) * dt
         for i in range(top.size):

@@ -162,7 +162,9 @@ def test_after_a_compiled_run_the_bench_needs_a_reset_and_snapshots_still_work()
     np.testing.assert_array_equal(sa.section_c, sb.section_c)
     np.testing.assert_array_equal(sa.tip_position_m, sb.tip_position_m)
     assert sa.spot_radius_m == sb.spot_radius_m and sa.time_s == sb.time_s
-    assert bench.last_truth.d_f_actual_m == a[0].bench.last_truth.d_f_actual_m
+    for name in bench.last_truth.__dataclass_fields__:  # the last tick's truth, every field (arrays by value)
+        mine, python = getattr(bench.last_truth, name), getattr(a[0].bench.last_truth, name)
+        assert np.array_equal(mine, python, equal_nan=True), name
     # and a reset makes it steppable again, from scratch
     bench.reset(Command(0.3))
     bench.step(Command(0.3))
