@@ -5,3 +5,15 @@ from hypothesis import settings
 
 settings.register_profile("lasertwin", derandomize=True, database=None, print_blob=True)
 settings.load_profile("lasertwin")
+
+
+def pytest_sessionstart(session):
+    """Build the fast level's compiled loop once, in the main process, before pytest-xdist starts
+    its workers: on a fresh clone numba compiles it (10-25 s of CPU), and two workers compiling
+    it at once in the middle of the suite starve the tests that time real processes (the signal
+    and interrupt tests)."""
+    if hasattr(session.config, "workerinput"):  # an xdist worker: the main process did it
+        return
+    from lasertwin.twin import warm_up
+
+    warm_up("fast")

@@ -5,7 +5,7 @@ Ctrl-C (SIGINT to the whole group, as a terminal sends it), one SIGTERM, one SIG
 parent alone: nothing can be caught).  Each must stop within seconds, SIGINT and SIGTERM with
 one line and no traceback; no worker may outlive it; the resume (in this process) must run
 exactly the trials not yet done, so the table ends with every planned trial once.  The trials
-skip the physics (a 0.3 s sleep with an outcome that is a function of the trial's index): what
+skip the physics (a 0.5 s sleep with an outcome that is a function of the trial's index): what
 is tested is the processes and files, and it keeps the test short.
 """
 
@@ -38,9 +38,9 @@ import lasertwin.sweep.backends as backends
 from lasertwin.sweep.table import METRIC_COLUMNS
 
 def execute(trial):
-    time.sleep(0.3)
+    time.sleep(0.5)  # 24 trials on 2 workers: 6 s in which the test's signal must land, even on a loaded machine
     out = {m: 0.1 * trial.index for m in METRIC_COLUMNS}
-    out.update(status="ok", error="", interlock="", loop_time_s=0.3, wall_time_s=0.3, host="child")
+    out.update(status="ok", error="", interlock="", loop_time_s=0.5, wall_time_s=0.5, host="child")
     return out
 
 backends.execute = execute
