@@ -109,7 +109,8 @@ def test_an_interrupted_study_keeps_finished_trials_leaves_no_process_and_resume
     import time
 
     script = (
-        "import sys\n"
+        "import signal, sys\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"  # as a foreground job has it (see test_sweep_signals)
         "from lasertwin.study import StudyConfig, run_study\n"
         "from lasertwin.twin import Profile, TrialConfig\n"
         "t = TrialConfig(profile=Profile(ramp_s=1.0, hold_s=2.0))\n"

@@ -33,7 +33,10 @@ name = "sig"
 """
 # The child: lasertwin's command line with a physics-free trial (a sleep).
 CHILD = """
-import sys, time
+import signal, sys, time
+# Ctrl-C as a terminal's foreground job gets it, however the suite was started (a background job
+# of a non-interactive shell inherits SIGINT ignored, and Python then keeps it ignored)
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import lasertwin.sweep.backends as backends
 from lasertwin.sweep.table import METRIC_COLUMNS
 
