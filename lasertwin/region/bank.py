@@ -18,7 +18,7 @@ from .geometry import Region
 from .measurement import RegionZones
 
 __all__ = ["planner_grid", "ring_irradiance", "scan_ripple_map_k_per_w", "scan_ripple_k_per_w", "margin_line_mask",
-           "ResponseBank"]
+           "ResponseBank", "SpotSample"]
 
 
 def planner_grid(region: Region, reach_beyond_m: float, cell_m: float) -> Grid:
@@ -43,7 +43,10 @@ def ring_irradiance(grid: Grid, region: Region, s: float, spot_radius_m: float, 
     return out
 
 
-class _Spot:
+class SpotSample:
+    """One position of the moving spot, in the attributes a solver step reads from a footprint:
+    its centre [m], 1/e^2 radius [m] and transmitted power [W]."""
+
     __slots__ = ("centre_m", "spot_radius_m", "transmitted_power_w")
 
     def __init__(self, centre_m: np.ndarray, spot_radius_m: float, power_w: float) -> None:
@@ -73,10 +76,10 @@ def scan_ripple_map_k_per_w(solver: BioheatSolver, region: Region, scan: Any, sp
     period = path.period_s
     n_last = max(1, int(round(period / dt_s)))
     n = int(round(path.config.spin_up_s / dt_s)) + int(round(max(cycles, 2.0) * period / dt_s))
-    prev = _Spot(path.point_m(0.0), spot_radius_m, 1.0)
+    prev = SpotSample(path.point_m(0.0), spot_radius_m, 1.0)
     top = np.full(g.shape[:2], -np.inf)
     for k in range(n):
-        cur = _Spot(path.point_m((k + 1) * dt_s), spot_radius_m, 1.0)
+        cur = SpotSample(path.point_m((k + 1) * dt_s), spot_radius_m, 1.0)
         solver.step_moving(dt_s, prev, cur)
         average.step(dt_s, mean_map)
         prev = cur

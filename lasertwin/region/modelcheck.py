@@ -22,18 +22,10 @@ from .. import _validate as check
 from ..bioheat import BioheatSolver, Boundary
 from ..tissue import Tissue
 from ..twin import Profile
+from .bank import SpotSample
 from .geometry import Region
 
 __all__ = ["check_design", "score"]
-
-
-class _Spot:
-    __slots__ = ("centre_m", "spot_radius_m", "transmitted_power_w")
-
-    def __init__(self, centre_m: np.ndarray, spot_radius_m: float, power_w: float) -> None:
-        self.centre_m = centre_m
-        self.spot_radius_m = spot_radius_m
-        self.transmitted_power_w = power_w
 
 
 def check_design(design: Any, scan: Any, tissue: Tissue, profile: Profile, initial_c: float, region: Region,
@@ -86,7 +78,7 @@ def check_design(design: Any, scan: Any, tissue: Tissue, profile: Profile, initi
     n = int(round(profile.duration_s / dt))
     k_hold = int(math.ceil(profile.ramp_s / dt - 1e-9))
     n_cycle = max(1, int(round(scan.period_s / dt)))
-    prev = _Spot(scan.point_m(0.0), w, power(0.0))
+    prev = SpotSample(scan.point_m(0.0), w, power(0.0))
     peak = margin_peak = -math.inf
     within: list[float] = []
     acc = np.zeros(int(inside.sum()))
@@ -96,7 +88,7 @@ def check_design(design: Any, scan: Any, tissue: Tissue, profile: Profile, initi
     ripple = 0.0
     for k in range(n):
         t = (k + 1) * dt
-        cur = _Spot(scan.point_m(t), w, power(t))
+        cur = SpotSample(scan.point_m(t), w, power(t))
         solver.step_moving(dt, prev, cur)
         prev = cur
         ts = solver.surface_temperature_c()
