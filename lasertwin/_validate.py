@@ -103,6 +103,14 @@ def array(
     return out
 
 
+def integer(name: str, value: Any, low: int, allowed: str | None = None) -> int:
+    """``value`` as an int >= ``low`` (a bool is not one); ``allowed`` words the range in the
+    error (default "an integer >= low")."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ParameterError(name, value, allowed or f"an integer >= {low}")
+    return int(value)
+
+
 def choice(name: str, value: Any, options: tuple[str, ...] | list[str]) -> str:
     """Return ``value`` if it is one of ``options``."""
     if value not in options:

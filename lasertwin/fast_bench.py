@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _validate as check
 from . import fast_loop
 from .axisym import AxisymGrid, AxisymSolver, RadialSampler
 from .bench import PICTURE_SIZE_PX, BenchConfig, Snapshot, gate_command, one_blas_thread
@@ -56,12 +57,6 @@ __all__ = ["FastBench"]
 #: The controllers whose law lasertwin.fast_loop compiles (their exact types: a subclass may change it).
 _COMPILED_CONTROLLERS = (AdaptiveController, PIController, FixedIntensityController)
 
-
-def check_ticks(n_ticks: Any) -> int:
-    """``n_ticks`` as a positive int (ParameterError otherwise)."""
-    if isinstance(n_ticks, bool) or not isinstance(n_ticks, (int, np.integer)) or n_ticks < 1:
-        raise ParameterError("n_ticks", n_ticks, "an integer >= 1")
-    return int(n_ticks)
 
 
 def _refuse_unrepresentable(config: BenchConfig) -> None:
@@ -324,9 +319,8 @@ class FastBench:
         why = self.compiled_support(task, controller)
         if why is not None:
             raise ParameterError("compiled", True, f"a run the compiled loop can represent ({why})")
-        n = check_ticks(n_ticks)
-        if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 0:
-            raise ParameterError("every", every, "an integer >= 0 (0: no calls)")
+        n = check.integer("n_ticks", n_ticks, 1)
+        every = check.integer("every", every, 0, "an integer >= 0 (0: no calls)")
         with one_blas_thread():
             return self._run_compiled(task, controller, n, progress, every, at_tick)
 
