@@ -119,10 +119,13 @@ def test_margin_ceiling_binds_on_the_line_not_on_the_band_mean() -> None:
 
 
 def test_power_cap_leaves_the_ripple_its_room() -> None:
-    cap = power_cap_w(CFG, 50.0, np.array([21.0, 40.0, 50.0, 60.0]), 2.0, 30.0)
-    room = 50.0 + CFG.peak_excess_k - np.array([21.0, 40.0, 50.0, 60.0]) - CFG.hot_excess_k
+    cfg = replace(CFG, peak_rows=False)
+    cap = power_cap_w(cfg, 50.0, np.array([21.0, 40.0, 50.0, 60.0]), 2.0, 30.0)
+    room = 50.0 + cfg.peak_excess_k - np.array([21.0, 40.0, 50.0, 60.0]) - cfg.hot_excess_k
     np.testing.assert_allclose(cap, np.minimum(np.maximum(room, 0.0) / 2.0, 30.0))
-    assert np.all(power_cap_w(CFG, 50.0, np.array([30.0]), float("nan"), 7.0) == 7.0)
+    assert np.all(power_cap_w(cfg, 50.0, np.array([30.0]), float("nan"), 7.0) == 7.0)
+    # with the peak rows the hottest point is held point by point, and the cap is the laser's
+    assert np.all(power_cap_w(CFG, 50.0, np.array([21.0, 50.0, 60.0]), 2.0, 30.0) == 30.0)
 
 
 def test_receding_horizon_rejects_another_specimen(bank) -> None:

@@ -43,5 +43,6 @@ fast = run_trial(TrialConfig(fidelity="fast", profile=Profile(ramp_s=1.0, hold_s
 assert fast.status == "ok" and "compiled" in fast.timings_s, (fast.status, fast.timings_s)
 print(f"short fast trial from the wheel (compiled loop): RMSE {fast.metrics['rmse_measured_k']:.2f} K")
 PY
-MPLBACKEND=Agg "$work/venv/bin/lasertwin" run --tissue gelatin --nominal
+# the CLI end to end from the wheel; the fast level keeps CI short (the full twin ran above)
+MPLBACKEND=Agg "$work/venv/bin/lasertwin" run --tissue gelatin --nominal --fidelity fast
 echo "wheel smoke: OK"

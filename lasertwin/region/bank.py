@@ -145,6 +145,11 @@ class ResponseBank:
             (:func:`margin_line_mask`, one cell wide) that no other point of it bounds from above
             [K per W transmitted].
         line_zone: the zone whose camera mean corrects the line (the first band beyond the margin).
+        g_peak: (n_rings, n_intervals, n_peak) the rise of the points near the path (within the
+            region's largest radius + w) that no other point bounds from above, in rise and in
+            ripple [K per W transmitted]; empty without ``scan``.
+        peak_ripple_k_per_w: (n_peak,) those points' own ripple per W on the path [K/W].
+        peak_zone: (n_peak,) the zone whose camera gain and offset correct each of them.
         ripple_k_per_w, line_ripple_k_per_w: the moving spot's largest rise above its time
             average per W on the path, in the region (and a spot radius around it) and on the
             margin's line [K/W] (nan without ``scan``).
@@ -183,6 +188,12 @@ class ResponseBank:
         inside = region.contains(X, Y) * np.outer(grid.dx_m, grid.dy_m)
         #: each ring's share of its power that lands inside the region
         self.inside_fraction = np.zeros(self.ring_s.size)
+        c = region.centre_m
+        #: (nx, ny) the points near the path whose hottest moment the peak rows read: within the
+        #: region's largest radius + the spot's radius of its centre
+        self.near_mask = np.hypot(X - c[0], Y - c[1]) <= region.max_radius_m + self.spot_radius_m
+        near = self.near_mask.ravel()
+        g_near = np.zeros((self.ring_s.size, self.n_intervals, int(near.sum())))
         for j, s in enumerate(self.ring_s):
             solver.reset()
             ring_map = ring_irradiance(grid, region, float(s), self.spot_radius_m)
@@ -192,6 +203,7 @@ class ResponseBank:
                 rise = (solver.surface_temperature_c() - t_ref).ravel()
                 g[j, i] = self.weights @ rise
                 g_line[j, i] = rise[line]
+                g_near[j, i] = rise[near]
         self.g = g
         keep = _undominated(g_line.reshape(-1, g_line.shape[2]))
         self.g_line = g_line[:, :, keep]
@@ -202,12 +214,24 @@ class ResponseBank:
         #: the moving spot's ripple: hottest rise above the cycle average per W on the path
         #: [K/W], in the region (and the spot around it) and on the margin's line
         self.ripple_k_per_w = self.line_ripple_k_per_w = float("nan")
+        self.g_peak = np.zeros((self.ring_s.size, self.n_intervals, 0))
+        self.peak_ripple_k_per_w = np.zeros(0)
+        self.peak_zone = np.zeros(0, dtype=int)
+        self.peak_kept_mask = np.zeros(grid.shape[:2], bool)
         if scan is not None and ripple_cycles > 0:
             top = scan_ripple_map_k_per_w(solver, region, scan, self.spot_radius_m, cycles=max(ripple_cycles, 1.0))
-            c = region.centre_m
-            near = np.hypot(X - c[0], Y - c[1]) <= region.max_radius_m + self.spot_radius_m
-            self.ripple_k_per_w = float(np.max(top[near]))
+            self.ripple_k_per_w = float(np.max(top[self.near_mask]))
             self.line_ripple_k_per_w = float(np.max(top.ravel()[line]))
+            # the peak rows: a point whose rise and ripple another point bounds from above at
+            # every lag is never the hottest under a non-negative plan
+            rip = np.maximum(top.ravel()[near], 0.0)
+            keep = _undominated(np.vstack([g_near.reshape(-1, g_near.shape[2]), rip[None, :]]))
+            self.g_peak = g_near[:, :, keep]
+            self.peak_ripple_k_per_w = rip[keep]
+            idx = np.flatnonzero(near)[keep]
+            w_pts = self.weights[:, idx]
+            self.peak_zone = np.where(w_pts.max(axis=0) > 0, np.argmax(w_pts, axis=0), self.line_zone)
+            self.peak_kept_mask.ravel()[idx] = True
         self.build_s = time.perf_counter() - t0
 
     @property
@@ -219,36 +243,42 @@ class ResponseBank:
         """Points of the margin's line on the model's grid."""
         return int(self.g_line.shape[2])
 
-    def _lagged(self, ends: np.ndarray, n_q: int, line: bool = False) -> np.ndarray:
+    @property
+    def n_peak(self) -> int:
+        """Points of the peak rows (0 without the ripple)."""
+        return int(self.g_peak.shape[2])
+
+    def _lagged(self, ends: np.ndarray, n_q: int, line: bool = False, peak: bool = False) -> np.ndarray:
         """(len(ends), n_q, n_zones, n_rings): the response at interval end e to a unit pulse in
         interval i (zero where i >= e or the lag is beyond the bank); ``line``: of the margin's
-        line's points instead of the zones."""
-        g = self.g_line if line else self.g
+        line's points instead of the zones; ``peak``: of the peak rows' points."""
+        g = self.g_peak if peak else self.g_line if line else self.g
         lag = ends[:, None] - np.arange(n_q)[None, :] - 1
         bad = (lag < 0) | (lag >= self.n_intervals)
         padded = np.concatenate([g.transpose(1, 2, 0), np.zeros((1, g.shape[2], self.n_rings))])
         return padded[np.where(bad, self.n_intervals, lag)]
 
-    def rise_at(self, q_w: np.ndarray, ends: np.ndarray, line: bool = False) -> np.ndarray:
+    def rise_at(self, q_w: np.ndarray, ends: np.ndarray, line: bool = False, peak: bool = False) -> np.ndarray:
         """Band-mean rise [K] (len(ends), n_zones) at the ends of the intervals ``ends`` (1 = the
         end of the first interval) under the plan ``q_w`` (n, n_rings) [W]; ``line``: the rise of
-        the margin line's points (len(ends), n_line)."""
+        the margin line's points (len(ends), n_line); ``peak``: of the peak rows' points."""
         q = np.asarray(q_w, dtype=float)
         e = np.asarray(ends, dtype=int)
         if q.shape[0] == 0:
-            return np.zeros((e.size, self.n_line if line else self.zones.n_zones))
-        return np.einsum("eibj,ij->eb", self._lagged(e, q.shape[0], line), q, optimize=True)
+            return np.zeros((e.size, self.n_peak if peak else self.n_line if line else self.zones.n_zones))
+        return np.einsum("eibj,ij->eb", self._lagged(e, q.shape[0], line, peak), q, optimize=True)
 
     def rise(self, q_w: np.ndarray, n_ends: int) -> np.ndarray:
         """Band-mean rise [K] (n_ends, n_zones) at the ends of intervals 1..n_ends under the plan
         ``q_w`` (n, n_rings) [W] (intervals beyond its length carry no power)."""
         return self.rise_at(q_w, np.arange(1, n_ends + 1))
 
-    def forced_matrix(self, n_ends: int, blocks: np.ndarray, line: bool = False) -> np.ndarray:
+    def forced_matrix(self, n_ends: int, blocks: np.ndarray, line: bool = False, peak: bool = False) -> np.ndarray:
         """(n_ends, n_zones, n_blocks, n_rings): the rise at the ends of intervals 1..n_ends per
         unit power on each ring over each block; ``blocks`` (non-decreasing, from 0) gives the
-        block of each interval; ``line``: of the margin line's points instead of the zones."""
+        block of each interval; ``line``: of the margin line's points instead of the zones;
+        ``peak``: of the peak rows' points."""
         b = np.asarray(blocks, dtype=int)
-        lagged = self._lagged(np.arange(1, n_ends + 1), b.size, line)  # (n_ends, n_int, nb, J)
+        lagged = self._lagged(np.arange(1, n_ends + 1), b.size, line, peak)  # (n_ends, n_int, nb, J)
         starts = np.flatnonzero(np.r_[True, np.diff(b) != 0])
         return np.add.reduceat(lagged, starts, axis=1).transpose(0, 2, 1, 3)

@@ -52,6 +52,11 @@ def _design_one(bank: ResponseBank, profile: Profile, initial_c: float, config: 
         a_l, y_l = line_rows(f_line, np.full((n, bank.n_line), config.line_limit_c - initial_c), blocks, f.shape[3],
                              bank.line_ripple_k_per_w / (np.asarray(time_shares, dtype=float) * transmission))
         a_out, y_out = np.vstack([a_out, a_l]), np.concatenate([y_out, y_l])
+    if config.peak_rows and bank.n_peak:
+        f_peak = bank.forced_matrix(n, blocks, peak=True).reshape(n, bank.n_peak, nv)
+        a_p, y_p = line_rows(f_peak, np.full((n, bank.n_peak), profile.target_c + config.peak_excess_k - initial_c), blocks,
+                             f.shape[3], 1.0 / (np.asarray(time_shares, dtype=float) * transmission), bank.peak_ripple_k_per_w)
+        a_out, y_out = np.vstack([a_out, a_p]), np.concatenate([y_out, y_p])
     sm, ysm = smoothing_rows(f.shape[2], f.shape[3], config.smooth_weight_k2_per_w2 / per_block, None)
     n_blk = f.shape[2]
     t_blk_end = bank.interval_s * np.minimum((np.arange(n_blk) + 1) * per_block, n)
@@ -80,8 +85,8 @@ def design_plan(banks: Sequence[ResponseBank], profile: Profile, initial_c: floa
     """Open-loop design on the nominal model (module docstring).
 
     Per bank (spot radius): q over the whole profile by BVLS, each ring's laser power
-    P_j = q_j / (f_j transmission) bounded by the laser and by the ripple's cap
-    (:func:`power_cap_w`); the dwell shares are the rings' shares of the hold's planned energy,
+    P_j = q_j / (f_j transmission) bounded by the laser, and the hottest point held by the peak
+    rows (or, without ``peak_rows``, by the ripple's cap, :func:`power_cap_w`); the dwell shares are the rings' shares of the hold's planned energy,
     and ``realize(shares) -> time shares`` sets them on the scan (its transfers floor them); the
     two are iterated ``passes`` times.  The bank with the lowest inside cost wins (its shares are
     realized last).

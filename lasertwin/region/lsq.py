@@ -17,9 +17,10 @@ def power_cap_w(config: PlannerConfig, target_c: float, reference_c: np.ndarray,
                 max_power_w: float) -> np.ndarray:
     """The laser power that keeps the hottest point under ``target_c + peak_excess_k`` while the
     cycle-averaged field is r + ``hot_excess_k``: (target + peak - r - hot) / ripple, at most
-    ``max_power_w`` [W]."""
+    ``max_power_w`` [W].  With ``config.peak_rows`` the ceiling rows hold the hottest point
+    instead, and the cap is the laser's ``max_power_w`` alone."""
     r = np.asarray(reference_c, dtype=float)
-    if not math.isfinite(ripple_k_per_w) or ripple_k_per_w <= 0.0:
+    if config.peak_rows or not math.isfinite(ripple_k_per_w) or ripple_k_per_w <= 0.0:
         return np.full(r.shape, max_power_w)
     room = np.maximum(target_c + config.peak_excess_k - r - config.hot_excess_k, 0.0)
     return np.minimum(room / ripple_k_per_w, max_power_w)
@@ -55,7 +56,7 @@ def inside_rows(f_in: np.ndarray, target_k: np.ndarray, area_fraction: np.ndarra
 
 
 def line_rows(f_line: np.ndarray, room_k: np.ndarray, row_block: np.ndarray, n_rings: int,
-              ripple_k_per_q: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+              ripple_k_per_q: np.ndarray | None, point_scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Ceiling rows ``A x <= y`` of the margin's line: at each time and point of the line, the
     model's rise plus the moving spot's ripple stays within ``room_k``.
 
@@ -69,6 +70,8 @@ def line_rows(f_line: np.ndarray, room_k: np.ndarray, row_block: np.ndarray, n_r
         row_block: (n_t,) the decision block in force at each row's time.
         n_rings: rings per block.
         ripple_k_per_q: (n_rings,) the line's ripple per W of q_j [K/W], or None (no ripple).
+        point_scale: (n_line,) each point's own share of that ripple (None: 1 for every point;
+            the peak rows pass each point's ripple per W and 1 / (f_j (1 - R)) per ring).
 
     Returns:
         (A, y): (n_t n_line n_r, n_v) and (n_t n_line n_r,), n_r = n_rings with the ripple, else 1.
@@ -77,11 +80,12 @@ def line_rows(f_line: np.ndarray, room_k: np.ndarray, row_block: np.ndarray, n_r
     rip = None if ripple_k_per_q is None else np.nan_to_num(np.asarray(ripple_k_per_q, dtype=float), nan=0.0)
     if rip is None or not np.any(rip > 0.0):
         return f_line.reshape(-1, n_v), np.asarray(room_k, dtype=float).ravel()
+    scale = np.ones(n_line) if point_scale is None else np.maximum(np.asarray(point_scale, dtype=float), 0.0)
     rows, rhs = [], []
     col = np.asarray(row_block, dtype=int) * n_rings
     for j in range(n_rings):
         a = f_line.copy()
-        a[np.arange(n_t), :, col + j] += max(float(rip[j]), 0.0)
+        a[np.arange(n_t), :, col + j] += max(float(rip[j]), 0.0) * scale[None, :]
         rows.append(a.reshape(-1, n_v))
         rhs.append(np.asarray(room_k, dtype=float).ravel())
     return np.vstack(rows), np.concatenate(rhs)

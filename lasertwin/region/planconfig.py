@@ -43,9 +43,16 @@ class PlannerConfig:
         cell_m: lateral cell of the planner's grid [m].
         max_power_w: the planner's own ceiling on the laser power [W] (None: the laser's).
         peak_excess_k: the hottest surface point may pass r(t)'s target by at most this [K].
-        hot_excess_k: the cycle-averaged hottest point is taken this far above r(t) [K]; the rest
-            of ``target + peak_excess_k`` is left to the moving spot's ripple, which bounds each
-            ring's power by (target + peak_excess_k - r - hot_excess_k) / ripple_k_per_w.
+        peak_rows: hold the hottest point under ``target + peak_excess_k`` point by point: each
+            point near the path that no other bounds from above gets a ceiling row, its
+            time-averaged rise plus its own ripple times the lit ring's power
+            (:attr:`lasertwin.region.bank.ResponseBank.g_peak`).  The hottest ripple lies under
+            the path, where the average is below r(t), so this leaves the power that the cap
+            below takes away.  False: the cap (the laser's power bounded by
+            (target + peak_excess_k - r - hot_excess_k) / ripple_k_per_w).
+        hot_excess_k: with ``peak_rows`` False, the cycle-averaged hottest point is taken this far
+            above r(t) [K]; the rest of ``target + peak_excess_k`` is left to the moving spot's
+            ripple.
         ripple_cycles: scan cycles simulated on the model for the ripple (0: no ripple cap).
         mean_weight: weight of the region mean's row against the area-weighted band rows.
         turn_accel_fraction: share of the robot's acceleration limit the scan's rings turn at
@@ -74,6 +81,7 @@ class PlannerConfig:
     cell_m: float = 5e-4
     max_power_w: float | None = None
     peak_excess_k: float = 5.0
+    peak_rows: bool = True
     hot_excess_k: float = 0.0
     ripple_cycles: float = 1.5
     mean_weight: float = 4.0
@@ -108,6 +116,8 @@ class PlannerConfig:
         if self.max_power_w is not None:
             check.positive("max_power_w", self.max_power_w, "W")
         check.in_range("peak_excess_k", self.peak_excess_k, 0.0, 50.0, "K")
+        if not isinstance(self.peak_rows, bool):
+            raise ParameterError("peak_rows", self.peak_rows, "True or False")
         check.in_range("hot_excess_k", self.hot_excess_k, 0.0, 50.0, "K")
         check.in_range("ripple_cycles", self.ripple_cycles, 0.0, 20.0)
         check.non_negative("mean_weight", self.mean_weight)

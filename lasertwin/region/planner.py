@@ -76,8 +76,9 @@ class RegionPlanner:
             follows the plan at one power per cycle (then q_j <= (1 - R) cap, and the
             controller reports what it could apply with :meth:`applied`).
         transmission: 1 - R, the transmitted fraction of the laser power.
-        max_power_w: the laser's limit [W]; each ring's power P_j = q_j / (f_j transmission) is
-            also held under the ripple's cap (:func:`power_cap_w`).
+        max_power_w: the laser's limit [W]; the hottest point is held by the peak rows (or,
+            without ``peak_rows``, each ring's power P_j = q_j / (f_j transmission) by the
+            ripple's cap, :func:`power_cap_w`).
         profile, initial_c: the reference r(t) and its start [degC].
         first_plan_w: the open-loop plan [W] (n, n_rings), used before the first solve and as the
             smoothing anchor of the first one.
@@ -188,6 +189,16 @@ class RegionPlanner:
             per = self.time_shares if self.time_shares is not None else np.ones(nj)
             a_l, y_l = line_rows(f_line, room, blocks, nj, g[lz] * self.bank.line_ripple_k_per_w / (per * self.transmission))
             a_out, y_out = np.vstack([a_out, a_l]), np.concatenate([y_out, y_l])
+        if cfg.peak_rows and self.bank.n_peak:
+            zp = self.bank.peak_zone
+            f_peak = self.bank.forced_matrix(h, blocks, peak=True).reshape(h, self.bank.n_peak, nv) * g[zp][None, :, None]
+            free_peak = self.bank.rise_at(self.q[:k], ends, peak=True)
+            room = (self.profile.target_c + cfg.peak_excess_k - t0b[zp][None, :] - g[zp][None, :] * free_peak
+                    - self.offset_k[zp][None, :])
+            per = self.time_shares if self.time_shares is not None else np.ones(nj)
+            a_p, y_p = line_rows(f_peak, room, blocks, nj, 1.0 / (per * self.transmission),
+                                 g[zp] * self.bank.peak_ripple_k_per_w)
+            a_out, y_out = np.vstack([a_out, a_p]), np.concatenate([y_out, y_p])
         prev = self.q[k - 1] if k > 0 else (self.first_plan_w[0] if self.first_plan_w is not None else None)
         sm, ysm = smoothing_rows(nblk, nj, cfg.smooth_weight_k2_per_w2, prev)
         blk_end = np.array([ends[np.flatnonzero(blocks == m)[-1]] for m in range(nblk)]) * dt
