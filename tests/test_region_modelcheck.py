@@ -54,3 +54,25 @@ def test_no_power_no_rise_and_the_score_counts_every_miss(design_and_scan) -> No
     met = {"sd_cycle_max_k": 1.0, "area90_fraction": 0.9, "peak_c": 55.0, "margin_peak_c": 45.0, "mean_cycle_error_max_k": 0.5}
     assert score(met, 50.0) == 0.0
     assert score({**met, "margin_peak_c": 50.0, "sd_cycle_max_k": 1.5}, 50.0) == pytest.approx(1.0 + 0.5)
+
+
+def test_peak_rows_hold_the_hottest_point_under_the_moving_spot() -> None:
+    # One circle on the rim under a narrow spot: the spot's pulses ride well above the
+    # time average.  The peak rows (time-averaged rise + each point's own ripple times the
+    # power, under target + peak_excess_k) keep the hottest point of the moving spot, run on the
+    # model, under the limit; the same design without any hold on the peak passes it.
+    tissue = get_tissue("gelatin")
+    cfg = replace(CFG, ring_s=(1.0,), spot_radii_m=(1.5e-3,), line_limit_c=None, outside_limit_c=100.0, peak_excess_k=1.0)
+    zones = RegionZones(REGION, cfg.n_inside_bands, cfg.outside_edges_m, 1e-3)
+    profile = Profile(target_c=30.0, ramp_s=2.0, hold_s=2.0)
+    limit_c = profile.target_c + cfg.peak_excess_k
+    peaks = {}
+    for rows in (True, False):
+        scan = RingScan(REGION, ScanConfig(ring_s=cfg.ring_s, cycle_s=0.5), 2.4, 0.3)
+        bank = ResponseBank(tissue, REGION, zones, cfg.ring_s, 1.5e-3, cfg.interval_s, 10, cfg.cell_m, scan=scan)
+        c = cfg if rows else replace(cfg, peak_rows=False, peak_excess_k=50.0)  # no hold on the peak at all
+        d = design_plan([bank], profile, T0, c, 30.0, 0.99, scan.set_time_shares)
+        peaks[rows] = check_design(d, scan, tissue, profile, T0, REGION, 1e-3, 0.99, dt_s=0.02)["peak_c"]
+    assert bank.n_peak >= 1
+    assert peaks[False] > limit_c + 1.0  # the unheld design's pulses pass the limit by more than 1 K
+    assert peaks[True] <= limit_c + 0.1
