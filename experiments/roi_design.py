@@ -38,6 +38,7 @@ def main() -> None:
     a = p.parse_args()
     region = Region.disc((0.0, 0.0), 5e-3)
     base = RoiConfig(specimen=get_tissue(a.tissue), grid=roi_grid(region, 2e-3, 5e-4), snapshot_period_s=0.0)
+    base = replace(base, planner=replace(base.planner, tissue_layouts=()))  # the layouts asked for, on every tissue
     if a.accel_fraction is not None:
         base = replace(base, planner=replace(base.planner, turn_accel_fraction=a.accel_fraction))
     if a.outside_limit is not None:

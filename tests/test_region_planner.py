@@ -202,3 +202,15 @@ def test_ripple_is_the_moving_spots_deviation_and_falls_with_the_spot() -> None:
               for w in (1.5e-3, 3e-3)]
     assert ripple[0] > ripple[1] > 0.0
     assert ripple[0] / ripple[1] > 2.0 ** 1.0  # at least w^-1 (w^-1.5 for short passes)
+
+
+def test_a_tissue_layout_replaces_the_rings_and_spots_for_its_class_only() -> None:
+    cfg = PlannerConfig(ring_s=(1.05,), spot_radii_m=(7e-3,), tissue_layouts=(("bone", (1.1,), (7e-3,)),))
+    bone = cfg.for_tissue("bone")
+    assert (bone.ring_s, bone.spot_radii_m, bone.tissue_layouts) == ((1.1,), (7e-3,), ())
+    assert cfg.for_tissue("gelatin") is cfg
+    assert PlannerConfig(tissue_layouts=()).for_tissue("bone").ring_s == PlannerConfig().ring_s
+    with pytest.raises(ParameterError, match=r"tissue_layouts\[0\].*ring_s"):
+        PlannerConfig(tissue_layouts=(("bone", (2.0,), (7e-3,)),))
+    with pytest.raises(ParameterError, match="tissue_layouts"):
+        PlannerConfig(tissue_layouts=(("bone", (1.1,)),))

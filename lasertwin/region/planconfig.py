@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -60,6 +60,11 @@ class PlannerConfig:
         spin_up_s: the scan's spin-up from rest [s] (:class:`lasertwin.region.scan.ScanConfig`):
             a 0.116 m/s circle cannot start at speed without the spot lagging > 1 mm, which trips
             the interlock's spot-offset check.
+        tissue_layouts: (tissue name, ring_s, spot_radii_m) entries that replace ``ring_s`` and
+            ``spot_radii_m`` for specimens of that tissue class (:meth:`for_tissue`), each chosen
+            on the class's nominal model (``experiments/roi_design.py``; README, "Region
+            heating"): bone's low conductivity keeps the heat in, and a wider circle (7 mm at
+            1.1 R) holds its margin there.  Empty: one layout for every tissue.
     """
 
     ring_s: tuple[float, ...] = (1.05,)
@@ -87,6 +92,7 @@ class PlannerConfig:
     mean_weight: float = 4.0
     turn_accel_fraction: float = 0.8
     spin_up_s: float = 0.3
+    tissue_layouts: tuple[tuple[str, tuple[float, ...], tuple[float, ...]], ...] = (("bone", (1.1,), (7.0e-3,)),)
 
     def __post_init__(self) -> None:
         s = check.array("ring_s", self.ring_s, (None,), min_value=0.0)
@@ -123,6 +129,23 @@ class PlannerConfig:
         check.non_negative("mean_weight", self.mean_weight)
         check.in_range("turn_accel_fraction", self.turn_accel_fraction, 0.05, 0.9)
         check.in_range("spin_up_s", self.spin_up_s, 0.0, 5.0, "s")
+        if not isinstance(self.tissue_layouts, tuple):
+            raise ParameterError("tissue_layouts", self.tissue_layouts, "a tuple of (tissue name, ring_s, spot_radii_m)")
+        for i, entry in enumerate(self.tissue_layouts):
+            if not (isinstance(entry, tuple) and len(entry) == 3 and isinstance(entry[0], str)):
+                raise ParameterError(f"tissue_layouts[{i}]", entry, "(tissue name, ring_s, spot_radii_m)")
+            try:
+                replace(self, ring_s=tuple(entry[1]), spot_radii_m=tuple(entry[2]), tissue_layouts=())  # checks them
+            except (ParameterError, TypeError) as exc:
+                raise ParameterError(f"tissue_layouts[{i}]", entry, f"a valid layout ({exc})") from None
+
+    def for_tissue(self, name: str) -> "PlannerConfig":
+        """These settings with ``name``'s entry of ``tissue_layouts`` in force (unchanged when
+        the tissue has none)."""
+        for tissue, rings, spots in self.tissue_layouts:
+            if tissue == name:
+                return replace(self, ring_s=tuple(rings), spot_radii_m=tuple(spots), tissue_layouts=())
+        return self
 
     @property
     def horizon_intervals(self) -> int:

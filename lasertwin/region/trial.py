@@ -156,7 +156,7 @@ _BANKS: dict[str, list[ResponseBank]] = {}
 def planner_banks(config: RoiConfig, zones: RegionZones, n_intervals: int, scan: RingScan) -> list[ResponseBank]:
     """The planner's response banks (one per candidate spot radius) for ``config``, built on its
     model tissue and kept for the process (trials of one tissue share them)."""
-    pc = config.planner
+    pc = config.planner.for_tissue(config.specimen.name)
     tissue = config.planner_tissue
     if tissue is None:
         tissue = get_tissue(config.specimen.name) if config.specimen.name in TISSUE_NAMES else config.specimen
@@ -198,7 +198,7 @@ class RoiTrial:
         initial_c = cfg.specimen.initial_temperature_c
         self.design = None
         if cfg.method == "planned":
-            pc = cfg.planner
+            pc = cfg.planner.for_tissue(cfg.specimen.name)
             scan_cfg = replace(cfg.scan, ring_s=pc.ring_s, accel_fraction=pc.turn_accel_fraction, spin_up_s=pc.spin_up_s)
             self.scan = RingScan(cfg.region, scan_cfg, rc.max_accel_m_per_s2, rc.max_speed_m_per_s)
             zones = RegionZones(cfg.region, pc.n_inside_bands, pc.outside_edges_m, cfg.margin_m)
