@@ -209,7 +209,7 @@ def test_a_tissue_layout_replaces_the_rings_and_spots_for_its_class_only() -> No
     bone = cfg.for_tissue("bone")
     assert (bone.ring_s, bone.spot_radii_m, bone.tissue_layouts) == ((1.1,), (7e-3,), ())
     assert cfg.for_tissue("gelatin") is cfg
-    assert PlannerConfig(tissue_layouts=()).for_tissue("bone").ring_s == PlannerConfig().ring_s
+    assert PlannerConfig().for_tissue("bone") == PlannerConfig()  # by default one layout for every tissue
     with pytest.raises(ParameterError, match=r"tissue_layouts\[0\].*ring_s"):
         PlannerConfig(tissue_layouts=(("bone", (2.0,), (7e-3,)),))
     with pytest.raises(ParameterError, match="tissue_layouts"):

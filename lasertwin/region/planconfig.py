@@ -61,10 +61,10 @@ class PlannerConfig:
             a 0.116 m/s circle cannot start at speed without the spot lagging > 1 mm, which trips
             the interlock's spot-offset check.
         tissue_layouts: (tissue name, ring_s, spot_radii_m) entries that replace ``ring_s`` and
-            ``spot_radii_m`` for specimens of that tissue class (:meth:`for_tissue`), each chosen
-            on the class's nominal model (``experiments/roi_design.py``; README, "Region
-            heating"): bone's low conductivity keeps the heat in, and a wider circle (7 mm at
-            1.1 R) holds its margin there.  Empty: one layout for every tissue.
+            ``spot_radii_m`` for specimens of that tissue class (:meth:`for_tissue`), e.g. a
+            layout chosen on the class's nominal model with ``experiments/roi_design.py``.
+            Default empty: one layout for every tissue (the README's "Region heating" gives
+            what bone's own layout did on the plant).
     """
 
     ring_s: tuple[float, ...] = (1.05,)
@@ -92,7 +92,7 @@ class PlannerConfig:
     mean_weight: float = 4.0
     turn_accel_fraction: float = 0.8
     spin_up_s: float = 0.3
-    tissue_layouts: tuple[tuple[str, tuple[float, ...], tuple[float, ...]], ...] = (("bone", (1.1,), (7.0e-3,)),)
+    tissue_layouts: tuple[tuple[str, tuple[float, ...], tuple[float, ...]], ...] = ()
 
     def __post_init__(self) -> None:
         s = check.array("ring_s", self.ring_s, (None,), min_value=0.0)
