@@ -79,3 +79,18 @@ def test_turn_rate_is_bound_by_the_arm() -> None:
     assert max_turn_rate_rad_per_s(0.5, 2.4, 0.3) == pytest.approx(0.3 / 0.5)  # the speed limit binds
     with pytest.raises(ParameterError, match="ring_radius_m"):
         max_turn_rate_rad_per_s(0.0, 2.4, 0.3)
+
+
+@pytest.mark.parametrize("call, name, unit", [
+    (lambda: periodic_surface_gain_k_per_w_m2(get_tissue("gelatin"), -1.0, 200.0), "omega_rad_per_s", "rad/s"),
+    (lambda: periodic_surface_gain_k_per_w_m2(get_tissue("gelatin"), 1.0, -1.0), "h_w_per_m2_k", "W/(m^2 K)"),
+    (lambda: ring_modulation(1e-3, -1.0, 1e-3), "ring_radius_m", "m"),
+    (lambda: ring_modulation(1e-3, 1e-3, 0.0), "spot_radius_m", "m"),
+    (lambda: max_turn_rate_rad_per_s(-1.0, 2.4, 0.3), "ring_radius_m", "m"),
+    (lambda: max_turn_rate_rad_per_s(1e-3, 0.0, 0.3), "max_accel_m_per_s2", "m/s^2"),
+    (lambda: max_turn_rate_rad_per_s(1e-3, 2.4, -0.3), "max_speed_m_per_s", "m/s"),
+])
+def test_bad_input_names_the_parameter_and_its_unit(call, name: str, unit: str) -> None:  # noqa: ANN001
+    with pytest.raises(ParameterError) as err:
+        call()
+    assert str(err.value).startswith(f"{name}=") and f"[{unit}]" in str(err.value)
