@@ -84,3 +84,25 @@ def test_smoothing_rows_are_the_differences_of_the_plan() -> None:
     q = np.array([1.5, 2.0, 1.5, 3.0, 0.5, 3.0])  # blocks (ring 0, ring 1)
     got = rows @ q - rhs
     np.testing.assert_allclose(got, 2.0 * np.array([0.5, 0.0, 0.0, 1.0, -1.0, 0.0]), atol=1e-15)
+
+
+def test_line_rows_scale_the_ripple_point_by_point() -> None:
+    # the peak rows: each point's own ripple per W (point_scale) times the lit ring's factor; a
+    # ripple below 1 K/W counts as much as any other, a zero ripple adds nothing, and a
+    # negative scale is no ripple (a point never cools below its average from the ripple term)
+    rng = np.random.default_rng(5)
+    f = rng.uniform(size=(2, 3, 4))  # 2 times, 3 points, 2 blocks x 2 rings
+    room = rng.uniform(size=(2, 3))
+    blocks = np.array([0, 1])
+    scale = np.array([0.25, 1.0, -3.0])
+    a, y = line_rows(f, room, blocks, 2, np.array([0.5, 0.8]), scale)
+    extra = (a - np.tile(f.reshape(-1, 4), (2, 1))).reshape(2, 2, 3, 4)  # (ring, time, point, variable)
+    for j, rip in enumerate((0.5, 0.8)):
+        for t in range(2):
+            np.testing.assert_allclose(extra[j, t, :, blocks[t] * 2 + j], rip * np.maximum(scale, 0.0), rtol=1e-12)
+    assert np.count_nonzero(extra) == 2 * 2 * 2  # points 0 and 1 at each ring and time; point 2 none
+    assert np.all(y == np.tile(room.ravel(), 2))
+    a0, _ = line_rows(f, room, blocks, 2, np.zeros(2), scale)  # no ripple at all: one set of rows
+    np.testing.assert_array_equal(a0, f.reshape(-1, 4))
+    a_nan, _ = line_rows(f, room, blocks, 2, np.full(2, np.nan), scale)  # a bank without its ripple (nan)
+    np.testing.assert_array_equal(a_nan, f.reshape(-1, 4))
