@@ -189,10 +189,10 @@ class ResponseBank:
         #: each ring's share of its power that lands inside the region
         self.inside_fraction = np.zeros(self.ring_s.size)
         c = region.centre_m
-        #: (nx, ny) the points near the path whose hottest moment the peak rows read: within the
-        #: region's largest radius + the spot's radius of its centre
-        self.near_mask = np.hypot(X - c[0], Y - c[1]) <= region.max_radius_m + self.spot_radius_m
-        near = self.near_mask.ravel()
+        # the points near the path whose hottest moment the peak rows read: within the region's
+        # largest radius + the spot's radius of its centre
+        near_map = np.hypot(X - c[0], Y - c[1]) <= region.max_radius_m + self.spot_radius_m
+        near = near_map.ravel()
         g_near = np.zeros((self.ring_s.size, self.n_intervals, int(near.sum())))
         for j, s in enumerate(self.ring_s):
             solver.reset()
@@ -217,10 +217,9 @@ class ResponseBank:
         self.g_peak = np.zeros((self.ring_s.size, self.n_intervals, 0))
         self.peak_ripple_k_per_w = np.zeros(0)
         self.peak_zone = np.zeros(0, dtype=int)
-        self.peak_kept_mask = np.zeros(grid.shape[:2], bool)
         if scan is not None and ripple_cycles > 0:
             top = scan_ripple_map_k_per_w(solver, region, scan, self.spot_radius_m, cycles=max(ripple_cycles, 1.0))
-            self.ripple_k_per_w = float(np.max(top[self.near_mask]))
+            self.ripple_k_per_w = float(np.max(top[near_map]))
             self.line_ripple_k_per_w = float(np.max(top.ravel()[line]))
             # the peak rows: a point whose rise and ripple another point bounds from above at
             # every lag is never the hottest under a non-negative plan
@@ -231,7 +230,6 @@ class ResponseBank:
             idx = np.flatnonzero(near)[keep]
             w_pts = self.weights[:, idx]
             self.peak_zone = np.where(w_pts.max(axis=0) > 0, np.argmax(w_pts, axis=0), self.line_zone)
-            self.peak_kept_mask.ravel()[idx] = True
         self.build_s = time.perf_counter() - t0
 
     @property
@@ -248,11 +246,16 @@ class ResponseBank:
         """Points of the peak rows (0 without the ripple)."""
         return int(self.g_peak.shape[2])
 
+    def _responses(self, line: bool, peak: bool) -> np.ndarray:
+        """(n_rings, n_intervals, n_points): the zones' responses, or the margin line's
+        (``line``), or the peak rows' points' (``peak``)."""
+        return self.g_peak if peak else self.g_line if line else self.g
+
     def _lagged(self, ends: np.ndarray, n_q: int, line: bool = False, peak: bool = False) -> np.ndarray:
         """(len(ends), n_q, n_zones, n_rings): the response at interval end e to a unit pulse in
         interval i (zero where i >= e or the lag is beyond the bank); ``line``: of the margin's
         line's points instead of the zones; ``peak``: of the peak rows' points."""
-        g = self.g_peak if peak else self.g_line if line else self.g
+        g = self._responses(line, peak)
         lag = ends[:, None] - np.arange(n_q)[None, :] - 1
         bad = (lag < 0) | (lag >= self.n_intervals)
         padded = np.concatenate([g.transpose(1, 2, 0), np.zeros((1, g.shape[2], self.n_rings))])
@@ -265,7 +268,7 @@ class ResponseBank:
         q = np.asarray(q_w, dtype=float)
         e = np.asarray(ends, dtype=int)
         if q.shape[0] == 0:
-            return np.zeros((e.size, self.n_peak if peak else self.n_line if line else self.zones.n_zones))
+            return np.zeros((e.size, self._responses(line, peak).shape[2]))
         return np.einsum("eibj,ij->eb", self._lagged(e, q.shape[0], line, peak), q, optimize=True)
 
     def rise(self, q_w: np.ndarray, n_ends: int) -> np.ndarray:

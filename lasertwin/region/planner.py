@@ -169,6 +169,7 @@ class RegionPlanner:
         blocks = np.arange(h) // cfg.block_intervals
         fm = self.bank.forced_matrix(h, blocks)  # (h, nb, nblk, J), relative to interval k
         nblk, nj = fm.shape[2], fm.shape[3]
+        per_ring = self.time_shares if self.time_shares is not None else np.ones(nj)  # each ring's f_j
         nv = nblk * nj
         ref = np.asarray(self.profile.reference_c(ends * dt, self.initial_c), dtype=float)
         g = self.gain
@@ -186,8 +187,7 @@ class RegionPlanner:
             f_line = self.bank.forced_matrix(h, blocks, line=True).reshape(h, nl, nv) * g[lz]
             free_line = self.bank.rise_at(self.q[:k], ends, line=True)
             room = cfg.line_limit_c - t0b[lz] - g[lz] * free_line - self.offset_k[lz]
-            per = self.time_shares if self.time_shares is not None else np.ones(nj)
-            a_l, y_l = line_rows(f_line, room, blocks, nj, g[lz] * self.bank.line_ripple_k_per_w / (per * self.transmission))
+            a_l, y_l = line_rows(f_line, room, blocks, nj, g[lz] * self.bank.line_ripple_k_per_w / (per_ring * self.transmission))
             a_out, y_out = np.vstack([a_out, a_l]), np.concatenate([y_out, y_l])
         if cfg.peak_rows and self.bank.n_peak:
             zp = self.bank.peak_zone
@@ -195,8 +195,7 @@ class RegionPlanner:
             free_peak = self.bank.rise_at(self.q[:k], ends, peak=True)
             room = (self.profile.target_c + cfg.peak_excess_k - t0b[zp][None, :] - g[zp][None, :] * free_peak
                     - self.offset_k[zp][None, :])
-            per = self.time_shares if self.time_shares is not None else np.ones(nj)
-            a_p, y_p = line_rows(f_peak, room, blocks, nj, 1.0 / (per * self.transmission),
+            a_p, y_p = line_rows(f_peak, room, blocks, nj, 1.0 / (per_ring * self.transmission),
                                  g[zp] * self.bank.peak_ripple_k_per_w)
             a_out, y_out = np.vstack([a_out, a_p]), np.concatenate([y_out, y_p])
         prev = self.q[k - 1] if k > 0 else (self.first_plan_w[0] if self.first_plan_w is not None else None)
@@ -204,7 +203,6 @@ class RegionPlanner:
         blk_end = np.array([ends[np.flatnonzero(blocks == m)[-1]] for m in range(nblk)]) * dt
         cap = power_cap_w(cfg, self.profile.target_c, np.asarray(self.profile.reference_c(blk_end, self.initial_c), dtype=float),
                           self.bank.ripple_k_per_w, self.max_power_w)
-        per_ring = self.time_shares if self.time_shares is not None else np.ones(nj)
         ub = (cap[:, None] * (per_ring * self.transmission)[None, :]).ravel()
         x = solve_bounded(a_in, y_in, a_out, y_out, cfg.outside_weight, sm, ysm, ub)
         x0 = x[:nj].copy()
