@@ -112,6 +112,12 @@ class RegionPlanner:
         self.replan_wall_s: list[float] = []
         #: CPU time of each re-plan [s] (this process; the wall time grows with the machine's load)
         self.replan_cpu_s: list[float] = []
+        # the horizon's blocks and its forced responses are the same at every re-plan
+        h = config.horizon_intervals
+        self._blocks = np.arange(h) // config.block_intervals
+        self._forced = bank.forced_matrix(h, self._blocks)  # (h, nb, nblk, J), relative to interval k
+        self._forced_line = bank.forced_matrix(h, self._blocks, line=True)
+        self._forced_peak = bank.forced_matrix(h, self._blocks, peak=True)
 
     # ---------------------------------------------------------------- measurement
     def model_rise_at(self, time_s: float) -> np.ndarray:
@@ -166,8 +172,8 @@ class RegionPlanner:
         ends = np.arange(k + 1, k + h + 1)
         full = self.bank.rise(self.q[:k], k + h)  # free response of the committed plan
         free = full[ends - 1]
-        blocks = np.arange(h) // cfg.block_intervals
-        fm = self.bank.forced_matrix(h, blocks)  # (h, nb, nblk, J), relative to interval k
+        blocks = self._blocks
+        fm = self._forced
         nblk, nj = fm.shape[2], fm.shape[3]
         per_ring = self.time_shares if self.time_shares is not None else np.ones(nj)  # each ring's f_j
         nv = nblk * nj
@@ -184,14 +190,14 @@ class RegionPlanner:
         if cfg.line_limit_c is not None:
             lz = self.bank.line_zone
             nl = self.bank.n_line
-            f_line = self.bank.forced_matrix(h, blocks, line=True).reshape(h, nl, nv) * g[lz]
+            f_line = self._forced_line.reshape(h, nl, nv) * g[lz]
             free_line = self.bank.rise_at(self.q[:k], ends, line=True)
             room = cfg.line_limit_c - t0b[lz] - g[lz] * free_line - self.offset_k[lz]
             a_l, y_l = line_rows(f_line, room, blocks, nj, g[lz] * self.bank.line_ripple_k_per_w / (per_ring * self.transmission))
             a_out, y_out = np.vstack([a_out, a_l]), np.concatenate([y_out, y_l])
         if cfg.peak_rows and self.bank.n_peak:
             zp = self.bank.peak_zone
-            f_peak = self.bank.forced_matrix(h, blocks, peak=True).reshape(h, self.bank.n_peak, nv) * g[zp][None, :, None]
+            f_peak = self._forced_peak.reshape(h, self.bank.n_peak, nv) * g[zp][None, :, None]
             free_peak = self.bank.rise_at(self.q[:k], ends, peak=True)
             room = (self.profile.target_c + cfg.peak_excess_k - t0b[zp][None, :] - g[zp][None, :] * free_peak
                     - self.offset_k[zp][None, :])
