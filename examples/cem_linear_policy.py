@@ -39,8 +39,8 @@ ENV = None
 def make_env(fidelity: str, duration_s: float):
     import gymnasium as gym
 
-    import lasertwin.envs  # noqa: F401 - registers the ids
-    from lasertwin.tasks import Profile
+    import lasertwin.apps.envs  # noqa: F401 - registers the ids
+    from lasertwin.tasks.spot import Profile
 
     ramp = duration_s / 2.0
     return gym.make("lasertwin/SpotHeating-v0", tissue="gelatin", fidelity=fidelity,
@@ -87,9 +87,9 @@ def score(args: tuple[np.ndarray, list[int]]) -> tuple[float, float]:
 
 
 def adaptive_rmse(seeds: list[int]) -> float:
-    """The paper's adaptive law over the same episodes (lasertwin.envs.ControllerPolicy)."""
-    import lasertwin.envs as envs
-    from lasertwin.control import AdaptiveController
+    """The paper's adaptive law over the same episodes (lasertwin.apps.envs.ControllerPolicy)."""
+    import lasertwin.apps.envs as envs
+    from lasertwin.control.builtin import AdaptiveController
 
     env = ENV
     out = []

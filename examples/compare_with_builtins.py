@@ -3,13 +3,13 @@
     python examples/compare_with_builtins.py                      # 4 controllers x 20 trials (full twin)
     python examples/compare_with_builtins.py --trials 1 --fidelity fast   # a quick look
 
-Runs ``lasertwin study`` (:func:`lasertwin.study.run_study`) once per controller on the same
+Runs ``lasertwin study`` (:func:`lasertwin.apps.study.run_study`) once per controller on the same
 specimens and camera seeds (the study's seed fixes them), writes each study to
 ``OUT/<name>/`` as the command would, and prints the measured RMSE (mean ± SD over the trials,
 the paper's definition) per tissue and controller, beside the paper's adaptive figures.  The
 plug-in is any ``path/to/file.py:ClassName`` with its parameters from a TOML file; the default is
 this folder's gain-scheduled PI.  Each of its trials' metadata (``OUT/<name>/trials/*.json``)
-records the spec, the parameters and the file's SHA-256, so ``lasertwin.study.rerun_trial``
+records the spec, the parameters and the file's SHA-256, so ``lasertwin.apps.study.rerun_trial``
 reproduces it, or refuses if the file has changed since.
 """
 
@@ -24,10 +24,10 @@ HERE = Path(__file__).resolve().parent
 
 
 def main(argv: list[str] | None = None) -> int:
-    from lasertwin.plugins import parse_params
-    from lasertwin.study import PAPER_RMSE_K, StudyConfig, run_study
-    from lasertwin.tissue import TISSUE_NAMES
-    from lasertwin.twin import TrialConfig
+    from lasertwin.control.plugins import parse_params
+    from lasertwin.apps.study import PAPER_RMSE_K, StudyConfig, run_study
+    from lasertwin.physics.tissue import TISSUE_NAMES
+    from lasertwin.apps.trial import TrialConfig
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--controller", default=f"{HERE / 'gain_scheduled_pi.py'}:GainScheduledPI", help="your controller's spec")

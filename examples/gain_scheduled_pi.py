@@ -6,7 +6,7 @@ Copy this file, change the law, and run it through the study:
         --controller-params examples/gain_scheduled_pi.toml
 
 Any class with ``update(measurement, limits) -> I_peak [W/m^2]``, ``reset()`` and ``state()``
-works (lasertwin.control.Controller); the study calls it as ``GainScheduledPI(**params)`` once per
+works (lasertwin.control.builtin.Controller); the study calls it as ``GainScheduledPI(**params)`` once per
 trial, and each trial's metadata records the spec, the parameters and this file's SHA-256.
 
 The law.  Near the spot, heating is roughly first order, c dT/dt = -h (T - T0) + b I, with a
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 
-from lasertwin.control import ControllerInput, IntensityLimits
+from lasertwin.control.builtin import ControllerInput, IntensityLimits
 
 
 class GainScheduledPI:

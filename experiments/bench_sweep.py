@@ -14,13 +14,13 @@ same sweep (one tissue, one point, N replicates) into a temporary folder.  Overh
 building and running trials, i.e. pool or Ray start-up, scheduling, pickling and the CSV append,
 spread over the trials.  It also times an empty Ray task, with and without a TrialConfig argument,
 to separate Ray's own round trip from the trial.  The same function is
-``lasertwin.sweep.run_benchmark``.
+``lasertwin.apps.sweep.run_benchmark``.
 """
 
 import argparse
 import json
 
-from lasertwin.sweep import run_benchmark
+from lasertwin.apps.sweep import run_benchmark
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -13,10 +13,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from lasertwin._io import write_json
-from lasertwin.study import StudyConfig, run_study
-from lasertwin.tissue import TISSUE_NAMES
-from lasertwin.twin import CONTROLLERS
+from lasertwin.common.files import write_json
+from lasertwin.apps.study import StudyConfig, run_study
+from lasertwin.physics.tissue import TISSUE_NAMES
+from lasertwin.apps.trial import CONTROLLERS
 
 
 def main(argv=None) -> int:

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lasertwin._io import write_json
-from lasertwin.study import StudyConfig, plan_trials
+from lasertwin.common.files import write_json
+from lasertwin.apps.study import StudyConfig, plan_trials
 
 TOLERANCES = {"rmse_measured_k": 0.05, "max_true_c": 0.1, "d_f_rms_mm": 1.0}
 _ROBOT = None
@@ -38,7 +38,7 @@ def compare(full: dict, fast: dict) -> dict:
 
 def run_pair(cfg, robot=None, levels=("full", "fast")) -> dict:
     """Run ``cfg`` at both levels; returns their metrics, d_f series and CPU seconds."""
-    from lasertwin.twin import run_trial
+    from lasertwin.apps.trial import run_trial
 
     out = {}
     for level in levels:
@@ -52,7 +52,7 @@ def run_pair(cfg, robot=None, levels=("full", "fast")) -> dict:
 def _worker(args) -> tuple[str, dict]:
     global _ROBOT
     label, cfg, levels = args
-    from lasertwin.robot import PandaTwin
+    from lasertwin.physics.robot import PandaTwin
 
     if _ROBOT is None and "full" in levels:
         _ROBOT = PandaTwin(cfg.robot)
@@ -76,7 +76,7 @@ def main() -> None:
     for sp in specs:
         cfg = sp.config
         if a.duration is not None:
-            from lasertwin.twin import Profile
+            from lasertwin.tasks.spot import Profile
 
             ramp = min(cfg.profile.ramp_s, a.duration / 2)
             cfg = replace(cfg, profile=Profile(target_c=cfg.profile.target_c, ramp_s=ramp, hold_s=a.duration - ramp))

@@ -22,8 +22,8 @@ import argparse
 import time
 from pathlib import Path
 
-from lasertwin.calibrate import PAPER_RMSE_K, CalibrationSpec, predictive_summary, run_calibration
-from lasertwin.tissue import TISSUE_NAMES
+from lasertwin.apps.calibrate import PAPER_RMSE_K, CalibrationSpec, predictive_summary, run_calibration
+from lasertwin.physics.tissue import TISSUE_NAMES
 
 
 def main() -> None:

@@ -1,7 +1,7 @@
 """Identifiability on synthetic data: can T_peak and d_f logs give back known hidden values?
 
 1. the twin runs ``--logs`` gelatin trials (specimens drawn from gelatin's ranges) at hidden values
-   of the unknowns and writes them as lab trial logs (lasertwin.triallog: time_s, t_peak_c, d_f_m, r_c);
+   of the unknowns and writes them as lab trial logs (lasertwin.apps.calibrate.triallog: time_s, t_peak_c, d_f_m, r_c);
 2. ``lasertwin calibrate``'s machinery calibrates the same unknowns on those logs (ABC-SMC);
 3. the table says, for each unknown, whether the hidden value lies inside its 90 % credible
    interval and how much narrower than the prior the interval is (width ratio; ~0.9 = the logs
@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from lasertwin.calibrate import CalibrationSpec, plot_marginals, run_calibration, weighted_quantile
-from lasertwin.triallog import log_from_series, write_trial_log
-from lasertwin.twin import run_trial
-from lasertwin.unknowns import get_unknowns
+from lasertwin.apps.calibrate import CalibrationSpec, plot_marginals, run_calibration, weighted_quantile
+from lasertwin.apps.calibrate.triallog import log_from_series, write_trial_log
+from lasertwin.apps.trial import run_trial
+from lasertwin.apps.unknowns import get_unknowns
 
 HIDDEN = {"laser_power": 0.95, "beam_waist": 1.55e-4, "surface_h": 60.0, "gain_scale": 2.0}
 
@@ -103,8 +103,8 @@ def _weighted_corr(x: np.ndarray, y: np.ndarray, w: np.ndarray) -> float:
 
 def synthetic_config(maker: CalibrationSpec, k: int):
     """Trial ``k`` of the synthetic lab: a gelatin specimen drawn from its ranges, the hidden values."""
-    from lasertwin.tissue import sample_specimen
-    from lasertwin.unknowns import apply_unknowns
+    from lasertwin.physics.tissue import sample_specimen
+    from lasertwin.apps.unknowns import apply_unknowns
 
     seq = np.random.SeedSequence(maker.seed, spawn_key=(k,))
     spec_seq, cam_seq = seq.spawn(2)

@@ -12,7 +12,7 @@ beside the twin's.
 
 import sys
 
-from lasertwin.cli import main
+from lasertwin.apps.cli import main
 
 if __name__ == "__main__":
     args = sys.argv[1:]

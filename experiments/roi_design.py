@@ -2,10 +2,10 @@
 
 For each candidate layout (spot radius, ring radii as fractions of the disc's radius), the
 planner's open-loop design on the nominal tissue (response bank, BVLS power schedule, dwell
-shares), then :func:`lasertwin.region.modelcheck.check_design`: that plan run on the model's
+shares), then :func:`lasertwin.control.region.modelcheck.check_design`: that plan run on the model's
 solver with the moving spot along the scan's path, which gives the goal's instantaneous figures
 (hottest point, +-2 K area share, hottest point beyond the margin) that the time-averaged bank
-cannot.  Prints one row per layout and the score (:func:`lasertwin.region.modelcheck.score`,
+cannot.  Prints one row per layout and the score (:func:`lasertwin.control.region.modelcheck.score`,
 0 when every term of the goal is met).  The plant never enters: this is the model.
 
     python experiments/roi_design.py                    # gelatin, the default candidates
@@ -17,10 +17,11 @@ import json
 import time
 from dataclasses import replace
 
-from lasertwin.optics import normal_reflectance
-from lasertwin.region import Region, RoiConfig, RoiTrial, roi_grid
-from lasertwin.region.modelcheck import check_design, score
-from lasertwin.tissue import TISSUE_NAMES, get_tissue
+from lasertwin.physics.optics import normal_reflectance
+from lasertwin.tasks.region.geometry import Region
+from lasertwin.apps.region.trial import RoiConfig, RoiTrial, roi_grid
+from lasertwin.control.region.modelcheck import check_design, score
+from lasertwin.physics.tissue import TISSUE_NAMES, get_tissue
 
 CANDIDATES = ("10:1.4", "10:1.2", "9:1.3", "9:1.15", "8:1.2", "8:1.1", "7:1.1", "7:1.05", "7:1.0", "6.5:1.0", "6:1.0", "12:1.0")
 

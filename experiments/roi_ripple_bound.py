@@ -4,7 +4,7 @@ can beat, for one Gaussian spot turned on a circle under the arm's acceleration.
 For each layout (spot radius w, circle radius rho = s R), the twin's own solver (nominal tissue,
 the planner's grid) gives the time-averaged surface after 90 s at the constant power that brings
 the disc's mean to the target; its spread (SD) and the hottest point 2 mm outside follow.  The
-closed form of :mod:`lasertwin.region.ripple` gives each point's swing at the turning rate
+closed form of :mod:`lasertwin.control.region.ripple` gives each point's swing at the turning rate
 (the fastest the arm allows at 0.8 of its 2.4 m/s^2, as the planned scan turns):
 A(r) = |T/q| m(r) q_mean(r).  A point at mean deviation D(r) from the target is outside +-2 K
 for the share of every turn where |D + A cos(phase)| > 2 K; the scan's pattern turns rigidly, so
@@ -22,12 +22,12 @@ import math
 
 import numpy as np
 
-from lasertwin.bioheat import BioheatSolver
-from lasertwin.bioheat.grid import EFFECTIVE_SURFACE_H_W_PER_M2_K
-from lasertwin.region import Region
-from lasertwin.region.bank import planner_grid, ring_irradiance
-from lasertwin.region.ripple import max_turn_rate_rad_per_s, periodic_surface_gain_k_per_w_m2, ring_modulation
-from lasertwin.tissue import TISSUE_NAMES, get_tissue
+from lasertwin.physics.bioheat import BioheatSolver
+from lasertwin.physics.bioheat.grid import EFFECTIVE_SURFACE_H_W_PER_M2_K
+from lasertwin.tasks.region.geometry import Region
+from lasertwin.control.region.bank import planner_grid, ring_irradiance
+from lasertwin.control.region.ripple import max_turn_rate_rad_per_s, periodic_surface_gain_k_per_w_m2, ring_modulation
+from lasertwin.physics.tissue import TISSUE_NAMES, get_tissue
 
 R_M, TARGET_C, BAND_K, MARGIN_M = 5e-3, 50.0, 2.0, 2e-3
 ACCEL_M_PER_S2, SPEED_M_PER_S, TURN_FRACTION = 2.4, 0.3, 0.8

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lasertwin.region import add_roi_arguments, run_roi_from_args
-from lasertwin.region.pictures import write_comparison_png
-from lasertwin.tissue import TISSUE_NAMES
+from lasertwin.apps.region.cli import add_roi_arguments, run_roi_from_args
+from lasertwin.apps.region.pictures import write_comparison_png
+from lasertwin.physics.tissue import TISSUE_NAMES
 
 KEYS = ("hold_max_abs_mean_cycle_error_k", "hold_max_abs_mean_cycle_error_measured_k",
         "hold_fraction_area90_within_2k_measured", "hold_rmse_mean_true_k", "hold_sd_cycle_max_k", "hold_sd_cycle_mean_k",

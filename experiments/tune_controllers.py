@@ -21,8 +21,8 @@ It is *acceptable* if it is stable and so is the same controller with every gain
 margin of two, because the other tissues' plants differ from gelatin's.  PI candidates must
 also keep the arm calm: RMS change of the d_f command from frame to frame during the hold
 ("chatter") at most 0.5 mm.  Among the acceptable ones we take the lowest measured RMSE on the
-study's profile.  All on one nominal gelatin specimen (lasertwin.tissue.get_tissue("gelatin")),
-camera seed 0.  The defaults in lasertwin/control.py and lasertwin/twin.py quote the result.
+study's profile.  All on one nominal gelatin specimen (lasertwin.physics.tissue.get_tissue("gelatin")),
+camera seed 0.  The defaults in lasertwin/control/builtin.py and lasertwin/apps/trial.py quote the result.
 """
 
 import argparse
@@ -31,11 +31,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from lasertwin._io import write_json
-from lasertwin.control import AdaptiveConfig, PIConfig
-from lasertwin.study import TrialSpec, run_trials
-from lasertwin.tissue import get_tissue
-from lasertwin.twin import Profile, TrialConfig, run_trial
+from lasertwin.common.files import write_json
+from lasertwin.control.builtin import AdaptiveConfig, PIConfig
+from lasertwin.apps.study import TrialSpec, run_trials
+from lasertwin.physics.tissue import get_tissue
+from lasertwin.tasks.spot import Profile
+from lasertwin.apps.trial import TrialConfig, run_trial
 
 PROFILES = {"study": Profile(ramp_s=20.0, hold_s=70.0), "fast": Profile(ramp_s=3.0, hold_s=20.0),
             "slow": Profile(ramp_s=40.0, hold_s=20.0)}

@@ -14,6 +14,6 @@ def pytest_sessionstart(session):
     and interrupt tests)."""
     if hasattr(session.config, "workerinput"):  # an xdist worker: the main process did it
         return
-    from lasertwin.twin import warm_up
+    from lasertwin.apps.trial import warm_up
 
     warm_up("fast")

@@ -26,8 +26,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from lasertwin import viz
-from lasertwin.study import StudyConfig, plan_trials, run_recorded
-from lasertwin.twin import Profile
+from lasertwin.apps.study import StudyConfig, plan_trials, run_recorded
+from lasertwin.apps.trial import Profile
 
 spec = plan_trials(StudyConfig(tissues=("gelatin",), trials=1))[0]
 config = replace(spec.config, profile=Profile(target_c=50.0, ramp_s=3.0, hold_s=5.0))

@@ -6,7 +6,7 @@
 #   tools/mutation.sh [DEST] [TESTS...]
 #     DEST   scratch folder (default /tmp/lasertwin-mutation; emptied first)
 #     TESTS  test files to select instead of pyproject's list (e.g. to score an older suite)
-#   MUTMUT_CHILDREN=2 (parallel mutants), MUTMUT_ONLY="lasertwin.safety*" (a mutant-name glob)
+#   MUTMUT_CHILDREN=2 (parallel mutants), MUTMUT_ONLY="lasertwin.physics.safety*" (a mutant-name glob)
 #   MUTMUT_EVERY=K    a deterministic sample: every K-th mutant of each function
 #                     (tools/mutation_sample.py) of MUTMUT_ONLY's module, else of only_mutate
 #   MUTMUT_KEEP=1     reuse DEST (its stats and earlier results) instead of starting afresh

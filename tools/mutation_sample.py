@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Names of a deterministic sample of mutmut's mutants: every K-th mutant of each function.
 
-    python tools/mutation_sample.py K lasertwin/runner.py [more.py ...]   (run where pyproject.toml is)
+    python tools/mutation_sample.py K lasertwin/loop/runner.py [more.py ...]   (run where pyproject.toml is)
 
 mutmut numbers each function's mutants 1, 2, ... in source order; the sample keeps those whose
 number is a multiple of K (all of them for K = 1), so it spreads over every function and line,

@@ -32,7 +32,7 @@ def parse(lines):
 
 
 def module_of(mutant: str) -> str:
-    """'lasertwin.safety.xǁInterlockǁcheck__mutmut_3' -> 'lasertwin.safety'."""
+    """'lasertwin.physics.safety.xǁInterlockǁcheck__mutmut_3' -> 'lasertwin.physics.safety'."""
     func = mutant.split("__mutmut_")[0]
     return func.rsplit(".", 1)[0]
 

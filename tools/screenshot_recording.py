@@ -14,7 +14,7 @@ composited in software (``--disable-gpu-compositing``), else Chromium's own Swif
 README).  The trial time is set by typing into the time panel's time field.
 
 Checks on each screenshot, on the default blueprint's view rectangles (:data:`VIEWS`, fractions
-of the viewport measured on the layout of lasertwin.viz.blueprint.trial_blueprint):
+of the viewport measured on the layout of lasertwin.apps.viz.blueprint.trial_blueprint):
 
 * heat: the close-up shows the colour map's hot colours (orange to yellow) in its middle, where
   the footprint is (at times given with ``--hot``);
@@ -255,7 +255,7 @@ def check(png: bytes, views: dict, want_hot: bool) -> dict:
 
 
 def trial_views(adaptive: bool = True) -> dict[str, tuple[float, float, float, float]]:
-    """View rectangles of lasertwin.viz.blueprint.trial_blueprint in a 1600 x 1000 viewport, as
+    """View rectangles of lasertwin.apps.viz.blueprint.trial_blueprint in a 1600 x 1000 viewport, as
     fractions (x0, y0, x1, y1) of it: top bar 34 px, collapsed time panel 56 px at the bottom,
     a 24 px title bar per view; columns 11 : 9, rows as the blueprint's shares."""
     top, bottom, title = 34 / HEIGHT, 1 - 56 / HEIGHT, 24 / HEIGHT
@@ -286,7 +286,7 @@ def trial_views(adaptive: bool = True) -> dict[str, tuple[float, float, float, f
 
 
 def roi_views(dwell: bool = True) -> dict[str, tuple[float, float, float, float]]:
-    """View rectangles of lasertwin.viz.blueprint.roi_blueprint (as :func:`trial_views`): left
+    """View rectangles of lasertwin.apps.viz.blueprint.roi_blueprint (as :func:`trial_views`): left
     rows 4 : 3 : 2 (the scan in 3-D; the region's surface heat beside its dose; the legend),
     right rows 3 : 2 : 2 : 2 (temperatures, spread, spot radius beside d_f, dwell shares)."""
     top, bottom, title = 34 / HEIGHT, 1 - 56 / HEIGHT, 24 / HEIGHT

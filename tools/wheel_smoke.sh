@@ -34,7 +34,7 @@ cd "$work/elsewhere"
 "$work/venv/bin/python" - <<'PY'
 import lasertwin
 assert "site-packages" in lasertwin.__file__, f"lasertwin imported from {lasertwin.__file__}, not the installed wheel"
-from lasertwin.twin import Profile, TrialConfig, run_trial
+from lasertwin.apps.trial import Profile, TrialConfig, run_trial
 result = run_trial(TrialConfig(profile=Profile(ramp_s=1.0, hold_s=1.0)))
 assert result.status == "ok" and len(result.series["time_s"]) == 200, result.status
 print(f"short trial from the wheel: RMSE {result.metrics['rmse_measured_k']:.2f} K, status {result.status}")

@@ -1,6 +1,6 @@
 <!-- The laser bench: table, tissue specimen, thermal camera, lights.  The Panda (from the
      example-robot-data URDF) with the fibre holder is attached at `robot_mount` by
-     lasertwin.robot.build_spec; see README.md.  Physics at 1 kHz, the Franka control rate. -->
+     lasertwin.physics.robot.build_spec; see README.md.  Physics at 1 kHz, the Franka control rate. -->
 <mujoco model="panda_laser">
   <include file="defaults.xml"/>
   <compiler angle="radian" autolimits="true"/>

@@ -1,5 +1,5 @@
 <!-- The tissue specimen: a block on the table whose top face is the heat solver's tissue plane.
-     lasertwin.robot.build_spec sets its pose and size from lasertwin/layout.py
+     lasertwin.physics.robot.build_spec sets its pose and size from lasertwin/physics/layout.py
      (SPECIMEN_CENTRE_M, SPECIMEN_SIZE_M); the values below are those defaults. -->
 <mujoco>
   <worldbody>

@@ -1,5 +1,5 @@
 <!-- Thermal camera (FLIR A655sc with its standard 25 deg lens: 25 x 18.8 deg field of view,
-     640 x 480 pixels).  build_spec sets the mount's pose from lasertwin.layout.camera_pose()
+     640 x 480 pixels).  build_spec sets the mount's pose from lasertwin.physics.layout.camera_pose()
      (MuJoCo camera convention: looks along its -z, y up in the image).  The housing (about
      216 x 73 x 75 mm) lies behind the optical centre, along +z; build_spec adds a vertical
      post from the table to the housing. -->

@@ -1,4 +1,4 @@
-"""Writes the golden series of tests/test_golden.py (run it only to update them, deliberately).
+"""Writes the golden series of tests/apps/test_golden.py (run it only to update them, deliberately).
 
     python tests/golden/make_golden.py            # rewrites tests/golden/series_*.npz
 
@@ -8,7 +8,7 @@ default study seed 0, trial bone_0, its camera seed included).  The file holds e
 column, the metrics and the solver's energy ledger, and the version and git commit that made it.
 tests/golden/README.md says when and how to update.
 
-This module is also imported by tests/test_golden.py for :func:`golden_configs`, so that the test
+This module is also imported by tests/apps/test_golden.py for :func:`golden_configs`, so that the test
 and the generator can never disagree on what the golden trials are.
 """
 
@@ -30,9 +30,10 @@ NAMES = ("gelatin_nominal", "bone_drawn")
 
 def golden_configs() -> dict:
     """name -> TrialConfig of each golden trial (built through the public API only)."""
-    from lasertwin.study import StudyConfig, plan_trials
-    from lasertwin.tissue import get_tissue
-    from lasertwin.twin import Profile, TrialConfig
+    from lasertwin.apps.study import StudyConfig, plan_trials
+    from lasertwin.physics.tissue import get_tissue
+    from lasertwin.tasks.spot import Profile
+    from lasertwin.apps.trial import TrialConfig
 
     profile = Profile(**SHORT_PROFILE)
     bone = plan_trials(StudyConfig(tissues=("bone",), trials=1, seed=0))[0].config
@@ -57,8 +58,8 @@ def _git_commit(src: Path) -> str:
 def make(name: str, config) -> Path:
     """Run one golden trial and write its npz; returns the path."""
     import lasertwin
-    from lasertwin.config import to_dict
-    from lasertwin.twin import Trial
+    from lasertwin.common.serial import to_dict
+    from lasertwin.apps.trial import Trial
 
     trial = Trial(config)
     result = trial.run()

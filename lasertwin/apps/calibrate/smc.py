@@ -1,0 +1,145 @@
+"""ABC-SMC through pyabc: any model (parameters -> summary statistics), uniform priors, an sqlite
+history that an interrupted run continues from, one progress line per generation."""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Mapping
+
+import numpy as np
+
+from lasertwin.exceptions import ParameterError
+
+__all__ = ["Posterior", "run_abc", "weighted_quantile"]
+
+
+@dataclass(frozen=True)
+class Posterior:
+    """The last ABC-SMC population.
+
+    Attributes:
+        names: parameter names (columns of ``samples``).
+        samples: (n, D) accepted particles, in the prior's coordinates.
+        weights: (n,) importance weights, summing to 1.
+        generations: generations finished (all runs of this history).
+        simulations: model runs spent (all runs of this history).
+        epsilon: acceptance threshold of the last generation.
+    """
+
+    names: tuple[str, ...]
+    samples: np.ndarray
+    weights: np.ndarray
+    generations: int
+    simulations: int
+    epsilon: float
+
+    def mean(self) -> np.ndarray:
+        return self.weights @ self.samples
+
+    def sd(self) -> np.ndarray:
+        return np.sqrt(self.weights @ (self.samples - self.mean()) ** 2)
+
+    def quantile(self, q: float) -> np.ndarray:
+        return np.array([weighted_quantile(self.samples[:, j], self.weights, q) for j in range(len(self.names))])
+
+    def resample(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` particles drawn with replacement in proportion to their weights."""
+        return self.samples[rng.choice(len(self.weights), size=int(n), p=self.weights)]
+
+
+def weighted_quantile(values: np.ndarray, weights: np.ndarray, q: float) -> float:
+    """Quantile ``q`` of a weighted sample (inverse of the weighted empirical CDF, midpoint rule)."""
+    w = np.asarray(weights, dtype=float)
+    keep = w > 0
+    order = np.argsort(np.asarray(values, dtype=float)[keep])
+    v, w = np.asarray(values, dtype=float)[keep][order], w[keep][order]
+    cdf = (np.cumsum(w) - 0.5 * w) / w.sum()
+    return float(np.interp(q, cdf, v))
+
+
+class _ProgressHandler(logging.Handler):
+    """pyabc's per-generation log lines, as one line each on stderr with the elapsed time."""
+
+    def __init__(self, label: str) -> None:
+        super().__init__(logging.INFO)
+        self.label, self.t0 = label, time.perf_counter()
+
+    def emit(self, record: logging.LogRecord) -> None:
+        msg = record.getMessage()
+        if msg.startswith(("t: ", "Accepted", "Stop")):
+            print(f"[{self.label} {time.perf_counter() - self.t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
+
+
+def run_abc(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mapping[str, tuple[float, float]],
+            observed: Mapping[str, float], db_path: str | os.PathLike, population: int = 100, generations: int = 6,
+            seed: int = 0, workers: int = 1, min_epsilon: float = 0.0, adaptive_distance: bool = True,
+            progress: bool = True, label: str = "abc") -> Posterior:
+    """ABC-SMC of ``model`` (parameters -> summary statistics) against ``observed``.
+
+    Args:
+        bounds: name -> (low, high) of each parameter's uniform prior.
+        db_path: the pyabc sqlite history: a run already in it continues (resume) up to
+            ``generations`` finished generations in all.
+        population: particles per generation.
+        workers: 1 runs in this process (reproducible); more use pyabc's forked multicore sampler.
+        adaptive_distance: pyabc's AdaptivePNormDistance (statistics scaled by their spread),
+            else the plain Euclidean distance.
+    """
+    import pyabc
+
+    for name, (lo, hi) in bounds.items():
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ParameterError(f"bounds[{name}]", (lo, hi), "finite low < high")
+    for name, value in (("population", population), ("generations", generations), ("workers", workers)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise ParameterError(name, value, "an integer >= 1")
+    prior = pyabc.Distribution(**{n: pyabc.RV("uniform", lo, hi - lo) for n, (lo, hi) in bounds.items()})
+    distance = pyabc.AdaptivePNormDistance(p=2) if adaptive_distance else pyabc.PNormDistance(p=2)
+    sampler = pyabc.SingleCoreSampler() if workers == 1 else pyabc.MulticoreEvalParallelSampler(n_procs=int(workers))
+    abc = pyabc.ABCSMC(model, prior, distance, population_size=int(population), sampler=sampler)
+    db = Path(db_path).resolve()
+    db.parent.mkdir(parents=True, exist_ok=True)
+    url = f"sqlite:///{db}"
+    done = 0
+    if db.exists():
+        try:
+            finished = pyabc.History(url).max_t + 1  # generations of run 1 that completed
+        except Exception:  # noqa: BLE001 - an empty or foreign file: start afresh
+            finished = 0
+        if finished > 0:
+            abc.load(url, 1)
+            done = finished
+    if done == 0:
+        if db.exists():
+            db.unlink()
+        abc.new(url, dict(observed))
+    # pyabc logs to its own stream handlers; for the run, ours replaces them (one line per event)
+    loggers = [logging.getLogger(n) for n in ("ABC", "ABC.History", "ABC.Distance", "ABC.Epsilon", "ABC.Sampler")]
+    saved = [(lg, lg.level, list(lg.handlers), lg.propagate) for lg in loggers]
+    for lg in loggers:
+        lg.handlers, lg.propagate = [], False
+        lg.setLevel(logging.WARNING)
+    if progress:
+        loggers[0].handlers = [_ProgressHandler(label)]
+        loggers[0].setLevel(logging.INFO)
+    try:
+        if done < generations:
+            np.random.seed(np.random.SeedSequence(seed, spawn_key=(done,)).generate_state(1)[0])
+            abc.run(minimum_epsilon=min_epsilon, max_nr_populations=generations - done)
+    finally:
+        for lg, level, handlers, propagate in saved:
+            lg.setLevel(level)
+            lg.handlers, lg.propagate = handlers, propagate
+    h = abc.history
+    frame, w = h.get_distribution(m=0, t=h.max_t)
+    names = tuple(bounds)
+    pops = h.get_all_populations()
+    eps = float(pops["epsilon"].iloc[-1]) if len(pops) else math.nan
+    return Posterior(names, frame[list(names)].to_numpy(dtype=float), np.asarray(w, dtype=float) / np.sum(w),
+                     int(h.max_t + 1), int(h.total_nr_simulations), eps)

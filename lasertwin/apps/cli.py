@@ -1,0 +1,432 @@
+"""Command line of lasertwin.
+
+    lasertwin study [--tissue T ...] [--trials N] [--controller SPEC [--controller-params FILE|K=V ...]] [--seed S] [--out DIR]
+    lasertwin run   [--tissue T] [--controller C] [--seed S] [--save F.rrd | --spawn | --connect [URL]]
+    lasertwin sweep CONFIG.toml [--backend ray|process|serial] [--address ADDR] [--out DIR]
+    lasertwin roi   [--tissue T ...] [--power W] [--radius-mm R] [--out DIR]   (region-of-interest heating)
+    lasertwin bench NAME [--quick] [--json]
+    lasertwin sensitivity CONFIG.toml | calibrate CONFIG.toml [--logs F.csv ...]   (issue 18: the reality gap)
+    lasertwin --debug COMMAND ...   (or LASERTWIN_DEBUG=1): a traceback with any error
+
+Every flag, path and input file is checked before work starts.  Every error is one line on
+stderr (``lasertwin: error: ...``) and a distinct exit code (:data:`EXIT_CODES`, docs/cli.md):
+
+    0 ok; 1 a trial or a check failed; 2 usage (argparse); 3 input (a bad value, path, config
+    file or output folder); 4 system (the OS or environment refused: disk full, permission, I/O,
+    no Rerun viewer or display); 5 internal
+    error (a bug: rerun with --debug for the traceback); 128 + N stopped by signal N (130
+    SIGINT / Ctrl-C, 143 SIGTERM); 141 stdout closed (broken pipe).
+
+Adding a command: a ``_add_<name>(sub)`` that defines its arguments and sets ``handler`` (a
+function of the parsed arguments returning the exit code), called from :func:`build_parser`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import errno
+import os
+import signal
+import sys
+import threading
+import time
+import traceback
+from typing import Any, Iterator
+
+from lasertwin.common import validate as check
+from lasertwin.common.files import check_output_dir
+from lasertwin.exceptions import Interrupted, LaserTwinError, ParameterError
+
+__all__ = ["main", "build_parser", "EXIT_CODES", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INPUT", "EXIT_SYSTEM",
+           "EXIT_INTERNAL", "EXIT_BROKEN_PIPE"]
+
+EXIT_OK = 0
+EXIT_FAILED = 1  # a trial or a check failed (--max-rmse, a recording that does not reproduce, a runaway)
+EXIT_USAGE = 2  # argparse: an unknown flag, a missing or unparsable argument
+EXIT_INPUT = 3  # a value, path, config file or output folder refused before work started
+EXIT_SYSTEM = 4  # the OS or environment refused while working (disk full, permission, I/O, no viewer or display)
+EXIT_INTERNAL = 5  # an unexpected exception: a bug
+EXIT_BROKEN_PIPE = 128 + 13  # stdout closed under us (`lasertwin ... | head -0`)
+#: 128 + N: stopped by signal N (130 SIGINT, 143 SIGTERM)
+EXIT_CODES = {
+    EXIT_OK: "ok", EXIT_FAILED: "a trial or a check failed", EXIT_USAGE: "usage error (argparse)",
+    EXIT_INPUT: "input error: a flag value, path, config file or output folder refused before work started",
+    EXIT_SYSTEM: "system error: the OS or environment refused while working (disk full, permission, I/O, no viewer)",
+    EXIT_INTERNAL: "internal error (a bug): rerun with --debug for the traceback",
+    128 + signal.SIGINT: "interrupted by SIGINT (Ctrl-C)", 128 + signal.SIGTERM: "stopped by SIGTERM",
+    EXIT_BROKEN_PIPE: "stdout closed (broken pipe)",
+}
+#: Longest simulated protocol phase a flag may ask for [s] (the paper's trial is 90 s).
+MAX_PHASE_S = 3600.0
+#: Most specimens per tissue a study may ask for (the paper has 5; more is a sweep's job).
+MAX_STUDY_TRIALS = 10_000
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error as one line (the usage itself is in --help)."""
+
+    def error(self, message: str) -> Any:  # type: ignore[override]
+        self.exit(EXIT_USAGE, f"{self.prog}: usage error: {_one_line(message)} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="lasertwin", description="Digital twin of robotic laser tissue heating.",
+                     epilog="exit codes: 0 ok, 1 trial/check failed, 2 usage, 3 input, 4 system, 5 internal, "
+                            "130/143 interrupted (SIGINT/SIGTERM), 141 stdout closed (docs/cli.md)")
+    parser.add_argument("--debug", action="store_true", help="print the traceback of any error (also LASERTWIN_DEBUG=1)")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_study(sub)
+    _add_run(sub)
+    _add_sweep(sub)
+    _add_roi(sub)
+    _add_bench(sub)
+    from . import calibrate, sensitivity
+
+    for name, mod, text in (("sensitivity", sensitivity, "Sobol indices of RMSE, overshoot, hold error to the unknowns"),
+                            ("calibrate", calibrate, "ABC-SMC of unknowns against the paper's RMSE or a lab's trial logs")):
+        getattr(mod, f"add_{name}_arguments")(command := sub.add_parser(name, help=text))
+        command.set_defaults(handler=getattr(mod, f"run_{name}_from_args"))
+    return parser
+
+
+# ------------------------------------------------------------------------------------ commands
+def _add_study(sub: Any) -> None:
+    from lasertwin.physics.tissue import TISSUE_NAMES
+
+    study = sub.add_parser("study", help="the paper's four-tissue study (the main job)")
+    study.add_argument("--tissue", action="append", choices=TISSUE_NAMES, help="tissue (repeat for several; default all four)")
+    study.add_argument("--trials", type=int, default=5, help="specimens per tissue (default 5, as the paper)")
+    _add_controller_args(study)
+    study.add_argument("--seed", type=int, default=0)
+    study.add_argument("--out", default="results/study", help="output folder (default results/study)")
+    study.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
+    study.add_argument("--no-progress", action="store_true", help="no progress bar")
+    study.add_argument("--fidelity", choices=("full", "fast"), default="full",
+                       help="full twin (default) or the fast reduced one (normal beam on the axis)")
+    study.add_argument("--fresh", action="store_true",
+                       help="clean --out of an earlier study first (by default the same study resumes, another is refused)")
+    study.add_argument("--record", choices=("none", "median", "all"), default="median",
+                       help="Rerun recordings: each tissue's median trial (default), every trial, or none")
+    study.add_argument("--max-rmse", type=float, default=None,
+                       help="exit 1 if any tissue's mean RMSE [K] exceeds this, or a trial runs away or trips the interlock (CI)")
+    study.set_defaults(handler=_study)
+
+
+def _controller_spec(text: str) -> str:
+    """--controller's syntax (a usage error); loading it is checked before work (an input error)."""
+    from lasertwin.control.plugins import parse_spec
+
+    try:
+        parse_spec(text)
+    except ParameterError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return text
+
+
+def _add_controller_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--controller", default="adaptive", metavar="SPEC", type=_controller_spec,
+                        help="adaptive (default), pi, fixed, or your own: path/to/file.py:ClassName or "
+                             "package.module:ClassName (checked before any trial; its file's SHA-256 is recorded)")
+    parser.add_argument("--controller-params", action="extend", nargs="+", default=[], metavar="FILE.toml|KEY=VALUE",
+                        help="the controller's parameters: a TOML file and/or key=value pairs (values read as TOML)")
+
+
+def _add_run(sub: Any) -> None:
+    from . import viz
+    from lasertwin.physics.tissue import TISSUE_NAMES
+
+    run = sub.add_parser("run", help="one closed-loop trial, optionally shown in Rerun")
+    run.add_argument("--tissue", choices=TISSUE_NAMES, default="gelatin")
+    _add_controller_args(run)
+    run.add_argument("--seed", type=int, default=0, help="study seed: the specimen is trial 0 of this tissue")
+    run.add_argument("--nominal", action="store_true", help="the tissue's default properties instead of a drawn specimen")
+    run.add_argument("--fidelity", choices=("full", "fast"), default="full", help="full twin (default) or the fast reduced one")
+    viz.add_viewer_args(run)
+    run.set_defaults(handler=_run)
+
+
+def _add_sweep(sub: Any) -> None:
+    from .sweep import add_sweep_arguments
+
+    sweep = sub.add_parser("sweep", help="parameter sweep from a TOML file (Ray, process pool or serial)")
+    add_sweep_arguments(sweep)
+    sweep.set_defaults(handler=_sweep)
+
+
+def _add_roi(sub: Any) -> None:
+    from .region.cli import add_roi_arguments
+
+    roi = sub.add_parser("roi", help="heat a region of interest by scanning the fibre (the paper's future work)")
+    add_roi_arguments(roi)
+    roi.set_defaults(handler=_roi)
+
+
+def _add_bench(sub: Any) -> None:
+    from .perf import BENCHMARKS
+
+    bench = sub.add_parser("bench", help="print speed figures of a part of the twin")
+    bench.add_argument("name", choices=sorted(BENCHMARKS), help="what to benchmark")
+    bench.add_argument("--json", action="store_true", help="also print the figures as JSON")
+    bench.add_argument("--quick", action="store_true", help="a shorter run (smoke check)")
+    bench.set_defaults(handler=_bench)
+
+
+# ------------------------------------------------------------------------------- input checks
+def _at_least(flag: str, value: int | None, low: int, detail: str = "") -> None:
+    if value is not None and value < low:
+        raise ParameterError(flag, value, f"an integer >= {low}", detail)
+
+
+def _check_workers(args: argparse.Namespace) -> None:
+    from .sweep.run import max_workers
+
+    _at_least("--workers", args.workers, 1, "leave --workers out for all cores")
+    if args.workers is not None and args.workers > max_workers():
+        raise ParameterError("--workers", args.workers, f"an integer in [1, {max_workers()}]",
+                             f"{max_workers() // (os.cpu_count() or 1)} processes per core at most")
+
+
+def _check_study(args: argparse.Namespace) -> None:
+    _at_least("--trials", args.trials, 1)
+    if args.trials > MAX_STUDY_TRIALS:
+        raise ParameterError("--trials", args.trials, f"an integer in [1, {MAX_STUDY_TRIALS}]",
+                             "specimens per tissue; for more, write a sweep")
+    _check_workers(args)
+    _at_least("--seed", args.seed, 0)
+    if args.max_rmse is not None:
+        check.non_negative("--max-rmse", args.max_rmse, "K")
+    check_output_dir(args.out, "--out")
+
+
+def _check_run(args: argparse.Namespace) -> None:
+    _at_least("--seed", args.seed, 0)
+    if getattr(args, "save", None):
+        from pathlib import Path
+
+        save = Path(args.save)
+        if save.is_dir():
+            raise ParameterError("--save", args.save, "a .rrd file path", "it is a directory")
+        check_output_dir(save.parent if str(save.parent) else ".", "--save")
+
+
+def _check_roi(args: argparse.Namespace) -> None:
+    for power in args.power or ():
+        check.positive("--power", power, "W")
+    check.positive("--radius-mm", args.radius_mm, "mm")
+    check.non_negative("--margin-mm", args.margin_mm, "mm")
+    check.finite("--target", args.target, "degC")
+    check.in_range("--ramp", args.ramp, 0.0, MAX_PHASE_S, "s", lo_open=True)
+    check.in_range("--hold", args.hold, 0.0, MAX_PHASE_S, "s")
+    check_output_dir(args.out, "--out")
+
+
+def _study(args: argparse.Namespace) -> int:
+    _check_study(args)
+    from .study import StudyConfig, format_table, run_study
+    from lasertwin.physics.tissue import TISSUE_NAMES
+
+    tissues = tuple(args.tissue) if args.tissue else TISSUE_NAMES
+    from dataclasses import replace
+
+    from lasertwin.control.plugins import parse_params
+
+    config = StudyConfig(tissues=tissues, trials=args.trials, controller=args.controller, seed=args.seed,
+                         controller_params=parse_params(args.controller_params))
+    # the fidelity on StudyConfig's own template (its other defaults kept)
+    config = replace(config, template=replace(config.template, fidelity=args.fidelity))
+    t0 = time.perf_counter()
+    outcome = run_study(config, args.out, workers=args.workers, progress=not args.no_progress, record=args.record,
+                        fresh=args.fresh)
+    summary = outcome.summary
+    print(format_table(summary))
+    cpu = summary["cpu_time_by_part_s"]
+    total_cpu = sum(cpu.values()) or 1.0
+    parts = ", ".join(f"{k} {100 * v / total_cpu:.0f} %" for k, v in sorted(cpu.items(), key=lambda kv: -kv[1]))
+    n = sum(len(t["trials"]) for t in summary["tissues"].values())
+    print(f"{n} trials of {config.template.profile.duration_s:g} s in {time.perf_counter() - t0:.1f} s wall "
+          f"({summary['wall_time_s']:.1f} s running trials); loop CPU time: {parts}")
+    rec = summary.get("recordings", {})
+    extra = f", {len(rec)} Rerun recordings ({args.out}/<tissue>_median.rrd; view with `rerun FILE`)" if rec else ""
+    print(f"wrote {args.out}/summary.json, {args.out}/fig3.png, {args.out}/trials/*.csv|json{extra}")
+    if args.max_rmse is not None:
+        bad = [k for k, t in summary["tissues"].items()
+               if not t["rmse_measured_k"]["mean"] <= args.max_rmse or t["runaways"] or t["interlocks"]]
+        if bad:
+            print(f"FAIL: mean RMSE above {args.max_rmse} K, a runaway or an interlock trip in: {', '.join(bad)}", file=sys.stderr)
+            return 1
+        print(f"OK: every tissue's mean RMSE is at most {args.max_rmse} K; no trial ran away or tripped the interlock")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    _check_run(args)
+    from dataclasses import replace
+
+    from tqdm import tqdm
+
+    from . import viz
+    from .study import StudyConfig, plan_trials, run_recorded
+    from lasertwin.physics.tissue import get_tissue
+
+    from lasertwin.control.plugins import parse_params
+
+    spec = plan_trials(StudyConfig(tissues=(args.tissue,), trials=1, controller=args.controller, seed=args.seed,
+                                   controller_params=parse_params(args.controller_params)))[0]
+    config = replace(spec.config, specimen=get_tissue(args.tissue)) if args.nominal else spec.config
+    config = replace(config, fidelity=args.fidelity)
+    options = viz.viewer_options(args)
+    bar = tqdm(total=100, desc=f"{args.tissue} trial", unit="%", file=sys.stderr)
+
+    def progress(fraction: float) -> None:
+        bar.update(int(round(100 * fraction)) - bar.n)
+
+    result, path = run_recorded(config, options, progress=progress)
+    bar.update(100 - bar.n)
+    bar.close()
+    m = result.metrics
+    print(f"{args.tissue} ({args.controller}): RMSE {m['rmse_measured_k']:.2f} K measured, {m['rmse_true_k']:.2f} K true; "
+          f"max {m['max_true_c']:.1f} degC; d_f {100 * m['d_f_min_m']:.1f}-{100 * m['d_f_max_m']:.1f} cm; "
+          f"status {result.status}{' (' + result.interlock['reason'] + ')' if result.interlock else ''}; "
+          f"{result.wall_time_s:.1f} s wall")
+    if path is not None:
+        print(f"wrote {path} (view with `rerun {path}`)")
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from .sweep import run_sweep_from_args
+
+    return run_sweep_from_args(args)
+
+
+def _roi(args: argparse.Namespace) -> int:
+    _check_roi(args)
+    from .region.cli import run_roi_from_args
+
+    return run_roi_from_args(args)
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from .perf import dump, get_benchmark
+
+    figures = get_benchmark(args.name)(quick=args.quick)
+    if args.json:
+        print(dump(figures))
+    return 0
+
+
+# ---------------------------------------------------------------------------------------- main
+def _one_line(text: object) -> str:
+    return " ".join(str(text).split())
+
+
+def _error(message: str) -> None:
+    try:
+        print(f"lasertwin: {_one_line(message)}", file=sys.stderr, flush=True)
+    except (OSError, ValueError):  # stderr closed too: nothing more to say
+        pass
+
+
+@contextlib.contextmanager
+def _signals_as_interrupts() -> Iterator[None]:
+    """SIGINT, SIGTERM and SIGHUP raise :class:`Interrupted` in this (main) thread for the
+    command's duration, so every command stops the same way on each: its ``finally`` blocks run
+    (pools stopped, finished results kept) and main exits 128 + the signal.  A process forked
+    meanwhile that did not set its own handlers takes the signal's default action instead."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    owner = os.getpid()
+
+    def handler(signum: int, frame: Any) -> None:
+        if os.getpid() != owner:  # a forked child (a pool worker): behave as if no handler were set
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        raise Interrupted(signum)
+
+    names = [n for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    previous = {}
+    for name in names:
+        sig = getattr(signal, name)
+        current = signal.getsignal(sig)
+        if current is signal.SIG_IGN:  # e.g. SIGINT under `nohup` or a background job: keep ignoring
+            continue
+        previous[sig] = current
+        signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def _exit_code_of(err: BaseException) -> tuple[int, str]:
+    """(exit code, the one line to print) for an exception that reached the command line."""
+    from lasertwin.exceptions import CameraError, UnreachableError, ViewerError
+
+    if isinstance(err, KeyboardInterrupt):
+        signum = getattr(err, "signum", signal.SIGINT)
+        return 128 + signum, f"interrupted ({signal.Signals(signum).name}); finished results are kept"
+    if isinstance(err, BrokenPipeError):
+        return EXIT_BROKEN_PIPE, "error: stdout was closed (broken pipe); output lost"
+    if isinstance(err, (CameraError, UnreachableError)):  # raised by a trial while it runs
+        return EXIT_FAILED, f"error: a trial failed: {type(err).__name__}: {err}"
+    if isinstance(err, ViewerError):  # the environment: no viewer at the URL, no display
+        return EXIT_SYSTEM, f"error: {err}"
+    if isinstance(err, LaserTwinError):  # ParameterError, OutputError, ControllerLoadError, ...
+        return EXIT_INPUT, f"error: {err}"
+    if isinstance(err, OSError):
+        what = f"{err.filename}: " if getattr(err, "filename", None) else ""
+        name = errno.errorcode.get(err.errno or 0, "")
+        reason = err.strerror or str(err) or type(err).__name__
+        return EXIT_SYSTEM, f"error: {what}{reason}" + (f" ({name})" if name else "")
+    if isinstance(err, MemoryError):
+        return EXIT_SYSTEM, "error: out of memory"
+    if isinstance(err, RecursionError):
+        return EXIT_INTERNAL, "internal error: RecursionError (rerun with --debug for the traceback)"
+    return EXIT_INTERNAL, (f"internal error: {type(err).__name__}: {_one_line(err)[:300]} "
+                           "(rerun with --debug for the traceback)")
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null, so the interpreter's last flush of a closed pipe is silent."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one command; return its exit code (see the module docstring and docs/cli.md)."""
+    args_in = list(sys.argv[1:] if argv is None else argv)
+    head = args_in[: args_in.index("--")] if "--" in args_in else args_in
+    debug = "--debug" in head or os.environ.get("LASERTWIN_DEBUG", "") not in ("", "0")
+    if "--debug" in head:  # accepted anywhere before "--", not only before the command
+        args_in = [a for a in head if a != "--debug"] + args_in[len(head):]
+    code: int
+    try:
+        with _signals_as_interrupts():
+            args = build_parser().parse_args(args_in)
+            code = args.handler(args)
+            if sys.stdout is not None:
+                sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+    except SystemExit:
+        raise
+    except BaseException as err:  # noqa: BLE001 - every error ends as one line and an exit code
+        code, line = _exit_code_of(err)
+        if isinstance(err, BrokenPipeError):
+            _quiet_stdout()
+        if debug:
+            traceback.print_exc()
+        _error(line)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

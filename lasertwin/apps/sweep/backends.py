@@ -1,0 +1,215 @@
+"""Where trials run: in this process, a local process pool, or Ray."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import socket
+import time
+from typing import Any, Callable, Iterable, Iterator
+
+from lasertwin.common import validate as check
+from lasertwin.exceptions import LaserTwinError, ParameterError
+from .plan import SweepTrial
+from lasertwin.common.processes import stop_pool, worker_pool
+from .table import METRIC_COLUMNS
+
+__all__ = [
+    "BACKENDS", "CONNECT_TIMEOUT_S", "Outcomes", "RUNNERS", "execute", "choose_backend", "ray_available", "import_ray",
+    "parse_address", "check_address",
+]
+
+BACKENDS = ("auto", "ray", "process", "serial")
+
+
+_ROBOT: Any = None
+
+
+def _robot_for(config: Any) -> Any:
+    """One Panda per worker process (building MuJoCo and Pinocchio models costs more than the
+    reset each trial does); none for a fidelity without the Panda."""
+    global _ROBOT
+    if getattr(config, "fidelity", "full") != "full":
+        return None
+    from lasertwin.physics.robot import PandaTwin
+
+    if _ROBOT is None or _ROBOT.config != config.robot:
+        _ROBOT = PandaTwin(config.robot)
+    return _ROBOT
+
+
+def execute(trial: SweepTrial) -> dict[str, Any]:
+    """Run one trial in a worker; never raises (an exception becomes status "error")."""
+    from lasertwin.apps.trial import run_trial
+
+    t0 = time.perf_counter()
+    out: dict[str, Any] = {m: math.nan for m in METRIC_COLUMNS}
+    try:
+        result = run_trial(trial.config, _robot_for(trial.config))
+        out.update({m: float(result.metrics.get(m, math.nan)) for m in METRIC_COLUMNS})
+        event = getattr(result, "interlock", None)
+        out.update(status=result.status, error="", loop_time_s=float(result.wall_time_s),
+                   interlock=f"{event['reason']} at {event['time_s']:.2f} s" if event else "")
+    except Exception as err:  # noqa: BLE001 - a failing trial is a result, the sweep goes on
+        out.update(status="error", error=f"{type(err).__name__}: {err}", loop_time_s=math.nan, interlock="")
+    out["wall_time_s"] = time.perf_counter() - t0
+    out["host"] = socket.gethostname()
+    return out
+
+
+def _error_outcome(err: BaseException) -> dict[str, Any]:
+    out: dict[str, Any] = {m: math.nan for m in METRIC_COLUMNS}
+    out.update(status="error", error=f"{type(err).__name__}: {err}", loop_time_s=math.nan, wall_time_s=math.nan,
+               host="", interlock="")
+    return out
+
+
+Outcomes = Iterator[tuple[SweepTrial, dict[str, Any]]]
+
+
+def _run_serial(trials: Iterable[SweepTrial], workers: int, address: str | None) -> Outcomes:
+    for trial in trials:
+        yield trial, execute(trial)
+
+
+def _run_process(trials: Iterable[SweepTrial], workers: int, address: str | None) -> Outcomes:
+    """A pool of ``workers`` processes that die with this one (:mod:`.processes`); about two
+    trials per worker in flight."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    from lasertwin.apps.trial import warm_up
+
+    pending = iter(trials)
+    first = list(itertools.islice(pending, 1))
+    if first:
+        warm_up(getattr(first[0].config, "fidelity", "full"))  # before the workers fork, so that they share it
+    pending = itertools.chain(first, pending)
+    pool = worker_pool(max(1, workers))
+    running: dict[Any, SweepTrial] = {}
+    finished = False
+    try:
+        for trial in itertools.islice(pending, 2 * workers):
+            running[pool.submit(execute, trial)] = trial
+        while running:
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in done:
+                trial = running.pop(fut)
+                try:
+                    outcome = fut.result()
+                except Exception as err:  # noqa: BLE001 - a dead worker process
+                    outcome = _error_outcome(err)
+                for nxt in itertools.islice(pending, 1):
+                    running[pool.submit(execute, nxt)] = nxt
+                yield trial, outcome
+        finished = True
+    finally:
+        # Interrupted, failed or stopped early: the trials in flight are lost anyway (they rerun
+        # next time), so the workers are terminated, not waited for.
+        stop_pool(pool, finished)
+
+
+def import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise LaserTwinError("backend 'ray' needs Ray: pip install 'lasertwin[ray]'") from None
+    return ray
+
+
+def _run_ray(trials: Iterable[SweepTrial], workers: int, address: str | None) -> Outcomes:
+    ray = import_ray()
+    started = False
+    if not ray.is_initialized():
+        try:
+            if address:
+                ray.init(address=address)
+            else:
+                # "local": a new instance on this machine, even if a cluster started with
+                # `ray start` is running here (address=None would join that one).
+                ray.init(address="local", num_cpus=workers, include_dashboard=False)
+        except (ConnectionError, RuntimeError, ValueError, ImportError, TimeoutError) as err:
+            raise LaserTwinError(f"cannot start or reach Ray (address {address or 'local'}): {err}") from err
+        started = True
+    try:
+        # max_retries: Ray retries a task only when its worker process dies; exceptions of the
+        # trial itself are caught inside execute.
+        remote = ray.remote(num_cpus=1, max_retries=2)(execute)
+        window = 2 * max(workers, int(ray.cluster_resources().get("CPU", workers)))
+        pending = iter(trials)
+        running: dict[Any, SweepTrial] = {}
+        for trial in itertools.islice(pending, window):
+            running[remote.remote(trial)] = trial
+        try:
+            while running:
+                done, _ = ray.wait(list(running), num_returns=1)
+                for ref in done:
+                    trial = running.pop(ref)
+                    try:
+                        outcome = ray.get(ref)
+                    except Exception as err:  # noqa: BLE001 - RayTaskError, WorkerCrashedError, ...
+                        outcome = _error_outcome(err)
+                    for nxt in itertools.islice(pending, 1):
+                        running[remote.remote(nxt)] = nxt
+                    yield trial, outcome
+        finally:
+            for ref in running:
+                ray.cancel(ref, force=True)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def ray_available() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("ray") is not None
+
+
+#: How long :func:`check_address` waits for a Ray head to accept a connection [s].
+CONNECT_TIMEOUT_S = 5.0
+_ADDRESS_FORM = "auto, HOST:PORT (a cluster's GCS, e.g. head:6379) or ray://HOST:PORT (Ray Client, e.g. head:10001)"
+
+
+def parse_address(address: str) -> tuple[str, int] | None:
+    """(host, port) of a Ray ``address`` ("host:port" or "ray://host:port"), None for "auto";
+    ParameterError if it is neither."""
+    if address == "auto":
+        return None
+    rest = address[len("ray://"):] if address.startswith("ray://") else address
+    host, sep, port = rest.rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host  # [ipv6]
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536 or "/" in host or " " in host:
+        raise ParameterError("address", address, _ADDRESS_FORM)
+    return host, int(port)
+
+
+def check_address(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    """Fail fast, in one line, if nothing accepts TCP connections at the Ray ``address``
+    (instead of Ray's own retries, which can take minutes)."""
+    target = parse_address(address)
+    if target is None:
+        return
+    try:
+        socket.create_connection(target, timeout=timeout_s).close()
+    except OSError as err:
+        reason = "timed out" if isinstance(err, TimeoutError) else (err.strerror or str(err))
+        raise LaserTwinError(f"cannot reach Ray at {address} ({reason} within {timeout_s:g} s): is the cluster "
+                             "up and the address right?") from None
+
+
+def choose_backend(backend: str, address: str | None) -> str:
+    check.choice("backend", backend, BACKENDS)
+    if address and backend not in ("auto", "ray"):
+        raise ParameterError("address", address, "only with backend 'ray' (or 'auto')")
+    if address:
+        parse_address(address)
+    if backend == "auto":
+        return "ray" if (address or ray_available()) else "process"
+    return backend
+
+
+RUNNERS: dict[str, Callable[[Iterable[SweepTrial], int, str | None], Outcomes]] = {
+    "serial": _run_serial, "process": _run_process, "ray": _run_ray,
+}
+
+

@@ -1,0 +1,200 @@
+"""The twin's uncertain parameters: each with a range, a source, and its place in a TrialConfig.
+
+Nobody knows the paper's adaptation gains, its surface losses, its camera's latency or its
+specimens' exact properties.  Each of these is an :class:`Unknown`: a dotted path into
+:class:`lasertwin.apps.trial.TrialConfig` (the paths of :func:`lasertwin.common.serial.with_overrides`), a
+plausible range and where that range comes from (docs/parameters.md has the references).
+
+Three kinds of range:
+
+* absolute: the value itself, e.g. ``beam.power_w`` in [0.70, 1.05] W;
+* relative (``relative=True``): a factor on the base config's value, e.g. ``gain_scale`` multiplies
+  all three adaptation gains of ``adaptive.gains``;
+* per tissue (``per_tissue=True``): the factors ``low``/``high`` multiply the low and high end of
+  the tissue's own range in :data:`lasertwin.physics.tissue.TISSUE_RANGES` (1, 1: exactly that range).
+
+``log=True`` means the range is sampled uniformly in log10 (a factor of 4 either way is as likely
+as a factor of 1/4).  :meth:`Unknown.to_unit` / :meth:`Unknown.from_unit` map a value to the
+coordinate that the samplers and priors are uniform in.
+
+>>> from lasertwin.apps.trial import TrialConfig
+>>> cfg = apply_unknowns(TrialConfig(), {"laser_power": 1.0, "gain_scale": 2.0})
+>>> cfg.beam.power_w, cfg.adaptive.gains
+(1.0, (0.004, 0.04, 0.004))
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, Iterable, Mapping
+
+from lasertwin.common import validate as check
+from lasertwin.common.serial import dataclass_of, type_hints, with_overrides
+from lasertwin.exceptions import ParameterError
+from lasertwin.physics.tissue import TISSUE_NAMES, TISSUE_RANGES
+
+__all__ = ["Unknown", "UNKNOWNS", "DEFAULT_UNKNOWNS", "get_unknowns", "apply_unknowns", "config_value"]
+
+
+@dataclass(frozen=True)
+class Unknown:
+    """One uncertain parameter.
+
+    Attributes:
+        name: short label (a column of every table).
+        path: dotted path into TrialConfig (``adaptive.gains``, ``boundary.top.h_w_per_m2_k``).
+        low, high: the range (absolute, a factor, or factors on the tissue's range; module docstring).
+        unit: unit of the value ("1" for a factor).
+        source: where the range comes from, in a few words (docs/parameters.md for the references).
+        log: sample uniformly in log10 of the value.
+        relative: the value is a factor on the base config's value (each element of a tuple).
+        per_tissue: ``low``/``high`` are factors on the ends of the tissue's property range.
+    """
+
+    name: str
+    path: str
+    low: float
+    high: float
+    unit: str
+    source: str
+    log: bool = False
+    relative: bool = False
+    per_tissue: bool = False
+
+    def __post_init__(self) -> None:
+        check.finite("low", self.low, self.unit)
+        check.finite("high", self.high, self.unit)
+        if not (self.low < self.high or (self.per_tissue and 0 < self.low <= self.high)):
+            raise ParameterError(f"{self.name}.high", self.high, f"> low = {self.low:g}")
+        if self.log and self.low <= 0:
+            raise ParameterError(f"{self.name}.low", self.low, "> 0 for a log-uniform range")
+        if self.per_tissue and not self.path.startswith("specimen."):
+            raise ParameterError(f"{self.name}.path", self.path, "a specimen.<property> path for a per-tissue range")
+        if self.relative and self.per_tissue:
+            raise ParameterError(f"{self.name}.relative", self.relative, "False for a per-tissue range")
+
+    def bounds(self, tissue: str | None = None) -> tuple[float, float]:
+        """(low, high) of the value, in its unit (a per-tissue range needs the tissue)."""
+        if not self.per_tissue:
+            return self.low, self.high
+        if tissue is None:
+            raise ParameterError("tissue", tissue, "one of " + ", ".join(TISSUE_NAMES) + f" (the range of {self.name} depends on it)")
+        check.choice("tissue", tissue, TISSUE_NAMES)
+        rng = TISSUE_RANGES[tissue][self.path.split(".", 1)[1]]
+        return self.low * rng.low, self.high * rng.high
+
+    def to_unit(self, value: float, tissue: str | None = None) -> float:
+        """The coordinate a uniform prior is uniform in: the value, or its log10."""
+        lo, hi = self.bounds(tissue)
+        if not lo <= value <= hi:
+            raise ParameterError(self.name, value, f"[{lo:g}, {hi:g}] {self.unit}")
+        return math.log10(value) if self.log else float(value)
+
+    def from_unit(self, u: float, tissue: str | None = None) -> float:
+        """Inverse of :meth:`to_unit`."""
+        return 10.0 ** float(u) if self.log else float(u)
+
+    def unit_bounds(self, tissue: str | None = None) -> tuple[float, float]:
+        """Bounds of the sampling coordinate."""
+        lo, hi = self.bounds(tissue)
+        return (math.log10(lo), math.log10(hi)) if self.log else (lo, hi)
+
+    def nominal(self, base: Any) -> float:
+        """The value in ``base`` (a TrialConfig), as this unknown counts it (1 for a factor)."""
+        return 1.0 if self.relative else float(config_value(base, self.path))
+
+
+def config_value(config: Any, path: str) -> Any:
+    """The value at dotted ``path`` of a (nested) dataclass; an optional section left at None
+    counts as its defaults (as :func:`lasertwin.common.serial.with_overrides` does)."""
+    obj = config
+    for part in path.split("."):
+        if not dataclasses.is_dataclass(obj) or part not in {f.name for f in dataclasses.fields(obj)}:
+            raise ParameterError("path", path, f"a dotted path into {type(config).__name__}", f"unknown field {part!r}")
+        child = getattr(obj, part)
+        if child is None:
+            cls = dataclass_of(type_hints(type(obj))[part])
+            child = cls() if cls is not None else None
+        obj = child
+    return obj
+
+
+_GAIN_SRC = ("the paper gives neither its adaptation law nor its gains; ours were tuned in simulation "
+             "(experiments/tune_controllers.py): x2 still stable, x4 destabilises a fast ramp")
+_TISSUE_SRC = "the tissue's range in lasertwin.physics.tissue (docs/parameters.md)"
+
+_LIST = (
+    Unknown("gain_scale", "adaptive.gains", 0.25, 4.0, "1", _GAIN_SRC, log=True, relative=True),
+    Unknown("surface_h", "boundary.top.h_w_per_m2_k", 10.0, 500.0, "W/(m^2 K)",
+            "free convection 5-25; the lab's FEM code uses effective 80-500 (evaporation)", log=True),
+    Unknown("camera_latency", "camera.latency_s", 0.005, 0.05, "s",
+            "not documented for the lab's A655sc over GigE; assumed 0.5-5 frame periods at 100 Hz"),
+    Unknown("camera_netd", "camera.netd_k", 0.02, 0.08, "K",
+            "datasheet class figure < 30 mK; assumed up to ~3x in a lab at the windowed rate"),
+    Unknown("camera_emissivity", "camera.emissivity_setting", 0.90, 0.99, "1",
+            "the operator's setting, not reported; tissue settings are usually 0.95-0.98"),
+    Unknown("specimen_emissivity", "specimen.emissivity", 0.90, 0.98, "1",
+            "water-rich tissue 0.92-0.98 (Steketee 1973); drier bone lower, unsourced"),
+    Unknown("absorption", "specimen.absorption_per_m", 0.4, 1.0, "1/m",
+            _TISSUE_SRC + ", low end widened x0.4: the lab's FEM code uses 2-4e4 1/m for gelatin", per_tissue=True),
+    Unknown("conductivity", "specimen.conductivity_w_per_m_k", 1.0, 1.0, "W/(m K)", _TISSUE_SRC, per_tissue=True),
+    Unknown("heat_capacity", "specimen.heat_capacity_j_per_m3_k", 1.0, 1.0, "J/(m^3 K)", _TISSUE_SRC, per_tissue=True),
+    Unknown("initial_temperature", "specimen.initial_temperature_c", 19.0, 23.0, "degC",
+            "assumed: an ex-vivo specimen at room temperature"),
+    Unknown("arm_speed", "robot.max_speed_m_per_s", 0.15, 0.6, "m/s",
+            "the lab's own Panda controller applies 0.30 (Franka's limit is 1.7)"),
+    Unknown("arm_accel", "robot.max_accel_m_per_s2", 1.2, 4.8, "m/s^2",
+            "the lab's own Panda controller applies 2.4 (Franka's limit is 13)"),
+    Unknown("laser_power", "beam.power_w", 0.70, 1.05, "W",
+            "0.88 W in the same lab's later CO2 set-up; the paper does not state it (+-20 %)"),
+    Unknown("power_drift", "faults.power_drift_per_s", -1.0e-3, 1.0e-3, "1/s",
+            "assumed: a CO2 laser's output drifts a few % over a minute (+-9 % over a 90 s trial)"),
+    Unknown("beam_waist", "beam.waist_m", 1.4e-4, 2.0e-4, "m",
+            "168 um in the lab's later set-up; 170 um derived for a 530 um hollow waveguide"),
+)
+
+#: Every known unknown by name (read-only).
+UNKNOWNS: Mapping[str, Unknown] = MappingProxyType({u.name: u for u in _LIST})
+#: The unknowns a sensitivity study uses unless told otherwise (all of them).
+DEFAULT_UNKNOWNS: tuple[str, ...] = tuple(UNKNOWNS)
+
+
+def get_unknowns(names: Iterable[str] | None = None) -> tuple[Unknown, ...]:
+    """The unknowns named (default all), in the order given; ParameterError on a name not known."""
+    if names is None:
+        return tuple(UNKNOWNS.values())
+    if isinstance(names, str):
+        names = (names,)
+    out = []
+    for n in names:
+        if n not in UNKNOWNS:
+            raise ParameterError("unknown", n, "one of " + ", ".join(UNKNOWNS))
+        out.append(UNKNOWNS[n])
+    if len({u.name for u in out}) != len(out):
+        raise ParameterError("unknowns", list(names), "distinct names")
+    if not out:
+        raise ParameterError("unknowns", list(names), "at least one name")
+    return tuple(out)
+
+
+def apply_unknowns(base: Any, values: Mapping[str, float], unknowns: Mapping[str, Unknown] = UNKNOWNS) -> Any:
+    """A copy of TrialConfig ``base`` with each named unknown set to its value.
+
+    A relative unknown multiplies the base's value (every element of a tuple); the rest replace
+    it.  Values are not clipped to the ranges (a posterior-predictive draw may sit on an edge);
+    each dataclass still validates what it gets (ParameterError naming the path).
+    """
+    overrides: dict[str, Any] = {}
+    for name, value in values.items():
+        if name not in unknowns:
+            raise ParameterError("unknown", name, "one of " + ", ".join(unknowns))
+        u = unknowns[name]
+        v = check.finite(name, value, u.unit)
+        if u.relative:
+            current = config_value(base, u.path)
+            v = tuple(float(c) * v for c in current) if isinstance(current, tuple) else float(current) * v
+        overrides[u.path] = v
+    return with_overrides(base, overrides)

@@ -1,0 +1,10 @@
+"""The bench: the physics composed and stepped one camera frame at a time, owning no goal.
+
+* :mod:`.signals`: what crosses the bench's boundary (Command, Observation, TickTruth) and the
+  camera's latency queue;
+* :mod:`.full`: :class:`~lasertwin.bench.full.Bench`, the full level (MuJoCo arm, 3-D solver,
+  whole camera) and its :class:`~lasertwin.bench.full.BenchConfig`;
+* :mod:`.fast`: the fast level for the paper's set-up (axisymmetric solver, kinematic arm,
+  reduced camera);
+* :mod:`.fidelity`: which bench a configuration gets (one config field, ``fidelity``).
+"""

@@ -1,0 +1,151 @@
+"""Configurations to and from plain data (JSON, TOML): so that every output can carry the full
+config that made it and any trial can be rerun exactly from its recorded metadata.
+
+``to_dict`` turns a (nested) frozen dataclass into dicts, lists and numbers; ``from_dict`` builds
+the dataclass back, field by field, from the type hints, through each dataclass's own
+validation: a wrong key or value raises :class:`ParameterError` naming its dotted path.
+
+>>> from lasertwin.apps.trial import TrialConfig
+>>> cfg = TrialConfig()
+>>> from_dict(TrialConfig, to_dict(cfg)) == cfg
+True
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import types
+import typing
+from typing import Any
+
+import numpy as np
+
+from . import validate as check
+from lasertwin.exceptions import ParameterError
+
+__all__ = [
+    "to_dict", "from_dict", "with_overrides", "coerce", "replace_path", "type_hints", "strip_optional", "dataclass_of",
+]
+
+
+def to_dict(obj: Any) -> Any:
+    """Plain-data form of a dataclass (recursively); arrays become lists."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.init}
+    if isinstance(obj, (tuple, list)):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, dict):
+        return {k: to_dict(v) for k, v in obj.items()}
+    return obj
+
+
+@functools.lru_cache(maxsize=None)
+def type_hints(cls: type) -> dict[str, Any]:
+    """Resolved type hints of a dataclass's fields (cached)."""
+    return typing.get_type_hints(cls)
+
+
+def strip_optional(hint: Any) -> tuple[Any, bool]:
+    """(the type inside ``X | None``, True) or (``hint``, False)."""
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if len(args) == 1:
+            return args[0], True
+    return hint, False
+
+
+def dataclass_of(hint: Any) -> type | None:
+    """The dataclass a field holds (through ``| None``), or None."""
+    inner, _ = strip_optional(hint)
+    return inner if isinstance(inner, type) and dataclasses.is_dataclass(inner) else None
+
+
+def replace_path(obj: Any, path: tuple[str, ...], value: Any) -> Any:
+    """A copy of dataclass ``obj`` with the field at ``path`` set (validated by each dataclass);
+    an optional nested config left at None starts from its defaults."""
+    if len(path) == 1:
+        return dataclasses.replace(obj, **{path[0]: value})
+    child = getattr(obj, path[0])
+    if child is None:
+        child = dataclass_of(type_hints(type(obj))[path[0]])()
+    return dataclasses.replace(obj, **{path[0]: replace_path(child, path[1:], value)})
+
+
+def coerce(hint: Any, value: Any, path: str, *, finite: bool = False) -> Any:
+    """``value`` (plain data) as a field of type ``hint``, or ParameterError naming ``path``.
+
+    Numbers, strings, booleans and tuples are converted here; a table becomes its dataclass
+    through :func:`from_dict`; anything else (arrays) is left for the dataclass to validate.
+    ``finite`` also rejects inf and NaN (configs themselves allow inf: "never" in FaultConfig).
+    """
+    inner, optional = strip_optional(hint)
+    if value is None and optional:
+        return None
+    if dataclasses.is_dataclass(inner):
+        if isinstance(value, inner):
+            return value
+        if not isinstance(value, dict):
+            raise ParameterError(path, value, f"a table of {inner.__name__} fields")
+        return from_dict(inner, value, path)
+    if typing.get_origin(inner) is tuple:
+        args = typing.get_args(inner)
+        variadic = len(args) == 2 and args[1] is Ellipsis
+        if not isinstance(value, (list, tuple)) or (not variadic and len(args) != len(value)):
+            raise ParameterError(path, value, "a list" if variadic else f"a list of {len(args)} values", "wrong type or length")
+        types_ = [args[0]] * len(value) if variadic else list(args)
+        return tuple(coerce(a, v, f"{path}[{i}]", finite=finite) for i, (a, v) in enumerate(zip(types_, value)))
+    if inner is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(path, value, "a number", "wrong type")
+        return check.finite(path, value) if finite else float(value)
+    for kind, text in ((int, "an integer"), (str, "a string"), (bool, "true or false")):
+        if inner is kind:
+            if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+                raise ParameterError(path, value, text, "wrong type")
+            return value
+    return value
+
+
+def from_dict(cls: type, data: dict[str, Any], path: str = "") -> Any:
+    """Build ``cls`` from plain data; unknown keys and bad values raise ParameterError."""
+    if not isinstance(data, dict):
+        raise ParameterError(path or cls.__name__, data, f"a table of {cls.__name__} fields")
+    hints = type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls) if f.init}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        where = f"{path}.{unknown[0]}" if path else unknown[0]
+        raise ParameterError(where, data[unknown[0]], f"a field of {cls.__name__}: one of {', '.join(sorted(names))}")
+    kwargs = {k: coerce(hints[k], v, f"{path}.{k}" if path else k) for k, v in data.items()}
+    try:
+        return cls(**kwargs)
+    except ParameterError as err:
+        if path and not err.name.startswith(path):
+            raise ParameterError(f"{path}.{err.name}", err.value, err.allowed) from None
+        raise
+
+
+def with_overrides(obj: Any, overrides: dict[str, Any]) -> Any:
+    """A copy of dataclass ``obj`` with dotted-path overrides, e.g. {"beam.power_w": 1.2}."""
+    for key, value in overrides.items():
+        parts = tuple(key.split("."))
+        cls, hint = type(obj), None
+        for i, part in enumerate(parts):
+            names = [f.name for f in dataclasses.fields(cls)] if cls is not None else []
+            if part not in names:
+                raise ParameterError(key, value, f"a dotted path into {type(obj).__name__}",
+                                     f"unknown field {'.'.join(parts[: i + 1])!r}")
+            hint = type_hints(cls)[part]
+            cls = dataclass_of(hint)
+        try:
+            obj = replace_path(obj, parts, coerce(hint, to_dict(value), key))
+        except ParameterError as err:
+            if err.name.startswith(key):
+                raise
+            raise ParameterError(key, value, err.allowed, str(err)) from None
+    return obj

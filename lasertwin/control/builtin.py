@@ -1,0 +1,336 @@
+"""Temperature controllers of the spot: the paper's adaptive law (Eq. 3), a PI and a fixed focus.
+
+Every controller maps what the camera measured at one frame to a requested peak intensity
+``I_peak`` in [W/m^2]; :class:`FocusMap` turns that into the fibre-to-tissue distance d_f through
+Eq. 2 and the robot's reachable range.
+
+Eq. 3 and its units
+-------------------
+``I_peak = a_T * T_peak + a_f * f(T_surf) + a_r * r(t)``.  The paper gives the initial values
+a_T = 0.152, a_f = -0.288, a_r = 1 (tuned on gelatin) but no units.  We read them with
+
+* ``T_peak`` and ``r`` in [degC],
+* ``f`` (the surface Laplacian) in [K/mm^2]  (1 K/mm^2 = 1e6 K/m^2),
+* ``I_peak`` in [kW/m^2]  (= 0.1 W/cm^2 = 1 mW/mm^2),
+
+so a_T and a_r are in [kW/m^2 per K] and a_f in [kW/m^2 per K/mm^2].  With these units the initial
+values ask for ~24 kW/m^2 at 21 degC, which a 0.88 W beam gives at d_f ~ 0.24 m and which heats
+gelatin by ~15 K in the first second before the adaptation pulls it back; in W/cm^2 the same
+numbers would ask for ~200 kW/m^2 and boil the spot (docs/parameters.md).  The signs
+agree with model matching (below): a_r > 0, a_f < 0 (conduction cools a hot spot, f < 0 there, so
+the controller adds intensity), a_T either sign.  Inputs and outputs of the classes are SI
+([degC], [K/m^2], [W/m^2]); the paper's units live only inside :class:`AdaptiveController`.
+
+The update law (MRAC)
+---------------------
+The paper does not give it.  Near the spot the surface temperature obeys, to first order,
+``dy/dt = -a_p (y - T_amb) + theta_f f + b u`` with b = mu_a/c_v-like gain, b > 0 (more light,
+more heat).  The reference model is ``dy_m/dt = a_m (r - y_m)`` (or ``y_m = r`` when
+``reference_time_constant_s = 0``); matching gives ideal coefficients a_r* = a_m/b,
+a_f* = -theta_f/b, a_T* = (a_p - a_m)/b.  With e = y - y_m and the regressor phi = (y, f, r), the
+Lyapunov function V = e^2/2 + (b/2) sum(a~_i^2/gamma_i) has dV/dt = -a_m e^2 under
+``da_i/dt = -gamma_i * e * phi_i`` (sign of b known, its size not needed).  What a real
+implementation adds, all here:
+
+* **projection** of each coefficient onto bounds that hold the paper's initial values and the
+  ideal values of all four tissues (coefficients cannot drift without limit on noise);
+* **dead zone**: no adaptation while |e| is below the camera's noise level (default 0.1 K, about
+  three times the A655sc's 30 mK NETD), so noise does not make the coefficients random-walk;
+* **anti-windup**: when the requested intensity is outside what the optics and the robot can give
+  (above the focus intensity at the closest d_f, below it at the farthest), the adaptation step
+  that would push further into saturation is skipped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from lasertwin.common import validate as check
+from lasertwin.exceptions import ParameterError
+from lasertwin.physics.optics.focus import IntensityLimits
+
+__all__ = [
+    "KW_PER_M2",
+    "K_PER_MM2",
+    "PAPER_INITIAL_COEFFICIENTS",
+    "ControllerInput",
+    "Controller",
+    "AdaptiveConfig",
+    "AdaptiveController",
+    "PIConfig",
+    "PIController",
+    "FixedIntensityController",
+    "IntensityLimits",
+]
+
+#: [W/m^2] in one kW/m^2: the unit of I_peak in Eq. 3's coefficients.
+KW_PER_M2 = 1.0e3
+#: [K/m^2] in one K/mm^2: the unit of f(T_surf) in Eq. 3's coefficients.
+K_PER_MM2 = 1.0e6
+#: The paper's initial (a_T, a_f, a_r), tuned on gelatin; units as in the module docstring.
+PAPER_INITIAL_COEFFICIENTS = (0.152, -0.288, 1.0)
+
+
+@dataclass(frozen=True)
+class ControllerInput:
+    """What one camera frame gives the controller.
+
+    Attributes:
+        time_s: exposure time of the frame, in [s].
+        t_peak_c: measured temperature at the spot, in [degC].
+        laplacian_k_per_m2: measured surface Laplacian at the spot, in [K/m^2].
+        reference_c: r(t) at the frame's time, in [degC].
+    """
+
+    time_s: float
+    t_peak_c: float
+    laplacian_k_per_m2: float
+    reference_c: float
+
+
+class Controller(Protocol):
+    """A spot-temperature controller: one call per camera frame."""
+
+    def reset(self) -> None: ...
+
+    def update(self, measurement: ControllerInput, limits: IntensityLimits) -> float:
+        """Requested I_peak in [W/m^2] (may lie outside ``limits``; the caller saturates)."""
+        ...
+
+    def state(self) -> dict[str, float]: ...
+
+
+def _nan_if_none(value: float | None) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _none_if_nan(value: float) -> float | None:
+    return None if math.isnan(value) else float(value)
+
+
+def _check_measurement(m: ControllerInput) -> None:
+    check.finite("time_s", m.time_s, "s")
+    check.finite("t_peak_c", m.t_peak_c, "degC")
+    check.finite("laplacian_k_per_m2", m.laplacian_k_per_m2, "K/m^2")
+    check.finite("reference_c", m.reference_c, "degC")
+
+
+def _frame_interval(m: ControllerInput, last_time_s: float | None) -> float:
+    """Validate a frame and return the time since the previous one [s] (0 for the first)."""
+    _check_measurement(m)
+    if last_time_s is not None and m.time_s <= last_time_s:
+        raise ParameterError("time_s", m.time_s, f"> previous frame time {last_time_s:g} s")
+    return 0.0 if last_time_s is None else m.time_s - last_time_s
+
+
+@dataclass(frozen=True)
+class AdaptiveConfig:
+    """Settings of the adaptive controller; coefficient units as in the module docstring.
+
+    Attributes:
+        initial: (a_T, a_f, a_r) at t = 0; default the paper's values.
+        gains: adaptation gains (gamma_T, gamma_f, gamma_r) in [coefficient unit / (K * phi unit * s)]
+            (phi = (T [degC], f [K/mm^2], r [degC])).  Tuned on simulated nominal gelatin, as the
+            paper tuned its initial values on gelatin (experiments/tune_controllers.py; its output
+            is experiments/tuning_results.json): scaling this set by 2 lowers the study-profile
+            RMSE from 1.12 to 0.91 K, by 4 or more destabilises a fast 3 s ramp (the interlock
+            trips); we keep a gain margin of 2 below the last stable scale.
+        lower, upper: projection bounds of (a_T, a_f, a_r).
+        dead_zone_k: no adaptation while |e| is below this, in [K].
+        reference_time_constant_s: time constant 1/a_m of the reference model in [s]; 0 means
+            y_m = r (adapt on the tracking error itself).
+    """
+
+    initial: tuple[float, float, float] = PAPER_INITIAL_COEFFICIENTS
+    gains: tuple[float, float, float] = (2.0e-3, 2.0e-2, 2.0e-3)
+    lower: tuple[float, float, float] = (-2.0, -10.0, 0.0)
+    upper: tuple[float, float, float] = (2.0, 0.0, 5.0)
+    dead_zone_k: float = 0.1
+    reference_time_constant_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("initial", "gains", "lower", "upper"):
+            vec = check.array(name, getattr(self, name), (3,))
+            object.__setattr__(self, name, tuple(float(v) for v in vec))
+        if min(self.gains) < 0:
+            raise ParameterError("gains", self.gains, "three values >= 0")
+        for i, label in enumerate(("a_T", "a_f", "a_r")):
+            if not self.lower[i] <= self.initial[i] <= self.upper[i]:
+                raise ParameterError(
+                    f"initial[{i}] ({label})", self.initial[i], f"[{self.lower[i]:g}, {self.upper[i]:g}] (lower..upper)"
+                )
+        check.non_negative("dead_zone_k", self.dead_zone_k, "K")
+        check.non_negative("reference_time_constant_s", self.reference_time_constant_s, "s")
+
+
+class AdaptiveController:
+    """Eq. 3 with a projected, dead-zoned, anti-windup MRAC update (module docstring)."""
+
+    def __init__(self, config: AdaptiveConfig = AdaptiveConfig()) -> None:
+        self.config = config
+        self._gains = np.array(config.gains)
+        self._lo = np.array(config.lower)
+        self._hi = np.array(config.upper)
+        self.reset()
+
+    def reset(self) -> None:
+        self.coefficients = np.array(self.config.initial, dtype=np.float64)
+        self._last_time_s: float | None = None
+        self._last_saturation = 0
+        self.model_c: float | None = None
+        self.error_k = 0.0
+
+    def _reference_model(self, m: ControllerInput, dt: float) -> float:
+        tau = self.config.reference_time_constant_s
+        if tau == 0.0 or self.model_c is None:
+            return m.reference_c
+        # Exact discretisation of dy_m/dt = (r - y_m)/tau with r held over the frame.
+        return m.reference_c + (self.model_c - m.reference_c) * math.exp(-dt / tau)
+
+    def update(self, measurement: ControllerInput, limits: IntensityLimits) -> float:
+        m = measurement
+        dt = _frame_interval(m, self._last_time_s)
+        phi = np.array([m.t_peak_c, m.laplacian_k_per_m2 / K_PER_MM2, m.reference_c])
+        self.model_c = self._reference_model(m, dt)
+        e = m.t_peak_c - self.model_c
+        self.error_k = e
+        if dt > 0.0 and abs(e) > self.config.dead_zone_k:
+            # Shrink e by the dead zone so the law is continuous at its edge.
+            e_eff = e - math.copysign(self.config.dead_zone_k, e)
+            step = -self._gains * e_eff * phi * dt
+            # Anti-windup: d(u) of this step is -e * sum(gamma phi^2) * dt, i.e. the sign of -e.
+            pushes_up = e_eff < 0.0
+            if not ((self._last_saturation > 0 and pushes_up) or (self._last_saturation < 0 and not pushes_up)):
+                # ndarray.clip is what np.clip dispatches to, without the dispatch
+                self.coefficients = (self.coefficients + step).clip(self._lo, self._hi)
+        self._last_time_s = m.time_s
+        request = float(self.coefficients @ phi) * KW_PER_M2
+        self._last_saturation = limits.clip(request)[1]
+        return request
+
+    def state(self) -> dict[str, float]:
+        a_t, a_f, a_r = (float(v) for v in self.coefficients)
+        return {"a_T": a_t, "a_f": a_f, "a_r": a_r, "error_k": float(self.error_k)}
+
+    def compiled_law(self) -> tuple[str, np.ndarray, np.ndarray]:
+        """("adaptive", parameters, state) for the fast level's compiled loop
+        (:mod:`lasertwin.loop.compiled.ticks`): parameters (gains, lower, upper, dead zone [K], reference
+        time constant [s]); state (a_T, a_f, a_r, last frame time [s] or NaN, last saturation
+        side, reference model [degC] or NaN, error [K])."""
+        c = self.config
+        params = np.array([*self._gains, *self._lo, *self._hi, c.dead_zone_k, c.reference_time_constant_s])
+        state = np.array([*self.coefficients, _nan_if_none(self._last_time_s), float(self._last_saturation),
+                          _nan_if_none(self.model_c), self.error_k])
+        return "adaptive", params, state
+
+    def set_compiled_state(self, state: np.ndarray) -> None:
+        """The state a compiled loop left (:meth:`compiled_law`'s layout)."""
+        st = check.array("state", state, (7,), finite_only=False)
+        self.coefficients = st[:3].copy()
+        self._last_time_s = _none_if_nan(st[3])
+        self._last_saturation = int(st[4])
+        self.model_c = _none_if_nan(st[5])
+        self.error_k = float(st[6])
+
+
+@dataclass(frozen=True)
+class PIConfig:
+    """PI on I_peak: I = I_0 + Kp e + Ki int(e) with e = r - T_peak, clamping anti-windup.
+
+    Attributes:
+        kp_w_per_m2_k: proportional gain in [W/m^2 per K].
+        ki_w_per_m2_k_s: integral gain in [W/m^2 per (K s)].
+        initial_w_per_m2: the integrator's value at t = 0 (a feed-forward guess) in [W/m^2].
+    Defaults tuned on simulated nominal gelatin (experiments/tune_controllers.py; output in
+    experiments/tuning_results.json): the lowest study-profile RMSE (0.33 K) among the gains that
+    stay stable on 3, 20 and 40 s ramps with every gain doubled, and keep the arm calm (Kp sets
+    the frame-to-frame d_f chatter: 0.3 mm at Kp = 1000, 4.3 mm at 8000).
+    """
+
+    kp_w_per_m2_k: float = 1.0e3
+    ki_w_per_m2_k_s: float = 8.0e3
+    initial_w_per_m2: float = 10.0e3
+
+    def __post_init__(self) -> None:
+        check.non_negative("kp_w_per_m2_k", self.kp_w_per_m2_k, "W/(m^2 K)")
+        check.non_negative("ki_w_per_m2_k_s", self.ki_w_per_m2_k_s, "W/(m^2 K s)")
+        check.non_negative("initial_w_per_m2", self.initial_w_per_m2, "W/m^2")
+
+
+class PIController:
+    """PI on the spot temperature with conditional-integration anti-windup."""
+
+    def __init__(self, config: PIConfig = PIConfig()) -> None:
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        self.integral_w_per_m2 = self.config.initial_w_per_m2
+        self._last_time_s: float | None = None
+        self.error_k = 0.0
+
+    def update(self, measurement: ControllerInput, limits: IntensityLimits) -> float:
+        m = measurement
+        dt = _frame_interval(m, self._last_time_s)
+        e = m.reference_c - m.t_peak_c
+        self.error_k = -e
+        candidate = self.integral_w_per_m2 + self.config.ki_w_per_m2_k_s * e * dt
+        request = candidate + self.config.kp_w_per_m2_k * e
+        side = limits.clip(request)[1]
+        # Integrate only when it does not drive the output further into saturation.
+        value = candidate if (side == 0 or (side > 0 and e < 0) or (side < 0 and e > 0)) else self.integral_w_per_m2
+        self.integral_w_per_m2 = float(np.clip(value, limits.low_w_per_m2, limits.high_w_per_m2))
+        self._last_time_s = m.time_s
+        return self.integral_w_per_m2 + self.config.kp_w_per_m2_k * e
+
+    def state(self) -> dict[str, float]:
+        return {"integral_w_per_m2": self.integral_w_per_m2, "error_k": float(self.error_k)}
+
+    def compiled_law(self) -> tuple[str, np.ndarray, np.ndarray]:
+        """("pi", (Kp, Ki), (integral [W/m^2], last frame time [s] or NaN, error [K]))."""
+        c = self.config
+        state = np.array([self.integral_w_per_m2, _nan_if_none(self._last_time_s), self.error_k])
+        return "pi", np.array([c.kp_w_per_m2_k, c.ki_w_per_m2_k_s]), state
+
+    def set_compiled_state(self, state: np.ndarray) -> None:
+        st = check.array("state", state, (3,), finite_only=False)
+        self.integral_w_per_m2 = float(st[0])
+        self._last_time_s = _none_if_nan(st[1])
+        self.error_k = float(st[2])
+
+
+@dataclass
+class FixedIntensityController:
+    """Open loop: the same I_peak (so the same d_f) whatever the camera sees.
+
+    Attributes:
+        intensity_w_per_m2: the constant request in [W/m^2].
+    """
+
+    intensity_w_per_m2: float
+    error_k: float = field(default=0.0, init=False)
+
+    def __post_init__(self) -> None:
+        check.positive("intensity_w_per_m2", self.intensity_w_per_m2, "W/m^2")
+
+    def reset(self) -> None:
+        self.error_k = 0.0
+
+    def update(self, measurement: ControllerInput, limits: IntensityLimits) -> float:
+        _check_measurement(measurement)
+        self.error_k = measurement.t_peak_c - measurement.reference_c
+        return self.intensity_w_per_m2
+
+    def state(self) -> dict[str, float]:
+        return {"error_k": float(self.error_k)}
+
+    def compiled_law(self) -> tuple[str, np.ndarray, np.ndarray]:
+        """("fixed", (I [W/m^2],), (error [K],))."""
+        return "fixed", np.array([self.intensity_w_per_m2]), np.array([self.error_k])
+
+    def set_compiled_state(self, state: np.ndarray) -> None:
+        self.error_k = float(check.array("state", state, (1,))[0])

@@ -1,0 +1,179 @@
+"""The one loop: a bench stepped under a task and a controller, one camera frame per tick.
+
+    obs = bench.reset(task.start(bench, controller))
+    for k in range(n):
+        command = task.act(k, obs, controller, series)   # measure, decide, log
+        obs = bench.step(command)                        # physics, one frame
+        ... log bench.last_truth, the controller's state; task.after_step(...)
+
+Everything else — the study, sweeps, the fault matrix, the Gymnasium environments, the CLI — calls
+:func:`run` (or steps a bench by hand the same way).  A trial ends at the task's duration, or
+early when a true surface temperature passes the bench's ``validity_limit_c`` (status
+``"runaway"``: the model has no boiling, ablation or charring, so its numbers would no longer
+describe tissue); ``"interlock"`` when the safety layer gated the laser off; else ``"ok"``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from lasertwin.common import validate as check
+from lasertwin.exceptions import ParameterError
+
+__all__ = ["STATUSES", "TRUTH_COLUMNS", "RunResult", "run"]
+
+#: How a trial ended.
+STATUSES = ("ok", "interlock", "runaway")
+
+#: Series columns the runner fills from :class:`lasertwin.bench.signals.TickTruth`, where a task has them.
+TRUTH_COLUMNS = {
+    "t_true_c": "t_true_c",
+    "i_delivered_w_per_m2": "delivered_peak_w_per_m2",
+    "delivered_power_w": "delivered_power_w",
+    "d_f_command_m": "d_f_command_m",
+    "d_f_actual_m": "d_f_actual_m",
+    "spot_radius_m": "spot_radius_m",
+    "spot_offset_m": "spot_offset_m",
+    "laser_on": "laser_on",
+}
+
+
+@dataclass
+class RunResult:
+    """What :func:`run` gives back.
+
+    Attributes:
+        series: one row per tick, the task's columns (SI units).
+        metrics: the task's metrics, plus ``runaway`` (1.0 if the validity limit ended it).
+        status: one of :data:`STATUSES`.
+        interlock: the trip (time_s, reason, value) if the interlock fired, else None.
+        energy: the solver's energy ledger at the end (:class:`lasertwin.physics.bioheat.EnergyLedger`).
+        wall_time_s: wall time of the loop [s].
+        timings_s: CPU time per part of the loop [s].
+        snapshots: the snapshots kept (``keep_snapshots``).
+    """
+
+    series: dict[str, np.ndarray]
+    metrics: dict[str, float]
+    status: str
+    interlock: dict[str, Any] | None
+    energy: Any
+    wall_time_s: float
+    timings_s: dict[str, float]
+    snapshots: list[Any] = field(default_factory=list)
+
+
+def run(
+    bench: Any,
+    task: Any,
+    controller: Any,
+    *,
+    progress: Callable[[float], None] | None = None,
+    snapshot_period_s: float | None = None,
+    on_snapshot: Callable[[Any], Any] | None = None,
+    keep_snapshots: bool = True,
+    snapshot_frames: bool = True,
+    on_series: Callable[[dict[str, np.ndarray], int], Any] | None = None,
+    compiled: bool | None = None,
+) -> RunResult:
+    """Run ``task`` on ``bench`` with ``controller`` to the task's end (or to a runaway).
+
+    Args:
+        bench: a :class:`lasertwin.bench.full.Bench` (or the fast bench), not yet reset.
+        task: a task (:mod:`lasertwin.tasks.spot` protocol).
+        controller: a :class:`lasertwin.control.builtin.Controller`.
+        progress: called with the fraction done, every second of simulated time.
+        snapshot_period_s: take a :meth:`Bench.snapshot` this often [s] (None: none).
+        on_snapshot: called with each snapshot as it is taken (e.g. a live Rerun recorder).
+        keep_snapshots: keep them in the result (a 90 s trial at 10 Hz holds ~1 GB of full
+            camera frames: stream them with ``on_snapshot`` and pass False instead).
+        snapshot_frames: render the pictures' full camera frame into each snapshot (False: light
+            snapshots, whose frames :meth:`Bench.picture_frame` can render later).
+        compiled: run the ticks in the bench's compiled loop (the fast level's
+            :meth:`FastBench.run_compiled`: the same numbers, tens of times cheaper).  None (default):
+            when the bench has one and it can represent the run (no snapshots, no live series, a
+            built-in controller, the spot task; ``bench.compiled_support`` says why not); True:
+            require it (ParameterError naming the reason if it cannot); False: the Python loop.
+    """
+    if not callable(getattr(controller, "update", None)):
+        raise ParameterError("controller", type(controller).__name__, "an object with update(ControllerInput, IntensityLimits)")
+    dt = bench.frame_period_s
+    snap_every = 0
+    if snapshot_period_s is not None:
+        period = check.positive("snapshot_period_s", snapshot_period_s, "s")
+        snap_every = max(1, int(round(period / dt)))
+    n = int(round(task.duration_s / dt))
+    s = {c: np.full(n, np.nan) for c in task.columns}
+    truth_cols = [(s[c], attr) for c, attr in TRUTH_COLUMNS.items() if c in s]
+    q_cols = [s[c] for c in (f"q{j + 1}" for j in range(7)) if c in s]
+    limit = bench.config.validity_limit_c
+    state = getattr(controller, "state", None)
+    snapshots: list[Any] = []
+    control_s = 0.0
+    status = "ok"
+    if compiled is not None and not isinstance(compiled, bool):
+        raise ParameterError("compiled", compiled, "None, True or False")
+    obs = bench.reset(task.start(bench, controller))
+    why = "compiled=False" if compiled is False else _compiled_reason(bench, task, controller)
+    if compiled and why:
+        raise ParameterError("compiled", True, f"a run the bench's compiled loop can represent ({why})")
+
+    def at_tick(k: int, series: dict[str, np.ndarray]) -> None:  # the snapshots, before tick k
+        snap = bench.snapshot(snapshot_frames)
+        if on_snapshot is not None:
+            on_snapshot(snap)
+        if keep_snapshots:
+            snapshots.append(snap)
+        if on_series is not None:
+            on_series(series, k)
+
+    wall0 = time.perf_counter()
+    try:
+        if not why:
+            s, status = bench.run_compiled(task, controller, n, progress, snap_every, at_tick)
+        for k in range(n if why else 0):
+            if snap_every and k % snap_every == 0:
+                at_tick(k, s)
+            c0 = time.perf_counter()
+            command = task.act(k, obs, controller, s)
+            control_s += time.perf_counter() - c0
+            obs = bench.step(command)
+            truth = bench.last_truth
+            for col, attr in truth_cols:
+                col[k] = getattr(truth, attr)
+            for col, value in zip(q_cols, truth.qpos.tolist()):
+                col[k] = value
+            if state is not None:
+                for key, value in state().items():
+                    if key in s:
+                        s[key][k] = value
+            task.after_step(k, truth, bench, s)
+            if progress is not None and k % 100 == 0:
+                progress(k * dt / task.duration_s)
+            if not (truth.t_true_c < limit and truth.surface_max_c < limit):  # NaN too
+                status = "runaway"
+                s = {c: v[: k + 1] for c, v in s.items()}
+                break
+    finally:
+        bench.release()
+    wall = time.perf_counter() - wall0
+    metrics = task.finish(s, dt)
+    metrics["runaway"] = float(status == "runaway")
+    event = bench.interlock.event.as_dict() if bench.interlock.event is not None else None
+    if event is not None and status == "ok":
+        status = "interlock"
+    timings = dict(bench.timings_s)
+    timings["control"] = control_s
+    return RunResult(s, metrics, status, event, bench.energy, wall, timings, snapshots)
+
+
+def _compiled_reason(bench: Any, task: Any, controller: Any) -> str:
+    """Why the run cannot go through ``bench.run_compiled`` ("" if it can)."""
+    support = getattr(bench, "compiled_support", None)
+    if support is None:
+        return f"the {type(bench).__name__} has no compiled loop (the fast level has)"
+    return support(task, controller) or ""

@@ -1,0 +1,537 @@
+"""The exact-in-time modal solver of the heat equation in the block (:class:`BioheatSolver`) and
+its energy bookkeeping (:class:`EnergyLedger`); see :mod:`lasertwin.physics.bioheat`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+from scipy.linalg import eigh_tridiagonal
+
+from lasertwin.common import validate as check
+from lasertwin.exceptions import ParameterError
+from lasertwin.physics.tissue import Tissue
+from .grid import FACE_NAMES, STEFAN_BOLTZMANN_W_PER_M2_K4, Boundary, Face, Grid
+from .kernel import step_and_top
+
+__all__ = ["EnergyLedger", "BioheatSolver"]
+
+_KELVIN = 273.15
+#: A z mode with lz dt / c_v > 40 decays by exp(-40) ~ 4e-18 per step, below double precision:
+#: it keeps no memory of earlier steps, so it is not stored or stepped, only evaluated.
+_MEMORYLESS = 40.0
+
+
+@dataclass(frozen=True, eq=False)
+class _Coeffs:
+    """Per-dt step coefficients: decay exp(-Lambda dt), gain (1 - exp(-Lambda dt))/Lambda,
+    top-cell weights of u split into slow modes and a lateral sum over the fast ones, gain * b."""
+
+    dt: float
+    n_slow: int
+    decay_slow: np.ndarray
+    decay: np.ndarray
+    gain: np.ndarray
+    w_top_slow: np.ndarray
+    w_top_fast: np.ndarray
+    gain_b: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class EnergyLedger:
+    """Energy bookkeeping since the last reset [J].
+
+    Attributes:
+        absorbed_j: laser energy absorbed in the block.
+        lost_j: net heat that left through each face (negative: heat came in).
+        stored_j: c_v sum V (T - T_ref), the energy stored above T_ref.
+        initial_stored_j: stored energy at the start of the bookkeeping (after reset: 0).
+    """
+
+    absorbed_j: float
+    lost_j: Mapping[str, float]
+    stored_j: float
+    initial_stored_j: float = 0.0
+
+    @property
+    def total_lost_j(self) -> float:
+        return float(sum(self.lost_j.values()))
+
+    @property
+    def residual_j(self) -> float:
+        """stored change - (absorbed - lost): zero up to round-off."""
+        return (self.stored_j - self.initial_stored_j) - (self.absorbed_j - self.total_lost_j)
+
+
+# ------------------------------------------------------------------------------------ solver
+def _face_conductance(face: Face, half_width_m: float, kappa: float, h_extra: float = 0.0) -> float:
+    """Conductance per unit area [W/(m^2 K)] from the cell centre to the face temperature."""
+    if face.kind == "fixed":
+        return kappa / half_width_m
+    h = face.h_w_per_m2_k + h_extra if face.kind == "convective" else h_extra
+    if h == 0.0:
+        return 0.0
+    return 1.0 / (1.0 / h + half_width_m / kappa)
+
+
+def _axis_modes(widths: np.ndarray, kappa: float, g_lo: float, g_hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenpairs of K phi = lambda V phi for one axis (Phi^T V Phi = I), lambda in [W/(m^2 K) / m]."""
+    g_int = kappa / (0.5 * (widths[1:] + widths[:-1]))
+    diag = np.zeros(widths.size)
+    diag[:-1] += g_int
+    diag[1:] += g_int
+    diag[0] += g_lo
+    diag[-1] += g_hi
+    s = 1.0 / np.sqrt(widths)
+    if widths.size == 1:
+        lam, u = np.array([diag[0] * s[0] ** 2]), np.ones((1, 1))
+    else:
+        lam, u = eigh_tridiagonal(diag * s * s, -g_int * s[1:] * s[:-1])
+    if g_lo == 0.0 and g_hi == 0.0:
+        # Both faces insulated: the constant field is an exact zero mode; remove round-off.
+        lam[0] = 0.0
+    lam = np.maximum(lam, 0.0)
+    return lam, u * s[:, None]
+
+
+class BioheatSolver:
+    """Exact-in-time modal solver of the heat equation in the block (see the module docstring).
+
+    Args:
+        tissue: homogeneous tissue properties; its initial temperature is T_ref.
+        grid: the finite-volume grid (default: :meth:`Grid.default`).
+        boundary: face conditions (default: :class:`Boundary` ()).
+
+    Raises:
+        ParameterError: the top cell is thicker than the absorption depth (mu_a dz_0 > 1).
+    """
+
+    def __init__(self, tissue: Tissue, grid: Grid | None = None, boundary: Boundary | None = None) -> None:
+        if not isinstance(tissue, Tissue):
+            raise ParameterError("tissue", tissue, "a lasertwin.physics.tissue.Tissue")
+        grid = Grid.default() if grid is None else grid
+        boundary = Boundary() if boundary is None else boundary
+        if not isinstance(grid, Grid):
+            raise ParameterError("grid", grid, "a Grid")
+        if not isinstance(boundary, Boundary):
+            raise ParameterError("boundary", boundary, "a Boundary")
+        self._grid = grid
+        self._boundary = boundary
+        self._t_ref_c = tissue.initial_temperature_c
+        self._ambient_c = self._t_ref_c if boundary.ambient_c is None else boundary.ambient_c
+        self._build(tissue)
+        self.reset()
+
+    # ---------------------------------------------------------------- construction
+    @staticmethod
+    def _check_grid(tissue: Tissue, grid: Grid) -> None:
+        dz0 = float(grid.dz_m[0])
+        if tissue.absorption_per_m * dz0 > 1.0:
+            raise ParameterError(
+                "grid.z_edges_m", f"top cell {dz0:.3g} m thick",
+                f"top cell <= absorption depth 1/mu_a = {tissue.absorption_depth_m:.3g} m",
+                "the top cell must hold the absorbing layer: mu_a * dz_0 <= 1")
+
+    def _build(self, tissue: Tissue) -> None:
+        """Eigenbases, source profile and ledger weights for ``tissue`` (state left untouched)."""
+        self._check_grid(tissue, self._grid)
+        g, b = self._grid, self._boundary
+        kappa, cv = tissue.conductivity_w_per_m_k, tissue.heat_capacity_j_per_m3_k
+        h_rad = 0.0
+        if b.top_radiation:
+            h_rad = 4.0 * tissue.emissivity * STEFAN_BOLTZMANN_W_PER_M2_K4 * (self._ambient_c + _KELVIN) ** 3
+        widths = {"x": g.dx_m, "y": g.dy_m, "z": g.dz_m}
+        faces = {"x": ("x_min", "x_max"), "y": ("y_min", "y_max"), "z": ("top", "bottom")}
+        cond: dict[str, float] = {}
+        for ax, (lo, hi) in faces.items():
+            w = widths[ax]
+            cond[lo] = _face_conductance(b.face(lo), 0.5 * w[0], kappa, h_rad if lo == "top" else 0.0)
+            cond[hi] = _face_conductance(b.face(hi), 0.5 * w[-1], kappa)
+        modes = {ax: _axis_modes(widths[ax], kappa, cond[lo], cond[hi]) for ax, (lo, hi) in faces.items()}
+        (lx, px), (ly, py), (lz, pz) = modes["x"], modes["y"], modes["z"]
+        lam = (lx[:, None, None] + ly[None, :, None] + lz[None, None, :]) / cv
+
+        # Beer-Lambert fraction absorbed in each layer (exact), and its modal transform / c_v.
+        frac = -np.diff(np.exp(-tissue.absorption_per_m * g.z_edges_m))
+        # Modal "volume" vectors: Phi^T dx etc. (integral of each mode over the axis).
+        vx, vy, vz = px.T @ g.dx_m, py.T @ g.dy_m, pz.T @ g.dz_m
+
+        # Faces: temperature, conductance, loss-rate weight (rank one in modal space), constant.
+        face_temp = {n: (self._ambient_c if b.face(n).temperature_c is None else b.face(n).temperature_c)
+                     for n in FACE_NAMES}
+        weights: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        const: dict[str, float] = {}
+        bm = np.zeros(lam.shape)
+        area = {"x": (g.dy_m.sum() * g.dz_m.sum()), "y": g.dx_m.sum() * g.dz_m.sum(),
+                "z": g.dx_m.sum() * g.dy_m.sum()}
+        for ax, (lo, hi) in faces.items():
+            for name, idx in ((lo, 0), (hi, -1)):
+                G = cond[name]
+                if G == 0.0:
+                    continue
+                row = {"x": vx, "y": vy, "z": vz}
+                row[ax] = G * {"x": px, "y": py, "z": pz}[ax][idx, :]
+                weights[name] = (row["x"], row["y"], row["z"])
+                dT = face_temp[name] - self._t_ref_c
+                const[name] = -G * area[ax] * dT
+                if dT != 0.0:
+                    # b = G (T_face - T_ref) on the face cells, transformed: rank one as well.
+                    bm += dT * row["x"][:, None, None] * row["y"][None, :, None] * row["z"][None, None, :]
+        bm /= cv
+
+        self._tissue = tissue
+        self._cv = cv
+        self._lam = lam
+        self._px, self._py, self._pz = px, py, pz
+        self._pxT, self._pyT = np.ascontiguousarray(px.T), np.ascontiguousarray(py.T)
+        self._frac = frac
+        self._absorbed_fraction = float(frac.sum())
+        self._gz = (pz.T @ frac) / cv
+        self._pz_top = np.ascontiguousarray(pz[0, :])
+        self._energy_w = (cv * vx, vy, vz)
+        self._face_w = weights
+        self._face_const = const
+        self._face_cond = cond
+        self._bm = bm if np.any(bm != 0.0) else None
+        self._cell_area = np.outer(g.dx_m, g.dy_m)
+        self._cache: dict[float, _Coeffs] = {}
+        # Per-face loss weights divided by Lambda (evaluated lazily, when the ledger is read).
+        self._face_w_over_lam: dict[str, np.ndarray] | None = None
+
+    def _coeffs(self, dt: float) -> "_Coeffs":
+        """Step coefficients for ``dt`` (the last few step sizes are cached)."""
+        hit = self._cache.get(dt)
+        if hit is not None:
+            return hit
+        x = self._lam * dt
+        decay = np.exp(-x)
+        gain = np.empty_like(x)
+        pos = self._lam > 0.0
+        gain[pos] = -np.expm1(-x[pos]) / self._lam[pos]
+        gain[~pos] = dt
+        w_top = gain * (self._pz_top * self._gz)[None, None, :]
+        # z modes are sorted by lz; Lambda >= lz/c_v, so the fast ones form the tail.
+        n_slow = int(np.count_nonzero(self._lam[0, 0, :] * dt <= _MEMORYLESS))
+        entry = _Coeffs(
+            dt=dt,
+            n_slow=n_slow,
+            decay_slow=np.ascontiguousarray(decay[:, :, :n_slow]),
+            decay=decay,
+            gain=gain,
+            w_top_slow=np.ascontiguousarray(w_top[:, :, :n_slow]),
+            w_top_fast=w_top[:, :, n_slow:].sum(axis=2),
+            gain_b=None if self._bm is None else gain * self._bm,
+        )
+        if len(self._cache) >= 4:
+            self._cache.pop(next(iter(self._cache)))
+        self._cache[dt] = entry
+        return entry
+
+    # ------------------------------------------------------------------- state
+    def reset(self) -> None:
+        """Back to t = 0, uniform T_ref, empty ledger (the tissue stays as last set)."""
+        shape = self._lam.shape
+        self._time_s = 0.0
+        # Laser part: c_laser = gain(dt_u) * gz * u.  Only the slow z modes of u are stored
+        # (self._u, shape (nx, ny, n_slow)); the fast ones equal the last modal source.
+        self._u = np.zeros(shape)
+        self._top_slow: np.ndarray | None = None  # top-cell contraction of self._u, None: stale
+        self._u_dt: float | None = None    # the dt that u is scaled for
+        self._qm_last = np.zeros(shape[:2])
+        self._ch: np.ndarray | None = None  # other part (initial field, boundary forcing)
+        self._c0: np.ndarray | None = None  # modal state at the start of the ledger segment
+        self._seg_t0 = 0.0
+        self._qint = np.zeros(shape[:2])  # int Qm dt over the ledger segment
+        self._absorbed_j = 0.0
+        self._banked_lost = {n: 0.0 for n in FACE_NAMES}
+        self._banked_stored0 = 0.0
+        self._moving_n: int | None = None  # sub-steps of the last step_moving
+
+    @property
+    def grid(self) -> Grid:
+        return self._grid
+
+    @property
+    def boundary(self) -> Boundary:
+        return self._boundary
+
+    @property
+    def tissue(self) -> Tissue:
+        return self._tissue
+
+    @property
+    def time_s(self) -> float:
+        return self._time_s
+
+    @property
+    def reference_temperature_c(self) -> float:
+        """T_ref: the temperature of the zero state (the tissue's initial temperature) [degC]."""
+        return self._t_ref_c
+
+    @property
+    def ambient_c(self) -> float:
+        return self._ambient_c
+
+    @property
+    def absorbed_fraction(self) -> float:
+        """Fraction of the transmitted power absorbed in the block: 1 - exp(-mu_a depth)."""
+        return self._absorbed_fraction
+
+    def _source_w(self, irradiance: Any) -> np.ndarray:
+        """Validated cell power Q [W], shape (nx, ny), from an irradiance map or a footprint."""
+        nx, ny, _ = self._grid.shape
+        method = getattr(irradiance, "cell_average_w_per_m2", None)
+        if callable(method):
+            irradiance = method(self._grid.x_edges_m, self._grid.y_edges_m)
+        arr = check.array("irradiance", irradiance, (nx, ny), min_value=0.0, unit="W/m^2")
+        return arr * self._cell_area
+
+    def step(self, dt_s: float, irradiance: Any) -> None:
+        """Advance by ``dt_s`` [s] with ``irradiance`` held constant over the step.
+
+        Args:
+            dt_s: time step, finite and > 0 [s]; any size is stable and exact in time.
+            irradiance: (nx, ny) array of cell-averaged irradiance transmitted into the tissue
+                [W/m^2] (>= 0, finite), or an object with ``cell_average_w_per_m2(x_edges_m,
+                y_edges_m) -> (nx, ny)`` (e.g. the optics beam footprint).
+
+        Raises:
+            ParameterError: bad ``dt_s`` or ``irradiance``; the state is then unchanged.
+        """
+        a = irradiance
+        if (  # the loop's case: a float step and an (nx, ny) float64 map it built; min and max
+            # stand in for the validating copy (NaN fails both), with the same arithmetic
+            type(dt_s) is float and 0.0 < dt_s < math.inf
+            and type(a) is np.ndarray and a.dtype == np.float64 and a.shape == self._grid.shape[:2]
+            and float(a.min()) >= 0.0 and float(a.max()) < math.inf
+        ):
+            self._advance(dt_s, a * self._cell_area)
+            return
+        dt = check.positive("dt_s", dt_s, "s")
+        self._advance(dt, self._source_w(irradiance))
+
+    def _advance(self, dt: float, q: np.ndarray) -> None:
+        """The state update of :meth:`step` with validated ``dt`` [s] and cell powers ``q`` [W]."""
+        qm = self._pxT @ q @ self._py
+        co = self._coeffs(dt)
+        if self._u_dt != dt:
+            u_full = self._u_full()
+            if self._u_dt is not None:
+                u_full *= self._coeffs(self._u_dt).gain / co.gain
+                co = self._coeffs(dt)  # the lookup above may have evicted dt
+            self._u = np.ascontiguousarray(u_full[:, :, :co.n_slow])
+            self._u_dt = dt
+            self._top_slow = None
+        top = np.empty(qm.shape)
+        # One pass updates the modes and contracts them to the top-cell map (read out every step
+        # by the camera), instead of two passes to step and one to read.
+        step_and_top(self._u, co.decay_slow, qm, co.w_top_slow, top)
+        self._top_slow = top
+        self._qm_last = qm
+        if self._ch is not None or self._bm is not None:
+            if self._ch is None:
+                self._ch = np.zeros(self._lam.shape)
+            self._ch *= co.decay
+            if co.gain_b is not None:
+                self._ch += co.gain_b
+        self._qint += dt * qm
+        self._absorbed_j += dt * float(q.sum()) * self._absorbed_fraction
+        self._time_s += dt
+
+    def step_moving(
+        self,
+        dt_s: float,
+        start: Any,
+        end: Any,
+        *,
+        max_shift_fraction: float = 0.25,
+        max_substeps: int = 64,
+    ) -> int:
+        """Advance by ``dt_s`` [s] while a circular Gaussian spot moves from ``start`` to ``end``.
+
+        The spot's centre, 1/e^2 radius and transmitted power are interpolated linearly in time
+        between the two ends.  When the centre moves by more than ``max_shift_fraction`` of the
+        smaller radius within the step, the step is split into n equal sub-steps (the fewest that
+        keep each sub-step's shift within the fraction, at most ``max_substeps``), each with the
+        trapezoidal mean of the spot at its two ends.  Every sub-step source carries the full
+        transmitted power (cell averages are exact), so the energy delivered is
+        int P dt whatever the speed, and the heat lands along the path instead of in two lumps
+        at its ends (second order in the sub-step shift).
+
+        Args:
+            dt_s: step [s].
+            start, end: the spot at the start and the end of the step: objects with ``centre_m``
+                ((2,) specimen x, y [m]), ``spot_radius_m`` [m] and ``transmitted_power_w`` [W],
+                e.g. :class:`lasertwin.physics.optics.Footprint` (at normal incidence; a tilted footprint
+                is treated as the circular spot of its centre radius).
+            max_shift_fraction: largest shift per sub-step as a fraction of the radius, in
+                (0, 4].
+            max_substeps: cap on the number of sub-steps (1-4096).
+
+        Returns:
+            The number of sub-steps taken.
+
+        Raises:
+            ParameterError: bad arguments; the state is then unchanged.
+        """
+        from lasertwin.physics.optics import gaussian_cell_average
+
+        dt = check.positive("dt_s", dt_s, "s")
+        frac = check.in_range("max_shift_fraction", max_shift_fraction, 0.0, 4.0, lo_open=True)
+        if isinstance(max_substeps, bool) or not isinstance(max_substeps, (int, np.integer)) \
+                or not 1 <= max_substeps <= 4096:
+            raise ParameterError("max_substeps", max_substeps, "an integer in [1, 4096]")
+        ends = []
+        for name, spot in (("start", start), ("end", end)):
+            try:
+                c = check.array(f"{name}.centre_m", spot.centre_m, (2,), unit="m")
+                w = check.positive(f"{name}.spot_radius_m", spot.spot_radius_m, "m")
+                p = check.non_negative(f"{name}.transmitted_power_w", spot.transmitted_power_w, "W")
+            except AttributeError:
+                raise ParameterError(name, spot, "a spot with centre_m, spot_radius_m, transmitted_power_w") from None
+            ends.append((c, w, p))
+        (c0, w0, p0), (c1, w1, p1) = ends
+        shift = float(np.hypot(*(c1 - c0)))
+        need = max(1, min(int(max_substeps), int(math.ceil(shift / (frac * min(w0, w1)) - 1e-12))))
+        # Hysteresis: a change of sub-step size rescales the whole modal state (a pass as costly
+        # as a step), so the last count is kept while it suffices and is at most 4x the need.
+        last = self._moving_n
+        n = last if (last is not None and need <= last <= min(4 * need, int(max_substeps))) else need
+        g = self._grid
+        maps = []
+        for s in np.linspace(0.0, 1.0, n + 1):
+            c = (1.0 - s) * c0 + s * c1
+            m = gaussian_cell_average(g.x_edges_m, g.y_edges_m, (float(c[0]), float(c[1])),
+                                      (1.0 - s) * w0 + s * w1, (1.0 - s) * p0 + s * p1)
+            maps.append(m)
+        # --- validated: mutate from here on
+        h = dt / n
+        for k in range(n):
+            self.step(h, 0.5 * (maps[k] + maps[k + 1]))
+        self._moving_n = n
+        return n
+
+    # ---------------------------------------------------------------- read-out
+    def _u_full(self) -> np.ndarray:
+        """u with every z mode: the stored slow ones, and the fast ones (= last modal source)."""
+        u = np.empty(self._lam.shape)
+        k = self._u.shape[2]
+        u[:, :, :k] = self._u
+        u[:, :, k:] = self._qm_last[:, :, None]
+        return u
+
+    def _modal_state(self) -> np.ndarray:
+        c = np.zeros(self._lam.shape)
+        if self._u_dt is not None:
+            c = self._coeffs(self._u_dt).gain * self._gz[None, None, :] * self._u_full()
+        if self._ch is not None:
+            c += self._ch
+        return c
+
+    def temperature_c(self) -> np.ndarray:
+        """Full field [degC], shape (nx, ny, nz): cell-average temperatures."""
+        c = self._modal_state()
+        t = np.einsum("ia,jb,kc,abc->ijk", self._px, self._py, self._pz, c, optimize=True)
+        return t + self._t_ref_c
+
+    def temperature_section_c(self, y_index: int) -> np.ndarray:
+        """Depth section [degC], shape (nx, nz): the cells of row ``y_index`` of the full field
+        (what ``temperature_c()[:, y_index, :]`` gives, without building the whole field)."""
+        ny = self._grid.shape[1]
+        if isinstance(y_index, bool) or not isinstance(y_index, (int, np.integer)) or not 0 <= y_index < ny:
+            raise ParameterError("y_index", y_index, f"an integer in [0, {ny - 1}]")
+        c = self._modal_state()
+        cy = np.einsum("b,abc->ac", self._py[int(y_index)], c, optimize=True)
+        return self._px @ cy @ self._pz.T + self._t_ref_c
+
+    def surface_temperature_c(self) -> np.ndarray:
+        """Top-layer map [degC], shape (nx, ny): the temperatures of the top cells (centre depth
+        dz_0/2, a micron on the default grid), on the lateral cell centres of :attr:`grid`."""
+        nx, ny, _ = self._lam.shape
+        top = np.zeros((nx, ny))
+        if self._u_dt is not None:
+            co = self._coeffs(self._u_dt)
+            k = co.n_slow
+            if self._top_slow is None:
+                self._top_slow = np.matmul(
+                    co.w_top_slow.reshape(nx * ny, 1, k), self._u.reshape(nx * ny, k, 1)
+                ).reshape(nx, ny)
+            top = self._top_slow + co.w_top_fast * self._qm_last
+        if self._ch is not None:
+            top = top + self._ch @ self._pz_top
+        return self._px @ top @self._pyT + self._t_ref_c
+
+    def surface_coordinates_m(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x centres, y centres) [m] of :meth:`surface_temperature_c`, specimen frame."""
+        return self._grid.x_centres_m, self._grid.y_centres_m
+
+    def _stored(self, c: np.ndarray) -> float:
+        ex, ey, ez = self._energy_w
+        return float(ex @ (c @ ez) @ ey)
+
+    @property
+    def stored_energy_j(self) -> float:
+        """c_v sum V (T - T_ref) [J]."""
+        return self._stored(self._modal_state())
+
+    @property
+    def energy(self) -> EnergyLedger:
+        """Energy bookkeeping since the last reset (exact; evaluated now, O(cells) per face)."""
+        c = self._modal_state()
+        lost = dict(self._banked_lost)
+        lost.update({k: float(v + self._segment_loss(k, c)) for k, v in lost.items() if k in self._face_w})
+        return EnergyLedger(self._absorbed_j, lost, self._stored(c), self._banked_stored0)
+
+    def _segment_loss(self, name: str, c: np.ndarray) -> float:
+        """Heat lost through face ``name`` since the start of the ledger segment [J]."""
+        if self._face_w_over_lam is None:
+            self._face_w_over_lam = {}
+        wl = self._face_w_over_lam.get(name)
+        if wl is None:
+            wx, wy, wz = self._face_w[name]
+            w = wx[:, None, None] * wy[None, :, None] * wz[None, None, :]
+            wl = np.divide(w, self._lam, out=np.zeros_like(w), where=self._lam > 0.0)
+            self._face_w_over_lam[name] = wl
+        dt_seg = self._time_s - self._seg_t0
+        # int c dt = (int s dt - (c - c0)) / Lambda, mode by mode
+        integ = self._qint[:, :, None] * self._gz[None, None, :] - c
+        if self._c0 is not None:
+            integ += self._c0
+        if self._bm is not None:
+            integ += dt_seg * self._bm
+        return float(np.vdot(wl, integ)) + self._face_const[name] * dt_seg
+
+    # ---------------------------------------------------------------- tissue change
+    def set_tissue(self, tissue: Tissue) -> None:
+        """Change the tissue properties now, keeping the temperature field (e.g. a step in mu_a).
+
+        The eigenbases are rebuilt and the current field is projected on them (exact: the modal
+        basis is complete).  T_ref, the ambient and the boundary stay as they were; the ledger
+        carries on (losses so far are banked).
+
+        Raises:
+            ParameterError: not a Tissue, or the grid is too coarse for its absorption depth.
+        """
+        if not isinstance(tissue, Tissue):
+            raise ParameterError("tissue", tissue, "a lasertwin.physics.tissue.Tissue")
+        self._check_grid(tissue, self._grid)
+        field_c = self.temperature_c() - self._t_ref_c
+        ledger = self.energy
+        self._build(tissue)
+        g = self._grid
+        vol = g.dx_m[:, None, None] * g.dy_m[None, :, None] * g.dz_m[None, None, :]
+        c = np.einsum("ai,bj,ck,abc->ijk", self._px, self._py, self._pz, field_c * vol, optimize=True)
+        self._u = np.zeros_like(c)
+        self._u_dt = None
+        self._top_slow = None
+        self._qm_last = np.zeros(c.shape[:2])
+        self._ch = c
+        self._c0 = c.copy()
+        self._seg_t0 = self._time_s
+        self._qint = np.zeros(c.shape[:2])
+        self._banked_lost = dict(ledger.lost_j)
+        # Stored energy can change at the switch (c_v changes with the same T): the ledger's
+        # initial stored energy moves so that its balance still closes.
+        self._banked_stored0 = ledger.initial_stored_j + (self._stored(c) - ledger.stored_j)

@@ -1,0 +1,146 @@
+"""Cell averages of a Gaussian spot on a rectilinear grid: the exact erf form and quadrature panels.
+
+What the solver consumes, every 10 ms (:meth:`lasertwin.physics.optics.Footprint.cell_average_on`): at
+normal incidence, and for tilts whose first-order error bound is below
+:data:`lasertwin.physics.optics.FAST_PATH_TOLERANCE` (about 1e-3 rad at the defaults; the robot's residual
+tilt is ~1e-4 rad), the exact separable erf form of a circular spot (:func:`separable_average`).
+Otherwise tensor Gauss-Legendre panels sized to the smallest beam radius over the spot
+(:func:`panel_nodes`), restricted to the cells near it (:func:`clip_cells`; panel averages exact
+to ~1e-9 of the peak; slower: ``lasertwin bench optics`` prints both).  A separable form in the
+ellipse frame would not be exact: the beam radius varies along the major axis, and the grid's
+axes need not be the ellipse's.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from scipy.special import erf
+
+from lasertwin.exceptions import ParameterError
+
+__all__ = [
+    "CellEdges",
+    "gaussian_cell_average",
+    "separable_average",
+    "clip_cells",
+    "panel_nodes",
+]
+
+# Gauss-Legendre panels for the tilted path: with m nodes on a panel of length <= _PANEL[m] * w,
+# the panel average of exp(-2 x^2 / w^2) is exact to 1e-9 of its peak (worst case over panel
+# positions, found by comparing with the erf form).  m -> largest panel length / w.
+_PANEL = {2: 0.015, 3: 0.10, 4: 0.28, 5: 0.52, 6: 0.80, 7: 1.10, 8: 1.40}
+_MAX_NODES_PER_AXIS = 4096
+
+
+def gaussian_cell_average(
+    x_edges_m: np.ndarray,
+    y_edges_m: np.ndarray,
+    centre_m: tuple[float, float],
+    radius_m: float,
+    power_w: float,
+) -> np.ndarray:
+    """Cell-averaged irradiance [W/m^2], shape (nx, ny), of I(r) = 2P/(pi w^2) exp(-2 r^2/w^2).
+
+    Exact: the Gaussian is separable, so each cell's power is a product of two erf differences.
+
+    Args:
+        x_edges_m, y_edges_m: cell edges, increasing, in [m].
+        centre_m: spot centre (x, y) in [m].
+        radius_m: 1/e^2 radius w in [m].
+        power_w: total power P of the spot over the infinite plane in [W].
+    """
+    xe = np.asarray(x_edges_m, dtype=np.float64)
+    ye = np.asarray(y_edges_m, dtype=np.float64)
+    return separable_average(xe, ye, np.diff(xe), np.diff(ye), centre_m, radius_m, power_w)
+
+
+def separable_average(
+    xe: np.ndarray, ye: np.ndarray, hx: np.ndarray, hy: np.ndarray,
+    centre_m: Any, radius_m: float, power_w: float,
+) -> np.ndarray:
+    # The strip fractions are divided by the strip widths before the one (nx, ny) product, so the
+    # 2-D work is a single broadcast multiply.
+    s = math.sqrt(2.0) / radius_m
+    fx = erf(s * (xe - centre_m[0]))
+    fy = erf(s * (ye - centre_m[1]))
+    px = (fx[1:] - fx[:-1]) * (0.5 * power_w) / hx  # power per x strip / strip width
+    py = (fy[1:] - fy[:-1]) * 0.5 / hy
+    return px[:, None] * py[None, :]
+
+
+def clip_cells(edges: np.ndarray, lo: float, hi: float):
+    """Cells [i0, i1) of ``edges`` meeting [lo, hi], and each one's clipped interval, or None."""
+    i0 = max(int(np.searchsorted(edges, lo, side="right")) - 1, 0)
+    i1 = min(int(np.searchsorted(edges, hi, side="left")), edges.size - 1)
+    if i1 <= i0 or hi <= edges[0] or lo >= edges[-1]:
+        return None
+    a = np.maximum(edges[i0:i1], lo)
+    b = np.minimum(edges[i0 + 1:i1 + 1], hi)
+    return i0, i1, a, b
+
+
+_GL_CACHE: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _composite_rule(m: int, s: int) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and weights on [0, 1]: s equal panels of m-point Gauss-Legendre."""
+    key = (m, s)
+    if key not in _GL_CACHE:
+        t, wt = np.polynomial.legendre.leggauss(m)
+        starts = np.arange(s) / s
+        nodes = (starts[:, None] + (t[None, :] + 1.0) / (2.0 * s)).ravel()
+        weights = np.tile(wt / (2.0 * s), s)
+        _GL_CACHE[key] = (nodes, weights)
+    return _GL_CACHE[key]
+
+
+def panel_nodes(a: np.ndarray, b: np.ndarray, w: float) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes (n, q) and weights (n, q) integrating over each interval [a_i, b_i] with panels short
+    enough for a Gaussian of 1/e^2 radius >= w; the cheapest (m, s) by nodes per interval."""
+    ratio = float((b - a).max()) / w
+    best = None
+    for m, lmax in _PANEL.items():
+        s = max(1, math.ceil(ratio / lmax))
+        if best is None or m * s < best[0] * best[1]:
+            best = (m, s)
+    m, s = best
+    if m * s * a.size > _MAX_NODES_PER_AXIS:
+        s = max(1, _MAX_NODES_PER_AXIS // (m * a.size))
+    nodes, weights = _composite_rule(m, s)
+    length = (b - a)[:, None]
+    return a[:, None] + length * nodes[None, :], length * weights[None, :]
+
+
+class CellEdges:
+    """The edges of a rectilinear grid's cells, specimen x and y [m], checked once (finite,
+    strictly increasing, at least two each), with their widths.  Treat them as read-only."""
+
+    __slots__ = ("x_edges_m", "y_edges_m", "x_widths_m", "y_widths_m")
+
+    def __init__(self, x_edges_m: Any, y_edges_m: Any) -> None:
+        xe, hx = _edges_arg("x_edges_m", x_edges_m)
+        ye, hy = _edges_arg("y_edges_m", y_edges_m)
+        self.x_edges_m, self.y_edges_m, self.x_widths_m, self.y_widths_m = xe, ye, hx, hy
+
+
+def _edges_arg(name: str, value: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Validated cell edges and their widths (the hot path: no copy, one diff)."""
+    try:
+        edges = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "a 1-D array of increasing edges [m]") from None
+    if edges.ndim != 1 or edges.size < 2:
+        raise ParameterError(name, f"array of shape {edges.shape}", "a 1-D array of at least 2 edges [m]")
+    widths = edges[1:] - edges[:-1]
+    # diff > 0 is False for NaN; with increasing edges, finiteness of both ends covers the rest
+    if not (widths > 0.0).all() or not (math.isfinite(edges[0]) and math.isfinite(edges[-1])):
+        raise ParameterError(name, _short_edges(edges), "finite, strictly increasing edges [m]")
+    return edges, widths
+
+
+def _short_edges(edges: np.ndarray) -> str:
+    return f"array of {edges.size} edges from {edges[0]:g} to {edges[-1]:g}"

@@ -1,0 +1,160 @@
+"""Damped-least-squares IK of the fibre tip on the Pinocchio model, the vertical beam
+orientation, and the home posture and reachable d_f range of a configuration.
+
+Reachable range: minimum d_f = holder clearance; maximum from a sweep with the fibre vertical over
+the target, stopping where a joint comes within ``joint_limit_margin_rad`` of its limit, the IK no
+longer converges, the manipulability falls under the IK's damping threshold, or the fibre's
+maximum speed would need more than 80 % of a joint's velocity limit.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from scipy.linalg.lapack import dpotrf as _dpotrf
+from scipy.linalg.lapack import dpotrs as _dpotrs
+
+from lasertwin.physics import layout
+from lasertwin.exceptions import UnreachableError
+from .config import RobotConfig
+from .model import cached_pinocchio_model
+
+__all__ = ["IK", "beam_rotation", "tip_target", "home_and_range"]
+
+#: Franka's "ready" posture: hand pointing down, the usual start of the home IK.
+_READY_Q = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+#: Share of a joint's velocity limit that the fastest fibre motion may use within the focus range.
+_JOINT_SPEED_FRACTION = 0.8
+
+
+class IK:
+    """Damped-least-squares IK of the fibre tip (position and full orientation) on Pinocchio."""
+
+    def __init__(self, config: RobotConfig) -> None:
+        import pinocchio as pin
+
+        self.pin = pin
+        self.model = cached_pinocchio_model()
+        self.data = self.model.createData()
+        self.fid = self.model.getFrameId("fibre_tip")
+        margin = config.joint_limit_margin_rad
+        self.lo = self.model.lowerPositionLimit + margin
+        self.hi = self.model.upperPositionLimit - margin
+        self.vlim = self.model.velocityLimit.copy()
+        # Manipulability under which damping sets in, and the largest damping: the Panda's
+        # manipulability with the hand down over the specimen is about 0.1.
+        self.w0 = 0.01
+        self.lam_max = 0.05
+
+    def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pin = self.pin
+        pin.forwardKinematics(self.model, self.data, q)
+        oMf = pin.updateFramePlacement(self.model, self.data, self.fid)
+        return oMf.translation.copy(), oMf.rotation.copy()
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        pin = self.pin
+        return pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.LOCAL_WORLD_ALIGNED)
+
+    def step(
+        self, q: np.ndarray, p_des: np.ndarray, r_des: np.ndarray, q_post: np.ndarray, null_gain: float
+    ) -> tuple[np.ndarray, float, float]:
+        """One damped Newton step toward (p_des, r_des) with a nullspace pull toward q_post;
+        returns (q_new, position error [m], orientation error [rad]) at q (before the step)."""
+        pin = self.pin
+        jac = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.LOCAL_WORLD_ALIGNED)
+        oMf = self.data.oMf[self.fid]
+        err = np.concatenate((p_des - oMf.translation, pin.log3(r_des @ oMf.rotation.T)))
+        jjt = jac @ jac.T
+        z = null_gain * (q_post - q)
+        rhs = err - jac @ z
+        # Damping only near a singularity (Nakamura): lambda^2 grows as the manipulability
+        # w = sqrt(det(J J^T)) (the product of the Cholesky diagonal) falls under w0; away from it
+        # the step is the exact pseudo-inverse.
+        chol, info = _dpotrf(jjt, lower=1, clean=0)
+        w = chol[0, 0] * chol[1, 1] * chol[2, 2] * chol[3, 3] * chol[4, 4] * chol[5, 5] if info == 0 else 0.0
+        if w < self.w0:
+            jjt[np.diag_indices(6)] += self.lam_max**2 * (1.0 - w / self.w0) ** 2 + 1e-12
+            chol, info = _dpotrf(jjt, lower=1, clean=0)
+        y, _ = _dpotrs(chol, rhs, lower=1)
+        dq = z + jac.T @ y
+        np.clip(q + dq, self.lo, self.hi, out=dq)
+        return dq, float(np.sqrt(err[0] ** 2 + err[1] ** 2 + err[2] ** 2)), float(np.sqrt(err[3] ** 2 + err[4] ** 2 + err[5] ** 2))
+
+    def solve(
+        self, q0: np.ndarray, p_des: np.ndarray, r_des: np.ndarray, q_post: np.ndarray,
+        null_gain: float = 0.1, iters: int = 100, tol_m: float = 1e-9,
+    ) -> tuple[np.ndarray, bool]:
+        q = q0.copy()
+        for _ in range(iters):
+            q_new, ep, er = self.step(q, p_des, r_des, q_post, null_gain)
+            if ep < tol_m and er < tol_m:
+                return q, True
+            q = q_new
+        p, r = self.pose(q)
+        ok = np.linalg.norm(p - p_des) < 1e-7 and np.linalg.norm(self.pin.log3(r_des @ r.T)) < 1e-6
+        return q, bool(ok)
+
+
+def beam_rotation() -> np.ndarray:
+    """Orientation of the fibre_tip frame over the specimen: z (beam) down, hand yaw as in
+    Franka's ready posture (fingers along world y)."""
+    ik = IK(RobotConfig())
+    return _vertical(ik.pose(_READY_Q)[1])
+
+
+def _vertical(rot: np.ndarray) -> np.ndarray:
+    """The rotation nearest to ``rot`` whose z axis points straight down (keeps the yaw)."""
+    x = rot[:, 0].copy()
+    x[2] = 0.0
+    x /= np.linalg.norm(x)
+    z = np.array([0.0, 0.0, -1.0])
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def tip_target(config: RobotConfig, d_f_m: float) -> np.ndarray:
+    """Tip position [m] at distance d_f_m along the normal above the target spot (the tissue
+    plane is horizontal in the layout, so the spot's world xy is the target's)."""
+    xy = config.target_xy
+    plane = layout.default_tissue_plane()
+    return np.array([xy[0], xy[1], plane.origin_m[2]]) + d_f_m * plane.normal
+
+
+@lru_cache(maxsize=16)
+def home_and_range(config: RobotConfig) -> tuple[tuple[float, ...], float, float]:
+    ik = IK(config)
+    r_des = beam_rotation()
+    q_home, ok = ik.solve(np.clip(_READY_Q, ik.lo, ik.hi), tip_target(config, config.home_focus_distance_m), r_des, _READY_Q)
+    if not ok:
+        raise UnreachableError(f"home d_f={config.home_focus_distance_m} m over {config.target_xy.tolist()} is unreachable")
+    v_axis = np.array([0.0, 0.0, config.max_speed_m_per_s, 0.0, 0.0, 0.0])
+
+    def ok_at(q: np.ndarray) -> bool:
+        # Away from singularities (no IK damping), and the fastest allowed motion along the
+        # beam needs at most _JOINT_SPEED_FRACTION of every joint's velocity limit.
+        jac = ik.jacobian(q)
+        if np.sqrt(max(np.linalg.det(jac @ jac.T), 0.0)) < ik.w0:
+            return False
+        qdot = np.linalg.lstsq(jac, v_axis, rcond=None)[0]
+        return bool(np.all(np.abs(qdot) <= _JOINT_SPEED_FRACTION * ik.vlim))
+
+    def sweep(direction: float, limit: float) -> float:
+        q = q_home.copy()
+        d = config.home_focus_distance_m
+        step = 0.002
+        last = d
+        while (limit - d) * direction > 1e-12:
+            d_next = d + direction * step
+            if (limit - d_next) * direction < 0:
+                d_next = limit
+            q_next, conv = ik.solve(q, tip_target(config, d_next), r_des, q_home)
+            inside = np.all(q_next > ik.lo + 1e-9) and np.all(q_next < ik.hi - 1e-9)
+            if not (conv and inside and ok_at(q_next)):
+                break
+            q, d, last = q_next, d_next, d_next
+        return last
+
+    d_min = sweep(-1.0, config.min_clearance_m)
+    d_max = sweep(+1.0, 1.5)
+    return tuple(float(v) for v in q_home), d_min, d_max

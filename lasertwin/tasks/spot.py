@@ -1,0 +1,186 @@
+"""Tasks: the goal of a trial, apart from its physics.
+
+A task owns what the bench does not: the reference profile r(t), what it measures from a camera
+frame, how a controller's request becomes a bench :class:`lasertwin.bench.signals.Command`, the series
+it logs and the metrics it reports.  :func:`lasertwin.loop.runner.run` steps a bench under a task and
+a controller; the region-of-interest task lives in :mod:`lasertwin.tasks.region`.
+
+The task protocol (duck-typed; :class:`SpotTask` is the reference):
+
+* ``columns``: the names of the series it logs, in order (the runner also fills the bench's
+  truth columns and the controller's state under these names);
+* ``duration_s``: the trial's length [s];
+* ``start(bench, controller) -> Command``: the first command, for pre-positioning (what the
+  controller would ask on a frame of the untouched specimen; the controller is not advanced);
+* ``act(k, obs, controller, series) -> Command``: measure on ``obs``, update the controller on a
+  fresh frame while the laser is on, log row ``k`` of its columns, and return the command;
+* ``after_step(k, truth, bench, series)``: log what the step's truth says (optional work);
+* ``finish(series) -> dict``: fill the columns known only at the end and return the metrics.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from lasertwin.common import validate as check
+from lasertwin.physics.camera import surface_laplacian
+from lasertwin.control.builtin import ControllerInput
+from lasertwin.bench.signals import Command, Observation, TickTruth
+
+__all__ = ["Profile", "SpotTask", "SPOT_COLUMNS", "spot_metrics", "rmse"]
+
+
+@dataclass(frozen=True)
+class Profile:
+    """r(t): a linear ramp from the specimen's initial temperature to ``target_c``, then a hold.
+
+    The paper gives the target (50 degC) and the hold (70 s), not the ramp's length; we take 20 s,
+    so that a trial lasts the 90 s of heating the study is sized for, a ramp of ~1.5 K/s.
+    """
+
+    target_c: float = 50.0
+    ramp_s: float = 20.0
+    hold_s: float = 70.0
+
+    def __post_init__(self) -> None:
+        check.in_range("target_c", self.target_c, 0.0, 100.0, "degC")
+        check.in_range("ramp_s", self.ramp_s, 0.0, 3600.0, "s")
+        check.in_range("hold_s", self.hold_s, 0.0, 3600.0, "s", lo_open=True)
+
+    @property
+    def duration_s(self) -> float:
+        return self.ramp_s + self.hold_s
+
+    def reference_c(self, time_s: float | np.ndarray, initial_c: float) -> float | np.ndarray:
+        """r(t) in [degC]."""
+        if type(time_s) is float or np.ndim(time_s) == 0:  # the loop's case, twice per tick: no array machinery
+            if self.ramp_s == 0.0:
+                return self.target_c
+            frac = min(max(float(time_s) / self.ramp_s, 0.0), 1.0)
+            return initial_c + (self.target_c - initial_c) * frac
+        if self.ramp_s == 0.0:
+            return np.full_like(np.asarray(time_s, dtype=float), self.target_c)
+        frac = np.clip(np.asarray(time_s, dtype=float) / self.ramp_s, 0.0, 1.0)
+        out = initial_c + (self.target_c - initial_c) * frac
+        return float(out) if np.ndim(out) == 0 else out
+
+
+#: The spot task's series, in the order the study's CSVs hold them (all SI; see TrialResult).
+SPOT_COLUMNS = tuple(
+    "time_s reference_c reference_measured_c t_measured_c t_true_c laplacian_k_per_m2 i_request_w_per_m2 "
+    "i_delivered_w_per_m2 d_f_command_m d_f_actual_m spot_radius_m spot_offset_m frame_age_s saturation "
+    "laser_on a_T a_f a_r q1 q2 q3 q4 q5 q6 q7".split()
+)
+
+
+def rmse(a: np.ndarray, b: np.ndarray) -> float:
+    """RMS of a - b over the entries where both are finite (NaN if none)."""
+    ok = np.isfinite(a) & np.isfinite(b)
+    return float(np.sqrt(np.mean((a[ok] - b[ok]) ** 2))) if ok.any() else float("nan")
+
+
+def spot_metrics(series: dict[str, np.ndarray], profile: Profile) -> dict[str, float]:
+    """RMSE (measured, as the paper, and true), overshoot, settling time and d_f range."""
+    t = series["time_s"]
+    r = series["reference_c"]
+    hold = t >= profile.ramp_s
+    true_err = series["t_true_c"] - r
+    # Settled once the true error stays within +-1 K for the rest of the hold (NaN: never).
+    band = 1.0  # [K]
+    settle = float("nan")
+    if hold.any():
+        outside = np.nonzero(hold & ~(np.abs(true_err) <= band))[0]
+        first_in = outside[-1] + 1 if outside.size else int(np.argmax(hold))
+        if first_in < len(t):
+            settle = float(t[first_in] - profile.ramp_s)
+    d = series["d_f_actual_m"]
+    return {
+        "rmse_measured_k": rmse(series["t_measured_c"], series["reference_measured_c"]),
+        "rmse_true_k": rmse(series["t_true_c"], r),
+        "overshoot_k": float(max(0.0, np.nanmax(series["t_true_c"]) - profile.target_c)),
+        "max_true_c": float(np.nanmax(series["t_true_c"])),
+        "settling_time_s": settle,
+        "d_f_min_m": float(np.nanmin(d)),
+        "d_f_max_m": float(np.nanmax(d)),
+        "hold_rmse_true_k": rmse(series["t_true_c"][hold], r[hold]),
+    }
+
+
+class SpotTask:
+    """The paper's task: the spot's temperature follows r(t), through d_f alone (Eq. 2, 3).
+
+    Measures T_peak (the bench's fit at the aim point) and the surface Laplacian f of Eq. 3 from
+    each fresh frame; the controller's I_peak request goes through the bench's
+    :class:`lasertwin.physics.optics.focus.FocusMap` to a d_f command.
+
+    Args:
+        profile: r(t).
+        initial_c: the specimen's initial temperature [degC] (where r(t) starts).
+        max_temperature_c: the interlock's limit [degC], for the time-over-limit metric.
+    """
+
+    columns = SPOT_COLUMNS
+
+    def __init__(self, profile: Profile, initial_c: float, max_temperature_c: float = 60.0) -> None:
+        if not isinstance(profile, Profile):
+            from lasertwin.exceptions import ParameterError
+
+            raise ParameterError("profile", profile, "a lasertwin.tasks.spot.Profile")
+        self.profile = profile
+        self.initial_c = check.finite("initial_c", initial_c, "degC")
+        self.max_temperature_c = float(max_temperature_c)
+        self.duration_s = profile.duration_s
+
+    def start(self, bench: Any, controller: Any) -> Command:
+        t0_c = self.initial_c
+        self._bench = bench
+        self._limits = bench.focus.limits
+        probe = copy.deepcopy(controller)
+        first = probe.update(ControllerInput(0.0, t0_c, 0.0, self.profile.reference_c(0.0, t0_c)), self._limits)
+        self._d_cmd, _ = bench.focus.distance_m(first)
+        self._request = math.nan
+        return Command(self._d_cmd)
+
+    def act(self, k: int, obs: Observation, controller: Any, series: dict[str, np.ndarray]) -> Command:
+        saturation = 0
+        if obs.fresh:
+            frame = obs.frame
+            bench = self._bench
+            t_exp = frame.exposure_time_s
+            lap = surface_laplacian(frame, bench.aim_xy_m, bench.camera)
+            r_frame = self.profile.reference_c(t_exp, self.initial_c)
+            if obs.laser_on:
+                self._request = controller.update(ControllerInput(t_exp, obs.peak_c, lap, r_frame), self._limits)
+                self._d_cmd, saturation = bench.focus.distance_m(self._request)
+            series["t_measured_c"][k] = obs.peak_c
+            series["reference_measured_c"][k] = r_frame
+            series["laplacian_k_per_m2"][k] = lap
+            series["frame_age_s"][k] = obs.time_s - t_exp
+        series["i_request_w_per_m2"][k] = self._request
+        series["saturation"][k] = saturation
+        return Command(self._d_cmd)
+
+    @property
+    def command_m(self) -> float:
+        """The d_f the task commands now [m] (after :meth:`start`)."""
+        return self._d_cmd
+
+    @property
+    def request_w_per_m2(self) -> float:
+        """The controller's last I_peak request [W/m^2] (NaN before the first)."""
+        return self._request
+
+    def after_step(self, k: int, truth: TickTruth, bench: Any, series: dict[str, np.ndarray]) -> None:
+        """Nothing beyond the truth columns the runner fills."""
+
+    def finish(self, series: dict[str, np.ndarray], dt: float) -> dict[str, float]:
+        series["time_s"] = np.arange(len(series["time_s"])) * dt
+        series["reference_c"] = self.profile.reference_c(series["time_s"], self.initial_c)
+        metrics = spot_metrics(series, self.profile)
+        metrics["time_over_limit_s"] = float(np.count_nonzero(series["t_true_c"] > self.max_temperature_c) * dt)
+        return metrics

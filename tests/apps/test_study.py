@@ -1,0 +1,144 @@
+"""The study: planning, outputs, and bad configuration."""
+
+import json
+
+import numpy as np
+import pytest
+
+from lasertwin.exceptions import ParameterError
+from lasertwin.apps.study import StudyConfig, format_table, plan_trials, run_study
+from lasertwin.tasks.spot import Profile
+from lasertwin.apps.trial import TrialConfig
+
+
+def test_plan_is_seeded_and_independent_of_the_other_tissues():
+    a = plan_trials(StudyConfig(seed=3))
+    b = plan_trials(StudyConfig(seed=3))
+    assert [s.config for s in a] == [s.config for s in b]
+    assert len(a) == 20
+    liver_only = plan_trials(StudyConfig(tissues=("liver",), seed=3))
+    assert [s.config for s in liver_only] == [s.config for s in a if s.tissue == "liver"]
+    specimens = {s.config.specimen for s in a}
+    assert len(specimens) == 20
+    assert len({s.config.seed for s in a}) == 20
+
+
+@pytest.mark.parametrize(
+    "kwargs,name",
+    [
+        (dict(tissues=("kidney",)), "tissue"),
+        (dict(tissues=()), "tissues"),
+        (dict(trials=0), "trials"),
+        (dict(controller="mpc"), "controller"),
+        (dict(seed=-2), "seed"),
+    ],
+)
+def test_bad_study_config(kwargs, name):
+    with pytest.raises(ParameterError, match=name):
+        StudyConfig(**kwargs)
+
+
+def test_study_writes_summary_series_and_figure(tmp_path):
+    template = TrialConfig(profile=Profile(ramp_s=2.0, hold_s=2.0))
+    study = StudyConfig(tissues=("gelatin", "bone"), trials=2, template=template, seed=1)
+    outcome = run_study(study, tmp_path, workers=2, progress=False, record="none")
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert set(summary["tissues"]) == {"gelatin", "bone"}
+    g = summary["tissues"]["gelatin"]
+    assert len(g["trials"]) == 2 and g["paper_rmse_k"]["mean"] == 2.46
+    rmse = [t["rmse_measured_k"] for t in g["trials"]]
+    assert np.isclose(g["rmse_measured_k"]["mean"], np.mean(rmse))
+    assert (tmp_path / "fig3.png").stat().st_size > 10_000
+    csv = np.genfromtxt(tmp_path / "trials" / "gelatin_0.csv", delimiter=",", names=True)
+    assert len(csv) == 400 and "t_measured_c" in csv.dtype.names
+    assert "gelatin" in format_table(outcome.summary)
+    # the parallel run equals the serial one, trial by trial
+    serial = run_study(study, None, workers=1, progress=False, record="none")
+    for (s1, r1), (s2, r2) in zip(outcome.results, serial.results):
+        assert s1.label == s2.label
+        np.testing.assert_array_equal(r1.series["t_measured_c"], r2.series["t_measured_c"])
+
+
+def test_a_trial_reruns_exactly_from_its_recorded_metadata(tmp_path):
+    from lasertwin.apps.study import rerun_trial
+
+    template = TrialConfig(profile=Profile(ramp_s=1.0, hold_s=1.0))
+    study = StudyConfig(tissues=("muscle",), trials=1, template=template, seed=11)
+    outcome = run_study(study, tmp_path, workers=1, progress=False, record="median")
+    meta = json.loads((tmp_path / "trials" / "muscle_0.json").read_text())
+    assert meta["lasertwin_version"] and meta["seed"] == outcome.results[0][0].config.seed
+    again = rerun_trial(tmp_path / "trials" / "muscle_0.json")
+    assert again.metrics == pytest.approx(meta["metrics"], rel=0, abs=0, nan_ok=True)
+    np.testing.assert_array_equal(again.series["t_measured_c"], outcome.results[0][1].series["t_measured_c"])
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["recordings"]["muscle"]["file"] == "muscle_median.rrd"
+    assert (tmp_path / "muscle_median.rrd").stat().st_size > 10_000
+    with pytest.raises(ParameterError, match="metadata"):
+        rerun_trial({"metrics": {}})
+
+
+TINY = TrialConfig(profile=Profile(ramp_s=0.3, hold_s=0.2))
+
+
+def test_a_study_resumes_what_is_done_and_refuses_another_studys_folder(tmp_path):
+    from lasertwin.exceptions import OutputError
+
+    study = StudyConfig(tissues=("liver",), trials=2, template=TINY, seed=4)
+    first = run_study(study, tmp_path, workers=1, progress=False, record="none")
+    assert first.summary["resumed_trials"] == 0
+    (tmp_path / "trials" / "liver_1.csv").unlink()  # as if interrupted before liver_1 was written
+    written = (tmp_path / "trials" / "liver_0.json").stat().st_mtime_ns
+    again = run_study(study, tmp_path, workers=1, progress=False, record="none")
+    assert again.summary["resumed_trials"] == 1
+    assert (tmp_path / "trials" / "liver_0.json").stat().st_mtime_ns == written  # not run again
+    for (_, a), (_, b) in zip(first.results, again.results):
+        assert a.metrics == pytest.approx(b.metrics, rel=0, abs=0, nan_ok=True)
+    other = StudyConfig(tissues=("liver",), trials=2, template=TINY, seed=5)
+    with pytest.raises(OutputError, match="another study"):
+        run_study(other, tmp_path, workers=1, progress=False, record="none")
+    assert (tmp_path / "trials" / "liver_0.json").stat().st_mtime_ns == written  # refused: nothing touched
+    fresh = run_study(other, tmp_path, workers=1, progress=False, record="none", fresh=True)
+    assert fresh.summary["resumed_trials"] == 0
+    assert json.loads((tmp_path / "study.json").read_text())["study"]["seed"] == 5
+
+
+def test_an_interrupted_study_keeps_finished_trials_leaves_no_process_and_resumes(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = (
+        "import signal, sys\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"  # as a foreground job has it (see test_sweep_signals)
+        "from lasertwin.apps.study import StudyConfig, run_study\n"
+        "from lasertwin.apps.trial import Profile, TrialConfig\n"
+        "t = TrialConfig(profile=Profile(ramp_s=1.0, hold_s=2.0))\n"
+        "try:\n"
+        "    run_study(StudyConfig(tissues=('gelatin',), trials=6, template=t), sys.argv[1], workers=2,"
+        " progress=False, record='none')\n"
+        "except KeyboardInterrupt:\n"
+        "    sys.exit(130)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list((tmp_path / "trials").glob("*.json")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert list((tmp_path / "trials").glob("*.json")), "no trial finished"
+    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=20)
+    assert time.monotonic() - t0 < 5.0 and proc.returncode == 130, err
+    assert "Traceback" not in err
+    time.sleep(0.5)
+    alive = [c for c in children if os.path.exists(f"/proc/{c}") and "zombie" not in open(f"/proc/{c}/status").read()]
+    assert alive == [], "workers outlived the study"
+    done = {p.stem for p in (tmp_path / "trials").glob("*.json")}
+    assert 1 <= len(done) < 6
+    t = TrialConfig(profile=Profile(ramp_s=1.0, hold_s=2.0))
+    out = run_study(StudyConfig(tissues=("gelatin",), trials=6, template=t), tmp_path, workers=2, progress=False,
+                    record="none")
+    assert out.summary["resumed_trials"] == len(done)
+    assert sorted(p.stem for p in (tmp_path / "trials").glob("*.json")) == [f"gelatin_{k}" for k in range(6)]

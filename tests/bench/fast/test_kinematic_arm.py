@@ -1,0 +1,72 @@
+"""The kinematic arm surrogate against the MuJoCo arm it stands for."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lasertwin.physics import layout
+from lasertwin.exceptions import ParameterError, UnreachableError
+from lasertwin.bench.fast.arm import DEFAULT_FOCUS_RANGE_M, SERVO_LAG_S, KinematicArm, identify_servo_lag
+from lasertwin.physics.robot import PandaTwin, RobotConfig
+
+
+@pytest.fixture(scope="module")
+def panda() -> PandaTwin:
+    return PandaTwin()
+
+
+def test_constants_are_the_mujoco_arms(panda: PandaTwin) -> None:
+    arm = KinematicArm()
+    assert arm.focus_range_m == DEFAULT_FOCUS_RANGE_M == panda.focus_range_m
+    for a, b in zip(arm.camera_pose(), panda.camera_pose()):
+        assert np.allclose(a, b, atol=1e-12)
+    assert np.allclose(arm.tissue_plane.origin_m, panda.tissue_plane.origin_m, atol=1e-12)
+    assert np.allclose(arm.tissue_plane.rotation, panda.tissue_plane.rotation, atol=1e-12)
+    panda.reset()
+    pos, rot = panda.fibre_tip_pose()
+    apos, arot = arm.fibre_tip_pose()
+    assert np.allclose(apos, pos, atol=1e-9) and np.allclose(arot, rot, atol=1e-9)
+
+
+def test_reference_is_the_same_profile_and_d_f_follows_mujoco(panda: PandaTwin) -> None:
+    """The same commands, tick by tick: the limited reference is identical (the same profile
+    generator), the measured d_f within 25 um RMS of MuJoCo's over a ramp at the speed limit,
+    where MuJoCo's own lag behind the reference is ~0.3 mm."""
+    panda.reset()
+    arm = KinematicArm()
+    cmds = [0.08] * 60 + [0.3] * 120 + [0.25] * 60
+    err, lag = [], []
+    for d in cmds:
+        panda.command_focus_distance(d)
+        arm.command_focus_distance(d)
+        panda.step(0.01)
+        arm.step(0.01)
+        assert arm.focus_reference_m == pytest.approx(panda.focus_reference_m, abs=1e-15)
+        err.append(arm.focus_distance_m() - panda.focus_distance_m())
+        lag.append(panda.focus_distance_m() - panda.focus_reference_m)
+    assert np.sqrt(np.mean(np.square(err))) < 25e-6
+    assert np.max(np.abs(lag)) > 2e-4  # the lag is real, and the surrogate carries it
+
+
+def test_servo_lag_constant_is_identified(panda: PandaTwin) -> None:
+    ident = identify_servo_lag(moves_m=(0.08, 0.20), hold_s=0.6, twin=panda)
+    assert ident["lag_s"] == pytest.approx(SERVO_LAG_S, rel=0.05)
+    assert ident["rms_error_m"] < 25e-6
+
+
+def test_refuses_what_it_cannot_do() -> None:
+    arm = KinematicArm()
+    with pytest.raises(ParameterError, match="xy_m"):
+        arm.command_tip_xy((0.5, 0.0))
+    with pytest.raises(ParameterError, match="force_n"):
+        arm.apply_force((30.0, 0.0, 0.0))
+    out = arm.command_focus_distance(2.0)
+    assert out.saturated and out.accepted_m == DEFAULT_FOCUS_RANGE_M[1]
+    strict = KinematicArm(RobotConfig(on_unreachable="raise"))
+    with pytest.raises(UnreachableError):
+        strict.command_focus_distance(2.0)
+    with pytest.raises(ParameterError, match="duration_s"):
+        arm.step(0.0105)
+    assert np.all(np.isnan(arm.qpos))
+    assert layout.default_tissue_plane().origin_m[2] + arm.focus_distance_m() == pytest.approx(arm.fibre_tip_pose()[0][2])

@@ -1,0 +1,122 @@
+"""The interlock on its own (synthetic observations) and in the loop (faults that must trip it)."""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from lasertwin.exceptions import ParameterError
+from lasertwin.physics.faults import FaultConfig
+from lasertwin.physics.safety import Interlock, SafetyConfig
+from lasertwin.tasks.spot import Profile
+from lasertwin.apps.trial import TrialConfig, run_trial
+
+SHORT = Profile(ramp_s=1.0, hold_s=1.5)
+
+
+def frame(value):
+    return SimpleNamespace(image_c=np.full((4, 4), value))
+
+
+def test_over_temperature_trips_and_latches():
+    lock = Interlock(SafetyConfig(max_temperature_c=60.0, prediction_horizon_s=0.0))
+    assert lock.check(0.01, True, 59.9, 0.0) is None
+    event = lock.check(0.02, True, 60.1, 0.0)
+    assert event.reason == "over temperature" and event.time_s == 0.02
+    assert lock.check(0.03, True, 20.0, 0.0) is None and lock.tripped  # latched
+
+
+def test_prediction_trips_on_a_fast_rise_before_the_limit():
+    lock = Interlock(SafetyConfig(max_temperature_c=60.0, prediction_horizon_s=0.05))
+    # 59.0 degC rising at 40 K/s: 59 + 40 * 0.05 = 61 > 60
+    for k, temp in enumerate([57.8, 58.2, 58.6, 59.0]):
+        event = lock.check(0.01 * k, True, temp, 0.0)
+    assert event is not None and event.reason == "over temperature" and event.value == 59.0
+    # the study's 1.5 K/s ramp near the limit does not trip
+    calm = Interlock(SafetyConfig(max_temperature_c=60.0, prediction_horizon_s=0.05))
+    assert all(calm.check(0.01 * k, True, 59.0 + 0.015 * k, 0.0) is None for k in range(4))
+
+
+def test_no_fresh_frame_within_the_timeout_trips():
+    lock = Interlock(SafetyConfig(frame_timeout_s=0.1))
+    for k in range(10):
+        assert lock.check(0.01 * k, k == 0, None, 0.0) is None
+    event = lock.check(0.11, False, None, 0.0)
+    assert event.reason == "no fresh frame" and math.isclose(event.value, 0.11)
+
+
+def test_a_repeated_image_is_not_fresh():
+    lock = Interlock(SafetyConfig())
+    assert lock.is_fresh(frame(30.0)) and not lock.is_fresh(frame(30.0)) and lock.is_fresh(frame(30.01))
+    assert not lock.is_fresh(None)
+    quiet = Interlock(SafetyConfig(), check_stale=False)  # a noise-free camera may repeat itself
+    assert quiet.is_fresh(frame(30.0)) and quiet.is_fresh(frame(30.0))
+
+
+def test_spot_off_target_and_nan_trip():
+    assert Interlock(SafetyConfig(max_spot_offset_m=1e-3)).check(0.0, True, 40.0, 1.5e-3).reason == "spot off target"
+    assert Interlock(SafetyConfig()).check(0.0, True, float("nan"), 0.0).reason == "over temperature"
+
+
+def test_disabled_interlock_never_trips():
+    lock = Interlock(SafetyConfig(enabled=False))
+    assert lock.check(5.0, False, 500.0, 1.0) is None and lock.trip(5.0, "x", 1.0) is None
+
+
+@pytest.mark.parametrize(
+    "kwargs,name",
+    [(dict(max_temperature_c=10.0), "max_temperature_c"), (dict(frame_timeout_s=0.0), "frame_timeout_s"),
+     (dict(max_spot_offset_m=-1.0), "max_spot_offset_m"), (dict(enabled="yes"), "enabled"),
+     (dict(prediction_horizon_s=float("nan")), "prediction_horizon_s")],
+)
+def test_bad_safety_config(kwargs, name):
+    with pytest.raises(ParameterError, match=name):
+        SafetyConfig(**kwargs)
+
+
+# --- in the closed loop -------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def robot():
+    from lasertwin.physics.robot import PandaTwin
+
+    return PandaTwin()
+
+
+@pytest.mark.parametrize(
+    "faults,reason",
+    [
+        (FaultConfig(drop_burst_start_s=1.0, drop_burst_s=0.5), "no fresh frame"),
+        (FaultConfig(freeze_start_s=1.0, freeze_s=1.0), "no fresh frame"),
+        (FaultConfig(bad_command_start_s=1.0, bad_command_s=0.5, bad_command_m=2.0), "command outside workspace"),
+        (FaultConfig(push_start_s=1.0, push_s=0.3, push_force_n=(30.0, 0.0, 0.0)), "spot off target"),
+    ],
+)
+def test_faults_trip_the_interlock_and_the_laser_goes_off(robot, faults, reason):
+    res = run_trial(TrialConfig(profile=SHORT, faults=faults), robot)
+    assert res.status == "interlock" and res.interlock["reason"] == reason
+    t_trip = res.interlock["time_s"]
+    s = res.series
+    after = s["time_s"] > t_trip
+    assert 1.0 <= t_trip < 1.2
+    # shutter closed from the next step on, and the fibre retracted toward the far end
+    assert np.all(s["laser_on"][after] == 0) and np.all(s["i_delivered_w_per_m2"][after] == 0)
+    assert np.all(s["d_f_command_m"][after] == robot.focus_range_m[1])
+    assert np.all(np.isfinite(s["t_true_c"]))
+
+
+def test_a_focused_command_inside_the_workspace_is_stopped_before_the_limit(robot):
+    # d_f = 2 cm is reachable, so only the temperature can stop it: the true peak must stay within
+    # 2 K of the limit (the issue's goal), which the predicted trip achieves.
+    cfg = TrialConfig(profile=Profile(ramp_s=1.0, hold_s=3.0),
+                      faults=FaultConfig(bad_command_start_s=1.0, bad_command_s=2.0, bad_command_m=0.02))
+    res = run_trial(cfg, robot)
+    assert res.interlock["reason"] == "over temperature"
+    assert res.metrics["max_true_c"] <= cfg.safety.max_temperature_c + 2.0
+
+
+def test_no_fault_no_trip(robot):
+    res = run_trial(TrialConfig(profile=SHORT), robot)
+    assert res.status == "ok" and res.interlock is None and np.all(res.series["laser_on"] == 1)
