@@ -286,7 +286,7 @@ def trial_views(adaptive: bool = True) -> dict[str, tuple[float, float, float, f
 
 
 def roi_views(dwell: bool = True) -> dict[str, tuple[float, float, float, float]]:
-    """View rectangles of lasertwin.apps.viz.blueprint.roi_blueprint (as :func:`trial_views`): left
+    """View rectangles of lasertwin.apps.viz.blueprint.region_blueprint (as :func:`trial_views`): left
     rows 4 : 3 : 2 (the scan in 3-D; the region's surface heat beside its dose; the legend),
     right rows 3 : 2 : 2 : 2 (temperatures, spread, spot radius beside d_f, dwell shares)."""
     top, bottom, title = 34 / HEIGHT, 1 - 56 / HEIGHT, 24 / HEIGHT

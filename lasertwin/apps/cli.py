@@ -3,7 +3,7 @@
     lasertwin study [--tissue T ...] [--trials N] [--controller SPEC [--controller-params FILE|K=V ...]] [--seed S] [--out DIR]
     lasertwin run   [--tissue T] [--controller C] [--seed S] [--save F.rrd | --spawn | --connect [URL]]
     lasertwin sweep CONFIG.toml [--backend ray|process|serial] [--address ADDR] [--out DIR]
-    lasertwin roi   [--tissue T ...] [--power W] [--radius-mm R] [--out DIR]   (region-of-interest heating)
+    lasertwin region   [--tissue T ...] [--power W] [--radius-mm R] [--out DIR]   (region-of-interest heating)
     lasertwin bench NAME [--quick] [--json]
     lasertwin sensitivity CONFIG.toml | calibrate CONFIG.toml [--logs F.csv ...]   (issue 18: the reality gap)
     lasertwin --debug COMMAND ...   (or LASERTWIN_DEBUG=1): a traceback with any error
@@ -155,10 +155,10 @@ def _add_sweep(sub: Any) -> None:
 
 
 def _add_roi(sub: Any) -> None:
-    from .region.cli import add_roi_arguments
+    from .region.cli import add_region_arguments
 
-    roi = sub.add_parser("roi", help="heat a region of interest by scanning the fibre (the paper's future work)")
-    add_roi_arguments(roi)
+    roi = sub.add_parser("region", help="heat a region of interest by scanning the fibre (the paper's future work)")
+    add_region_arguments(roi)
     roi.set_defaults(handler=_roi)
 
 
@@ -302,9 +302,9 @@ def _sweep(args: argparse.Namespace) -> int:
 
 def _roi(args: argparse.Namespace) -> int:
     _check_roi(args)
-    from .region.cli import run_roi_from_args
+    from .region.cli import run_region_from_args
 
-    return run_roi_from_args(args)
+    return run_region_from_args(args)
 
 
 def _bench(args: argparse.Namespace) -> int:

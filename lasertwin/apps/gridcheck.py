@@ -206,9 +206,9 @@ def grid_error(grid: Grid, case: HeatingCase, levels: int = 2, order: float = 2.
 
 def _region_default_grid() -> Grid:
     from lasertwin.tasks.region.geometry import Region
-    from .region.trial import roi_grid
+    from .region.trial import region_grid
 
-    return roi_grid(Region.disc())
+    return region_grid(Region.disc())
 
 
 def report(quick: bool = False) -> dict[str, Any]:

@@ -126,7 +126,7 @@ def test_bench_roi_runs_shrunk(monkeypatch, capsys):
     import lasertwin.apps.region.cli as region_cli
 
     monkeypatch.setattr(region_cli, "Profile", lambda **kw: Profile(target_c=45.0, ramp_s=0.2, hold_s=0.1))
-    figures = _run_bench("roi", capsys)
+    figures = _run_bench("region", capsys)
     assert figures["simulated_s"] == pytest.approx(0.3)
 
 

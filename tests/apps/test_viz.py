@@ -646,14 +646,14 @@ def test_roi_recording_holds_region_path_heat_and_series(tmp_path):
     from PIL import Image
 
     from lasertwin.tasks.region.geometry import Region
-    from lasertwin.apps.region.trial import RoiConfig, roi_grid, run_roi_trial
+    from lasertwin.apps.region.trial import RegionConfig, region_grid, run_region_trial
     from lasertwin.tasks.spot import Profile
 
     region = Region.disc((0.0, 0.0), 2e-3)
-    cfg = RoiConfig(region=region, profile=Profile(target_c=40.0, ramp_s=0.5, hold_s=0.5),
-                    grid=roi_grid(region, 2e-3, cell_m=5e-4), snapshot_period_s=0.25)
-    res = run_roi_trial(cfg)
-    out = viz.record_roi_trial(res, tmp_path / "roi.rrd", recording_id="roi-under-test")
+    cfg = RegionConfig(region=region, profile=Profile(target_c=40.0, ramp_s=0.5, hold_s=0.5),
+                    grid=region_grid(region, 2e-3, cell_m=5e-4), snapshot_period_s=0.25)
+    res = run_region_trial(cfg)
+    out = viz.record_region_trial(res, tmp_path / "roi.rrd", recording_id="roi-under-test")
     assert out == tmp_path / "roi.rrd" and [p.name for p in tmp_path.iterdir()] == ["roi.rrd"]
     got = read(out)
     for key in (("/world/region", True), ("/world/margin", True), ("/world/path", True), ("/roi/cem43", True)):
@@ -672,9 +672,9 @@ def test_roi_recording_holds_region_path_heat_and_series(tmp_path):
     order = [c.entity_path for c in RrdReader(out).stream().to_chunks()]
     assert max(i for i, e in enumerate(order) if e.startswith("/series/")) < order.index("/roi/surface")
     with pytest.raises(ParameterError):
-        viz.record_roi_trial(res, tmp_path / "roi.txt")
+        viz.record_region_trial(res, tmp_path / "roi.txt")
     with pytest.raises(ParameterError):
-        viz.record_roi_trial(object(), tmp_path / "x.rrd")
+        viz.record_region_trial(object(), tmp_path / "x.rrd")
 
 
 def test_the_recording_carries_its_version_and_full_config(recorded):

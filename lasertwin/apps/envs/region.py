@@ -2,7 +2,7 @@
 lateral position and the laser power, on the full bench.
 
 The bench is the one of the region trials (:mod:`lasertwin.tasks.region`): the solver grid of
-:func:`lasertwin.apps.region.trial.roi_grid`, the camera's window (``roi_size_px``, default 96 px) centred on
+:func:`lasertwin.apps.region.trial.region_grid`, the camera's window (``roi_size_px``, default 96 px) centred on
 the region, the moving-beam solver step, the interlock watching the region's centre and the
 beam's offset from its lateral command, and the laser's power limits and slew
 (:class:`lasertwin.bench.full.LaserConfig`).  The fast bench cannot move the beam laterally, so this
@@ -48,7 +48,7 @@ from lasertwin.bench.full import BenchConfig, LaserConfig
 from lasertwin.physics.camera import CameraConfig
 from lasertwin.exceptions import ParameterError
 from lasertwin.tasks.region.geometry import Region
-from lasertwin.apps.region.trial import roi_grid
+from lasertwin.apps.region.trial import region_grid
 from lasertwin.bench.signals import Command
 from lasertwin.apps.study import StudyConfig, plan_trials
 from lasertwin.tasks.spot import Profile
@@ -117,7 +117,7 @@ class RegionHeatingEnv(gym.Env):
         self.max_power_w, self.laser = float(max_power_w), laser
         self.image, self.spread_weight, self.trip_penalty = bool(image), float(spread_weight), float(trip_penalty)
         self.render_mode = render_mode
-        self.grid = roi_grid(region, self.margin_m)
+        self.grid = region_grid(region, self.margin_m)
         self.centre_m = np.array(region.centroid_m, dtype=float)
         self.reach_m = region.max_radius_m + self.margin_m
         X, Y = np.meshgrid(self.grid.x_centres_m, self.grid.y_centres_m, indexing="ij")

@@ -22,7 +22,7 @@ BENCHMARKS: dict[str, str] = {
     "viz": "lasertwin.apps.viz.benchmark:run_benchmark",
     "faults": "lasertwin.apps.perf.faults:run_benchmark",
     "sweep": "lasertwin.apps.sweep.benchmark:run_benchmark",
-    "roi": "lasertwin.apps.region.cli:run_benchmark",
+    "region": "lasertwin.apps.region.cli:run_benchmark",
     "grid": "lasertwin.apps.perf.grid:run_benchmark",
     "fast": "lasertwin.apps.perf.fast:run_benchmark",
     "gym": "lasertwin.apps.envs.benchmark:run_benchmark",

@@ -20,13 +20,13 @@ __all__ = ["run_benchmark", "region_fault_trial"]
 
 def region_fault_trial(name: str, faults: FaultConfig, hold_s: float) -> tuple[str, Any]:
     """One region trial of the matrix (a top-level function, so a process pool can run it)."""
-    from lasertwin.apps.region.trial import RoiConfig, run_roi_trial
+    from lasertwin.apps.region.trial import RegionConfig, run_region_trial
     from lasertwin.physics.tissue import get_tissue
     from lasertwin.tasks.spot import Profile
 
-    cfg = RoiConfig(specimen=get_tissue("gelatin"), profile=Profile(ramp_s=20.0, hold_s=hold_s), faults=faults,
+    cfg = RegionConfig(specimen=get_tissue("gelatin"), profile=Profile(ramp_s=20.0, hold_s=hold_s), faults=faults,
                     snapshot_period_s=0.0)
-    return name, run_roi_trial(cfg)
+    return name, run_region_trial(cfg)
 
 
 def _spot_rows(quick: bool) -> dict[str, Any]:

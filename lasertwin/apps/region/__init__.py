@@ -1,17 +1,17 @@
 """Region-heating trials and studies: a bench, the region task and a region controller composed.
 
-* :mod:`.trial`: :class:`RoiConfig` -> :class:`RoiTrial` (bench + task + controller + runner);
-* :mod:`.cli`: ``lasertwin roi`` (the study over methods, tissues, drawn specimens) and
-  ``lasertwin bench roi``;
+* :mod:`.trial`: :class:`RegionConfig` -> :class:`RegionTrial` (bench + task + controller + runner);
+* :mod:`.cli`: ``lasertwin region`` (the study over methods, tissues, drawn specimens) and
+  ``lasertwin bench region``;
 * :mod:`.pictures`: dose maps and comparison figures.
 """
 
 from __future__ import annotations
 
-from .cli import add_roi_arguments, run_benchmark, run_roi_from_args, run_roi_study
+from .cli import add_region_arguments, run_benchmark, run_region_from_args, run_region_study
 from .pictures import write_comparison_png, write_dose_png
-from .trial import METHODS, RoiConfig, RoiResult, RoiTrial, planner_banks, roi_grid, run_roi_trial
+from .trial import METHODS, RegionConfig, RegionResult, RegionTrial, planner_banks, region_grid, run_region_trial
 
-__all__ = ["METHODS", "RoiConfig", "RoiResult", "RoiTrial", "roi_grid", "run_roi_trial", "planner_banks",
-           "run_roi_study", "add_roi_arguments", "run_roi_from_args", "run_benchmark", "write_dose_png",
+__all__ = ["METHODS", "RegionConfig", "RegionResult", "RegionTrial", "region_grid", "run_region_trial", "planner_banks",
+           "run_region_study", "add_region_arguments", "run_region_from_args", "run_benchmark", "write_dose_png",
            "write_comparison_png"]

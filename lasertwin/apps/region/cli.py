@@ -1,4 +1,4 @@
-"""``lasertwin roi``: the region study over tissues and laser powers, its CLI and benchmark."""
+"""``lasertwin region``: the region study over tissues and laser powers, its CLI and benchmark."""
 
 from __future__ import annotations
 
@@ -15,13 +15,13 @@ from lasertwin.physics.optics import GaussianBeam
 from lasertwin.physics.robot import PandaTwin
 from lasertwin.physics.tissue import TISSUE_NAMES, get_tissue, sample_specimen
 from lasertwin.tasks.spot import Profile
-from lasertwin.control.region.defocus import RoiControlConfig
+from lasertwin.control.region.meanlaw import RegionMeanConfig
 from lasertwin.tasks.region.geometry import Region
 from lasertwin.tasks.region.metrics import goal_met, summary
 from .pictures import write_dose_png
-from .trial import METHODS, RoiConfig, RoiTrial, roi_grid, run_roi_trial
+from .trial import METHODS, RegionConfig, RegionTrial, region_grid, run_region_trial
 
-__all__ = ["specimens", "run_roi_study", "add_roi_arguments", "run_roi_from_args", "run_benchmark"]
+__all__ = ["specimens", "run_region_study", "add_region_arguments", "run_region_from_args", "run_benchmark"]
 
 
 def specimens(tissue: str, n: int, seed: int) -> list[Any]:
@@ -42,11 +42,11 @@ def _row(res: Any, method: str, index: int) -> dict[str, Any]:
     return row
 
 
-def run_roi_study(
+def run_region_study(
     tissues: Sequence[str] = TISSUE_NAMES,
-    out_dir: str | Path = "results/roi",
+    out_dir: str | Path = "results/region",
     powers_w: Sequence[float] = (GaussianBeam().power_w,),
-    base: RoiConfig | None = None,
+    base: RegionConfig | None = None,
     progress: Callable[[str], None] | None = None,
     rerun: bool = False,
     methods: Sequence[str] = ("planned",),
@@ -62,7 +62,7 @@ def run_roi_study(
 
     from tqdm import tqdm
 
-    base = base if base is not None else RoiConfig()
+    base = base if base is not None else RegionConfig()
     out = Path(out_dir)
     robot = PandaTwin(base.robot)
     plan = []
@@ -89,7 +89,7 @@ def run_roi_study(
         def advance(fraction: float, done: int = done) -> None:
             bar.update(done + int(round(100 * fraction)) - bar.n)
 
-        res = run_roi_trial(cfg, robot, progress=advance)
+        res = run_region_trial(cfg, robot, progress=advance)
         bar.update(done + 100 - bar.n)
         row = _row(res, method, i)
         row["goal"] = goal_met(res.metrics)
@@ -106,9 +106,9 @@ def run_roi_study(
 
         row["npz"] = str(atomic_write(out / f"maps_{tag}.npz", save))
         if rerun:
-            from lasertwin.apps.viz import record_roi_trial
+            from lasertwin.apps.viz import record_region_trial
 
-            row["rrd"] = str(record_roi_trial(res, out / f"roi_{tag}.rrd"))
+            row["rrd"] = str(record_region_trial(res, out / f"roi_{tag}.rrd"))
         rows.append(row)
         write_json(out / "summary.json", {"trials": rows, "goal": goal})
         if progress is not None:
@@ -124,8 +124,8 @@ def run_roi_study(
 
 
 # ---------------------------------------------------------------------------------------- CLI
-def add_roi_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``lasertwin roi``."""
+def add_region_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``lasertwin region``."""
     parser.add_argument("--tissue", action="append", choices=TISSUE_NAMES,
                         help="tissue (repeat for several; default all four)")
     parser.add_argument("--power", type=float, action="append", help="laser power [W] (repeatable; default 0.88)")
@@ -140,20 +140,20 @@ def add_roi_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--specimens", type=int, default=0, help="drawn specimens per tissue (0: the nominal tissue)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the specimen draws and the camera")
     parser.add_argument("--cell-mm", type=float, default=0.3, help="lateral cell of the twin's solver grid [mm]")
-    parser.add_argument("--out", default="results/roi", help="output folder (summary.json, dose PNGs)")
+    parser.add_argument("--out", default="results/region", help="output folder (summary.json, dose PNGs)")
     parser.add_argument("--rerun", action="store_true", help="also write a Rerun recording per trial")
 
 
-def run_roi_from_args(args: argparse.Namespace) -> int:
-    """Run ``lasertwin roi``: returns the exit code (0; 1 if a trial ran away)."""
-    base = RoiConfig(
+def run_region_from_args(args: argparse.Namespace) -> int:
+    """Run ``lasertwin region``: returns the exit code (0; 1 if a trial ran away)."""
+    base = RegionConfig(
         region=Region.disc((0.0, 0.0), args.radius_mm * 1e-3),
         margin_m=args.margin_mm * 1e-3,
         profile=Profile(target_c=args.target, ramp_s=args.ramp, hold_s=args.hold),
-        control=RoiControlConfig(law=args.law),
-        grid=roi_grid(Region.disc((0.0, 0.0), args.radius_mm * 1e-3), args.margin_mm * 1e-3, args.cell_mm * 1e-3),
+        control=RegionMeanConfig(law=args.law),
+        grid=region_grid(Region.disc((0.0, 0.0), args.radius_mm * 1e-3), args.margin_mm * 1e-3, args.cell_mm * 1e-3),
     )
-    data = run_roi_study(args.tissue or TISSUE_NAMES, args.out, args.power or (GaussianBeam().power_w,), base,
+    data = run_region_study(args.tissue or TISSUE_NAMES, args.out, args.power or (GaussianBeam().power_w,), base,
                          progress=print, rerun=args.rerun, methods=args.method or ("planned",),
                          n_specimens=args.specimens, seed=args.seed)
     print(f"wrote {Path(args.out) / 'summary.json'}")
@@ -166,9 +166,9 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     90 s): the planner's build (response banks, ripple, design) and its cost per re-plan (wall
     and CPU), and the loop's cost per tick."""
     prof = Profile(ramp_s=2.0, hold_s=7.0) if quick else Profile()
-    cfg = RoiConfig(profile=prof, snapshot_period_s=0.0)
+    cfg = RegionConfig(profile=prof, snapshot_period_s=0.0)
     t0 = time.perf_counter()
-    trial = RoiTrial(cfg)
+    trial = RegionTrial(cfg)
     build = time.perf_counter() - t0
     res = trial.run()
     n = len(res.series["time_s"])

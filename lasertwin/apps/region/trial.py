@@ -1,5 +1,5 @@
 """One closed-loop region trial on the shared bench (robot, camera, moving-beam solver,
-interlock, faults): :class:`RoiConfig` -> :class:`RoiTrial` -> :class:`RoiResult`.
+interlock, faults): :class:`RegionConfig` -> :class:`RegionTrial` -> :class:`RegionResult`.
 
 The bench (:class:`lasertwin.bench.full.Bench`) owns the physics, the latency queue, the
 pre-positioning, the interlock and the faults; :class:`lasertwin.tasks.region.task.RegionTask` owns the
@@ -29,20 +29,20 @@ from lasertwin.physics.safety import SafetyConfig
 from lasertwin.physics.tissue import TISSUE_NAMES, Tissue, get_tissue
 from lasertwin.tasks.spot import Profile
 from lasertwin.control.region.controller import DefocusController, PlannedController
-from lasertwin.control.region.defocus import RoiControlConfig, RoiController
+from lasertwin.control.region.meanlaw import RegionMeanConfig, RegionMeanLaw
 from lasertwin.tasks.region.geometry import Region
 from lasertwin.tasks.region.measurement import RegionZones
 from lasertwin.control.region.planner import PlannerConfig, RegionPlanner, ResponseBank, design_plan
 from lasertwin.control.region.scan import RingScan, ScanConfig
 from lasertwin.tasks.region.task import RegionTask
 
-__all__ = ["METHODS", "roi_grid", "RoiConfig", "RoiResult", "RoiTrial", "run_roi_trial", "planner_banks"]
+__all__ = ["METHODS", "region_grid", "RegionConfig", "RegionResult", "RegionTrial", "run_region_trial", "planner_banks"]
 
 #: Region controllers: the planner's ring powers, or today's ring scan through the defocus.
 METHODS = ("planned", "ring")
 
 
-def roi_grid(region: Region, margin_m: float = 2e-3, cell_m: float = 3e-4) -> Grid:
+def region_grid(region: Region, margin_m: float = 2e-3, cell_m: float = 3e-4) -> Grid:
     """Solver grid for a region: uniform ``cell_m`` cells over the region, the margin and 2.5 mm
     more (centred on the specimen, so the core covers |x|, |y| <= that reach), growing by 25 %
     outward; the default depth grading (1 um top cell)."""
@@ -52,7 +52,7 @@ def roi_grid(region: Region, margin_m: float = 2e-3, cell_m: float = 3e-4) -> Gr
 
 
 @dataclass(frozen=True)
-class RoiConfig:
+class RegionConfig:
     """Everything one region trial needs.
 
     Attributes:
@@ -67,7 +67,7 @@ class RoiConfig:
             DC-excited CO2 tube follows its current within milliseconds), chosen slow: 0 to 30 W
             in 100 ms, still 3 W per 10 ms tick, so the power can change between two rings
             within one transfer.
-        grid: solver grid (None: :func:`roi_grid`).
+        grid: solver grid (None: :func:`region_grid`).
         method: "planned" (lasertwin.control.region.planner) or "ring" (today's defocus ring scan).
         scan: the ring scan (for "planned" its rings are the planner's ``ring_s``).
         control: today's controller's settings ("ring").
@@ -94,7 +94,7 @@ class RoiConfig:
     laser: LaserConfig = LaserConfig(slew_w_per_s=300.0)
     method: str = "planned"
     scan: ScanConfig = ScanConfig()
-    control: RoiControlConfig = RoiControlConfig()
+    control: RegionMeanConfig = RegionMeanConfig()
     planner: PlannerConfig = PlannerConfig()
     planner_tissue: Tissue | None = None
     arrhenius: str = "skin"
@@ -117,7 +117,7 @@ class RoiConfig:
 
 
 @dataclass
-class RoiResult:
+class RegionResult:
     """Series (one row per 10 ms tick), dose maps, snapshots and metrics of one region trial.
 
     ``series``: :data:`lasertwin.tasks.region.task.REGION_COLUMNS`, band_<j>_true_c and the
@@ -125,7 +125,7 @@ class RoiResult:
     bin of :data:`lasertwin.tasks.region.task.HISTOGRAM_EDGES_C` (offsets from the target [K]).
     """
 
-    config: RoiConfig
+    config: RegionConfig
     series: dict[str, np.ndarray]
     metrics: dict[str, float]
     surface_x_m: np.ndarray
@@ -153,7 +153,7 @@ class RoiResult:
 _BANKS: dict[str, list[ResponseBank]] = {}
 
 
-def planner_banks(config: RoiConfig, zones: RegionZones, n_intervals: int, scan: RingScan) -> list[ResponseBank]:
+def planner_banks(config: RegionConfig, zones: RegionZones, n_intervals: int, scan: RingScan) -> list[ResponseBank]:
     """The planner's response banks (one per candidate spot radius) for ``config``, built on its
     model tissue and kept for the process (trials of one tissue share them)."""
     pc = config.planner.for_tissue(config.specimen.name)
@@ -173,7 +173,7 @@ def planner_banks(config: RoiConfig, zones: RegionZones, n_intervals: int, scan:
     return hit
 
 
-class RoiTrial:
+class RegionTrial:
     """One region trial on the bench (module docstring).
 
     Args:
@@ -181,11 +181,11 @@ class RoiTrial:
         robot: a PandaTwin for ``config.robot`` to reuse (None: build one).
     """
 
-    def __init__(self, config: RoiConfig, robot: PandaTwin | None = None) -> None:
-        if not isinstance(config, RoiConfig):
-            raise ParameterError("config", config, "a lasertwin.apps.region.trial.RoiConfig")
+    def __init__(self, config: RegionConfig, robot: PandaTwin | None = None) -> None:
+        if not isinstance(config, RegionConfig):
+            raise ParameterError("config", config, "a lasertwin.apps.region.trial.RegionConfig")
         self.config = cfg = config
-        grid = cfg.grid if cfg.grid is not None else roi_grid(cfg.region, cfg.margin_m)
+        grid = cfg.grid if cfg.grid is not None else region_grid(cfg.region, cfg.margin_m)
         self.grid = grid
         c = cfg.region.centroid_m
         self.bench = Bench(BenchConfig(
@@ -216,7 +216,7 @@ class RoiTrial:
         else:
             zones = None
             self.scan = RingScan(cfg.region, cfg.scan, rc.max_accel_m_per_s2, rc.max_speed_m_per_s)
-            inner = RoiController(cfg.control, self.scan, cfg.beam, grid, self.robot.focus_range_m)
+            inner = RegionMeanLaw(cfg.control, self.scan, cfg.beam, grid, self.robot.focus_range_m)
             self.controller = DefocusController(inner, cfg.profile, initial_c, dt, self.robot.focus_range_m)
             state_cols = ("a_T", "a_f", "a_r") + tuple(f"dwell_{j}" for j in range(self.scan.n_rings))
         # the task's logged annuli: the planner's inside bands (its rings may lie beyond the
@@ -230,7 +230,7 @@ class RoiTrial:
     def solver(self) -> Any:
         return self.bench.solver
 
-    def run(self, progress: Callable[[float], None] | None = None) -> RoiResult:
+    def run(self, progress: Callable[[float], None] | None = None) -> RegionResult:
         cfg = self.config
         res = run(self.bench, self.task, self.controller, progress=progress)
         task = self.task
@@ -248,7 +248,7 @@ class RoiTrial:
                       "time_shares": self.scan.time_shares().tolist()}
         g = self.grid
         sd = task.surface_dose
-        return RoiResult(
+        return RegionResult(
             config=cfg, series=res.series, metrics=metrics, surface_x_m=g.x_centres_m.copy(), surface_y_m=g.y_centres_m.copy(),
             cem43_surface_min=sd.cem43_min, omega_surface=sd.omega, peak_surface_c=sd.peak_c,
             depth_x_m=task.depth_x_m, depth_z_m=task.depth_z_m, cem43_depth_min=task.depth_dose.cem43_min,
@@ -259,6 +259,6 @@ class RoiTrial:
         )
 
 
-def run_roi_trial(config: RoiConfig, robot: PandaTwin | None = None, **kwargs: Any) -> RoiResult:
+def run_region_trial(config: RegionConfig, robot: PandaTwin | None = None, **kwargs: Any) -> RegionResult:
     """Build and run one region trial."""
-    return RoiTrial(config, robot).run(**kwargs)
+    return RegionTrial(config, robot).run(**kwargs)

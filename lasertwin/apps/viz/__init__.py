@@ -9,7 +9,7 @@ One concept per module:
 * :mod:`~lasertwin.apps.viz.series`, :mod:`~lasertwin.apps.viz.scene`, :mod:`~lasertwin.apps.viz.geometry`,
   :mod:`~lasertwin.apps.viz.colour`: what the recorder logs;
 * :mod:`~lasertwin.apps.viz.rrdfile`: the final file, series first and compacted, written atomically;
-* :mod:`~lasertwin.apps.viz.roi`: region-task recordings; :mod:`~lasertwin.apps.viz.benchmark`: ``lasertwin bench viz``.
+* :mod:`~lasertwin.apps.viz.region`: region-task recordings; :mod:`~lasertwin.apps.viz.benchmark`: ``lasertwin bench viz``.
 
 Chosen values: 10 Hz snapshots for ``lasertwin run`` (:data:`DEFAULT_SNAPSHOT_PERIOD_S`), the
 series at every 10 ms tick; images colour-mapped ("inferno", one range per trial) and
@@ -20,13 +20,13 @@ JPEG-compressed (:data:`JPEG_QUALITY`).  Measured sizes and load times are in th
 from __future__ import annotations
 
 from .benchmark import run_benchmark
-from .blueprint import TIMELINE, roi_blueprint, trial_blueprint
+from .blueprint import TIMELINE, region_blueprint, trial_blueprint
 from .colour import JPEG_QUALITY, colormap_rgb, temperature_range_c
 from .geometry import SECTION_MAX_WIDTH_PX, SECTION_PIXEL_M
 from .options import DEFAULT_GRPC_URL, DEFAULT_SNAPSHOT_PERIOD_S, ViewerOptions, add_viewer_args, viewer_options
 from .record import open_recorder, record_from_options, record_trial
 from .recorder import STREAM_RANGE_MARGIN_K, STREAM_SECTION_HALF_WIDTH_M, TrialRecorder
-from .roi import record_roi_trial
+from .region import record_region_trial
 
 __all__ = [
     "DEFAULT_SNAPSHOT_PERIOD_S",
@@ -42,11 +42,11 @@ __all__ = [
     "add_viewer_args",
     "viewer_options",
     "record_trial",
-    "record_roi_trial",
+    "record_region_trial",
     "record_from_options",
     "open_recorder",
     "trial_blueprint",
-    "roi_blueprint",
+    "region_blueprint",
     "colormap_rgb",
     "temperature_range_c",
     "run_benchmark",

@@ -11,7 +11,7 @@ Trial (:func:`trial_blueprint`), a 1600 x 1000 window in mind:
   the camera's diagnostics (Laplacian, frame age, saturation) in tabs at the bottom;
 * the time panel collapsed to its bar, paused on ``sim_time``.
 
-Region task (:func:`roi_blueprint`): the scan over the specimen, the region's surface heat and
+Region task (:func:`region_blueprint`): the scan over the specimen, the region's surface heat and
 dose, the region's plots, the legend.
 """
 
@@ -21,7 +21,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["TIMELINE", "SERIES_COLOURS", "CROPPED_VIEW_ASPECT", "trial_blueprint", "roi_blueprint", "closeup_eye"]
+__all__ = ["TIMELINE", "SERIES_COLOURS", "CROPPED_VIEW_ASPECT", "trial_blueprint", "region_blueprint", "closeup_eye"]
 
 #: Timeline of every temporal entity: simulation time in [s].
 TIMELINE = "sim_time"
@@ -149,7 +149,7 @@ def trial_blueprint(adaptive: bool = True, *, duration_s: float | None = None, s
     )
 
 
-def roi_blueprint(*, duration_s: float | None = None, specimen_centre_m: Sequence[float] | None = None,
+def region_blueprint(*, duration_s: float | None = None, specimen_centre_m: Sequence[float] | None = None,
                   specimen_normal: Sequence[float] = (0.0, 0.0, 1.0), closeup_distance_m: float = 0.05,
                   dwell: bool = True, spot_radius_max_m: float | None = None, focus_max_m: float | None = None) -> Any:
     """The default layout of a region-task recording: the scan (region, margin, path, spot) in 3-D,

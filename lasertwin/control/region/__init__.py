@@ -2,7 +2,7 @@
 
 * :mod:`.scan`: :class:`RingScan`, closed rings about the centroid visited out and back under the
   robot's limits; a ring's dwell share is a distribution knob;
-* :mod:`.defocus`: :class:`RoiController`, the paper's MRAC on the region mean through d_f at
+* :mod:`.meanlaw`: :class:`RegionMeanLaw`, the paper's MRAC on the region mean through d_f at
   constant laser power, with per-ring dwell adaptation;
 * :mod:`.planner`: :class:`RegionPlanner`, receding-horizon re-planning of the ring powers on the
   camera's band means; its pieces: :mod:`.planconfig` (:class:`PlannerConfig`), :mod:`.bank`
@@ -17,9 +17,9 @@
 from __future__ import annotations
 
 from .controller import DefocusController, PlannedController
-from .defocus import RoiControlConfig, RoiController
+from .meanlaw import RegionMeanConfig, RegionMeanLaw
 from .planner import Design, PlannerConfig, RegionPlanner, ResponseBank, design_plan
 from .scan import RingScan, ScanConfig
 
-__all__ = ["RingScan", "ScanConfig", "RoiControlConfig", "RoiController", "PlannerConfig", "ResponseBank", "Design",
+__all__ = ["RingScan", "ScanConfig", "RegionMeanConfig", "RegionMeanLaw", "PlannerConfig", "ResponseBank", "Design",
            "design_plan", "RegionPlanner", "PlannedController", "DefocusController"]

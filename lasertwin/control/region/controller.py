@@ -5,7 +5,7 @@
   the path from :class:`lasertwin.control.region.scan.RingScan` with the design's dwell shares; every
   ``interval_s`` it re-plans and sets each ring's laser power from the plan
   (:meth:`PlannedController._apply`).
-* :class:`DefocusController`: today's ring scan, :class:`lasertwin.control.region.defocus.RoiController`
+* :class:`DefocusController`: today's ring scan, :class:`lasertwin.control.region.meanlaw.RegionMeanLaw`
   (MRAC on the region mean through d_f, dwell adaptation) at the beam's constant power.
 
 Both give :meth:`first_command` (for the bench's pre-positioning), take :meth:`observe` on each
@@ -24,7 +24,7 @@ from lasertwin.control.builtin import ControllerInput
 from lasertwin.physics.optics import GaussianBeam, normal_reflectance
 from lasertwin.bench.signals import Command
 from lasertwin.tasks.spot import Profile
-from .defocus import RoiController
+from .meanlaw import RegionMeanLaw
 from lasertwin.tasks.region.measurement import RegionMeasurement
 from .design import Design
 from .lsq import power_cap_w
@@ -140,13 +140,13 @@ class DefocusController:
     """Today's ring scan on the bench: MRAC on the region mean through d_f at constant power.
 
     Args:
-        inner: the :class:`lasertwin.control.region.defocus.RoiController` (its scan is the path).
+        inner: the :class:`lasertwin.control.region.meanlaw.RegionMeanLaw` (its scan is the path).
         profile, initial_c: r(t) and its start [degC].
         frame_period_s: one tick [s].
         focus_range_m: the robot's d_f range [m].
     """
 
-    def __init__(self, inner: RoiController, profile: Profile, initial_c: float, frame_period_s: float,
+    def __init__(self, inner: RegionMeanLaw, profile: Profile, initial_c: float, frame_period_s: float,
                  focus_range_m: tuple[float, float]) -> None:
         self.inner = inner
         self.scan = inner.scan

@@ -7,7 +7,7 @@ moment, the hottest point beyond the margin) depend on the moving spot's ripple 
 only a simulation along the path gives.  :func:`check_design` runs the open-loop plan on the
 model's solver (the nominal tissue, the bank's grid, no robot, no camera): the spot follows the
 scan's path exactly, and ring j's laser power is the plan's q_j / (f_j (1 - R)).  It is a design
-tool (:func:`score` compares candidate layouts, ``experiments/roi_design.py`` searches them), not
+tool (:func:`score` compares candidate layouts, ``experiments/region_design.py`` searches them), not
 the plant.
 """
 

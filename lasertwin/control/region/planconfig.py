@@ -20,7 +20,7 @@ class PlannerConfig:
         ring_s: the scan's ring radii as fractions of R(theta) (increasing, in (0, 1.5]).  The
             default, one circle at 1.05 R under a 7 mm spot, is the layout that missed the goal
             least on the model with the margin's line held at 45 degC
-            (``experiments/roi_design.py``; README, "Region heating").
+            (``experiments/region_design.py``; README, "Region heating").
         spot_radii_m: candidate 1/e^2 spot radii on the tissue [m]; the design picks one.
         interval_s: plan interval and re-plan period [s].
         horizon_s: receding horizon [s].
@@ -62,7 +62,7 @@ class PlannerConfig:
             the interlock's spot-offset check.
         tissue_layouts: (tissue name, ring_s, spot_radii_m) entries that replace ``ring_s`` and
             ``spot_radii_m`` for specimens of that tissue class (:meth:`for_tissue`), e.g. a
-            layout chosen on the class's nominal model with ``experiments/roi_design.py``.
+            layout chosen on the class's nominal model with ``experiments/region_design.py``.
             Default empty: one layout for every tissue (the README's "Region heating" gives
             what bone's own layout did on the plant).
     """

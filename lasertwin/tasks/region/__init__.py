@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from .geometry import Region
 from .measurement import RegionCamera, RegionMeasurement, RegionZones
-from .metrics import goal_met, region_goal, roi_metrics, summary
+from .metrics import goal_met, region_goal, region_metrics, summary
 from .task import HISTOGRAM_EDGES_C, REGION_COLUMNS, RegionTask
 
 __all__ = ["Region", "RegionCamera", "RegionMeasurement", "RegionZones", "RegionTask", "REGION_COLUMNS",
-           "HISTOGRAM_EDGES_C", "goal_met", "region_goal", "roi_metrics", "summary"]
+           "HISTOGRAM_EDGES_C", "goal_met", "region_goal", "region_metrics", "summary"]

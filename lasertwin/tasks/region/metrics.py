@@ -8,7 +8,7 @@ import numpy as np
 
 from lasertwin.tasks.spot import Profile
 
-__all__ = ["roi_metrics", "region_goal", "goal_met", "summary"]
+__all__ = ["region_metrics", "region_goal", "goal_met", "summary"]
 
 
 def _rmse(a: np.ndarray, b: np.ndarray) -> float:
@@ -26,7 +26,7 @@ def _hold_fraction(values: np.ndarray, hold: np.ndarray, threshold: float) -> fl
     return float(np.mean(v[ok] >= threshold)) if ok.any() else float("nan")
 
 
-def roi_metrics(series: dict[str, np.ndarray], profile: Profile, target_band_k: float = 2.0) -> dict[str, float]:
+def region_metrics(series: dict[str, np.ndarray], profile: Profile, target_band_k: float = 2.0) -> dict[str, float]:
     """Hold-phase figures from the series (true surface unless named 'measured')."""
     t = series["time_s"]
     hold = t >= profile.ramp_s

@@ -7,7 +7,7 @@ spot task.  What it measures from a frame is a :class:`lasertwin.tasks.region.me
 (region mean and SD, ring annuli, the planner's zones); its controller is one of
 :mod:`lasertwin.control.region.controller` (``observe`` on a fresh frame while the laser is on, and
 ``command`` every tick).  From the bench's true surface after each step it logs the clinician's
-figures (:func:`lasertwin.tasks.region.metrics.roi_metrics`), the dose (CEM43 and Arrhenius, surface
+figures (:func:`lasertwin.tasks.region.metrics.region_metrics`), the dose (CEM43 and Arrhenius, surface
 and the depth section through the centroid), the surface averaged over each scan cycle, and the
 disc's temperature histogram every ``histogram_period_s``.
 """
@@ -24,7 +24,7 @@ from lasertwin.bench.signals import Command, Observation, TickTruth
 from lasertwin.tasks.spot import Profile
 from .geometry import Region
 from .measurement import RegionCamera, RegionZones
-from .metrics import region_goal, roi_metrics
+from .metrics import region_goal, region_metrics
 
 __all__ = ["REGION_COLUMNS", "HISTOGRAM_EDGES_C", "RegionTask"]
 
@@ -204,7 +204,7 @@ class RegionTask:
 
     def finish(self, series: dict[str, np.ndarray], dt: float) -> dict[str, float]:
         s = series
-        metrics = roi_metrics(s, self.profile)
+        metrics = region_metrics(s, self.profile)
         metrics.update(self._camera_figures(s))
         sd = self.surface_dose
         metrics["region_cem43_min_min"] = float(sd.cem43_min[self.inside].min())

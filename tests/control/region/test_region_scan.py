@@ -1,4 +1,4 @@
-"""Tests of lasertwin.control.region.scan beyond the ring scan's defaults (tests/tasks/region/test_region_trial.py): one ring is a
+"""Tests of lasertwin.control.region.scan beyond the ring scan's defaults (tests/apps/region/test_region_trial.py): one ring is a
 circle at a constant rate reached from rest, and every part of the path keeps the share of the
 robot's acceleration it is given."""
 

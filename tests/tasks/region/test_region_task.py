@@ -12,7 +12,7 @@ from lasertwin.physics.faults import FaultConfig
 from lasertwin.physics.optics import normal_reflectance
 from lasertwin.control.region.planner import PlannerConfig
 from lasertwin.tasks.region.geometry import Region
-from lasertwin.apps.region.trial import RoiConfig, RoiTrial, roi_grid
+from lasertwin.apps.region.trial import RegionConfig, RegionTrial, region_grid
 from lasertwin.physics.tissue import get_tissue
 from lasertwin.tasks.spot import Profile
 
@@ -22,16 +22,16 @@ PLANNER = PlannerConfig(ring_s=(1.4,), spot_radii_m=(5.0e-3,), interval_s=0.5, h
                         outside_edges_m=(0.0, 1e-3, 2e-3, 3e-3), n_inside_bands=3, ripple_cycles=0.0)
 
 
-def _config(**kw) -> RoiConfig:  # noqa: ANN003
-    return RoiConfig(region=REGION, specimen=get_tissue("gelatin"), profile=Profile(target_c=40.0, ramp_s=1.0, hold_s=1.0),
-                     grid=roi_grid(REGION, 2e-3, cell_m=5e-4), planner=PLANNER, snapshot_period_s=0.0, **kw)
+def _config(**kw) -> RegionConfig:  # noqa: ANN003
+    return RegionConfig(region=REGION, specimen=get_tissue("gelatin"), profile=Profile(target_c=40.0, ramp_s=1.0, hold_s=1.0),
+                     grid=region_grid(REGION, 2e-3, cell_m=5e-4), planner=PLANNER, snapshot_period_s=0.0, **kw)
 
 
 @pytest.fixture(scope="module")
 def tripped():
     # a +40 K calibration bias from 0.5 s makes the camera read ~60-80 degC at the region's centre
     cfg = _config(faults=FaultConfig(bias_k=40.0, bias_start_s=0.5))
-    trial = RoiTrial(cfg)
+    trial = RegionTrial(cfg)
     return trial, trial.run()
 
 

@@ -14,7 +14,7 @@ at every instant the share of the disc's area outside the band is the area avera
 counted and the mean profile is the constant-power one (a controller changes its level, not
 its shape, with one circle), so the share is a floor for that layout.
 
-    python experiments/roi_ripple_bound.py            # gelatin
+    python experiments/region_ripple_bound.py            # gelatin
 """
 
 import argparse

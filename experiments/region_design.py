@@ -8,8 +8,8 @@ solver with the moving spot along the scan's path, which gives the goal's instan
 cannot.  Prints one row per layout and the score (:func:`lasertwin.control.region.modelcheck.score`,
 0 when every term of the goal is met).  The plant never enters: this is the model.
 
-    python experiments/roi_design.py                    # gelatin, the default candidates
-    python experiments/roi_design.py --tissue bone --layout 9:1.3 --layout 6:0.3,0.65,1.0
+    python experiments/region_design.py                    # gelatin, the default candidates
+    python experiments/region_design.py --tissue bone --layout 9:1.3 --layout 6:0.3,0.65,1.0
 """
 
 import argparse
@@ -19,7 +19,7 @@ from dataclasses import replace
 
 from lasertwin.physics.optics import normal_reflectance
 from lasertwin.tasks.region.geometry import Region
-from lasertwin.apps.region.trial import RoiConfig, RoiTrial, roi_grid
+from lasertwin.apps.region.trial import RegionConfig, RegionTrial, region_grid
 from lasertwin.control.region.modelcheck import check_design, score
 from lasertwin.physics.tissue import TISSUE_NAMES, get_tissue
 
@@ -38,7 +38,7 @@ def main() -> None:
     p.add_argument("--line-limit", default=None, help="the planner's ceiling on the margin's line [degC], or 'off'")
     a = p.parse_args()
     region = Region.disc((0.0, 0.0), 5e-3)
-    base = RoiConfig(specimen=get_tissue(a.tissue), grid=roi_grid(region, 2e-3, 5e-4), snapshot_period_s=0.0)
+    base = RegionConfig(specimen=get_tissue(a.tissue), grid=region_grid(region, 2e-3, 5e-4), snapshot_period_s=0.0)
     base = replace(base, planner=replace(base.planner, tissue_layouts=()))  # the layouts asked for, on every tissue
     if a.accel_fraction is not None:
         base = replace(base, planner=replace(base.planner, turn_accel_fraction=a.accel_fraction))
@@ -54,7 +54,7 @@ def main() -> None:
         ring_s = tuple(float(x) for x in rings.split(","))
         cfg = replace(base, planner=replace(base.planner, spot_radii_m=(float(w_mm) * 1e-3,), ring_s=ring_s))
         c0 = time.process_time()
-        trial = RoiTrial(cfg)  # builds the bank and the open-loop design; the bench is not stepped
+        trial = RegionTrial(cfg)  # builds the bank and the open-loop design; the bench is not stepped
         c1 = time.process_time()
         fig = check_design(trial.design, trial.scan, get_tissue(a.tissue), cfg.profile, cfg.specimen.initial_temperature_c,
                            region, cfg.margin_m, 1.0 - normal_reflectance(), dt_s=a.dt)

@@ -17,12 +17,12 @@ from lasertwin.physics.optics import GaussianBeam, gaussian_cell_average, normal
 from lasertwin.tasks.region.measurement import RegionMeasurement
 from .scan import RingScan
 
-__all__ = ["RoiControlConfig", "RoiController"]
+__all__ = ["RegionMeanConfig", "RegionMeanLaw"]
 
 
 @dataclass(frozen=True)
-class RoiControlConfig:
-    """Settings of :class:`RoiController`.
+class RegionMeanConfig:
+    """Settings of :class:`RegionMeanLaw`.
 
     Attributes:
         law: "adaptive" (the paper's Eq. 3 MRAC, lasertwin.control.builtin) or "pi" for the region mean.
@@ -51,7 +51,7 @@ class RoiControlConfig:
             raise ParameterError("spot_radius_range_m", self.spot_radius_range_m, "lo < hi [m]")
 
 
-class RoiController:
+class RegionMeanLaw:
     """Global MRAC (or PI) on the region mean through the defocus, per-ring dwell adaptation.
 
     Args:
@@ -62,7 +62,7 @@ class RoiController:
         focus_range_m: the robot's d_f range [m].
     """
 
-    def __init__(self, config: RoiControlConfig, scan: RingScan, beam: GaussianBeam, grid: Grid,
+    def __init__(self, config: RegionMeanConfig, scan: RingScan, beam: GaussianBeam, grid: Grid,
                  focus_range_m: tuple[float, float]) -> None:
         self.config = config
         self.scan = scan

@@ -1,4 +1,4 @@
-"""Recording of a region-of-interest trial (:class:`lasertwin.apps.region.trial.RoiResult`): the scan in 3-D,
+"""Recording of a region-of-interest trial (:class:`lasertwin.apps.region.trial.RegionResult`): the scan in 3-D,
 the region's surface heat and final dose as images, the region's series; written like a trial's
 recording (series first, few chunks, atomic; :mod:`lasertwin.apps.viz.rrdfile`)."""
 
@@ -18,7 +18,7 @@ from . import colour, geometry, rrdfile, series
 from .options import rrd_path
 from .result import content_recording_id
 
-__all__ = ["record_roi_trial", "ROI_IMAGES_PER_CHUNK"]
+__all__ = ["record_region_trial", "ROI_IMAGES_PER_CHUNK"]
 
 #: Surface images per chunk (a 141 x 141 JPEG is ~4 kB: ~0.4 MB per chunk).
 ROI_IMAGES_PER_CHUNK = 100
@@ -33,9 +33,9 @@ def _top(values: Any) -> float | None:
     return 1.25 * float(v.max()) if v.size and v.max() > 0 else None
 
 
-def record_roi_trial(result: Any, path: str | os.PathLike, *, recording_id: str | None = None,
+def record_region_trial(result: Any, path: str | os.PathLike, *, recording_id: str | None = None,
                      jpeg_quality: int = colour.JPEG_QUALITY) -> Path:
-    """Write a Rerun recording of a :class:`lasertwin.apps.region.trial.RoiResult` to ``path`` (.rrd, atomic).
+    """Write a Rerun recording of a :class:`lasertwin.apps.region.trial.RegionResult` to ``path`` (.rrd, atomic).
 
     Entities (timeline ``sim_time``):
 
@@ -48,7 +48,7 @@ def record_roi_trial(result: Any, path: str | os.PathLike, *, recording_id: str 
       CEM43 map (log10 minutes, static);
     * ``series/roi/...``: region mean (true, measured), r(t), SD, min and max, peak beyond the
       margin, spot radius, d_f, and each ring's dwell share, at every tick;
-    * ``notes/legend``; the default blueprint :func:`lasertwin.apps.viz.blueprint.roi_blueprint`.
+    * ``notes/legend``; the default blueprint :func:`lasertwin.apps.viz.blueprint.region_blueprint`.
 
     recording_id None: derived from the config and series (the same trial, the same recording).
     """
@@ -56,7 +56,7 @@ def record_roi_trial(result: Any, path: str | os.PathLike, *, recording_id: str 
 
     for attr in ("series", "config", "snapshots", "cem43_surface_min", "surface_x_m"):
         if not hasattr(result, attr):
-            raise ParameterError("result", type(result).__name__, f"a RoiResult (it has no .{attr})")
+            raise ParameterError("result", type(result).__name__, f"a RegionResult (it has no .{attr})")
     target = rrd_path(path)
     quality = colour.check_quality(jpeg_quality)
     if recording_id is not None and (not isinstance(recording_id, str) or not recording_id):
@@ -131,7 +131,7 @@ def record_roi_trial(result: Any, path: str | os.PathLike, *, recording_id: str 
                                                              media_type=["image/jpeg"] * len(part)))
 
     duration = float(t[-1]) if t.size else None
-    blueprint = bp.roi_blueprint(duration_s=duration, specimen_centre_m=plane.to_world(np.array([c[0], c[1], 0.0])),
+    blueprint = bp.region_blueprint(duration_s=duration, specimen_centre_m=plane.to_world(np.array([c[0], c[1], 0.0])),
                                  specimen_normal=plane.normal, closeup_distance_m=max(0.015, 3.5 * half),
                                  dwell=any(k.startswith("dwell_") for k in s),
                                  spot_radius_max_m=_top(s.get("spot_radius_m")), focus_max_m=_top(s.get("d_f_actual_m")))

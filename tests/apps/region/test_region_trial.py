@@ -17,9 +17,9 @@ from lasertwin.physics.robot import RobotConfig
 from lasertwin.tasks.region.geometry import Region
 from lasertwin.tasks.region.measurement import RegionCamera
 from lasertwin.control.region.scan import RingScan, ScanConfig
-from lasertwin.apps.region.trial import RoiConfig, RoiTrial, roi_grid
-from lasertwin.control.region.defocus import RoiControlConfig, RoiController
-from lasertwin.apps.region.cli import add_roi_arguments, run_roi_from_args
+from lasertwin.apps.region.trial import RegionConfig, RegionTrial, region_grid
+from lasertwin.control.region.meanlaw import RegionMeanConfig, RegionMeanLaw
+from lasertwin.apps.region.cli import add_region_arguments, run_region_from_args
 from lasertwin.tasks.region.metrics import goal_met, summary
 from lasertwin.apps.region.pictures import write_dose_png
 from lasertwin.physics.tissue import get_tissue
@@ -66,10 +66,10 @@ def test_square_polygon_geometry() -> None:
                             (6e-3, 6e-3), (0, 6e-3)]),
     lambda: ScanConfig(n_rings=1),
     lambda: ScanConfig(cycle_s=0.0),
-    lambda: RoiControlConfig(spot_radius_range_m=(3e-3, 2e-3)),
-    lambda: RoiControlConfig(law="bang-bang"),
-    lambda: RoiConfig(margin_m=-1e-3),
-    lambda: RoiConfig(region="disc"),
+    lambda: RegionMeanConfig(spot_radius_range_m=(3e-3, 2e-3)),
+    lambda: RegionMeanConfig(law="bang-bang"),
+    lambda: RegionConfig(margin_m=-1e-3),
+    lambda: RegionConfig(region="disc"),
 ])
 def test_bad_configuration_raises(make) -> None:  # noqa: ANN001
     with pytest.raises(ParameterError):
@@ -125,9 +125,9 @@ def test_dwell_shares_set_the_time_on_each_ring() -> None:
 @pytest.fixture(scope="module")
 def small_setup():
     region = Region.disc((0.0, 0.0), 3e-3)
-    grid = roi_grid(region, 2e-3, cell_m=4e-4)
+    grid = region_grid(region, 2e-3, cell_m=4e-4)
     scan = RingScan(region, ScanConfig(), LIMITS.max_accel_m_per_s2, LIMITS.max_speed_m_per_s)
-    ctrl = RoiController(RoiControlConfig(spot_radius_range_m=(0.5e-3, 5e-3)), scan, GaussianBeam(), grid, (0.01, 0.548))
+    ctrl = RegionMeanLaw(RegionMeanConfig(spot_radius_range_m=(0.5e-3, 5e-3)), scan, GaussianBeam(), grid, (0.01, 0.548))
     return region, grid, scan, ctrl
 
 
@@ -185,9 +185,9 @@ def test_region_camera_statistics_on_a_known_image() -> None:
 @pytest.fixture(scope="module")
 def short_trial():
     region = Region.disc((0.0, 0.0), 3e-3)
-    cfg = RoiConfig(region=region, specimen=get_tissue("gelatin"), profile=Profile(target_c=40.0, ramp_s=2.0, hold_s=4.0),
-                    grid=roi_grid(region, 2e-3, cell_m=4e-4), snapshot_period_s=1.0, method="ring")
-    trial = RoiTrial(cfg)
+    cfg = RegionConfig(region=region, specimen=get_tissue("gelatin"), profile=Profile(target_c=40.0, ramp_s=2.0, hold_s=4.0),
+                    grid=region_grid(region, 2e-3, cell_m=4e-4), snapshot_period_s=1.0, method="ring")
+    trial = RegionTrial(cfg)
     return trial, trial.run()
 
 
@@ -235,10 +235,10 @@ def test_short_trial_tracks_the_mean_and_writes_its_outputs(short_trial, tmp_pat
 
 def test_cli_runs_a_tiny_study(tmp_path) -> None:
     parser = argparse.ArgumentParser()
-    add_roi_arguments(parser)
+    add_region_arguments(parser)
     args = parser.parse_args(["--tissue", "bone", "--radius-mm", "2", "--ramp", "0.5", "--hold", "0.5",
                               "--target", "30", "--method", "ring", "--out", str(tmp_path)])
-    assert run_roi_from_args(args) == 0
+    assert run_region_from_args(args) == 0
     data = json.loads((tmp_path / "summary.json").read_text())
     assert data["trials"][0]["tissue"] == "bone"
     assert (tmp_path / "dose_ring_bone_0_0.88W.png").is_file()

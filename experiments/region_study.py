@@ -2,11 +2,11 @@
 
 Run:
 
-    python experiments/roi_study.py                       # planned power, 5 drawn specimens per tissue
-    python experiments/roi_study.py --method ring --power 2.0   # today's ring scan on the same specimens
-    python experiments/roi_study.py --figure results/roi_planned results/roi_ring   # the README figure
+    python experiments/region_study.py                       # planned power, 5 drawn specimens per tissue
+    python experiments/region_study.py --method ring --power 2.0   # today's ring scan on the same specimens
+    python experiments/region_study.py --figure results/roi_planned results/roi_ring   # the README figure
 
-Any `lasertwin roi` flag works.  Writes summary.json (rewritten after each trial, atomic), a dose
+Any `lasertwin region` flag works.  Writes summary.json (rewritten after each trial, atomic), a dose
 PNG and a maps .npz per trial.  ``--figure PLANNED RING`` reads two such folders and writes
 docs/img/region_heating.png (each tissue's first specimen: the surface at the end of the hold
 and the disc's temperature histogram over time, beside each other) and prints the table.
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lasertwin.apps.region.cli import add_roi_arguments, run_roi_from_args
+from lasertwin.apps.region.cli import add_region_arguments, run_region_from_args
 from lasertwin.apps.region.pictures import write_comparison_png
 from lasertwin.physics.tissue import TISSUE_NAMES
 
@@ -100,10 +100,10 @@ if __name__ == "__main__":
         figure(sys.argv[2:])
         sys.exit(0)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_roi_arguments(parser)
+    add_region_arguments(parser)
     args = parser.parse_args(sys.argv[1:])
     if not args.method:
         args.method = ["planned"]
     if args.specimens == 0:
         args.specimens = 5
-    sys.exit(run_roi_from_args(args))
+    sys.exit(run_region_from_args(args))
