@@ -1,14 +1,95 @@
 """lasertwin: a digital twin of robotic CO2-laser tissue heating by defocus control.
 
-Modules, one concept each:
+The names a user needs are here; the layers they come from are folders of the package
+(docs/architecture.md has the map):
 
-* :mod:`lasertwin.physics.tissue`  - tissue properties and seeded specimen draws
-* :mod:`lasertwin.physics.bioheat` - 3-D finite-volume solver of c_v dT/dt = kappa lap T + mu_a I
-* :mod:`lasertwin.physics.optics`  - Gaussian beam, Eq. 2, footprint of a fibre-tip pose on the tissue
-* :mod:`lasertwin.physics.robot`   - MuJoCo Panda with a fibre tip, Pinocchio Cartesian focus control
-* :mod:`lasertwin.physics.camera`  - synthetic FLIR A655sc and the measurements of Eq. 3
-* :mod:`lasertwin.physics.layout`  - where robot, specimen and camera stand
-* :mod:`lasertwin.exceptions` - typed errors
+* ``physics``: tissue, the bioheat solver, optics, laser, camera, robot, safety, faults, dose;
+* ``bench``: the physics composed and stepped one camera frame at a time (full and fast levels);
+* ``tasks``: the goal (the spot on r(t), or a region) and its metrics;
+* ``control``: the laws (the paper's adaptive Eq. 3, PI, fixed focus) and plug-ins;
+* ``loop``: the runner that steps a bench under a task and a controller, and its compiled form;
+* ``apps``: front-ends (trial, study, sweep, envs, calibration, sensitivity, viz, CLI, benchmarks).
+
+>>> from lasertwin import Profile, TrialConfig, run_trial
+>>> result = run_trial(TrialConfig(profile=Profile(ramp_s=1.0, hold_s=1.0), fidelity="fast"))
+>>> result.status
+'ok'
+
+Names load on first use, so ``import lasertwin`` stays light.
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
 __version__ = "0.1.0"
+
+#: public name -> the module that defines it
+_PUBLIC = {
+    # one trial, and the study
+    "TrialConfig": "lasertwin.apps.trial",
+    "TrialResult": "lasertwin.apps.trial",
+    "run_trial": "lasertwin.apps.trial",
+    "StudyConfig": "lasertwin.apps.study",
+    "run_study": "lasertwin.apps.study",
+    "rerun_trial": "lasertwin.apps.study",
+    "PAPER_RMSE_K": "lasertwin.apps.study",
+    # region heating
+    "Region": "lasertwin.tasks.region.geometry",
+    "RegionConfig": "lasertwin.apps.region.trial",
+    "RegionResult": "lasertwin.apps.region.trial",
+    "run_region_trial": "lasertwin.apps.region.trial",
+    # the layers, for composing a trial by hand
+    "Tissue": "lasertwin.physics.tissue",
+    "get_tissue": "lasertwin.physics.tissue",
+    "sample_specimen": "lasertwin.physics.tissue",
+    "TISSUE_NAMES": "lasertwin.physics.tissue",
+    "GaussianBeam": "lasertwin.physics.optics",
+    "BenchConfig": "lasertwin.bench.full",
+    "Bench": "lasertwin.bench.full",
+    "make_bench": "lasertwin.bench.fidelity",
+    "Command": "lasertwin.bench.signals",
+    "Observation": "lasertwin.bench.signals",
+    "Profile": "lasertwin.tasks.spot",
+    "SpotTask": "lasertwin.tasks.spot",
+    "RegionTask": "lasertwin.tasks.region.task",
+    "Controller": "lasertwin.control.builtin",
+    "ControllerInput": "lasertwin.control.builtin",
+    "IntensityLimits": "lasertwin.physics.optics.focus",
+    "AdaptiveConfig": "lasertwin.control.builtin",
+    "AdaptiveController": "lasertwin.control.builtin",
+    "PIConfig": "lasertwin.control.builtin",
+    "PIController": "lasertwin.control.builtin",
+    "FixedIntensityController": "lasertwin.control.builtin",
+    "run": "lasertwin.loop.runner",
+    "RunResult": "lasertwin.loop.runner",
+    # configurations as data
+    "to_dict": "lasertwin.common.serial",
+    "from_dict": "lasertwin.common.serial",
+    "with_overrides": "lasertwin.common.serial",
+    # errors
+    "LaserTwinError": "lasertwin.exceptions",
+    "ParameterError": "lasertwin.exceptions",
+    "UnreachableError": "lasertwin.exceptions",
+    "CameraError": "lasertwin.exceptions",
+    "ControllerLoadError": "lasertwin.exceptions",
+    "OutputError": "lasertwin.exceptions",
+    "Interrupted": "lasertwin.exceptions",
+    "ViewerError": "lasertwin.exceptions",
+}
+
+__all__ = ["__version__", *_PUBLIC]
+
+
+def __getattr__(name: str) -> Any:
+    module = _PUBLIC.get(name)
+    if module is None:
+        raise AttributeError(f"module 'lasertwin' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
