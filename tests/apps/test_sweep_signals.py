@@ -37,8 +37,8 @@ import signal, sys, time
 # Ctrl-C as a terminal's foreground job gets it, however the suite was started (a background job
 # of a non-interactive shell inherits SIGINT ignored, and Python then keeps it ignored)
 signal.signal(signal.SIGINT, signal.default_int_handler)
-import lasertwin.sweep.backends as backends
-from lasertwin.sweep.table import METRIC_COLUMNS
+import lasertwin.apps.sweep.backends as backends
+from lasertwin.apps.sweep.table import METRIC_COLUMNS
 
 def execute(trial):
     time.sleep(0.5)  # 24 trials on 2 workers: 6 s in which the test's signal must land, even on a loaded machine
@@ -47,7 +47,7 @@ def execute(trial):
     return out
 
 backends.execute = execute
-from lasertwin.cli import main
+from lasertwin.apps.cli import main
 sys.exit(main(sys.argv[1:]))
 """
 SIGNALS = {"SIGINT": signal.SIGINT, "SIGTERM": signal.SIGTERM, "SIGKILL": signal.SIGKILL}

@@ -1,7 +1,7 @@
 """Gymnasium environments of the twin (gymnasium >= 1.0).
 
     import gymnasium as gym
-    import lasertwin.envs  # registers the ids below
+    import lasertwin.apps.envs  # registers the ids below
 
     env = gym.make("lasertwin/SpotHeating-v0", tissue="liver", fidelity="full")
     obs, info = env.reset(seed=3)

@@ -27,8 +27,8 @@ __all__ = ["run_benchmark"]
 _FIRST_TRIAL = """
 import time
 t0 = time.perf_counter()
-from lasertwin.tasks import Profile
-from lasertwin.twin import Trial, TrialConfig
+from lasertwin.tasks.spot import Profile
+from lasertwin.apps.trial import Trial, TrialConfig
 t1 = time.perf_counter()
 Trial(TrialConfig(fidelity="fast", profile=Profile(ramp_s=0.0, hold_s=0.02))).run()
 t2 = time.perf_counter()
