@@ -45,6 +45,7 @@ from lasertwin.physics.laser import LaserConfig, LaserSource
 from lasertwin.physics.optics import CellEdges, GaussianBeam, footprint
 from lasertwin.physics.robot import PandaTwin, RobotConfig
 from lasertwin.physics.safety import Interlock, SafetyConfig
+from .gate import gate_command
 from .signals import Command, FrameQueue, Observation, TickTruth
 from lasertwin.physics.tissue import Tissue, get_tissue
 
@@ -72,42 +73,6 @@ def one_blas_thread() -> Any:
     threaded product only contends for the cores (several times slower on a loaded machine,
     and with workers of a pool side by side)."""
     return _blas_controller().limit(limits=1, user_api="blas")
-
-
-def gate_command(time_s: float, d_f_m: float, laser_on: bool, fresh: bool, t_measured_c: float | None,
-                 offset_m: float, interlock: Interlock, faults: FaultInjector, robot: Any,
-                 on_accept: Callable[[], None] | None = None) -> tuple[bool, float]:
-    """One tick of the safety gate between a task's focus command and the arm, for both benches.
-
-    While the laser is on and ``interlock.check`` passes, the command (or a fault's override) goes
-    to the arm, and a command outside the workspace trips the interlock; ``on_accept`` then sends
-    the rest of the command (the lateral aim).  Once tripped, the shutter closes for good and the
-    fibre is retracted to the far end of the focus range.
-
-    Args:
-        time_s: the tick's time [s].
-        d_f_m: the commanded fibre-tip distance [m] (the last one while the laser is off).
-        laser_on: the shutter's state before the tick.
-        fresh, t_measured_c, offset_m: what the interlock checks (a fresh frame, its T_peak
-            [degC] or None, the spot's offset from its target [m]).
-        interlock, faults, robot: the bench's (``robot`` takes ``command_focus_distance``).
-
-    Returns:
-        (laser_on, the d_f command in force [m]).
-    """
-    if laser_on and interlock.check(time_s, fresh, t_measured_c, offset_m) is None:
-        override = faults.command_override_m(time_s)
-        sent = robot.command_focus_distance(d_f_m if override is None else override)
-        if sent.saturated:
-            interlock.trip(time_s, "command outside workspace", sent.requested_m)
-        if on_accept is not None:
-            on_accept()
-    if laser_on and interlock.tripped:
-        laser_on = False  # shutter closed, fibre retracted; latched
-        d_f_m = robot.focus_range_m[1]
-    if not laser_on:
-        robot.command_focus_distance(d_f_m)
-    return laser_on, d_f_m
 
 
 @dataclass(frozen=True)

@@ -23,9 +23,28 @@ from typing import Any
 import numpy as np
 
 from lasertwin.common import validate as check
+from lasertwin.common.jit import law
 from lasertwin.exceptions import ParameterError
 
-__all__ = ["Command", "Observation", "TickTruth", "FrameQueue"]
+__all__ = ["Command", "Observation", "TickTruth", "FrameQueue", "ARRIVAL_TOLERANCE_S", "has_arrived", "runaway"]
+
+#: [s] A frame counts as arrived at a tick up to this much before its arrival time (float sums
+#: of frame periods and latencies are not exact).
+ARRIVAL_TOLERANCE_S = 1e-9
+
+
+@law
+def has_arrived(arrival_time_s: float, t_s: float) -> bool:
+    """Whether a frame due at ``arrival_time_s`` [s] has reached the controller by ``t_s`` [s]."""
+    return arrival_time_s <= t_s + ARRIVAL_TOLERANCE_S
+
+
+@law
+def runaway(t_true_c: float, surface_max_c: float, limit_c: float) -> bool:
+    """Whether a tick's truth has left the model's validity: the footprint's true temperature or
+    the hottest true surface [degC] not below ``limit_c`` (the bench's ``validity_limit_c``; NaN
+    counts as past it).  The model has no boiling, ablation or charring, so a trial ends there."""
+    return not (t_true_c < limit_c and surface_max_c < limit_c)
 
 
 @dataclass(frozen=True)
@@ -147,6 +166,6 @@ class FrameQueue:
         """The newest frame that has arrived by ``t_s`` [s] (to 1 ns), or None."""
         pending = self._pending
         fresh = None
-        while pending and pending[0].arrival_time_s <= t_s + 1e-9:
+        while pending and has_arrived(pending[0].arrival_time_s, t_s):
             fresh = pending.pop(0)
         return fresh

@@ -50,8 +50,9 @@ from typing import Protocol
 import numpy as np
 
 from lasertwin.common import validate as check
+from lasertwin.common.jit import law
 from lasertwin.exceptions import ParameterError
-from lasertwin.physics.optics.focus import IntensityLimits
+from lasertwin.physics.optics.focus import IntensityLimits, saturation_side
 
 __all__ = [
     "KW_PER_M2",
@@ -65,6 +66,9 @@ __all__ = [
     "PIController",
     "FixedIntensityController",
     "IntensityLimits",
+    "adaptive_law",
+    "pi_law",
+    "fixed_law",
 ]
 
 #: [W/m^2] in one kW/m^2: the unit of I_peak in Eq. 3's coefficients.
@@ -108,10 +112,6 @@ def _nan_if_none(value: float | None) -> float:
     return math.nan if value is None else float(value)
 
 
-def _none_if_nan(value: float) -> float | None:
-    return None if math.isnan(value) else float(value)
-
-
 def _check_measurement(m: ControllerInput) -> None:
     check.finite("time_s", m.time_s, "s")
     check.finite("t_peak_c", m.t_peak_c, "degC")
@@ -125,6 +125,59 @@ def _frame_interval(m: ControllerInput, last_time_s: float | None) -> float:
     if last_time_s is not None and m.time_s <= last_time_s:
         raise ParameterError("time_s", m.time_s, f"> previous frame time {last_time_s:g} s")
     return 0.0 if last_time_s is None else m.time_s - last_time_s
+
+
+@law
+def adaptive_law(coefficients: np.ndarray, gains: np.ndarray, lower: np.ndarray, upper: np.ndarray, dead_zone_k: float,
+                 time_constant_s: float, last_time_s: float, last_side: int, model_c: float, time_s: float,
+                 t_peak_c: float, laplacian_k_per_m2: float, reference_c: float) -> tuple[float, float, float]:
+    """Eq. 3 with its MRAC update for one frame (module docstring): the coefficients (a_T, a_f,
+    a_r) move by -gamma_i e phi_i dt (e = T_peak - y_m beyond the dead zone, phi = (T_peak [degC],
+    f [K/mm^2], r [degC])), projected onto [lower, upper], unless the step would push the last
+    request (saturated on ``last_side``, +1 high, -1 low, 0 none) further into saturation; then
+    I_peak = a . phi in [W/m^2].
+
+    ``coefficients`` is updated in place; ``last_time_s`` and ``model_c`` are NaN before the
+    first frame (no step then; y_m = r).  Returns (I_peak request [W/m^2], the reference model
+    y_m [degC], the error e [K])."""
+    dt = 0.0 if math.isnan(last_time_s) else time_s - last_time_s
+    phi = np.array((t_peak_c, laplacian_k_per_m2 / K_PER_MM2, reference_c))
+    if time_constant_s == 0.0 or math.isnan(model_c):
+        model = reference_c
+    else:  # exact discretisation of dy_m/dt = (r - y_m)/tau with r held over the frame
+        model = reference_c + (model_c - reference_c) * math.exp(-dt / time_constant_s)
+    e = t_peak_c - model
+    if dt > 0.0 and abs(e) > dead_zone_k:
+        e_eff = e - math.copysign(dead_zone_k, e)  # continuous at the dead zone's edge
+        # anti-windup: d(u) of this step is -e * sum(gamma phi^2) * dt, i.e. the sign of -e
+        pushes_up = e_eff < 0.0
+        if not ((last_side > 0 and pushes_up) or (last_side < 0 and not pushes_up)):
+            for i in range(3):
+                step = -gains[i] * e_eff * phi[i] * dt
+                coefficients[i] = min(max(coefficients[i] + step, lower[i]), upper[i])
+    return np.dot(coefficients, phi) * KW_PER_M2, model, e
+
+
+@law
+def pi_law(integral_w_per_m2: float, last_time_s: float, kp_w_per_m2_k: float, ki_w_per_m2_k_s: float, time_s: float,
+           t_peak_c: float, reference_c: float, low_w_per_m2: float, high_w_per_m2: float) -> tuple[float, float, float]:
+    """PI on I_peak for one frame: I = integral + Kp e with e = r - T_peak; the integral grows
+    by Ki e dt only when that does not drive the request further into saturation, and stays
+    within [low, high] (``last_time_s`` NaN before the first frame: dt = 0).  Returns (I_peak
+    request [W/m^2], the new integral [W/m^2], the error T_peak - r [K])."""
+    dt = 0.0 if math.isnan(last_time_s) else time_s - last_time_s
+    e = reference_c - t_peak_c
+    candidate = integral_w_per_m2 + ki_w_per_m2_k_s * e * dt
+    side = saturation_side(candidate + kp_w_per_m2_k * e, low_w_per_m2, high_w_per_m2)
+    value = candidate if (side == 0 or (side > 0 and e < 0) or (side < 0 and e > 0)) else integral_w_per_m2
+    integral = min(max(value, low_w_per_m2), high_w_per_m2)
+    return integral + kp_w_per_m2_k * e, integral, -e
+
+
+@law
+def fixed_law(intensity_w_per_m2: float, t_peak_c: float, reference_c: float) -> tuple[float, float]:
+    """Open loop: (the same I_peak request [W/m^2] whatever the frame, the error T_peak - r [K])."""
+    return intensity_w_per_m2, t_peak_c - reference_c
 
 
 @dataclass(frozen=True)
@@ -179,62 +232,31 @@ class AdaptiveController:
 
     def reset(self) -> None:
         self.coefficients = np.array(self.config.initial, dtype=np.float64)
-        self._last_time_s: float | None = None
-        self._last_saturation = 0
+        #: the previous frame's time [s] (None before the first) and the side its request
+        #: saturated on (+1 high, -1 low, 0 none): :func:`adaptive_law`'s memory with the model
+        self.last_time_s: float | None = None
+        self.last_saturation = 0
         self.model_c: float | None = None
         self.error_k = 0.0
 
-    def _reference_model(self, m: ControllerInput, dt: float) -> float:
-        tau = self.config.reference_time_constant_s
-        if tau == 0.0 or self.model_c is None:
-            return m.reference_c
-        # Exact discretisation of dy_m/dt = (r - y_m)/tau with r held over the frame.
-        return m.reference_c + (self.model_c - m.reference_c) * math.exp(-dt / tau)
-
     def update(self, measurement: ControllerInput, limits: IntensityLimits) -> float:
         m = measurement
-        dt = _frame_interval(m, self._last_time_s)
-        phi = np.array([m.t_peak_c, m.laplacian_k_per_m2 / K_PER_MM2, m.reference_c])
-        self.model_c = self._reference_model(m, dt)
-        e = m.t_peak_c - self.model_c
-        self.error_k = e
-        if dt > 0.0 and abs(e) > self.config.dead_zone_k:
-            # Shrink e by the dead zone so the law is continuous at its edge.
-            e_eff = e - math.copysign(self.config.dead_zone_k, e)
-            step = -self._gains * e_eff * phi * dt
-            # Anti-windup: d(u) of this step is -e * sum(gamma phi^2) * dt, i.e. the sign of -e.
-            pushes_up = e_eff < 0.0
-            if not ((self._last_saturation > 0 and pushes_up) or (self._last_saturation < 0 and not pushes_up)):
-                # ndarray.clip is what np.clip dispatches to, without the dispatch
-                self.coefficients = (self.coefficients + step).clip(self._lo, self._hi)
-        self._last_time_s = m.time_s
-        request = float(self.coefficients @ phi) * KW_PER_M2
-        self._last_saturation = limits.clip(request)[1]
+        _frame_interval(m, self.last_time_s)
+        c = self.config
+        coefficients = self.coefficients.copy()
+        request, self.model_c, self.error_k = adaptive_law(
+            coefficients, self._gains, self._lo, self._hi, c.dead_zone_k, c.reference_time_constant_s,
+            _nan_if_none(self.last_time_s), self.last_saturation, _nan_if_none(self.model_c), m.time_s, m.t_peak_c,
+            m.laplacian_k_per_m2, m.reference_c)
+        self.coefficients = coefficients
+        self.last_time_s = m.time_s
+        request = float(request)
+        self.last_saturation = saturation_side(request, limits.low_w_per_m2, limits.high_w_per_m2)
         return request
 
     def state(self) -> dict[str, float]:
         a_t, a_f, a_r = (float(v) for v in self.coefficients)
         return {"a_T": a_t, "a_f": a_f, "a_r": a_r, "error_k": float(self.error_k)}
-
-    def compiled_law(self) -> tuple[str, np.ndarray, np.ndarray]:
-        """("adaptive", parameters, state) for the fast level's compiled loop
-        (:mod:`lasertwin.loop.compiled.ticks`): parameters (gains, lower, upper, dead zone [K], reference
-        time constant [s]); state (a_T, a_f, a_r, last frame time [s] or NaN, last saturation
-        side, reference model [degC] or NaN, error [K])."""
-        c = self.config
-        params = np.array([*self._gains, *self._lo, *self._hi, c.dead_zone_k, c.reference_time_constant_s])
-        state = np.array([*self.coefficients, _nan_if_none(self._last_time_s), float(self._last_saturation),
-                          _nan_if_none(self.model_c), self.error_k])
-        return "adaptive", params, state
-
-    def set_compiled_state(self, state: np.ndarray) -> None:
-        """The state a compiled loop left (:meth:`compiled_law`'s layout)."""
-        st = check.array("state", state, (7,), finite_only=False)
-        self.coefficients = st[:3].copy()
-        self._last_time_s = _none_if_nan(st[3])
-        self._last_saturation = int(st[4])
-        self.model_c = _none_if_nan(st[5])
-        self.error_k = float(st[6])
 
 
 @dataclass(frozen=True)
@@ -270,37 +292,22 @@ class PIController:
 
     def reset(self) -> None:
         self.integral_w_per_m2 = self.config.initial_w_per_m2
-        self._last_time_s: float | None = None
+        self.last_time_s: float | None = None  # the previous frame's time [s]
         self.error_k = 0.0
 
     def update(self, measurement: ControllerInput, limits: IntensityLimits) -> float:
         m = measurement
-        dt = _frame_interval(m, self._last_time_s)
-        e = m.reference_c - m.t_peak_c
-        self.error_k = -e
-        candidate = self.integral_w_per_m2 + self.config.ki_w_per_m2_k_s * e * dt
-        request = candidate + self.config.kp_w_per_m2_k * e
-        side = limits.clip(request)[1]
-        # Integrate only when it does not drive the output further into saturation.
-        value = candidate if (side == 0 or (side > 0 and e < 0) or (side < 0 and e > 0)) else self.integral_w_per_m2
-        self.integral_w_per_m2 = float(np.clip(value, limits.low_w_per_m2, limits.high_w_per_m2))
-        self._last_time_s = m.time_s
-        return self.integral_w_per_m2 + self.config.kp_w_per_m2_k * e
+        _frame_interval(m, self.last_time_s)
+        c = self.config
+        request, integral, self.error_k = pi_law(
+            self.integral_w_per_m2, _nan_if_none(self.last_time_s), c.kp_w_per_m2_k, c.ki_w_per_m2_k_s, m.time_s,
+            m.t_peak_c, m.reference_c, limits.low_w_per_m2, limits.high_w_per_m2)
+        self.integral_w_per_m2 = float(integral)
+        self.last_time_s = m.time_s
+        return request
 
     def state(self) -> dict[str, float]:
         return {"integral_w_per_m2": self.integral_w_per_m2, "error_k": float(self.error_k)}
-
-    def compiled_law(self) -> tuple[str, np.ndarray, np.ndarray]:
-        """("pi", (Kp, Ki), (integral [W/m^2], last frame time [s] or NaN, error [K]))."""
-        c = self.config
-        state = np.array([self.integral_w_per_m2, _nan_if_none(self._last_time_s), self.error_k])
-        return "pi", np.array([c.kp_w_per_m2_k, c.ki_w_per_m2_k_s]), state
-
-    def set_compiled_state(self, state: np.ndarray) -> None:
-        st = check.array("state", state, (3,), finite_only=False)
-        self.integral_w_per_m2 = float(st[0])
-        self._last_time_s = _none_if_nan(st[1])
-        self.error_k = float(st[2])
 
 
 @dataclass
@@ -322,15 +329,8 @@ class FixedIntensityController:
 
     def update(self, measurement: ControllerInput, limits: IntensityLimits) -> float:
         _check_measurement(measurement)
-        self.error_k = measurement.t_peak_c - measurement.reference_c
-        return self.intensity_w_per_m2
+        request, self.error_k = fixed_law(self.intensity_w_per_m2, measurement.t_peak_c, measurement.reference_c)
+        return request
 
     def state(self) -> dict[str, float]:
         return {"error_k": float(self.error_k)}
-
-    def compiled_law(self) -> tuple[str, np.ndarray, np.ndarray]:
-        """("fixed", (I [W/m^2],), (error [K],))."""
-        return "fixed", np.array([self.intensity_w_per_m2]), np.array([self.error_k])
-
-    def set_compiled_state(self, state: np.ndarray) -> None:
-        self.error_k = float(check.array("state", state, (1,))[0])

@@ -21,8 +21,10 @@ from typing import Any, Callable
 
 import numpy as np
 
+from lasertwin.bench.signals import runaway
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError
+from .compiled import run as compiled_loop
 
 __all__ = ["STATUSES", "TRUTH_COLUMNS", "RunResult", "run"]
 
@@ -94,9 +96,9 @@ def run(
         snapshot_frames: render the pictures' full camera frame into each snapshot (False: light
             snapshots, whose frames :meth:`Bench.picture_frame` can render later).
         compiled: run the ticks in the bench's compiled loop (the fast level's
-            :meth:`FastBench.run_compiled`: the same numbers, tens of times cheaper).  None (default):
-            when the bench has one and it can represent the run (no snapshots, no live series, a
-            built-in controller, the spot task; ``bench.compiled_support`` says why not); True:
+            :func:`lasertwin.loop.compiled.run.run_compiled`: the same numbers, tens of times cheaper).
+            None (default): when the bench has one and it can represent the run (a built-in
+            controller, the spot task; :func:`lasertwin.loop.compiled.run.support` says why not); True:
             require it (ParameterError naming the reason if it cannot); False: the Python loop.
     """
     if not callable(getattr(controller, "update", None)):
@@ -118,7 +120,7 @@ def run(
     if compiled is not None and not isinstance(compiled, bool):
         raise ParameterError("compiled", compiled, "None, True or False")
     obs = bench.reset(task.start(bench, controller))
-    why = "compiled=False" if compiled is False else _compiled_reason(bench, task, controller)
+    why = "compiled=False" if compiled is False else compiled_loop.support(bench, task, controller)
     if compiled and why:
         raise ParameterError("compiled", True, f"a run the bench's compiled loop can represent ({why})")
 
@@ -134,7 +136,7 @@ def run(
     wall0 = time.perf_counter()
     try:
         if not why:
-            s, status = bench.run_compiled(task, controller, n, progress, snap_every, at_tick)
+            s, status = compiled_loop.run_compiled(bench, task, controller, n, progress, snap_every, at_tick)
         for k in range(n if why else 0):
             if snap_every and k % snap_every == 0:
                 at_tick(k, s)
@@ -154,7 +156,7 @@ def run(
             task.after_step(k, truth, bench, s)
             if progress is not None and k % 100 == 0:
                 progress(k * dt / task.duration_s)
-            if not (truth.t_true_c < limit and truth.surface_max_c < limit):  # NaN too
+            if runaway(truth.t_true_c, truth.surface_max_c, limit):
                 status = "runaway"
                 s = {c: v[: k + 1] for c, v in s.items()}
                 break
@@ -170,10 +172,3 @@ def run(
     timings["control"] = control_s
     return RunResult(s, metrics, status, event, bench.energy, wall, timings, snapshots)
 
-
-def _compiled_reason(bench: Any, task: Any, controller: Any) -> str:
-    """Why the run cannot go through ``bench.run_compiled`` ("" if it can)."""
-    support = getattr(bench, "compiled_support", None)
-    if support is None:
-        return f"the {type(bench).__name__} has no compiled loop (the fast level has)"
-    return support(task, controller) or ""

@@ -29,9 +29,17 @@ from typing import Any
 import numpy as np
 
 from lasertwin.common import validate as check
+from lasertwin.common.jit import law
 from lasertwin.exceptions import ParameterError
 
-__all__ = ["FaultConfig", "FaultInjector", "FAULT_SCENARIOS"]
+__all__ = ["FaultConfig", "FaultInjector", "FAULT_SCENARIOS", "power_drift_scale"]
+
+
+@law
+def power_drift_scale(drift_per_s: float, t_s: float) -> float:
+    """The laser's output at ``t_s`` [s] as a fraction of nominal under a linear drift of
+    ``drift_per_s`` [1/s] (never below 0)."""
+    return max(0.0, 1.0 + drift_per_s * t_s)
 
 _INF = math.inf
 
@@ -142,7 +150,7 @@ class FaultInjector:
         return frame
 
     def power_scale(self, t: float) -> float:
-        return max(0.0, 1.0 + self.config.power_drift_per_s * t)
+        return power_drift_scale(self.config.power_drift_per_s, t)
 
     def push_force_n(self, t: float) -> np.ndarray | None:
         c = self.config

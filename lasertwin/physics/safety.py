@@ -27,15 +27,68 @@ and reported with the trial.  Restarting needs a new trial (an operator's reset)
 
 from __future__ import annotations
 
-from collections import deque
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from lasertwin.common import validate as check
+from lasertwin.common.jit import law
 
-__all__ = ["SafetyConfig", "Interlock", "InterlockEvent"]
+__all__ = ["REASONS", "HISTORY_FRAMES", "SafetyConfig", "Interlock", "InterlockEvent", "interlock_check", "repeats_image"]
+
+#: Why the interlock trips; a law reports reason ``REASONS[code - 1]`` as ``code`` (0: no trip).
+REASONS = ("over temperature", "no fresh frame", "spot off target", "command outside workspace")
+#: T_peak readings the over-temperature prediction spans (its rate over the last three frames).
+HISTORY_FRAMES = 4
+
+
+@law
+def interlock_check(enabled: bool, max_temperature_c: float, frame_timeout_s: float, prediction_horizon_s: float,
+                    max_spot_offset_m: float, history: np.ndarray, history_n: int, last_fresh_s: float, t_s: float,
+                    fresh: bool, t_peak_c: float, has_reading: bool, spot_offset_m: float) -> tuple[int, float, int, float]:
+    """The interlock's rules for one tick (module docstring), first match wins: over temperature
+    (the reading ``t_peak_c`` [degC], when ``has_reading``, extrapolated ``prediction_horizon_s``
+    ahead at its rate of rise since the oldest of the last :data:`HISTORY_FRAMES` readings, not
+    <= ``max_temperature_c``: NaN trips), no fresh frame for more than ``frame_timeout_s``, spot
+    more than ``max_spot_offset_m`` off target.
+
+    ``history`` ((HISTORY_FRAMES, 2): time [s], T [degC], oldest first; ``history_n`` rows used) is
+    updated in place.  Returns (reason code, 0 for none (see :data:`REASONS`); the value that
+    tripped it; the new ``history_n``; the new time of the last fresh frame [s]).  A disabled
+    interlock changes nothing and never trips."""
+    if not enabled:
+        return 0, 0.0, history_n, last_fresh_s
+    if fresh:
+        last_fresh_s = t_s
+    predicted = t_peak_c
+    if has_reading:
+        n = history_n
+        if n == HISTORY_FRAMES:  # drop the oldest
+            for i in range(HISTORY_FRAMES - 1):
+                history[i, 0], history[i, 1] = history[i + 1, 0], history[i + 1, 1]
+            n -= 1
+        history[n, 0], history[n, 1] = t_s, t_peak_c
+        history_n = n + 1
+        if history_n == HISTORY_FRAMES:
+            last = HISTORY_FRAMES - 1
+            rate = (history[last, 1] - history[0, 1]) / (history[last, 0] - history[0, 0])
+            predicted = t_peak_c + max(0.0, rate) * prediction_horizon_s
+    if has_reading and not predicted <= max_temperature_c:
+        return 1, t_peak_c, history_n, last_fresh_s
+    if t_s - last_fresh_s > frame_timeout_s:
+        return 2, t_s - last_fresh_s, history_n, last_fresh_s
+    if not spot_offset_m <= max_spot_offset_m:
+        return 3, spot_offset_m, history_n, last_fresh_s
+    return 0, 0.0, history_n, last_fresh_s
+
+
+@law
+def repeats_image(check_stale: bool, have_last: bool, image_c: np.ndarray, last_image_c: np.ndarray) -> bool:
+    """A frame whose image is bit for bit the last fresh one (same shape, same values) is a frozen
+    camera's, not a fresh frame: only judged when ``check_stale`` and there is a last image."""
+    return check_stale and have_last and np.array_equal(image_c, last_image_c)
 
 
 @dataclass(frozen=True)
@@ -77,14 +130,12 @@ class Interlock:
         self.config = config
         self.check_stale = check_stale and config.stale_check
         self.event: InterlockEvent | None = None
-        self._last_fresh_s = 0.0
-        self._last_image: np.ndarray | None = None
-        self._history: deque[tuple[float, float]] = deque(maxlen=4)
-
-    def kernel_state(self) -> tuple[float, np.ndarray, np.ndarray | None]:
-        """(time of the last fresh frame [s], the T_peak history (n, 2) of (time [s], T [degC]),
-        the last fresh image or None), for a compiled loop that continues this interlock."""
-        return self._last_fresh_s, np.array(self._history, dtype=float).reshape(-1, 2), self._last_image
+        #: the interlock's memory: the time of the last fresh frame [s], the last fresh image (or
+        #: None), and the T_peak readings (time [s], T [degC]) of :func:`interlock_check`
+        self.last_fresh_s = 0.0
+        self.last_image: np.ndarray | None = None
+        self.history = np.zeros((HISTORY_FRAMES, 2))
+        self.history_n = 0
 
     @property
     def tripped(self) -> bool:
@@ -94,10 +145,10 @@ class Interlock:
         """False for a frame that repeats the previous image exactly (a frozen camera)."""
         if frame is None:
             return False
-        if self.check_stale and self._last_image is not None and frame.image_c.shape == self._last_image.shape:
-            if np.array_equal(frame.image_c, self._last_image):
-                return False
-        self._last_image = frame.image_c
+        last = self.last_image
+        if last is not None and repeats_image(self.check_stale, True, frame.image_c, last):
+            return False
+        self.last_image = frame.image_c
         return True
 
     def trip(self, t_s: float, reason: str, value: float) -> InterlockEvent | None:
@@ -108,22 +159,15 @@ class Interlock:
         return self.event
 
     def check(self, t_s: float, fresh: bool, t_peak_c: float | None, spot_offset_m: float) -> InterlockEvent | None:
-        """Update with this tick's observations; returns the event when it trips now."""
-        if self.tripped or not self.config.enabled:
+        """Update with this tick's observations (:func:`interlock_check`; ``t_peak_c`` None: no
+        reading); returns the event when it trips now."""
+        if self.tripped:
             return None
         c = self.config
-        if fresh:
-            self._last_fresh_s = t_s
-        predicted = t_peak_c
-        if t_peak_c is not None:
-            self._history.append((t_s, t_peak_c))
-            if len(self._history) == self._history.maxlen:
-                (t_a, y_a), (t_b, y_b) = self._history[0], self._history[-1]
-                predicted = t_peak_c + max(0.0, (y_b - y_a) / (t_b - t_a)) * c.prediction_horizon_s
-        if predicted is not None and not predicted <= c.max_temperature_c:  # NaN trips too
-            self.event = InterlockEvent(t_s, "over temperature", float(t_peak_c))
-        elif t_s - self._last_fresh_s > c.frame_timeout_s:
-            self.event = InterlockEvent(t_s, "no fresh frame", float(t_s - self._last_fresh_s))
-        elif not spot_offset_m <= c.max_spot_offset_m:
-            self.event = InterlockEvent(t_s, "spot off target", float(spot_offset_m))
+        has = t_peak_c is not None
+        code, value, self.history_n, self.last_fresh_s = interlock_check(
+            c.enabled, c.max_temperature_c, c.frame_timeout_s, c.prediction_horizon_s, c.max_spot_offset_m, self.history,
+            self.history_n, self.last_fresh_s, t_s, fresh, t_peak_c if has else math.nan, has, spot_offset_m)
+        if code:
+            self.event = InterlockEvent(t_s, REASONS[code - 1], float(value))
         return self.event

@@ -28,11 +28,22 @@ from typing import Any
 import numpy as np
 
 from lasertwin.common import validate as check
+from lasertwin.common.jit import law
 from lasertwin.physics.camera import surface_laplacian
 from lasertwin.control.builtin import ControllerInput
 from lasertwin.bench.signals import Command, Observation, TickTruth
 
-__all__ = ["Profile", "SpotTask", "SPOT_COLUMNS", "spot_metrics", "rmse"]
+__all__ = ["Profile", "SpotTask", "SPOT_COLUMNS", "spot_metrics", "rmse", "reference_c"]
+
+
+@law
+def reference_c(time_s: float, initial_c: float, target_c: float, ramp_s: float) -> float:
+    """r(t) [degC]: a linear ramp from ``initial_c`` at t = 0 to ``target_c`` at ``ramp_s`` [s],
+    then the hold at ``target_c`` (before t = 0: ``initial_c``; ``ramp_s`` 0: the target at once)."""
+    if ramp_s == 0.0:
+        return target_c
+    frac = min(max(time_s / ramp_s, 0.0), 1.0)
+    return initial_c + (target_c - initial_c) * frac
 
 
 @dataclass(frozen=True)
@@ -57,17 +68,12 @@ class Profile:
         return self.ramp_s + self.hold_s
 
     def reference_c(self, time_s: float | np.ndarray, initial_c: float) -> float | np.ndarray:
-        """r(t) in [degC]."""
+        """r(t) in [degC] (:func:`reference_c`), at one time or at each of an array's."""
         if type(time_s) is float or np.ndim(time_s) == 0:  # the loop's case, twice per tick: no array machinery
-            if self.ramp_s == 0.0:
-                return self.target_c
-            frac = min(max(float(time_s) / self.ramp_s, 0.0), 1.0)
-            return initial_c + (self.target_c - initial_c) * frac
-        if self.ramp_s == 0.0:
-            return np.full_like(np.asarray(time_s, dtype=float), self.target_c)
-        frac = np.clip(np.asarray(time_s, dtype=float) / self.ramp_s, 0.0, 1.0)
-        out = initial_c + (self.target_c - initial_c) * frac
-        return float(out) if np.ndim(out) == 0 else out
+            return reference_c(float(time_s), initial_c, self.target_c, self.ramp_s)
+        times = np.asarray(time_s, dtype=float)
+        return np.array([reference_c(t, initial_c, self.target_c, self.ramp_s) for t in times.ravel().tolist()],
+                        dtype=float).reshape(times.shape)
 
 
 #: The spot task's series, in the order the study's CSVs hold them (all SI; see TrialResult).

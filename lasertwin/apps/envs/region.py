@@ -49,7 +49,7 @@ from lasertwin.physics.camera import CameraConfig
 from lasertwin.exceptions import ParameterError
 from lasertwin.tasks.region.geometry import Region
 from lasertwin.apps.region.trial import region_grid
-from lasertwin.bench.signals import Command
+from lasertwin.bench.signals import Command, runaway as past_validity
 from lasertwin.apps.study import StudyConfig, plan_trials
 from lasertwin.tasks.spot import Profile
 from lasertwin.physics.tissue import TISSUE_NAMES
@@ -287,7 +287,7 @@ class RegionHeatingEnv(gym.Env):
         self._k += 1
         reg = bench.surface_temperature_c()[self._inside]
         limit = bench.config.validity_limit_c
-        runaway = not (truth.surface_max_c < limit)
+        runaway = past_validity(truth.t_true_c, truth.surface_max_c, limit)
         tripped = was_on and not obs.laser_on
         t_end = truth.time_s + bench.frame_period_s
         info = {

@@ -58,7 +58,7 @@ from gymnasium import spaces
 from lasertwin.physics.camera import surface_laplacian
 from lasertwin.control.builtin import AdaptiveController, ControllerInput
 from lasertwin.exceptions import ParameterError
-from lasertwin.bench.signals import Command
+from lasertwin.bench.signals import Command, runaway as past_validity
 from lasertwin.apps.study import StudyConfig, plan_trials
 from lasertwin.tasks.spot import Profile
 from lasertwin.physics.tissue import TISSUE_NAMES
@@ -292,7 +292,7 @@ class SpotHeatingEnv(gym.Env):
         truth = bench.last_truth
         self._k += 1
         limit = bench.config.validity_limit_c
-        runaway = not (truth.t_true_c < limit and truth.surface_max_c < limit)
+        runaway = past_validity(truth.t_true_c, truth.surface_max_c, limit)
         tripped = was_on and not obs.laser_on
         info = {
             "time_s": truth.time_s, "t_true_c": truth.t_true_c, "surface_max_c": truth.surface_max_c,

@@ -30,11 +30,13 @@ from typing import Any
 import numpy as np
 
 from lasertwin.common import validate as check
+from lasertwin.common.jit import law
 from lasertwin.physics import layout
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.robot import FocusCommand, RobotConfig, trapezoid_advance
 
-__all__ = ["SERVO_LAG_S", "DEFAULT_FOCUS_RANGE_M", "KinematicArm", "focus_range_m", "servo_lag_s", "identify_servo_lag"]
+__all__ = ["SERVO_LAG_S", "DEFAULT_FOCUS_RANGE_M", "KinematicArm", "focus_range_m", "servo_lag_s", "identify_servo_lag",
+           "reference_step", "servo_follow", "arm_step"]
 
 #: [s] First-order lag of the MuJoCo arm's measured d_f behind its reference, identified by
 #: :func:`identify_servo_lag` for the default RobotConfig (20 Hz critically damped servos with
@@ -72,6 +74,47 @@ def focus_range_m(config: RobotConfig = RobotConfig()) -> tuple[float, float]:
 
     lo, hi = PandaTwin(config).focus_range_m
     return (float(lo), float(hi))
+
+
+@law
+def reference_step(reference_m: float, speed_m_per_s: float, target_m: float, max_accel_m_per_s2: float,
+                   max_speed_m_per_s: float, period_s: float) -> tuple[float, float]:
+    """The d_f reference after one IK period ``period_s`` [s] toward ``target_m`` [m] along the
+    time-optimal trapezoid (:func:`lasertwin.physics.robot.trapezoid_advance`, replanned every
+    period), at rest exactly on the target once it arrives.  Returns (reference [m], its speed
+    [m/s])."""
+    e = target_m - reference_m
+    sign = 1.0 if e >= 0.0 else -1.0
+    dist, u = trapezoid_advance(abs(e), sign * speed_m_per_s, max_accel_m_per_s2, max_speed_m_per_s, period_s)
+    x = reference_m + sign * dist
+    v = sign * u
+    if v == 0.0 and abs(target_m - x) < 1e-12:
+        x = target_m
+    return x, v
+
+
+@law
+def servo_follow(start_m: float, end_m: float, measured_start_m: float, period_s: float, lag_s: float,
+                 period_decay: float, elapsed_s: float) -> float:
+    """The measured d_f [m] ``elapsed_s`` into a segment whose reference runs linearly from
+    ``start_m`` to ``end_m`` over ``period_s``: y' = (x(s) - y) / lag, solved exactly from
+    ``measured_start_m`` (``period_decay`` = exp(-period / lag), used at the segment's end; lag 0:
+    y = x)."""
+    if lag_s == 0.0:
+        return start_m + (end_m - start_m) * elapsed_s / period_s
+    k = (end_m - start_m) / period_s
+    xs = start_m + k * elapsed_s
+    decay = period_decay if elapsed_s == period_s else math.exp(-elapsed_s / lag_s)
+    return xs - lag_s * k + (measured_start_m - start_m + lag_s * k) * decay
+
+
+@law
+def arm_step(reference_m: float, speed_m_per_s: float, target_m: float, measured_m: float, max_accel_m_per_s2: float,
+             max_speed_m_per_s: float, period_s: float, lag_s: float, period_decay: float) -> tuple[float, float, float]:
+    """One whole IK period of the arm: :func:`reference_step`, then :func:`servo_follow` to the
+    segment's end.  Returns (reference [m], its speed [m/s], measured d_f [m])."""
+    x, v = reference_step(reference_m, speed_m_per_s, target_m, max_accel_m_per_s2, max_speed_m_per_s, period_s)
+    return x, v, servo_follow(reference_m, x, measured_m, period_s, lag_s, period_decay, period_s)
 
 
 _servo_lag = servo_lag_s  # the module function, under a name the constructor's argument does not shadow
@@ -151,76 +194,54 @@ class KinematicArm:
 
     def step(self, duration_s: float) -> None:
         """Advance by ``duration_s`` (a multiple of the timestep) [s]."""
+        c = self.config
         if duration_s == self._period and self._seg_left == 0 and type(duration_s) is float:  # a bench's tick
-            self._start_segment()
-            self._seg_left = 0
+            self._x, self._v, self._d = arm_step(self._x, self._v, self._target, self._d, c.max_accel_m_per_s2,
+                                                 c.max_speed_m_per_s, self._period, self.servo_lag_s, self._decay)
             self._steps += self._seg_steps
-            self._d = self._follow(self._period)
             return
         dur = check.non_negative("duration_s", duration_s, "s")
-        dt = self.config.timestep_s
+        dt = c.timestep_s
         n = int(round(dur / dt))
         if abs(n * dt - dur) > 1e-9 * max(1.0, dur):
             raise ParameterError("duration_s", duration_s, f"a multiple of timestep_s={dt:g} [s]")
         while n > 0:
-            if self._seg_left == 0:
-                self._start_segment()
+            if self._seg_left == 0:  # a new segment
+                self._x_start, self._d_start = self._x, self._d
+                self._x, self._v = reference_step(self._x, self._v, self._target, c.max_accel_m_per_s2,
+                                                  c.max_speed_m_per_s, self._period)
+                self._seg_left = self._seg_steps
             k = min(n, self._seg_left)
             self._seg_left -= k
             n -= k
             self._steps += k
-            self._d = self._follow((self._seg_steps - self._seg_left) * dt)
+            self._d = servo_follow(self._x_start, self._x, self._d_start, self._period, self.servo_lag_s, self._decay,
+                                   (self._seg_steps - self._seg_left) * dt)
 
-    def _start_segment(self) -> None:
-        self._x_start = self._x
-        self._d_start = self._d
-        e = self._target - self._x
-        sign = 1.0 if e >= 0.0 else -1.0
-        c = self.config
-        dist, u = trapezoid_advance(abs(e), sign * self._v, c.max_accel_m_per_s2, c.max_speed_m_per_s, self._period)
-        self._x += sign * dist
-        self._v = sign * u
-        if self._v == 0.0 and abs(self._target - self._x) < 1e-12:
-            self._x = self._target
-        self._seg_left = self._seg_steps
-
-    def _follow(self, s: float) -> float:
-        """Measured d_f at ``s`` [s] into the segment: y' = (x(s) - y)/tau, x linear in s."""
-        x0, x1, T = self._x_start, self._x, self._period
-        tau = self.servo_lag_s
-        if tau == 0.0:
-            return x0 + (x1 - x0) * s / T
-        k = (x1 - x0) / T
-        xs = x0 + k * s
-        decay = self._decay if s == T else math.exp(-s / tau)
-        return xs - tau * k + (self._d_start - x0 + tau * k) * decay
-
-    # -- a compiled loop's view ------------------------------------------------------------------
-    def kernel_params(self) -> tuple[float, ...]:
-        """(IK period [s], servo lag [s], the lag's decay over a period, max accel [m/s^2], max
-        speed [m/s], reachable d_f low, high [m], 1.0 if an unreachable command raises)."""
-        c = self.config
-        lo, hi = self.focus_range_m
-        return (self._period, self.servo_lag_s, self._decay, c.max_accel_m_per_s2, c.max_speed_m_per_s, lo, hi,
-                float(c.on_unreachable == "raise"))
+    # -- what a loop that continues the arm reads and restores ------------------------------------
+    @property
+    def servo_decay(self) -> float:
+        """exp(-IK period / servo lag): the lag's decay over one period (0 without lag)."""
+        return self._decay
 
     @property
     def ticks_whole(self) -> bool:
-        """True when the arm sits at a segment's start and its segment is 10 ms: what a compiled
-        loop of whole periods can continue."""
+        """True when the arm sits at a segment's end (a loop of whole IK periods can continue it)."""
         return self._seg_left == 0
 
-    def kernel_state(self) -> np.ndarray:
-        """(reference x, its speed, target, measured d_f, x and d_f at the segment's start, time
-        steps, saturated commands) as floats [m, m/s, m, m, m, m, 1, 1]."""
-        return np.array([self._x, self._v, self._target, self._d, self._x_start, self._d_start, float(self._steps),
-                         float(self._saturations)])
+    def motion_state(self) -> dict[str, float]:
+        """The arm's motion at a segment's end: the reference ``reference_m`` [m] and its speed
+        ``speed_m_per_s``, the commanded ``target_m`` [m], the measured ``measured_m`` [m], the
+        time ``steps`` and the ``saturations`` (clipped commands) so far."""
+        return {"reference_m": self._x, "speed_m_per_s": self._v, "target_m": self._target, "measured_m": self._d,
+                "steps": float(self._steps), "saturations": float(self._saturations)}
 
-    def set_kernel_state(self, state: np.ndarray) -> None:
-        """The state after a compiled loop ran whole periods from :meth:`kernel_state`."""
-        st = check.array("state", state, (8,))
-        self._x, self._v, self._target, self._d, self._x_start, self._d_start = (float(v) for v in st[:6])
-        self._steps, self._saturations = int(st[6]), int(st[7])
+    def set_motion_state(self, reference_m: float, speed_m_per_s: float, target_m: float, measured_m: float,
+                         steps: float, saturations: float) -> None:
+        """Continue from a motion (:meth:`motion_state`'s names) reached at a segment's end."""
+        values = check.array("motion", [reference_m, speed_m_per_s, target_m, measured_m, steps, saturations], (6,))
+        self._x, self._v, self._target, self._d = (float(v) for v in values[:4])
+        self._steps, self._saturations = int(values[4]), int(values[5])
         self._seg_left = 0
 
     # -- measurements --------------------------------------------------------------------------

@@ -34,13 +34,13 @@ from typing import Any
 import numpy as np
 
 from lasertwin.common import validate as check
-from lasertwin.loop.compiled import ticks as fast_loop
-from .axisym import AxisymGrid, AxisymSolver, RadialSampler
-from lasertwin.bench.full import PICTURE_SIZE_PX, BenchConfig, Snapshot, gate_command, one_blas_thread
+from .axisym import AxisymSolver
+from .rings import AxisymGrid, RadialSampler, gaussian_peak_w_per_m2, normal_spot, ring_mean
+from lasertwin.bench.full import PICTURE_SIZE_PX, BenchConfig, Snapshot, one_blas_thread
+from lasertwin.bench.gate import gate_command
 from lasertwin.physics.bioheat import Grid
 from lasertwin.physics.camera import LAPLACIAN_RADIUS_M, PEAK_RADIUS_M, WINDOW_MODES, ThermalCamera, peak_temperature
-from lasertwin.control.builtin import AdaptiveController, FixedIntensityController, PIController
-from lasertwin.exceptions import ParameterError, UnreachableError
+from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FaultInjector
 from lasertwin.physics.optics.focus import FocusMap
 from .arm import KinematicArm
@@ -50,12 +50,9 @@ from lasertwin.physics.optics import footprint
 from .camera import ReducedCamera
 from lasertwin.physics.safety import Interlock
 from lasertwin.bench.signals import Command, FrameQueue, Observation, TickTruth
-from lasertwin.tasks.spot import SpotTask
 
 __all__ = ["FastBench"]
 
-#: The controllers whose law lasertwin.loop.compiled.ticks compiles (their exact types: a subclass may change it).
-_COMPILED_CONTROLLERS = (AdaptiveController, PIController, FixedIntensityController)
 
 
 
@@ -169,9 +166,7 @@ class FastBench:
 
     def _spot_at(self, tip_distance_m: float) -> tuple[float, float]:
         """(axial distance from the waist [m], 1/e^2 spot radius [m]) of the normal beam."""
-        d = tip_distance_m - self.config.beam.focal_distance_m
-        ratio = d / self._zr
-        return d, self._w0 * math.sqrt(1.0 + ratio * ratio)  # x * x: CPython's x ** 2 (libm pow) can differ by an ulp
+        return normal_spot(tip_distance_m, self.config.beam.focal_distance_m, self._w0, self._zr)
 
     def _tip_at(self, tip_distance_m: float) -> np.ndarray:
         """The tip's world position [m] (read-only) over the target at ``tip_distance_m``."""
@@ -256,14 +251,14 @@ class FastBench:
         if command.power_w is not None and self._laser_on:
             scale *= self.laser.slew(command.power_w, dt) / self.config.beam.power_w
         p_t = self._p_t * scale
-        fast_loop.ring_mean(self._r2_edges, w_end, p_t, self._q_prev, self._q_mean)
+        ring_mean(self._r2_edges, w_end, p_t, self._q_prev, self._q_mean)
         c3 = time.perf_counter()
         self.timings_s["optics"] += c3 - c2
         self.solver.step_power(dt, self._q_mean)
         self.timings_s["solver"] += time.perf_counter() - c3
         self.last_truth = TickTruth(
             time_s=t, t_true_c=self._t_true, surface_max_c=float(self._surface.max()),  # over the inner rings
-            delivered_peak_w_per_m2=2.0 * p_t / (math.pi * w_end * w_end), delivered_power_w=p_t,
+            delivered_peak_w_per_m2=gaussian_peak_w_per_m2(p_t, w_end), delivered_power_w=p_t,
             d_f_command_m=d_cmd, d_f_actual_m=d_end, spot_radius_m=w_end, spot_centre_m=self._aim_ro,
             spot_offset_m=0.0, laser_on=self._laser_on, qpos=self._nan_q,
         )
@@ -274,164 +269,49 @@ class FastBench:
     def release(self) -> None:
         """Nothing to release (no push on a kinematic arm)."""
 
-    # -- the compiled loop ---------------------------------------------------------------------
-    def compiled_support(self, task: Any, controller: Any) -> str | None:
-        """None if :meth:`run_compiled` can run ``task`` under ``controller`` from here, else why
-        not (then :func:`lasertwin.loop.runner.run` steps the Python loop, which runs everything)."""
-        if not self._ready or self._k != 0:
-            return "the bench is not freshly reset"
-        if type(task) is not SpotTask:
-            return f"the task is a {type(task).__name__}, not the spot task"
-        if type(controller) not in _COMPILED_CONTROLLERS:
-            return f"the controller is a {type(controller).__name__} (a plug-in; built-ins: adaptive, pi, fixed)"
-        if replace(self.config.faults, power_drift_per_s=0.0).active:
-            return "faults other than power drift are injected"
-        if self.camera.kernel_args() is None:
-            return "the camera has no blur (its numpy path)"
-        if self.frame_period_s != self.robot.config.ik_period_s or not self.robot.ticks_whole:
-            return "the camera's frame period is not the arm's IK period"
-        if self.interlock.tripped:
-            return "the interlock has tripped"
-        lat = self.camera.config.latency_s
-        if any(f.arrival_time_s != f.exposure_time_s + lat for f in self._queue.pending):
-            return "a queued frame is late"
-        return None
+    # -- what a loop that continues the bench reads and restores -------------------------------
+    def tick_state(self) -> dict[str, Any]:
+        """The bench between two ticks, by name, for a loop that runs its ticks elsewhere
+        (:mod:`lasertwin.loop.compiled`): ``ready`` (reset and steppable) and ``ticks`` (done since
+        reset); when ready also ``laser_on``, ``d_f_command_m`` (in force [m]), ``fresh`` and
+        ``peak_c`` (this tick's observation), ``frame`` (the frame that arrived, or None),
+        ``pending`` (frames queued), ``t_true_c`` and ``surface_max_c`` (this tick's truth
+        [degC]), ``spot`` (axial distance from the waist, 1/e^2 radius [m]),
+        ``transmitted_power_w`` (at full power), ``ring_r2_edges_m2``, ``ring_power_prev_w`` and
+        ``ring_power_mean_w`` (the source's trapezoid: arrays the loop advances in place) and
+        ``centre_weights`` (the true temperature's weights on the inner rings)."""
+        if not self._ready:
+            return {"ready": False, "ticks": self._k}
+        return {
+            "ready": True, "ticks": self._k, "laser_on": self._laser_on, "d_f_command_m": self._d_cmd,
+            "fresh": self._fresh, "peak_c": self._t_meas, "frame": self._frame, "pending": self._queue.pending,
+            "t_true_c": self._t_true, "surface_max_c": float(self._surface.max()), "spot": self._spot,
+            "transmitted_power_w": self._p_t, "ring_r2_edges_m2": self._r2_edges, "ring_power_prev_w": self._q_prev,
+            "ring_power_mean_w": self._q_mean, "centre_weights": self._centre,
+        }
 
-    def run_compiled(self, task: SpotTask, controller: Any, n_ticks: int, progress: Any = None, every: int = 0,
-                     at_tick: Any = None) -> tuple[dict[str, np.ndarray], str]:
-        """Run ``n_ticks`` ticks of ``task`` under ``controller`` in :func:`lasertwin.loop.compiled.ticks.run_ticks`
-        (the numbers of the Python loop, bit for bit): returns (series, "ok" or "runaway"; a
-        runaway's series end at its tick).  Afterwards the bench, the arm, the solver, the
-        interlock and the controller hold the end state (snapshot() and energy work); stepping
-        on needs a :meth:`reset`.
-
-        Args:
-            progress: called with the fraction done after every 100th tick, as by the runner.
-            every, at_tick: ``at_tick(k, series)`` before each tick k that is a multiple of
-                ``every`` (> 0), with the bench at tick k's start (for :meth:`snapshot`) and the
-                series filled up to row k (the runner's snapshots and live series).
-
-        Raises:
-            ParameterError: :meth:`compiled_support` says no (the state is then unchanged), or a
-                non-finite scene reached the camera.
-            UnreachableError: an unreachable d_f command under ``on_unreachable="raise"``.
-        """
-        why = self.compiled_support(task, controller)
-        if why is not None:
-            raise ParameterError("compiled", True, f"a run the compiled loop can represent ({why})")
-        n = check.integer("n_ticks", n_ticks, 1)
-        every = check.integer("every", every, 0, "an integer >= 0 (0: no calls)")
-        with one_blas_thread():
-            return self._run_compiled(task, controller, n, progress, every, at_tick)
-
-    def _run_compiled(self, task: SpotTask, controller: Any, n: int, progress: Any, every: int,
-                      at_tick: Any) -> tuple[dict[str, np.ndarray], str]:
-        c0 = time.perf_counter()
-        args, state = self._kernel_args(task, controller)
-        p, s, cs = state
-        kind = fast_loop.CONTROLLER_KINDS[controller.compiled_law()[0]]
-        cols = np.array([task.columns.index(c) for c in fast_loop.KERNEL_COLUMNS], dtype=np.int64)
-        out = np.full((len(task.columns), n), np.nan)
-        full = {c: out[i] for i, c in enumerate(task.columns)}
-        k, stop = 0, 0
-        while k < n and stop == 0:
-            if every and at_tick is not None and k % every == 0:
-                self._sync(s, k)
-                at_tick(k, full)
-            k1 = min(n, (k // 100 + 1) * 100, (k // every + 1) * every if every else n)
-            stop, k_end = fast_loop.run_ticks(k, k1, p, s, cols, out, *args[:8], kind, args[8], cs, self.camera.rng)
-            if progress is not None:
-                for j in range(-(-k // 100) * 100, (k_end + 1 if stop else k1), 100):
-                    progress(j * self.frame_period_s / task.duration_s)
-            k = k_end if stop == 0 else k_end + 1
-        self._unpack(task, controller, s, cs, out, k)
-        self.timings_s["compiled"] = time.perf_counter() - c0
-        if stop == 2:
-            raise ParameterError("surface_c", "array with non-finite values in view", "finite values [degC]")
-        if stop == 3:
-            lo, hi = self.robot.focus_range_m
-            raise UnreachableError(f"d_f={s[fast_loop.S.D_CMD]:g} m is outside the reachable range [{lo:g}, {hi:g}] m")
-        series = {c: out[i, :k] for i, c in enumerate(task.columns)}
-        return series, "runaway" if stop == 1 else "ok"
-
-    def _kernel_args(self, task: SpotTask, controller: Any) -> tuple[tuple, tuple]:
-        P, S = fast_loop.P, fast_loop.S
-        cfg, cam, arm, solver = self.config, self.camera, self.robot, self.solver
-        dt = self.frame_period_s
-        p = np.zeros(P.SIZE)
-        p[P.DT], p[P.FOCAL], p[P.W0], p[P.ZR] = dt, cfg.beam.focal_distance_m, self._w0, self._zr
-        p[P.P_T0], p[P.DRIFT] = self._p_t, cfg.faults.power_drift_per_s
-        p[P.T_REF], p[P.ABS_FRAC] = solver.reference_temperature_c, solver.absorbed_fraction
-        p[P.ARM_PERIOD:P.ARM_RAISE + 1] = arm.kernel_params()
-        cc, sc = cam.config, cfg.safety
-        p[P.DROP_P], p[P.LATENCY], p[P.NETD], p[P.ROI] = cc.drop_probability, cc.latency_s, cc.netd_k, cc.roi_size_px
-        p[P.IL_ENABLED], p[P.IL_MAX_T], p[P.IL_TIMEOUT] = float(sc.enabled), sc.max_temperature_c, sc.frame_timeout_s
-        p[P.IL_HORIZON], p[P.IL_STALE] = sc.prediction_horizon_s, float(self.interlock.check_stale)
-        p[P.I_LOW], p[P.I_HIGH] = self.focus.limits.low_w_per_m2, self.focus.limits.high_w_per_m2
-        p[P.I_MAX] = self.focus.beam.focus_peak_intensity_w_per_m2
-        p[P.INITIAL_C], p[P.TARGET_C], p[P.RAMP_S] = task.initial_c, task.profile.target_c, task.profile.ramp_s
-        p[P.LIMIT_C] = cfg.validity_limit_c
-        s = np.zeros(S.SIZE)
-        s[S.LASER], s[S.D_CMD], s[S.D_TASK], s[S.REQUEST] = float(self._laser_on), self._d_cmd, task.command_m, task.request_w_per_m2
-        s[S.FRESH], s[S.T_MEAS], s[S.T_TRUE], s[S.SURF_MAX] = float(self._fresh), self._t_meas, self._t_true, self._surface.max()
-        s[S.ARM_X:S.ARM_SAT + 1] = arm.kernel_state()
-        last_fresh, history, last_image = self.interlock.kernel_state()
-        hist = np.zeros((4, 2))
-        hist[:len(history)] = history
-        s[S.IL_LAST_FRESH], s[S.IL_HIST_N], s[S.IL_HAVE_IMAGE] = last_fresh, len(history), float(last_image is not None)
-        s[S.ABSORBED_J], s[S.SOLVER_T] = solver.absorbed_j, solver.time_s
-        s[S.SPOT_D], s[S.SPOT_W] = self._spot
-        shape = cam.crop_shape
-        last_img = np.zeros(shape) if last_image is None else np.array(last_image, dtype=float)
-        fresh_img = np.zeros(shape)
-        if self._fresh:
-            fresh_img[:] = self._frame.image_c
-            s[S.T_EXP] = self._frame.exposure_time_s
-        pending = self._queue.pending
-        cap = int(math.ceil(cc.latency_s / dt)) + 2 + len(pending)
-        q_img, q_exp = np.zeros((cap, *shape)), np.zeros(cap)
-        for i, f in enumerate(pending):
-            q_img[i], q_exp[i] = f.image_c, f.exposure_time_s
-        s[S.QUEUE_FIRST], s[S.QUEUE_N] = 0.0, float(len(pending))
-        flat_t, w_t, _ = cam.fit_stencil(PEAK_RADIUS_M)
-        flat_l, _, w_l = cam.fit_stencil(LAPLACIAN_RADIUS_M)
-        fits = (np.ascontiguousarray(flat_t, dtype=np.int64), np.ascontiguousarray(w_t), np.ascontiguousarray(flat_l, dtype=np.int64),
-                np.ascontiguousarray(w_l), np.empty(flat_t.size), np.empty(flat_l.size))
-        kernel = (*solver.kernel_arrays(dt), self._centre)
-        _, cp, cs = controller.compiled_law()
-        args = (kernel, (self._r2_edges, self._q_prev, self._q_mean), cam.kernel_args(), fits, (q_img, q_exp), fresh_img,
-                last_img, hist, cp)
-        return args, (p, s, cs)
-
-    def _sync(self, s: np.ndarray, ticks: int) -> None:
-        """The bench's clock, arm, solver clock, spot and shutter from a compiled run's state
-        ``s`` after ``ticks`` ticks (what :meth:`snapshot` reads)."""
-        S = fast_loop.S
-        self.solver.record_steps(s[S.SOLVER_T], s[S.ABSORBED_J])
-        self.robot.set_kernel_state(s[S.ARM_X:S.ARM_SAT + 1])
-        self._k = ticks
-        self._laser_on = bool(s[S.LASER])
-        self._d_cmd = float(s[S.D_CMD])
-        self._spot = (float(s[S.SPOT_D]), float(s[S.SPOT_W]))
+    def continue_from(self, ticks: int, laser_on: bool, d_f_command_m: float, spot: tuple[float, float],
+                      last_tick: dict[str, float] | None = None, steppable: bool = True) -> None:
+        """Take over a loop's state after ``ticks`` ticks since reset: the shutter, the d_f command
+        in force [m], the spot (axial distance, radius [m]) and, as :attr:`last_truth`, the last
+        tick's ``t_true_c``, ``surface_max_c``, ``delivered_peak_w_per_m2``, ``delivered_power_w``
+        and ``laser_on`` (the arm and the solver are restored through their own methods).
+        ``steppable`` False: the queue and the interlock's memory stayed with that loop, so
+        stepping on needs a :meth:`reset`."""
+        self._k = check.integer("ticks", ticks, 0)
+        self._laser_on = bool(laser_on)
+        self._d_cmd = float(d_f_command_m)
+        self._spot = (float(spot[0]), float(spot[1]))
         self._tip_pos = self._tip_at(self.robot.focus_distance_m())
-
-    def _unpack(self, task: SpotTask, controller: Any, s: np.ndarray, cs: np.ndarray, out: np.ndarray,
-                ticks: int) -> None:
-        """The end state of a compiled run into the bench's parts (the series stay in ``out``)."""
-        S = fast_loop.S
-        self._sync(s, ticks)
-        controller.set_compiled_state(cs)
-        if s[S.IL_EVENT] != 0.0:
-            self.interlock.trip(float(s[S.IL_EVENT_T]), fast_loop.TRIP_REASONS[int(s[S.IL_EVENT])], float(s[S.IL_EVENT_VALUE]))
-        if ticks > 0:
-            cols = {c: out[i, ticks - 1] for i, c in enumerate(task.columns)}
+        if last_tick is not None:
             self.last_truth = TickTruth(
-                time_s=(ticks - 1) * self.frame_period_s, t_true_c=float(cols["t_true_c"]),
-                surface_max_c=float(s[S.LAST_SURF_MAX]), delivered_peak_w_per_m2=float(cols["i_delivered_w_per_m2"]),
-                delivered_power_w=float(s[S.LAST_P_T]),
-                d_f_command_m=self._d_cmd, d_f_actual_m=self._spot[0], spot_radius_m=self._spot[1],
-                spot_centre_m=self._aim_ro, spot_offset_m=0.0, laser_on=bool(cols["laser_on"]), qpos=self._nan_q)
-        self._ready = False  # the queue and the interlock's memory stayed in the kernel: reset to step on
+                time_s=(self._k - 1) * self.frame_period_s, t_true_c=float(last_tick["t_true_c"]),
+                surface_max_c=float(last_tick["surface_max_c"]),
+                delivered_peak_w_per_m2=float(last_tick["delivered_peak_w_per_m2"]),
+                delivered_power_w=float(last_tick["delivered_power_w"]), d_f_command_m=self._d_cmd,
+                d_f_actual_m=self._spot[0], spot_radius_m=self._spot[1], spot_centre_m=self._aim_ro, spot_offset_m=0.0,
+                laser_on=bool(last_tick["laser_on"]), qpos=self._nan_q)
+        self._ready = self._ready and steppable
 
     @property
     def energy(self) -> Any:

@@ -12,10 +12,41 @@ import math
 from dataclasses import dataclass
 
 from lasertwin.common import validate as check
+from lasertwin.common.jit import law
 from lasertwin.exceptions import ParameterError
 from .beam import GaussianBeam
 
-__all__ = ["FocusMap", "IntensityLimits"]
+__all__ = ["FocusMap", "IntensityLimits", "saturation_side", "distance_for_intensity"]
+
+
+@law
+def saturation_side(value_w_per_m2: float, low_w_per_m2: float, high_w_per_m2: float) -> int:
+    """Which side of [low, high] an intensity request lies on [W/m^2]: +1 above, -1 below (NaN
+    too: it cannot be given), 0 inside."""
+    if value_w_per_m2 > high_w_per_m2:
+        return 1
+    if not value_w_per_m2 >= low_w_per_m2:
+        return -1
+    return 0
+
+
+@law
+def distance_for_intensity(intensity_w_per_m2: float, focus_peak_w_per_m2: float, rayleigh_range_m: float,
+                           low_m: float, high_m: float, low_w_per_m2: float, high_w_per_m2: float) -> tuple[float, int]:
+    """Eq. 2 inverted: the d_f [m] at which a fibre-delivered beam (waist at the tip) of focus
+    peak intensity ``focus_peak_w_per_m2`` and Rayleigh range ``rayleigh_range_m`` gives the peak
+    intensity asked, I(d) = I_0 / (1 + (d / z_R)^2), within the reachable [low_m, high_m].
+
+    A request the reach cannot give saturates: above ``high_w_per_m2`` (what ``low_m`` gives) the
+    closest d_f, below ``low_w_per_m2`` the farthest.  Returns (d_f [m], saturation side as
+    :func:`saturation_side`)."""
+    side = saturation_side(intensity_w_per_m2, low_w_per_m2, high_w_per_m2)
+    if side > 0:
+        return low_m, side
+    if side < 0:
+        return high_m, side
+    d = rayleigh_range_m * math.sqrt(focus_peak_w_per_m2 / intensity_w_per_m2 - 1.0)
+    return min(max(d, low_m), high_m), 0
 
 
 @dataclass(frozen=True)
@@ -33,9 +64,10 @@ class IntensityLimits:
 
     def clip(self, value_w_per_m2: float) -> tuple[float, int]:
         """(clipped value, saturation side: -1 low, 0 none, +1 high)."""
-        if value_w_per_m2 > self.high_w_per_m2:
+        side = saturation_side(value_w_per_m2, self.low_w_per_m2, self.high_w_per_m2)
+        if side > 0:
             return self.high_w_per_m2, 1
-        if not value_w_per_m2 >= self.low_w_per_m2:  # also catches NaN
+        if side < 0:
             return self.low_w_per_m2, -1
         return float(value_w_per_m2), 0
 
@@ -63,19 +95,11 @@ class FocusMap:
     def distance_m(self, intensity_w_per_m2: float) -> tuple[float, int]:
         """(d_f in [m] within range, saturation side: +1 wanted more light than the closest d_f
         gives, -1 wanted less than the farthest gives, 0 none)."""
-        value, side = self.limits.clip(intensity_w_per_m2)
-        if side > 0:
-            return self.range_m[0], side
-        if side < 0:
-            return self.range_m[1], side
-        # Eq. 2 inline (as GaussianBeam.distance_for_peak_intensity, without building its
-        # FocusSetting); anything unusual goes through the beam's method and its checks.
-        i_max = self._i_max
-        if type(value) is float and 0.0 < value < i_max:
-            d = self._z_r * math.sqrt(i_max / value - 1.0)
-            if not math.isfinite(d):
-                d = self.beam.distance_for_peak_intensity(value).distance_m  # raises
-        else:
-            d = self.beam.distance_for_peak_intensity(value).distance_m
+        lim = self.limits
         lo, hi = self.range_m
-        return min(max(d, lo), hi), 0  # np.clip on a scalar, without the array machinery
+        value = float(intensity_w_per_m2)
+        if saturation_side(value, lim.low_w_per_m2, lim.high_w_per_m2) == 0 and not 0.0 < value < self._i_max:
+            # outside what the law inverts: the beam's method and its checks (it raises)
+            d = self.beam.distance_for_peak_intensity(value).distance_m
+            return min(max(d, lo), hi), 0
+        return distance_for_intensity(value, self._i_max, self._z_r, lo, hi, lim.low_w_per_m2, lim.high_w_per_m2)

@@ -52,7 +52,7 @@ Bench poses (specimen, camera) come from lasertwin.physics.layout only.
 from lasertwin.exceptions import UnreachableError
 from .config import FRANKA_MAX_ACCEL_M_PER_S2, FRANKA_MAX_SPEED_M_PER_S, RobotConfig
 from .model import ARM_JOINTS, FINGER_JOINTS, HOLDER_PATH, MODELS_DIR, SCENE_PATH, build_pinocchio_model, panda_urdf_path
-from .profile import trapezoid_advance
+from .profile import clip_focus, trapezoid_advance
 from .scene import build_spec, load_model, scene_paths
 from .panda import FocusCommand, LateralCommand, PandaTwin
 
@@ -67,6 +67,7 @@ __all__ = [
     "FRANKA_MAX_SPEED_M_PER_S",
     "FRANKA_MAX_ACCEL_M_PER_S2",
     "panda_urdf_path",
+    "clip_focus",
     "trapezoid_advance",
     "build_spec",
     "load_model",

@@ -14,7 +14,7 @@ from lasertwin.physics import layout
 from lasertwin.exceptions import ParameterError, UnreachableError
 from .config import RobotConfig
 from .ik import IK, beam_rotation, home_and_range, tip_target
-from .profile import trapezoid_advance
+from .profile import clip_focus, trapezoid_advance
 from .scene import load_model
 
 __all__ = ["FocusCommand", "LateralCommand", "PandaTwin", "UnreachableError"]
@@ -33,9 +33,8 @@ class FocusCommand:
     def clipped(cls, d_f_m: float, focus_range_m: tuple[float, float], on_unreachable: str) -> "FocusCommand":
         """A finite d_f command [m] clipped into ``focus_range_m`` and flagged, or rejected with
         :class:`UnreachableError` when ``on_unreachable`` is "raise" (never silently followed)."""
+        accepted, saturated = clip_focus(d_f_m, focus_range_m[0], focus_range_m[1])
         lo, hi = focus_range_m
-        accepted = min(max(d_f_m, lo), hi)
-        saturated = accepted != d_f_m
         if saturated and on_unreachable == "raise":
             raise UnreachableError(f"d_f={d_f_m:g} m is outside the reachable range [{lo:g}, {hi:g}] m")
         return cls(requested_m=d_f_m, accepted_m=accepted, saturated=saturated)

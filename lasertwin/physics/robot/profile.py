@@ -1,13 +1,17 @@
 """The time-optimal trapezoidal motion profile (speed and acceleration limited) that the twin's
-d_f reference and the kinematic arm surrogate follow."""
+d_f reference and the kinematic arm surrogate follow, and the clip of a d_f command into the
+reachable range (laws: :mod:`lasertwin.common.jit`)."""
 
 from __future__ import annotations
 
 import math
 
-__all__ = ["trapezoid_advance"]
+from lasertwin.common.jit import law
+
+__all__ = ["clip_focus", "trapezoid_advance"]
 
 
+@law
 def trapezoid_advance(e: float, u: float, a: float, vmax: float, tau: float) -> tuple[float, float]:
     """State after ``tau`` of the time-optimal rest-to-rest-style move over distance ``e`` >= 0
     starting at speed ``u`` (positive toward the goal), with |v| <= vmax and |acc| <= a.
@@ -40,3 +44,9 @@ def trapezoid_advance(e: float, u: float, a: float, vmax: float, tau: float) -> 
         return d1 + v_peak * t2 + v_peak * s - 0.5 * a * s * s, v_peak - a * s
     return e, 0.0
 
+
+@law
+def clip_focus(d_f_m: float, low_m: float, high_m: float) -> tuple[float, bool]:
+    """(the d_f the arm follows [m]: ``d_f_m`` clipped into [low_m, high_m], whether it was clipped)."""
+    accepted = min(max(d_f_m, low_m), high_m)
+    return accepted, accepted != d_f_m
