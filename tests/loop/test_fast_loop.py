@@ -14,6 +14,7 @@ from lasertwin.physics.camera import CameraConfig
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FaultConfig
 from lasertwin.bench.fidelity import make_bench
+from lasertwin.loop.compiled.run import support
 from lasertwin.loop.runner import run
 from lasertwin.physics.safety import SafetyConfig
 from lasertwin.bench.signals import Command
@@ -142,9 +143,9 @@ def test_a_plug_in_controller_runs_on_the_python_loop():
     trial = Trial(TrialConfig(fidelity="fast", profile=SHORT))
     reference = run(trial.bench, trial.task, trial.controller, compiled=True)
     trial = Trial(TrialConfig(fidelity="fast", profile=SHORT))
-    assert "reset" in trial.bench.compiled_support(trial.task, trial.controller)  # not reset yet
+    assert "reset" in support(trial.bench, trial.task, trial.controller)  # not reset yet
     trial.bench.reset(Command(0.3))
-    why = trial.bench.compiled_support(trial.task, Shadow(trial.controller))
+    why = support(trial.bench, trial.task, Shadow(trial.controller))
     assert "Shadow" in why
     trial = Trial(TrialConfig(fidelity="fast", profile=SHORT))
     shadowed = run(trial.bench, trial.task, Shadow(trial.controller))

@@ -38,16 +38,14 @@ c0))/Lambda per mode), with the faces "top", "bottom" and "side".
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.linalg import eigh_tridiagonal
 
 from lasertwin.common import validate as check
-from lasertwin.physics.bioheat import STEFAN_BOLTZMANN_W_PER_M2_K4, Boundary, EnergyLedger, Face, Grid
+from lasertwin.physics.bioheat import STEFAN_BOLTZMANN_W_PER_M2_K4, Boundary, EnergyLedger, Face
 from lasertwin.exceptions import ParameterError
-from lasertwin.physics.layout import SPECIMEN_SIZE_M
 from lasertwin.physics.tissue import Tissue
 from .rings import AxisymGrid, RadialSampler, gaussian_ring_average
 

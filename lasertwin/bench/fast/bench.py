@@ -39,7 +39,7 @@ from .rings import AxisymGrid, RadialSampler, gaussian_peak_w_per_m2, normal_spo
 from lasertwin.bench.full import PICTURE_SIZE_PX, BenchConfig, Snapshot, one_blas_thread
 from lasertwin.bench.gate import gate_command
 from lasertwin.physics.bioheat import Grid
-from lasertwin.physics.camera import LAPLACIAN_RADIUS_M, PEAK_RADIUS_M, WINDOW_MODES, ThermalCamera, peak_temperature
+from lasertwin.physics.camera import WINDOW_MODES, ThermalCamera, peak_temperature
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FaultInjector
 from lasertwin.physics.optics.focus import FocusMap
@@ -110,6 +110,7 @@ class FastBench:
         centre = RadialSampler(self.rings, [0.0])
         self._centre = np.ascontiguousarray(centre.matrix[0, :centre.columns])
         self._ready = False
+        self._k = 0
         self._x_sampler: np.ndarray | None = None
         self._map_sampler: np.ndarray | None = None
 
