@@ -193,3 +193,23 @@ def test_a_snapshot_is_the_pose_and_footprint_of_the_last_tick(robot):
     assert snap.section_c.shape[0] == snap.surface_c.shape[0] and snap.section_c.shape[1] > 1
     np.testing.assert_allclose(snap.section_c[:, 0], snap.surface_c[:, j], rtol=0, atol=1e-9)
     assert snap.section_c[i, 0] > snap.section_c[i, -1] + 0.1
+
+
+def test_the_observed_d_f_is_the_mujoco_pose_lagging_the_reference_during_a_move(robot):
+    from dataclasses import replace
+
+    from lasertwin.bench.fast.arm import SERVO_LAG_S
+
+    bench = Bench(BenchConfig(safety=replace(BenchConfig().safety, enabled=False)), robot=robot)
+    bench.reset(Command(0.1))
+    rows = []
+    for _ in range(60):
+        obs = bench.step(Command(0.4))
+        rows.append((obs.d_f_m, bench.last_truth, robot.focus_reference_m))
+    for obs_d, truth, _ in rows:
+        assert obs_d == truth.d_f_actual_m
+    cruise = rows[30:55]
+    assert all(abs(t.d_f_command_m - t.d_f_actual_m) > 0.02 for _, t, _ in cruise)
+    behind = np.median([ref - t.d_f_actual_m for _, t, ref in cruise])
+    # the MuJoCo servos trail by about the lag the kinematic arm was identified with
+    assert behind == pytest.approx(SERVO_LAG_S * 0.3, rel=0.3)

@@ -54,3 +54,31 @@ def test_command_checks_name_the_value_and_unit():
     c = Command(np.float32(0.25), tip_xy_m=[1, 2], tip_velocity_m_per_s=np.array([0.5, -0.5]), power_w=2)
     assert (c.d_f_m, c.tip_xy_m, c.tip_velocity_m_per_s, c.power_w) == (0.25, (1.0, 2.0), (0.5, -0.5), 2.0)
     assert type(c.d_f_m) is float and all(type(v) is float for v in c.tip_xy_m + c.tip_velocity_m_per_s)
+
+
+class _Exposed:
+    def __init__(self, k, dt, latency_s):
+        self.exposure_time_s = k * dt
+        self.arrival_time_s = k * dt + latency_s
+
+
+@pytest.mark.parametrize("latency_s,lag_frames", [(0.0, 0), (0.005, 1), (0.01, 1), (0.015, 2), (0.03, 3)])
+def test_the_queue_delays_a_frame_by_its_latency_rounded_up_to_whole_frames(latency_s, lag_frames):
+    dt = 0.01
+    q = FrameQueue()
+    lags = []
+    for k in range(50):
+        q.push(_Exposed(k, dt, latency_s))
+        got = q.arrived(k * dt)
+        if got is not None:
+            lags.append(round((k * dt - got.exposure_time_s) / dt))
+    assert set(lags) == {lag_frames} and len(lags) == 50 - lag_frames
+
+
+def test_has_arrived_and_the_validity_rule():
+    from lasertwin.bench.signals import has_arrived, runaway
+
+    assert has_arrived(0.3, 0.3) and has_arrived(0.3 + 5e-10, 0.3) and not has_arrived(0.3 + 2e-9, 0.3)
+    assert not runaway(99.0, 99.9, 100.0)
+    assert runaway(100.0, 50.0, 100.0) and runaway(50.0, 100.0, 100.0)  # either reaching the limit
+    assert runaway(float("nan"), 50.0, 100.0) and runaway(50.0, float("nan"), 100.0)

@@ -178,3 +178,99 @@ def test_bad_limits_and_pi_config():
         PIConfig(kp_w_per_m2_k=-1.0)
     with pytest.raises(ParameterError, match="intensity_w_per_m2"):
         FixedIntensityController(0.0)
+
+
+# -- the laws themselves (lasertwin.control.builtin.adaptive_law, pi_law, fixed_law): what a wrong twin would show --
+
+def _adaptive_step(e_k, laplacian_k_per_m2, last_side=0, dead_zone_k=0.0, coefficients=(0.1, -0.3, 1.0)):
+    """(coefficients before, after, phi) of one adaptation step of the law at T_peak = 40 degC."""
+    from lasertwin.control.builtin import adaptive_law
+
+    a = np.array(coefficients, dtype=float)
+    before = a.copy()
+    gains, lower, upper = np.array([2e-3, 2e-2, 2e-3]), np.full(3, -100.0), np.full(3, 100.0)
+    t_peak, r = 40.0, 40.0 - e_k
+    adaptive_law(a, gains, lower, upper, dead_zone_k, 0.0, 0.0, last_side, math.nan, 0.01, t_peak, laplacian_k_per_m2, r)
+    return before, a, np.array([t_peak, laplacian_k_per_m2 / 1e6, r])
+
+
+@pytest.mark.parametrize("e_k", [2.0, -2.0])
+@pytest.mark.parametrize("laplacian_k_per_m2", [3.0e5, -3.0e5])
+def test_each_coefficient_moves_the_way_that_lowers_the_error(e_k, laplacian_k_per_m2):
+    # too hot (e > 0): every term a_i phi_i of Eq. 3 must fall (less light), too cold: rise; the
+    # Laplacian's term too, whichever its sign (a sign slip in its update breaks one of the four)
+    before, after, phi = _adaptive_step(e_k, laplacian_k_per_m2)
+    change = (after - before) * phi
+    assert np.all(np.sign(change) == -np.sign(e_k)), change
+    # and by exactly -gamma e phi dt (gradient of e^2/2 scaled by the gains)
+    np.testing.assert_allclose(after - before, -np.array([2e-3, 2e-2, 2e-3]) * e_k * phi * 0.01, rtol=1e-12)
+    assert np.sign(after[1] - before[1]) == -np.sign(e_k) * np.sign(laplacian_k_per_m2)
+
+
+def test_the_adaptation_shrinks_the_error_by_the_dead_zone_and_skips_steps_into_saturation():
+    before, after, phi = _adaptive_step(0.5, 1e5, dead_zone_k=0.2)
+    np.testing.assert_allclose(after - before, -np.array([2e-3, 2e-2, 2e-3]) * 0.3 * phi * 0.01, rtol=1e-12)
+    before, after, _ = _adaptive_step(0.15, 1e5, dead_zone_k=0.2)
+    assert np.array_equal(before, after)  # inside the dead zone: nothing moves
+    # saturated high: a step that asks for more light (too cold) is skipped, one for less is taken
+    before, after, _ = _adaptive_step(-1.0, 1e5, last_side=1)
+    assert np.array_equal(before, after)
+    before, after, _ = _adaptive_step(1.0, 1e5, last_side=1)
+    assert not np.array_equal(before, after)
+    before, after, _ = _adaptive_step(1.0, 1e5, last_side=-1)
+    assert np.array_equal(before, after)
+    before, after, _ = _adaptive_step(-1.0, 1e5, last_side=-1)
+    assert not np.array_equal(before, after)
+
+
+def test_the_adaptation_is_projected_onto_the_bounds_and_the_first_frame_does_not_adapt():
+    from lasertwin.control.builtin import adaptive_law
+
+    a = np.array([0.0, -1.0, 1.0])
+    adaptive_law(a, np.full(3, 1e3), np.array([-0.5, -2.0, 0.5]), np.array([0.5, 0.0, 1.5]), 0.0, 0.0, 0.0, 0, math.nan,
+                 1.0, 60.0, 1e6, 40.0)
+    assert a.tolist() == [-0.5, -2.0, 0.5]  # each clipped at the bound it ran into
+    a = np.array([0.1, -0.3, 1.0])
+    request, model, e = adaptive_law(a, np.full(3, 1.0), np.full(3, -9.0), np.full(3, 9.0), 0.0, 0.0, math.nan, 0,
+                                     math.nan, 5.0, 60.0, 0.0, 40.0)
+    assert a.tolist() == [0.1, -0.3, 1.0] and model == 40.0 and e == 20.0  # no previous frame: dt = 0
+
+
+def test_eq3_request_reads_the_laplacian_in_k_per_mm2_and_gives_w_per_m2():
+    ctrl = AdaptiveController()
+    a_t, a_f, a_r = PAPER_INITIAL_COEFFICIENTS
+    for lap in (4.0e5, -4.0e5):
+        ctrl.reset()
+        request = ctrl.update(ControllerInput(0.0, 30.0, lap, 35.0), WIDE)
+        assert request == pytest.approx((a_t * 30.0 + a_f * lap / 1e6 + a_r * 35.0) * 1e3, rel=1e-12)
+
+
+def test_the_reference_model_relaxes_to_r_with_its_time_constant():
+    ctrl = AdaptiveController(AdaptiveConfig(reference_time_constant_s=2.0))
+    ctrl.update(ControllerInput(0.0, 20.0, 0.0, 20.0), WIDE)
+    assert ctrl.model_c == 20.0  # the first frame starts the model at r
+    ctrl.update(ControllerInput(1.0, 20.0, 0.0, 30.0), WIDE)
+    assert ctrl.model_c == pytest.approx(30.0 - 10.0 * math.exp(-0.5), rel=1e-12)
+    assert ctrl.error_k == pytest.approx(20.0 - ctrl.model_c, rel=1e-12)
+
+
+def test_pi_law_integrates_the_error_unless_that_winds_into_saturation():
+    from lasertwin.control.builtin import pi_law
+
+    request, integral, err = pi_law(1e3, 0.0, 100.0, 50.0, 0.1, 38.0, 40.0, 0.0, 1e6)
+    assert integral == pytest.approx(1e3 + 50.0 * 2.0 * 0.1) and request == pytest.approx(integral + 200.0)
+    assert err == -2.0
+    # a request past the top: a too-cold error (more light) is not integrated; past the bottom, a too-hot one
+    assert pi_law(1e3, 0.0, 1e6, 50.0, 0.1, 38.0, 40.0, 0.0, 1e4)[1] == 1e3
+    assert pi_law(1e3, 0.0, 1e6, 50.0, 0.1, 42.0, 40.0, 0.0, 1e4)[1] == 1e3
+    # and the integral stays within the limits
+    assert pi_law(1e3, 0.0, 0.0, 50.0, 0.1, 42.0, 40.0, 5e3, 1e9)[1] == 5e3
+    assert pi_law(5e3, 0.0, 0.0, 5e5, 0.1, 40.0, 40.0, 0.0, 2e3)[1] == 2e3
+    assert pi_law(1e3, math.nan, 100.0, 50.0, 7.0, 38.0, 40.0, 0.0, 1e6)[1] == 1e3  # first frame: dt = 0
+
+
+def test_fixed_law_asks_the_same_whatever_the_frame():
+    from lasertwin.control.builtin import fixed_law
+
+    assert fixed_law(7e3, 90.0, 50.0) == (7e3, 40.0)
+    assert fixed_law(7e3, 10.0, 50.0) == (7e3, -40.0)

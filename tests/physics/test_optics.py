@@ -554,3 +554,22 @@ def test_footprint_fast_path_is_the_validated_path_and_still_rejects_bad_poses()
         b.cell_average_on((edges, edges))
     with pytest.raises(ParameterError, match="x_edges_m"):
         optics.CellEdges(edges[::-1], edges)
+
+
+def test_the_focus_map_inverts_eq2_and_saturates_at_the_reach():
+    from lasertwin.physics.optics.focus import FocusMap, distance_for_intensity
+
+    beam = GaussianBeam()
+    fm = FocusMap(beam, (0.01, 0.5))
+    for d in (0.02, 0.1, 0.3, 0.49):
+        got, side = fm.distance_m(beam.peak_intensity_w_per_m2(d))
+        assert side == 0 and got == pytest.approx(d, rel=1e-9)  # I(d) -> d
+    hi, lo = fm.limits.high_w_per_m2, fm.limits.low_w_per_m2
+    assert fm.distance_m(2.0 * hi) == (0.01, 1)  # more light than the closest d_f gives
+    assert fm.distance_m(0.5 * lo) == (0.5, -1)  # less than the farthest gives
+    assert fm.distance_m(math.nan) == (0.5, -1)  # a NaN request: the safe end
+    # the law on its own: I_0 / (1 + (d / z_R)^2) inverted, clipped into the reach
+    i0, zr = beam.focus_peak_intensity_w_per_m2, beam.rayleigh_range_m
+    d, side = distance_for_intensity(i0 / 5.0, i0, zr, 0.0, 10.0, 0.0, i0)
+    assert side == 0 and d == pytest.approx(2.0 * zr, rel=1e-12)
+    assert distance_for_intensity(i0 / 5.0, i0, zr, 0.0, zr, 0.0, i0) == (zr, 0)

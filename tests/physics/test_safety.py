@@ -120,3 +120,66 @@ def test_a_focused_command_inside_the_workspace_is_stopped_before_the_limit(robo
 def test_no_fault_no_trip(robot):
     res = run_trial(TrialConfig(profile=SHORT), robot)
     assert res.status == "ok" and res.interlock is None and np.all(res.series["laser_on"] == 1)
+
+
+# -- the rules one by one (lasertwin.physics.safety.interlock_check through Interlock.check) --
+
+def _readings(interlock, temps, dt=0.01, t0=0.0):
+    """Feed fresh readings one per ``dt``; returns the event (or None) after the last."""
+    for i, y in enumerate(temps):
+        interlock.check(t0 + i * dt, True, y, 0.0)
+    return interlock.event
+
+
+def test_over_temperature_extrapolates_the_rise_over_the_last_four_readings_by_the_horizon():
+    cfg = SafetyConfig(max_temperature_c=60.0, prediction_horizon_s=0.05)
+    # 100 K/s over three frame periods: 55 + 100 * 0.05 = 60.0 is at the limit, not past it
+    assert _readings(Interlock(cfg), [52.0, 53.0, 54.0, 55.0]) is None
+    # 120 K/s: 55 + 6 = 61 > 60 trips, with the reading (not the prediction) as the value
+    event = _readings(Interlock(cfg), [51.4, 52.6, 53.8, 55.0])
+    assert event is not None and event.reason == "over temperature" and event.value == 55.0
+    # three readings are not enough for a rate
+    assert _readings(Interlock(cfg), [40.0, 50.0, 59.0]) is None
+    # the rate is over the last four: a rise that has stopped is forgotten
+    assert _readings(Interlock(cfg), [50.0, 50.0, 50.0, 50.0, 58.0, 58.0, 58.0, 58.0]) is not None
+    il = Interlock(cfg)
+    assert _readings(il, [57.0, 57.5, 58.0, 58.0, 58.0, 58.0, 58.0]) is None
+    # the first readings, without a rate, are held to the limit as they are
+    assert _readings(Interlock(cfg), [60.01]).value == 60.01
+    # no horizon: only the reading counts
+    assert _readings(Interlock(SafetyConfig(prediction_horizon_s=0.0)), [40.0, 50.0, 55.0, 59.9]) is None
+
+
+def test_the_frame_timeout_trips_strictly_after_it_with_the_time_since_the_last_fresh_frame():
+    il = Interlock(SafetyConfig(frame_timeout_s=0.1))
+    assert il.check(0.0, True, 30.0, 0.0) is None
+    assert il.check(0.1, False, None, 0.0) is None  # exactly the timeout: not yet
+    event = il.check(0.125, False, None, 0.0)
+    assert event.reason == "no fresh frame" and event.value == pytest.approx(0.125)
+    # a fresh frame restarts the clock
+    il = Interlock(SafetyConfig(frame_timeout_s=0.1))
+    il.check(0.0, True, 30.0, 0.0)
+    il.check(0.09, True, 30.0, 0.0)
+    assert il.check(0.18, False, None, 0.0) is None
+
+
+def test_a_repeat_is_stale_only_when_the_stale_check_is_on():
+    from lasertwin.physics.safety import repeats_image
+
+    a = np.zeros((3, 3))
+    assert repeats_image(True, True, a, a.copy())
+    assert not repeats_image(False, True, a, a.copy())
+    assert not repeats_image(True, False, a, a.copy())
+    assert not repeats_image(True, True, a, np.zeros((3, 4)))  # another crop is another frame
+    b = a.copy()
+    b[1, 1] = 1e-12
+    assert not repeats_image(True, True, a, b)
+    il = Interlock(SafetyConfig(), check_stale=False)
+    assert il.is_fresh(frame(1.0)) and il.is_fresh(frame(1.0))
+
+
+def test_the_spot_offset_rule_is_inclusive_at_its_limit():
+    cfg = SafetyConfig(max_spot_offset_m=1e-3)
+    assert Interlock(cfg).check(0.0, True, 30.0, 1e-3) is None
+    event = Interlock(cfg).check(0.0, True, 30.0, 1.5e-3)
+    assert event.reason == "spot off target" and event.value == 1.5e-3

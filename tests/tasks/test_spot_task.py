@@ -164,3 +164,15 @@ def test_start_asks_a_copy_of_the_controller_about_the_untouched_specimen_at_t0(
     (m, limits), = spy.inputs
     assert (m.time_s, m.t_peak_c, m.laplacian_k_per_m2, m.reference_c) == (0.0, 21.5, 0.0, 21.5)
     assert limits == focus.limits and seen == [spy]
+
+
+def test_the_reference_law_ramps_linearly_then_holds():
+    from lasertwin.tasks.spot import reference_c
+
+    assert reference_c(-1.0, 20.0, 50.0, 10.0) == 20.0  # before the shutter opens: the start
+    assert reference_c(0.0, 20.0, 50.0, 10.0) == 20.0
+    assert reference_c(2.5, 20.0, 50.0, 10.0) == pytest.approx(27.5)  # 3 K/s
+    assert reference_c(10.0, 20.0, 50.0, 10.0) == 50.0
+    assert reference_c(1e4, 20.0, 50.0, 10.0) == 50.0  # the hold
+    assert reference_c(3.0, 20.0, 50.0, 0.0) == 50.0  # no ramp: the target at once
+    assert reference_c(5.0, 60.0, 50.0, 10.0) == pytest.approx(55.0)  # a ramp down is a ramp too

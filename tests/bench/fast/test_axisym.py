@@ -163,3 +163,38 @@ def test_rejects_what_it_cannot_represent() -> None:
     with pytest.raises(ParameterError, match="dt_s"):
         solver.step(-0.01, np.zeros(solver.grid.shape[0]))
     assert solver.time_s == 0.0
+
+
+def _thin_slab_top_c(bottom, duration_s=300.0, depth_m=2e-3, flux_w_per_m2=2e3):
+    """Top temperature [degC] of a thin slab under a uniform absorbed flux, top and sides
+    insulated (a 1-D problem), after ``duration_s``; and the solver's ledger."""
+    from lasertwin.physics.bioheat import Face
+    from lasertwin.physics.tissue import get_tissue
+
+    tissue = get_tissue("gelatin")
+    z = np.unique(np.concatenate([np.linspace(0.0, 1e-4, 11), np.linspace(1e-4, depth_m, 39)]))  # top layers < 1/mu_a
+    grid = AxisymGrid.graded(radius_m=0.01, z_edges_m=z)
+    boundary = Boundary(top=Face.insulated(), bottom=bottom, x_min=Face.insulated(), x_max=Face.insulated(),
+                        y_min=Face.insulated(), y_max=Face.insulated())
+    solver = AxisymSolver(tissue, grid, boundary)
+    absorbed = flux_w_per_m2 * grid.ring_areas_m2 / solver.absorbed_fraction  # so that the flux is what is absorbed
+    for _ in range(int(duration_s / 0.5)):
+        solver.step_power(0.5, absorbed)
+    return float(solver.surface_temperature_c()[0]), solver.energy, tissue
+
+
+def test_a_long_heating_of_a_thin_block_feels_its_bottom_face():
+    from lasertwin.physics.bioheat import Face
+
+    depth, flux = 2e-3, 2e3
+    top_fixed, energy, tissue = _thin_slab_top_c(Face.fixed(), depth_m=depth, flux_w_per_m2=flux)
+    # steady 1-D conduction to a bottom held at the initial temperature: T_top - T_0 = q'' L / kappa
+    # (less the top layer's half-thickness and the absorption depth: within a few per cent)
+    rise = top_fixed - tissue.initial_temperature_c
+    assert rise == pytest.approx(flux * depth / tissue.conductivity_w_per_m_k, rel=0.05)
+    assert energy.lost_j["bottom"] == pytest.approx(energy.absorbed_j - energy.stored_j, rel=1e-6)
+    assert energy.lost_j["bottom"] > 0.5 * energy.absorbed_j  # most of it leaves through the table
+    # an insulated bottom keeps it all: the block heats on, far past the conducting case
+    top_insulated, energy_i, _ = _thin_slab_top_c(Face.insulated(), depth_m=depth, flux_w_per_m2=flux)
+    assert abs(energy_i.lost_j["bottom"]) < 1e-9 * energy_i.absorbed_j
+    assert top_insulated - tissue.initial_temperature_c > 3.0 * rise

@@ -115,3 +115,27 @@ def test_trial_config_fast_runs_through_the_runner() -> None:
     assert snap.frame is not None and snap.frame.image_c.dtype == np.float32
     k = int(round(snap.time_s / 0.01))
     assert snap.surface_c.max() == pytest.approx(res.series["t_true_c"][k], abs=0.05)
+
+
+def _move_truths(bench, d0=0.1, d1=0.4, ticks=140):
+    """(observation d_f, truth) pairs of a bench stepped from rest at ``d0`` toward ``d1``."""
+    bench.reset(Command(d0))
+    out = []
+    for _ in range(ticks):
+        obs = bench.step(Command(d1))
+        out.append((obs.d_f_m, bench.last_truth, bench.robot.focus_reference_m))
+    return out
+
+
+def test_the_observed_d_f_is_the_simulated_pose_lagging_the_command_during_a_move() -> None:
+    from lasertwin.bench.fast.arm import SERVO_LAG_S
+
+    bench = FastBench(BenchConfig(fidelity="fast", safety=replace(BenchConfig().safety, enabled=False)))
+    rows = _move_truths(bench)
+    for obs_d, truth, _ in rows:
+        assert obs_d == truth.d_f_actual_m  # what the observation shows is the measured pose
+    cruise = rows[30:60]  # 0.3 m/s, mid-move
+    assert all(abs(t.d_f_command_m - t.d_f_actual_m) > 0.02 for _, t, _ in cruise)  # far from the command
+    behind = [ref - t.d_f_actual_m for _, t, ref in cruise]
+    assert np.median(behind) == pytest.approx(SERVO_LAG_S * 0.3, rel=0.02)
+    assert rows[-1][1].d_f_actual_m == pytest.approx(0.4, abs=1e-6)  # and it arrives

@@ -70,3 +70,41 @@ def test_refuses_what_it_cannot_do() -> None:
         arm.step(0.0105)
     assert np.all(np.isnan(arm.qpos))
     assert layout.default_tissue_plane().origin_m[2] + arm.focus_distance_m() == pytest.approx(arm.fibre_tip_pose()[0][2])
+
+
+def test_the_trapezoid_keeps_the_speed_and_acceleration_limits_and_stops_on_the_target() -> None:
+    cfg = RobotConfig()
+    arm = KinematicArm(cfg)
+    arm.command_focus_distance(0.05)
+    arm.step(3.0)
+    arm.command_focus_distance(0.45)
+    period = cfg.ik_period_s
+    x, v = [arm.focus_reference_m], [0.0]
+    for _ in range(300):
+        arm.step(period)
+        x.append(arm.focus_reference_m)
+        v.append((x[-1] - x[-2]) / period)
+    v = np.array(v)
+    assert v.max() <= cfg.max_speed_m_per_s * (1 + 1e-9)
+    assert v.max() == pytest.approx(cfg.max_speed_m_per_s)  # 0.4 m is long enough to cruise
+    assert np.abs(np.diff(v)).max() <= cfg.max_accel_m_per_s2 * period * (1 + 1e-6)
+    assert x[-1] == 0.45 and np.all(np.diff(x) >= 0.0)  # monotone, no overshoot, exactly on the target
+
+
+def test_the_measured_d_f_lags_the_reference_by_the_servo_lag_times_the_speed() -> None:
+    from lasertwin.bench.fast.arm import servo_follow
+
+    arm = KinematicArm()
+    arm.command_focus_distance(0.05)
+    arm.step(3.0)
+    arm.command_focus_distance(0.45)
+    lags = []
+    for _ in range(100):
+        arm.step(0.01)
+        lags.append(arm.focus_reference_m - arm.focus_distance_m())
+    # in the cruise (0.3 m/s) the first-order servo trails by tau * v
+    assert np.median(lags[30:90]) == pytest.approx(SERVO_LAG_S * 0.3, rel=1e-3)
+    # the law: a ramp followed from rest converges to x - tau k; no lag follows the reference exactly
+    assert servo_follow(0.0, 0.003, 0.0, 0.01, 0.0, 0.0, 0.005) == pytest.approx(0.0015)
+    y = servo_follow(0.0, 0.003, -0.3 * 1e-3, 0.01, 1e-3, np.exp(-10.0), 0.01)
+    assert y == pytest.approx(0.003 - 1e-3 * 0.3, rel=1e-9)
