@@ -166,3 +166,142 @@ def test_the_private_name_finder_sees_a_reach_across_modules(tmp_path, monkeypat
 def test_no_module_uses_another_modules_underscore_names():
     bad = [b for m in MODULES for b in _private_uses(m)]
     assert bad == []
+
+
+# ---------------------------------------------------------------------------------------- layers
+#: The package's layers, lowest first.  A module may import its own layer and the layers below
+#: it, never one above: physics and the bench never import tasks, control, the loop or the
+#: front-ends; tasks never import control (a task says what its controller must provide: the
+#: contract is the task's, control implements it, and control may use the tasks' public types:
+#: the profile, the region, the measurements); tasks and control never import the loop or the
+#: front-ends.  ``lasertwin.exceptions`` is below everything (common may import it and nothing
+#: else of the package); the package itself (its lazy public face) and ``__main__`` are above
+#: everything, except that any module may read ``lasertwin.__version__``.
+LAYERS = ("exceptions", "common", "physics", "bench", "tasks", "control", "loop", "apps", "")
+_TOP = len(LAYERS) - 1
+
+#: Known reaches against the layers, (module, imported module), to be removed: the fast bench
+#: packs its compiled run from the spot task and the built-in controllers.  Another change moves
+#: that packing into lasertwin.loop.compiled; these entries go when it is merged.
+KNOWN_LAYER_EXCEPTIONS = {
+    ("lasertwin.bench.fast.bench", "lasertwin.loop.compiled.ticks"),
+    ("lasertwin.bench.fast.bench", "lasertwin.control.builtin"),
+    ("lasertwin.bench.fast.bench", "lasertwin.tasks.spot"),
+}
+
+#: Inside the front-ends (lasertwin.apps.<front-end>), one front-end does not reach into another;
+#: what several share lives in modules any of them may use: one trial of each task (trial,
+#: region.trial), the unknowns' table, the specimen plan, the recorder (viz) and the batch engine
+#: that runs many trials on a backend (sweep: its backends and table, used by sensitivity and
+#: calibrate).  The command line and the benchmarks (perf) drive every front-end.
+APPS_SHARED = ("trial", "region.trial", "unknowns", "specimens", "viz", "sweep")
+APPS_DRIVERS = ("cli", "perf")
+
+
+def _layer(module: str) -> int:
+    parts = module.split(".")
+    if len(parts) == 1 or parts[1] not in LAYERS:
+        return _TOP
+    return LAYERS.index(parts[1])
+
+
+def _layer_violations(known: set[tuple[str, str]] = frozenset()) -> list[str]:
+    bad = []
+    for m in MODULES:
+        here = _layer(m)
+        for target, names, line in _imports(m):
+            if target == PACKAGE and set(names) <= {"__version__"}:
+                continue
+            there = _layer(target)
+            if there > here and (m, target) not in known:
+                bad.append(f"{m}:{line} imports {target} ({LAYERS[there] or 'the package'} is above {LAYERS[here] or 'the package'})")
+    return bad
+
+
+def _front_end(module: str) -> str | None:
+    """The front-end a module of lasertwin.apps belongs to (None: a shared module, a driver, or
+    not a front-end at all)."""
+    prefix = PACKAGE + ".apps."
+    if not module.startswith(prefix):
+        return None
+    rest = module[len(prefix):]
+    for shared in APPS_SHARED + APPS_DRIVERS:
+        if rest == shared or rest.startswith(shared + "."):
+            return None
+    return rest.split(".")[0]
+
+
+def _front_end_reaches() -> list[str]:
+    bad = []
+    for m in MODULES:
+        mine = _front_end(m)
+        if mine is None:
+            continue
+        for target, _, line in _imports(m):
+            theirs = _front_end(target)
+            if theirs is not None and theirs != mine:
+                bad.append(f"{m}:{line} imports {target} (front-end {theirs!r} from {mine!r})")
+    return bad
+
+
+def _with_modules(fake: dict[str, Path], finder, *args):
+    global MODULES
+    saved, MODULES = MODULES, fake
+    try:
+        return finder(*args)
+    finally:
+        MODULES = saved
+
+
+def test_the_layer_check_finds_a_reach_upwards(tmp_path):
+    files = {
+        "lasertwin/__init__.py": "",
+        "lasertwin/exceptions.py": "",
+        "lasertwin/common/__init__.py": "",
+        "lasertwin/common/c.py": "from lasertwin.exceptions import ParameterError\nfrom lasertwin.physics import p\n",
+        "lasertwin/physics/__init__.py": "",
+        "lasertwin/physics/p.py": "from lasertwin import __version__\n\ndef f():\n    from lasertwin.apps import study\n",
+        "lasertwin/bench/__init__.py": "",
+        "lasertwin/bench/b.py": "from ..physics import p\nfrom ..tasks.t import T\nimport lasertwin.loop.l\n",
+        "lasertwin/tasks/__init__.py": "",
+        "lasertwin/tasks/t.py": "from lasertwin.control.k import K\n",
+        "lasertwin/control/__init__.py": "",
+        "lasertwin/control/k.py": "from lasertwin.tasks.t import T\nfrom lasertwin import Profile\n",
+        "lasertwin/loop/__init__.py": "",
+        "lasertwin/loop/l.py": "from lasertwin.control.k import K\nfrom lasertwin.tasks.t import T\n",
+        "lasertwin/apps/__init__.py": "",
+        "lasertwin/apps/study.py": "from lasertwin.loop.l import run\nfrom .trial import x\n",
+        "lasertwin/apps/trial.py": "",
+        "lasertwin/apps/envs/__init__.py": "",
+        "lasertwin/apps/envs/spot.py": "from lasertwin.apps.study import plan\nfrom ..trial import x\nfrom ..viz import v\n",
+        "lasertwin/apps/viz/__init__.py": "v = 1\n",
+        "lasertwin/apps/cli.py": "from .study import s\nfrom .envs import spot\n",
+    }
+    fake = {}
+    for rel, text in files.items():
+        path = tmp_path / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+        name = rel[: -len(".py")].replace("/", ".").removesuffix(".__init__")
+        fake[name] = path
+    found = _with_modules(fake, _layer_violations)
+    assert [f.split(" (")[0] for f in found] == [
+        "lasertwin.common.c:2 imports lasertwin.physics.p",
+        "lasertwin.physics.p:4 imports lasertwin.apps.study",  # a lazy import counts
+        "lasertwin.bench.b:2 imports lasertwin.tasks.t",
+        "lasertwin.bench.b:3 imports lasertwin.loop.l",
+        "lasertwin.tasks.t:1 imports lasertwin.control.k",
+        "lasertwin.control.k:2 imports lasertwin",  # the package's face is above every layer
+    ], found
+    known = {("lasertwin.bench.b", "lasertwin.tasks.t")}
+    assert len(_with_modules(fake, _layer_violations, known)) == len(found) - 1
+    assert _with_modules(fake, _front_end_reaches) == [
+        "lasertwin.apps.envs.spot:1 imports lasertwin.apps.study (front-end 'study' from 'envs')"]
+
+
+def test_no_module_imports_a_layer_above_its_own():
+    assert _layer_violations(KNOWN_LAYER_EXCEPTIONS) == []
+
+
+def test_no_front_end_reaches_into_another():
+    assert _front_end_reaches() == []

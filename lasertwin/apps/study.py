@@ -35,7 +35,7 @@ import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -47,7 +47,8 @@ from lasertwin.control import plugins
 from lasertwin.common.files import check_output_dir, write_csv, write_json
 from lasertwin.common.pool import run_pool
 from lasertwin.exceptions import OutputError, ParameterError
-from lasertwin.physics.tissue import TISSUE_NAMES, sample_specimen
+from lasertwin.physics.tissue import TISSUE_NAMES
+from .specimens import TrialSpec, plan_specimens
 from .trial import Trial, TrialConfig, TrialResult, run_trial, warm_up
 
 __all__ = ["PAPER_RMSE_K", "RECORD_MODES", "StudyConfig", "StudyOutcome", "rerun_trial", "run_recorded", "record_from_snapshots", "trial_metadata", "TrialSpec", "plan_trials", "run_study", "format_table", "median_trial"]
@@ -97,36 +98,11 @@ class StudyConfig:
             raise ParameterError("seed", self.seed, "an integer >= 0")
 
 
-@dataclass(frozen=True)
-class TrialSpec:
-    tissue: str
-    index: int
-    config: TrialConfig
-
-    @property
-    def label(self) -> str:
-        return f"{self.tissue}_{self.index}"
-
-
 def plan_trials(study: StudyConfig) -> list[TrialSpec]:
-    """The trials of a study, each with its specimen drawn and its camera seed fixed."""
-    root = np.random.SeedSequence(study.seed)
-    # One child per tissue of TISSUE_NAMES (not of the subset), so a tissue's trials do not depend
-    # on which other tissues were asked for.
-    per_tissue = dict(zip(TISSUE_NAMES, root.spawn(len(TISSUE_NAMES))))
-    t = study.template  # the controller is loaded and checked here, before any trial runs
-    ctrl = plugins.resolve(study.controller, study.controller_params, adaptive=t.adaptive, pi=t.pi,
-                           fixed_intensity_w_per_m2=t.fixed_intensity_w_per_m2)
-    specs = []
-    for tissue in study.tissues:
-        for k, child in enumerate(per_tissue[tissue].spawn(study.trials)):
-            specimen_seq, camera_seq = child.spawn(2)
-            specimen = sample_specimen(tissue, np.random.default_rng(specimen_seq))
-            camera_seed = int(camera_seq.generate_state(1, dtype=np.uint32)[0])
-            cfg = replace(study.template, specimen=specimen, controller=ctrl.spec, controller_params=ctrl.params,
-                          controller_sha256=ctrl.sha256, seed=camera_seed)
-            specs.append(TrialSpec(tissue, k, cfg))
-    return specs
+    """The trials of a study, each with its specimen drawn and its camera seed fixed
+    (:func:`lasertwin.apps.specimens.plan_specimens`)."""
+    return plan_specimens(study.tissues, study.trials, study.seed, study.template, study.controller,
+                          study.controller_params)
 
 
 _ROBOT = None

@@ -111,6 +111,12 @@ def integer(name: str, value: Any, low: int, allowed: str | None = None) -> int:
     return int(value)
 
 
+def seed(name: str, value: Any) -> int:
+    """``value`` as a seed: an int >= 0 (the entropy of a ``numpy.random.SeedSequence``; a bool is
+    not one)."""
+    return integer(name, value, 0, "an integer >= 0")
+
+
 def choice(name: str, value: Any, options: tuple[str, ...] | list[str]) -> str:
     """Return ``value`` if it is one of ``options``."""
     if value not in options:

@@ -2,7 +2,9 @@
 
 Every controller maps what the camera measured at one frame to a requested peak intensity
 ``I_peak`` in [W/m^2]; :class:`FocusMap` turns that into the fibre-to-tissue distance d_f through
-Eq. 2 and the robot's reachable range.
+Eq. 2 and the robot's reachable range.  Each satisfies the spot task's controller protocol,
+:class:`lasertwin.tasks.spot.Controller` (the task owns that contract and the
+:class:`~lasertwin.tasks.spot.ControllerInput` it hands over; both are re-exported here).
 
 Eq. 3 and its units
 -------------------
@@ -45,13 +47,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
-
 import numpy as np
 
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.optics.focus import IntensityLimits
+from lasertwin.tasks.spot import Controller, ControllerInput
 
 __all__ = [
     "KW_PER_M2",
@@ -73,35 +74,6 @@ KW_PER_M2 = 1.0e3
 K_PER_MM2 = 1.0e6
 #: The paper's initial (a_T, a_f, a_r), tuned on gelatin; units as in the module docstring.
 PAPER_INITIAL_COEFFICIENTS = (0.152, -0.288, 1.0)
-
-
-@dataclass(frozen=True)
-class ControllerInput:
-    """What one camera frame gives the controller.
-
-    Attributes:
-        time_s: exposure time of the frame, in [s].
-        t_peak_c: measured temperature at the spot, in [degC].
-        laplacian_k_per_m2: measured surface Laplacian at the spot, in [K/m^2].
-        reference_c: r(t) at the frame's time, in [degC].
-    """
-
-    time_s: float
-    t_peak_c: float
-    laplacian_k_per_m2: float
-    reference_c: float
-
-
-class Controller(Protocol):
-    """A spot-temperature controller: one call per camera frame."""
-
-    def reset(self) -> None: ...
-
-    def update(self, measurement: ControllerInput, limits: IntensityLimits) -> float:
-        """Requested I_peak in [W/m^2] (may lie outside ``limits``; the caller saturates)."""
-        ...
-
-    def state(self) -> dict[str, float]: ...
 
 
 def _nan_if_none(value: float | None) -> float:

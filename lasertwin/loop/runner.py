@@ -84,8 +84,9 @@ def run(
 
     Args:
         bench: a :class:`lasertwin.bench.full.Bench` (or the fast bench), not yet reset.
-        task: a task (:mod:`lasertwin.tasks.spot` protocol).
-        controller: a :class:`lasertwin.control.builtin.Controller`.
+        task: a :class:`lasertwin.tasks.protocol.Task`.
+        controller: what the task's ``controller_type`` says; the task checks it (the runner only
+            logs its ``state()``, if it has one).
         progress: called with the fraction done, every second of simulated time.
         snapshot_period_s: take a :meth:`Bench.snapshot` this often [s] (None: none).
         on_snapshot: called with each snapshot as it is taken (e.g. a live Rerun recorder).
@@ -99,8 +100,6 @@ def run(
             built-in controller, the spot task; ``bench.compiled_support`` says why not); True:
             require it (ParameterError naming the reason if it cannot); False: the Python loop.
     """
-    if not callable(getattr(controller, "update", None)):
-        raise ParameterError("controller", type(controller).__name__, "an object with update(ControllerInput, IntensityLimits)")
     dt = bench.frame_period_s
     snap_every = 0
     if snapshot_period_s is not None:

@@ -5,17 +5,10 @@ frame, how a controller's request becomes a bench :class:`lasertwin.bench.signal
 it logs and the metrics it reports.  :func:`lasertwin.loop.runner.run` steps a bench under a task and
 a controller; the region-of-interest task lives in :mod:`lasertwin.tasks.region`.
 
-The task protocol (duck-typed; :class:`SpotTask` is the reference):
-
-* ``columns``: the names of the series it logs, in order (the runner also fills the bench's
-  truth columns and the controller's state under these names);
-* ``duration_s``: the trial's length [s];
-* ``start(bench, controller) -> Command``: the first command, for pre-positioning (what the
-  controller would ask on a frame of the untouched specimen; the controller is not advanced);
-* ``act(k, obs, controller, series) -> Command``: measure on ``obs``, update the controller on a
-  fresh frame while the laser is on, log row ``k`` of its columns, and return the command;
-* ``after_step(k, truth, bench, series)``: log what the step's truth says (optional work);
-* ``finish(series) -> dict``: fill the columns known only at the end and return the metrics.
+The task protocol is :class:`lasertwin.tasks.protocol.Task` (:class:`SpotTask` is the reference).
+What the spot task gives its controller at each fresh frame is a :class:`ControllerInput`; what it
+needs of the controller is :class:`Controller` (``SpotTask.controller_type``), checked when the
+task starts.  The laws that satisfy it live in :mod:`lasertwin.control.builtin`.
 """
 
 from __future__ import annotations
@@ -23,16 +16,47 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from lasertwin.common import validate as check
 from lasertwin.physics.camera import surface_laplacian
-from lasertwin.control.builtin import ControllerInput
+from lasertwin.physics.optics.focus import IntensityLimits
 from lasertwin.bench.signals import Command, Observation, TickTruth
+from .protocol import check_controller
 
-__all__ = ["Profile", "SpotTask", "SPOT_COLUMNS", "spot_metrics", "rmse"]
+__all__ = ["Profile", "ControllerInput", "Controller", "SpotTask", "SPOT_COLUMNS", "spot_metrics", "rmse"]
+
+
+@dataclass(frozen=True)
+class ControllerInput:
+    """What one camera frame gives the controller.
+
+    Attributes:
+        time_s: exposure time of the frame, in [s].
+        t_peak_c: measured temperature at the spot, in [degC].
+        laplacian_k_per_m2: measured surface Laplacian at the spot, in [K/m^2].
+        reference_c: r(t) at the frame's time, in [degC].
+    """
+
+    time_s: float
+    t_peak_c: float
+    laplacian_k_per_m2: float
+    reference_c: float
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A spot-temperature controller: one call per camera frame (what :class:`SpotTask` needs)."""
+
+    def reset(self) -> None: ...
+
+    def update(self, measurement: ControllerInput, limits: IntensityLimits) -> float:
+        """Requested I_peak in [W/m^2] (may lie outside ``limits``; the caller saturates)."""
+        ...
+
+    def state(self) -> dict[str, float]: ...
 
 
 @dataclass(frozen=True)
@@ -125,6 +149,8 @@ class SpotTask:
     """
 
     columns = SPOT_COLUMNS
+    #: what the controller given to :meth:`start` must provide
+    controller_type = Controller
 
     def __init__(self, profile: Profile, initial_c: float, max_temperature_c: float = 60.0) -> None:
         if not isinstance(profile, Profile):
@@ -137,6 +163,7 @@ class SpotTask:
         self.duration_s = profile.duration_s
 
     def start(self, bench: Any, controller: Any) -> Command:
+        check_controller(controller, self.controller_type)
         t0_c = self.initial_c
         self._bench = bench
         self._limits = bench.focus.limits

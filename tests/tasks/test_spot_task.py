@@ -60,7 +60,7 @@ def test_profile_ranges_are_the_documented_ones_with_units():
 
 
 def test_spot_task_rejects_what_is_not_a_profile_or_a_temperature():
-    with pytest.raises(ParameterError, match=r"^profile=50\.0 is invalid: allowed a lasertwin\.tasks\.Profile$"):
+    with pytest.raises(ParameterError, match=r"^profile=50\.0 is invalid: allowed a lasertwin\.tasks\.spot\.Profile$"):
         SpotTask(50.0, 20.0)
     with pytest.raises(ParameterError, match=r"^initial_c=nan is invalid: allowed a finite number \[degC\]"):
         SpotTask(Profile(), math.nan)
@@ -143,6 +143,12 @@ def test_start_asks_a_copy_of_the_controller_about_the_untouched_specimen_at_t0(
         def update(self, m, limits):
             self.inputs.append((m, limits))
             return 0.5 * (limits.low_w_per_m2 + limits.high_w_per_m2)
+
+        def reset(self):
+            pass
+
+        def state(self):
+            return {}
 
     focus = FocusMap(GaussianBeam(), (0.01, 0.5))
     bench = SimpleNamespace(focus=focus)

@@ -50,7 +50,7 @@ from lasertwin.exceptions import ParameterError
 from lasertwin.tasks.region.geometry import Region
 from lasertwin.apps.region.trial import region_grid
 from lasertwin.bench.signals import Command
-from lasertwin.apps.study import StudyConfig, plan_trials
+from lasertwin.apps.specimens import plan_specimens
 from lasertwin.tasks.spot import Profile
 from lasertwin.physics.tissue import TISSUE_NAMES
 from lasertwin.apps.trial import TrialConfig
@@ -144,7 +144,7 @@ class RegionHeatingEnv(gym.Env):
         self._ready = False
 
     def _trial_config(self, study_seed: int, tissue: str) -> TrialConfig:
-        return plan_trials(StudyConfig(tissues=(tissue,), trials=1, seed=study_seed, template=self.template))[0].config
+        return plan_specimens((tissue,), 1, study_seed, self.template)[0].config
 
     def _bench_config(self, cfg: TrialConfig) -> BenchConfig:
         c = self.centre_m

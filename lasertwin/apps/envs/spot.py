@@ -1,7 +1,7 @@
 """``lasertwin/SpotHeating-v0``: the paper's spot task as a Gymnasium environment on the bench.
 
 One step is one camera frame period (10 ms at the paper's 100 fps).  The environment is the twin,
-not a look-alike: it builds the study's trial (:func:`lasertwin.apps.study.plan_trials`) and steps its
+not a look-alike: it builds the study's trial (:func:`lasertwin.apps.specimens.plan_specimens`) and steps its
 bench (:mod:`lasertwin.bench.full`) exactly as :func:`lasertwin.loop.runner.run` does under the spot task,
 with the policy's action in place of the controller's d_f command.
 
@@ -10,7 +10,7 @@ the specimen is drawn, and the camera's noise seeded, as ``lasertwin run --tissu
 does; with ``tissue=None`` the tissue is drawn from the environment's generator first.  A reset
 without a seed draws the next study seed from that generator.  The fibre is pre-positioned, laser
 off, where a controller would ask on the untouched specimen: the paper's adaptive law by default,
-or ``options={"preposition": controller}`` (any :class:`lasertwin.control.builtin.Controller`; a copy is
+or ``options={"preposition": controller}`` (any :class:`lasertwin.tasks.spot.Controller`; a copy is
 asked, the object is not advanced), or ``options={"d_f_m": d}``.
 
 Action (``action=``), one command per frame, a ``Box`` of shape (1,), float64:
@@ -59,8 +59,9 @@ from lasertwin.physics.camera import surface_laplacian
 from lasertwin.control.builtin import AdaptiveController, ControllerInput
 from lasertwin.exceptions import ParameterError
 from lasertwin.bench.signals import Command
-from lasertwin.apps.study import StudyConfig, plan_trials
-from lasertwin.tasks.spot import Profile
+from lasertwin.apps.specimens import plan_specimens
+from lasertwin.tasks.protocol import check_controller
+from lasertwin.tasks.spot import Controller, Profile
 from lasertwin.physics.tissue import TISSUE_NAMES
 from lasertwin.apps.trial import TrialConfig
 from .episode import end_of_step
@@ -159,8 +160,7 @@ class SpotHeatingEnv(gym.Env):
 
     # -- trial ---------------------------------------------------------------------------------
     def _trial_config(self, study_seed: int, tissue: str) -> TrialConfig:
-        study = StudyConfig(tissues=(tissue,), trials=1, seed=study_seed, template=self.template)
-        return plan_trials(study)[0].config
+        return plan_specimens((tissue,), 1, study_seed, self.template)[0].config
 
     @property
     def frame_period_s(self) -> float:
@@ -211,8 +211,8 @@ class SpotHeatingEnv(gym.Env):
                                    or not math.isfinite(d0)):
             raise ParameterError("options.d_f_m", d0, f"a finite distance [m] (clipped to [{lo:g}, {hi:g}])")
         pre = options.get("preposition")
-        if pre is not None and not callable(getattr(pre, "update", None)):
-            raise ParameterError("options.preposition", type(pre).__name__, "a controller (an object with update)")
+        if pre is not None:
+            check_controller(pre, Controller, "options.preposition")
         self._ready = False
         study_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31 - 1))
         tissue = self.tissue if self.tissue is not None else TISSUE_NAMES[int(self.np_random.integers(len(TISSUE_NAMES)))]
@@ -325,7 +325,7 @@ class SpotHeatingEnv(gym.Env):
 
 
 class ControllerPolicy:
-    """A :class:`lasertwin.control.builtin.Controller` as a policy over :class:`SpotHeatingEnv`: on a
+    """A :class:`lasertwin.tasks.spot.Controller` as a policy over :class:`SpotHeatingEnv`: on a
     fresh frame with the laser on it updates the controller on the observation's reading and asks
     for the d_f its I_peak needs (Eq. 2, the bench's focus map); otherwise it holds the command.
     With ``action="d_f_m"`` this is the study's trial, bit for bit.
@@ -335,9 +335,7 @@ class ControllerPolicy:
     """
 
     def __init__(self, controller: Any, env: SpotHeatingEnv) -> None:
-        if not callable(getattr(controller, "update", None)):
-            raise ParameterError("controller", type(controller).__name__, "an object with update(ControllerInput, IntensityLimits)")
-        self.controller = controller
+        self.controller = check_controller(controller, Controller)
         self.env = env.unwrapped
 
     def reset_options(self) -> dict[str, Any]:

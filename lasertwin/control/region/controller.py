@@ -10,13 +10,13 @@
 
 Both give :meth:`first_command` (for the bench's pre-positioning), take :meth:`observe` on each
 fresh frame's :class:`lasertwin.tasks.region.measurement.RegionMeasurement`, and give
-:meth:`command` for the tick starting at t.
+:meth:`command` for the tick starting at t: the region task's
+:class:`lasertwin.tasks.region.task.RegionController`.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 
@@ -126,10 +126,6 @@ class PlannedController:
         self.power_w = float(self.ring_power_w[j])
         return Command(self.d_f_m, xy, v, self.power_w)
 
-    def update(self, *args: Any) -> float:
-        """Not used: the region task calls :meth:`observe` and :meth:`command`."""
-        raise NotImplementedError("PlannedController is driven by observe() and command()")
-
     def state(self) -> dict[str, float]:
         out = {f"ring_power_{j}_w": float(p) for j, p in enumerate(self.ring_power_w)}
         out.update({f"gain_{b}": float(g) for b, g in enumerate(self.planner.gain)})
@@ -178,10 +174,6 @@ class DefocusController:
     def command(self, t_s: float) -> Command:
         xy, v = self._path.lateral(t_s)
         return Command(self.d_f_m, xy, v, None)
-
-    def update(self, *args: Any) -> float:
-        """Not used: the region task calls :meth:`observe` and :meth:`command`."""
-        raise NotImplementedError("DefocusController is driven by observe() and command()")
 
     def state(self) -> dict[str, float]:
         return self.inner.state()

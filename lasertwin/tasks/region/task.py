@@ -1,12 +1,13 @@
 """The region task on the shared bench: hold a region of the surface at r(t) by scanning.
 
-:class:`RegionTask` follows the task protocol of :mod:`lasertwin.tasks.spot` (``columns``,
+:class:`RegionTask` follows the task protocol :class:`lasertwin.tasks.protocol.Task` (``columns``,
 ``duration_s``, ``start``, ``act``, ``after_step``, ``finish``), so :func:`lasertwin.loop.runner.run`
 drives it on a :class:`lasertwin.bench.full.Bench` with the interlock and the fault injector of the
 spot task.  What it measures from a frame is a :class:`lasertwin.tasks.region.measurement.RegionMeasurement`
-(region mean and SD, ring annuli, the planner's zones); its controller is one of
-:mod:`lasertwin.control.region.controller` (``observe`` on a fresh frame while the laser is on, and
-``command`` every tick).  From the bench's true surface after each step it logs the clinician's
+(region mean and SD, ring annuli, the planner's zones); its controller is a
+:class:`RegionController` (``first_command`` for the pre-positioning, ``observe`` on a fresh frame
+while the laser is on, ``command`` every tick, ``state`` for the log; checked when the task
+starts), such as those of :mod:`lasertwin.control.region.controller`.  From the bench's true surface after each step it logs the clinician's
 figures (:func:`lasertwin.tasks.region.metrics.region_metrics`), the dose (CEM43 and Arrhenius, surface
 and the depth section through the centroid), the surface averaged over each scan cycle, and the
 disc's temperature histogram every ``histogram_period_s``.
@@ -14,7 +15,7 @@ disc's temperature histogram every ``histogram_period_s``.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -22,11 +23,12 @@ from lasertwin.physics.bioheat import Grid
 from lasertwin.physics.dose import DoseAccumulator
 from lasertwin.bench.signals import Command, Observation, TickTruth
 from lasertwin.tasks.spot import Profile
+from lasertwin.tasks.protocol import check_controller
 from .geometry import Region
-from .measurement import RegionCamera, RegionZones
+from .measurement import RegionCamera, RegionMeasurement, RegionZones
 from .metrics import region_goal, region_metrics
 
-__all__ = ["REGION_COLUMNS", "HISTOGRAM_EDGES_C", "RegionTask"]
+__all__ = ["REGION_COLUMNS", "HISTOGRAM_EDGES_C", "RegionController", "RegionTask"]
 
 #: The region task's series (SI); controller state columns are appended per trial.
 REGION_COLUMNS = tuple(
@@ -38,6 +40,28 @@ REGION_COLUMNS = tuple(
 )
 #: Bins of the disc's temperature histogram, offsets from the target [K].
 HISTOGRAM_EDGES_C = np.arange(-10.0, 10.001, 0.25)
+
+
+@runtime_checkable
+class RegionController(Protocol):
+    """What :class:`RegionTask` needs of its controller: whole bench commands (d_f, the path's
+    point and velocity, the laser power), decided from the region's measurements."""
+
+    def first_command(self) -> Command:
+        """The command at t = 0 (the bench pre-positions to it, laser off)."""
+        ...
+
+    def observe(self, m: RegionMeasurement) -> None:
+        """One fresh frame's measurement (while the laser is on)."""
+        ...
+
+    def command(self, t_s: float) -> Command:
+        """The command for the tick that starts at ``t_s`` [s]."""
+        ...
+
+    def state(self) -> dict[str, float]:
+        """The controller's state, logged under the task's state columns."""
+        ...
 
 
 class RegionTask:
@@ -56,6 +80,9 @@ class RegionTask:
             taken [s].
         state_columns: the controller's state names to log.
     """
+
+    #: what the controller given to :meth:`start` must provide
+    controller_type = RegionController
 
     def __init__(self, region: Region, profile: Profile, initial_c: float, grid: Grid, margin_m: float, cycle_s: float,
                  zones: RegionZones | None, ring_edges: np.ndarray, arrhenius: str = "skin",
@@ -96,6 +123,7 @@ class RegionTask:
 
     # ---------------------------------------------------------------- protocol
     def start(self, bench: Any, controller: Any) -> Command:
+        check_controller(controller, self.controller_type)
         self._bench = bench
         self._controller = controller
         dt = bench.frame_period_s

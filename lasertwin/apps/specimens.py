@@ -1,0 +1,63 @@
+"""The specimen plan: which specimen and which camera seed each trial of a study gets.
+
+A study with seed ``s`` draws, for trial ``k`` of tissue ``T``, its specimen and its camera seed
+from ``numpy.random.SeedSequence(s)``: one child per tissue of
+:data:`lasertwin.physics.tissue.TISSUE_NAMES` (not of the tissues asked for, so a tissue's trials
+do not depend on which others are run), ``trials`` children of that, and two of each (specimen,
+camera).  The study (:mod:`lasertwin.apps.study`) runs these plans; the Gymnasium environments
+(:mod:`lasertwin.apps.envs`) start their episodes on trial ``<tissue>_0`` of a study's plan, so an
+episode with seed ``s`` is that trial, specimen and noise alike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from lasertwin.common import validate as check
+from lasertwin.control import plugins
+from lasertwin.physics.tissue import TISSUE_NAMES, sample_specimen
+from .trial import TrialConfig
+
+__all__ = ["TrialSpec", "plan_specimens"]
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One planned trial: ``index`` of ``tissue``, its whole config (specimen and seed drawn)."""
+
+    tissue: str
+    index: int
+    config: TrialConfig
+
+    @property
+    def label(self) -> str:
+        return f"{self.tissue}_{self.index}"
+
+
+def plan_specimens(tissues: tuple[str, ...], trials: int, seed: int, template: TrialConfig,
+                   controller: Any = "adaptive", controller_params: Any = ()) -> list[TrialSpec]:
+    """``trials`` trials of each of ``tissues``, each ``template`` with its specimen drawn and its
+    camera seed fixed (module docstring), and the controller (a spec string with its parameters,
+    :mod:`lasertwin.control.plugins`) loaded and checked once, before any trial runs."""
+    for name in tissues:
+        check.choice("tissue", name, TISSUE_NAMES)
+    check.integer("trials", trials, 1)
+    check.seed("seed", seed)
+    root = np.random.SeedSequence(seed)
+    per_tissue = dict(zip(TISSUE_NAMES, root.spawn(len(TISSUE_NAMES))))
+    t = template
+    ctrl = plugins.resolve(controller, controller_params, adaptive=t.adaptive, pi=t.pi,
+                           fixed_intensity_w_per_m2=t.fixed_intensity_w_per_m2)
+    specs = []
+    for tissue in tissues:
+        for k, child in enumerate(per_tissue[tissue].spawn(trials)):
+            specimen_seq, camera_seq = child.spawn(2)
+            specimen = sample_specimen(tissue, np.random.default_rng(specimen_seq))
+            camera_seed = int(camera_seq.generate_state(1, dtype=np.uint32)[0])
+            cfg = replace(template, specimen=specimen, controller=ctrl.spec, controller_params=ctrl.params,
+                          controller_sha256=ctrl.sha256, seed=camera_seed)
+            specs.append(TrialSpec(tissue, k, cfg))
+    return specs
