@@ -306,12 +306,13 @@ def test_an_external_trip_records_its_value_and_latches():
     assert Interlock(SafetyConfig(enabled=False)).trip(1.0, "x", 1.0) is None
 
 
-def test_runner_rejects_a_controller_without_update_and_keeps_snapshots_by_default(robot):
+def test_the_task_rejects_a_controller_without_its_methods_and_snapshots_are_kept_by_default(robot):
     from lasertwin.exceptions import ParameterError
     from lasertwin.loop.runner import run
 
     trial = Trial(TrialConfig(profile=Profile(target_c=50.0, ramp_s=0.1, hold_s=0.1)), robot)
-    with pytest.raises(ParameterError, match=r"^controller='object' is invalid: allowed an object with update\(ControllerInput, IntensityLimits\)$"):
+    with pytest.raises(ParameterError, match=r"^controller='object' is invalid: allowed a lasertwin\.tasks\.spot\.Controller "
+                                             r"\(reset\(\), update\(\), state\(\)\) \(missing reset\(\), update\(\), state\(\)\)$"):
         run(trial.bench, trial.task, object())
     out = run(trial.bench, trial.task, trial.controller, snapshot_period_s=0.1)
     assert [s.time_s for s in out.snapshots] == pytest.approx([0.0, 0.1])
