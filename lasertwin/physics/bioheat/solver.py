@@ -1,5 +1,6 @@
 """The exact-in-time modal solver of the heat equation in the block (:class:`BioheatSolver`) and
-its energy bookkeeping (:class:`EnergyLedger`); see :mod:`lasertwin.physics.bioheat`."""
+its energy bookkeeping (:class:`EnergyLedger`); see :mod:`lasertwin.physics.bioheat`.  The modal
+basis it steps on and the coefficients of a step come from :mod:`lasertwin.physics.bioheat.modes`."""
 
 from __future__ import annotations
 
@@ -8,35 +9,15 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
-from scipy.linalg import eigh_tridiagonal
 
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.tissue import Tissue
-from .grid import FACE_NAMES, STEFAN_BOLTZMANN_W_PER_M2_K4, Boundary, Face, Grid
+from .grid import FACE_NAMES, Boundary, Grid
 from .kernel import step_and_top
+from .modes import StepCoefficients, check_grid, modal_basis, step_coefficients
 
 __all__ = ["EnergyLedger", "BioheatSolver"]
-
-_KELVIN = 273.15
-#: A z mode with lz dt / c_v > 40 decays by exp(-40) ~ 4e-18 per step, below double precision:
-#: it keeps no memory of earlier steps, so it is not stored or stepped, only evaluated.
-_MEMORYLESS = 40.0
-
-
-@dataclass(frozen=True, eq=False)
-class _Coeffs:
-    """Per-dt step coefficients: decay exp(-Lambda dt), gain (1 - exp(-Lambda dt))/Lambda,
-    top-cell weights of u split into slow modes and a lateral sum over the fast ones, gain * b."""
-
-    dt: float
-    n_slow: int
-    decay_slow: np.ndarray
-    decay: np.ndarray
-    gain: np.ndarray
-    w_top_slow: np.ndarray
-    w_top_fast: np.ndarray
-    gain_b: np.ndarray | None
 
 
 @dataclass(frozen=True)
@@ -63,37 +44,6 @@ class EnergyLedger:
     def residual_j(self) -> float:
         """stored change - (absorbed - lost): zero up to round-off."""
         return (self.stored_j - self.initial_stored_j) - (self.absorbed_j - self.total_lost_j)
-
-
-# ------------------------------------------------------------------------------------ solver
-def _face_conductance(face: Face, half_width_m: float, kappa: float, h_extra: float = 0.0) -> float:
-    """Conductance per unit area [W/(m^2 K)] from the cell centre to the face temperature."""
-    if face.kind == "fixed":
-        return kappa / half_width_m
-    h = face.h_w_per_m2_k + h_extra if face.kind == "convective" else h_extra
-    if h == 0.0:
-        return 0.0
-    return 1.0 / (1.0 / h + half_width_m / kappa)
-
-
-def _axis_modes(widths: np.ndarray, kappa: float, g_lo: float, g_hi: float) -> tuple[np.ndarray, np.ndarray]:
-    """Eigenpairs of K phi = lambda V phi for one axis (Phi^T V Phi = I), lambda in [W/(m^2 K) / m]."""
-    g_int = kappa / (0.5 * (widths[1:] + widths[:-1]))
-    diag = np.zeros(widths.size)
-    diag[:-1] += g_int
-    diag[1:] += g_int
-    diag[0] += g_lo
-    diag[-1] += g_hi
-    s = 1.0 / np.sqrt(widths)
-    if widths.size == 1:
-        lam, u = np.array([diag[0] * s[0] ** 2]), np.ones((1, 1))
-    else:
-        lam, u = eigh_tridiagonal(diag * s * s, -g_int * s[1:] * s[:-1])
-    if g_lo == 0.0 and g_hi == 0.0:
-        # Both faces insulated: the constant field is an exact zero mode; remove round-off.
-        lam[0] = 0.0
-    lam = np.maximum(lam, 0.0)
-    return lam, u * s[:, None]
 
 
 class BioheatSolver:
@@ -125,105 +75,35 @@ class BioheatSolver:
         self.reset()
 
     # ---------------------------------------------------------------- construction
-    @staticmethod
-    def _check_grid(tissue: Tissue, grid: Grid) -> None:
-        dz0 = float(grid.dz_m[0])
-        if tissue.absorption_per_m * dz0 > 1.0:
-            raise ParameterError(
-                "grid.z_edges_m", f"top cell {dz0:.3g} m thick",
-                f"top cell <= absorption depth 1/mu_a = {tissue.absorption_depth_m:.3g} m",
-                "the top cell must hold the absorbing layer: mu_a * dz_0 <= 1")
-
     def _build(self, tissue: Tissue) -> None:
         """Eigenbases, source profile and ledger weights for ``tissue`` (state left untouched)."""
-        self._check_grid(tissue, self._grid)
-        g, b = self._grid, self._boundary
-        kappa, cv = tissue.conductivity_w_per_m_k, tissue.heat_capacity_j_per_m3_k
-        h_rad = 0.0
-        if b.top_radiation:
-            h_rad = 4.0 * tissue.emissivity * STEFAN_BOLTZMANN_W_PER_M2_K4 * (self._ambient_c + _KELVIN) ** 3
-        widths = {"x": g.dx_m, "y": g.dy_m, "z": g.dz_m}
-        faces = {"x": ("x_min", "x_max"), "y": ("y_min", "y_max"), "z": ("top", "bottom")}
-        cond: dict[str, float] = {}
-        for ax, (lo, hi) in faces.items():
-            w = widths[ax]
-            cond[lo] = _face_conductance(b.face(lo), 0.5 * w[0], kappa, h_rad if lo == "top" else 0.0)
-            cond[hi] = _face_conductance(b.face(hi), 0.5 * w[-1], kappa)
-        modes = {ax: _axis_modes(widths[ax], kappa, cond[lo], cond[hi]) for ax, (lo, hi) in faces.items()}
-        (lx, px), (ly, py), (lz, pz) = modes["x"], modes["y"], modes["z"]
-        lam = (lx[:, None, None] + ly[None, :, None] + lz[None, None, :]) / cv
-
-        # Beer-Lambert fraction absorbed in each layer (exact), and its modal transform / c_v.
-        frac = -np.diff(np.exp(-tissue.absorption_per_m * g.z_edges_m))
-        # Modal "volume" vectors: Phi^T dx etc. (integral of each mode over the axis).
-        vx, vy, vz = px.T @ g.dx_m, py.T @ g.dy_m, pz.T @ g.dz_m
-
-        # Faces: temperature, conductance, loss-rate weight (rank one in modal space), constant.
-        face_temp = {n: (self._ambient_c if b.face(n).temperature_c is None else b.face(n).temperature_c)
-                     for n in FACE_NAMES}
-        weights: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        const: dict[str, float] = {}
-        bm = np.zeros(lam.shape)
-        area = {"x": (g.dy_m.sum() * g.dz_m.sum()), "y": g.dx_m.sum() * g.dz_m.sum(),
-                "z": g.dx_m.sum() * g.dy_m.sum()}
-        for ax, (lo, hi) in faces.items():
-            for name, idx in ((lo, 0), (hi, -1)):
-                G = cond[name]
-                if G == 0.0:
-                    continue
-                row = {"x": vx, "y": vy, "z": vz}
-                row[ax] = G * {"x": px, "y": py, "z": pz}[ax][idx, :]
-                weights[name] = (row["x"], row["y"], row["z"])
-                dT = face_temp[name] - self._t_ref_c
-                const[name] = -G * area[ax] * dT
-                if dT != 0.0:
-                    # b = G (T_face - T_ref) on the face cells, transformed: rank one as well.
-                    bm += dT * row["x"][:, None, None] * row["y"][None, :, None] * row["z"][None, None, :]
-        bm /= cv
-
+        m = modal_basis(tissue, self._grid, self._boundary, self._ambient_c, self._t_ref_c)
+        g, cv, px, py, pz, frac = self._grid, m.cv, m.px, m.py, m.pz, m.frac
         self._tissue = tissue
         self._cv = cv
-        self._lam = lam
+        self._lam = m.lam
         self._px, self._py, self._pz = px, py, pz
         self._pxT, self._pyT = np.ascontiguousarray(px.T), np.ascontiguousarray(py.T)
         self._frac = frac
         self._absorbed_fraction = float(frac.sum())
         self._gz = (pz.T @ frac) / cv
         self._pz_top = np.ascontiguousarray(pz[0, :])
-        self._energy_w = (cv * vx, vy, vz)
-        self._face_w = weights
-        self._face_const = const
-        self._face_cond = cond
-        self._bm = bm if np.any(bm != 0.0) else None
+        self._energy_w = (cv * m.vx, m.vy, m.vz)
+        self._face_w = m.face_w
+        self._face_const = m.face_const
+        self._face_cond = m.face_cond
+        self._bm = m.bm if np.any(m.bm != 0.0) else None
         self._cell_area = np.outer(g.dx_m, g.dy_m)
-        self._cache: dict[float, _Coeffs] = {}
+        self._cache: dict[float, StepCoefficients] = {}
         # Per-face loss weights divided by Lambda (evaluated lazily, when the ledger is read).
         self._face_w_over_lam: dict[str, np.ndarray] | None = None
 
-    def _coeffs(self, dt: float) -> "_Coeffs":
+    def _coeffs(self, dt: float) -> StepCoefficients:
         """Step coefficients for ``dt`` (the last few step sizes are cached)."""
         hit = self._cache.get(dt)
         if hit is not None:
             return hit
-        x = self._lam * dt
-        decay = np.exp(-x)
-        gain = np.empty_like(x)
-        pos = self._lam > 0.0
-        gain[pos] = -np.expm1(-x[pos]) / self._lam[pos]
-        gain[~pos] = dt
-        w_top = gain * (self._pz_top * self._gz)[None, None, :]
-        # z modes are sorted by lz; Lambda >= lz/c_v, so the fast ones form the tail.
-        n_slow = int(np.count_nonzero(self._lam[0, 0, :] * dt <= _MEMORYLESS))
-        entry = _Coeffs(
-            dt=dt,
-            n_slow=n_slow,
-            decay_slow=np.ascontiguousarray(decay[:, :, :n_slow]),
-            decay=decay,
-            gain=gain,
-            w_top_slow=np.ascontiguousarray(w_top[:, :, :n_slow]),
-            w_top_fast=w_top[:, :, n_slow:].sum(axis=2),
-            gain_b=None if self._bm is None else gain * self._bm,
-        )
+        entry = step_coefficients(self._lam, self._pz_top, self._gz, self._bm, dt)
         if len(self._cache) >= 4:
             self._cache.pop(next(iter(self._cache)))
         self._cache[dt] = entry
@@ -516,7 +396,7 @@ class BioheatSolver:
         """
         if not isinstance(tissue, Tissue):
             raise ParameterError("tissue", tissue, "a lasertwin.physics.tissue.Tissue")
-        self._check_grid(tissue, self._grid)
+        check_grid(tissue, self._grid)
         field_c = self.temperature_c() - self._t_ref_c
         ledger = self.energy
         self._build(tissue)

@@ -1,0 +1,185 @@
+"""The block's modal basis: the 1-D eigenpairs of each axis, the layers' Beer-Lambert fractions,
+the faces' loss functionals and the boundary forcing in modal space (:func:`modal_basis`), and
+the coefficients of one exact step of a given dt (:func:`step_coefficients`).  They depend on the
+tissue, the grid and the boundary only; :class:`lasertwin.physics.bioheat.solver.BioheatSolver`
+holds the state and steps it (the method: :mod:`lasertwin.physics.bioheat`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import eigh_tridiagonal
+
+from lasertwin.exceptions import ParameterError
+from lasertwin.physics.tissue import Tissue
+from .grid import FACE_NAMES, STEFAN_BOLTZMANN_W_PER_M2_K4, Boundary, Face, Grid
+
+__all__ = ["MEMORYLESS", "ModalBasis", "StepCoefficients", "axis_modes", "check_grid", "face_conductance", "modal_basis",
+           "step_coefficients"]
+
+_KELVIN = 273.15
+#: A z mode with lz dt / c_v > 40 decays by exp(-40) ~ 4e-18 per step, below double precision:
+#: it keeps no memory of earlier steps, so it is not stored or stepped, only evaluated.
+MEMORYLESS = 40.0
+
+
+@dataclass(frozen=True, eq=False)
+class StepCoefficients:
+    """Per-dt step coefficients: decay exp(-Lambda dt), gain (1 - exp(-Lambda dt))/Lambda,
+    top-cell weights of u split into slow modes and a lateral sum over the fast ones, gain * b."""
+
+    dt: float
+    n_slow: int
+    decay_slow: np.ndarray
+    decay: np.ndarray
+    gain: np.ndarray
+    w_top_slow: np.ndarray
+    w_top_fast: np.ndarray
+    gain_b: np.ndarray | None
+
+
+def face_conductance(face: Face, half_width_m: float, kappa: float, h_extra: float = 0.0) -> float:
+    """Conductance per unit area [W/(m^2 K)] from the cell centre to the face temperature."""
+    if face.kind == "fixed":
+        return kappa / half_width_m
+    h = face.h_w_per_m2_k + h_extra if face.kind == "convective" else h_extra
+    if h == 0.0:
+        return 0.0
+    return 1.0 / (1.0 / h + half_width_m / kappa)
+
+
+def axis_modes(widths: np.ndarray, kappa: float, g_lo: float, g_hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenpairs of K phi = lambda V phi for one axis (Phi^T V Phi = I), lambda in [W/(m^2 K) / m]."""
+    g_int = kappa / (0.5 * (widths[1:] + widths[:-1]))
+    diag = np.zeros(widths.size)
+    diag[:-1] += g_int
+    diag[1:] += g_int
+    diag[0] += g_lo
+    diag[-1] += g_hi
+    s = 1.0 / np.sqrt(widths)
+    if widths.size == 1:
+        lam, u = np.array([diag[0] * s[0] ** 2]), np.ones((1, 1))
+    else:
+        lam, u = eigh_tridiagonal(diag * s * s, -g_int * s[1:] * s[:-1])
+    if g_lo == 0.0 and g_hi == 0.0:
+        # Both faces insulated: the constant field is an exact zero mode; remove round-off.
+        lam[0] = 0.0
+    lam = np.maximum(lam, 0.0)
+    return lam, u * s[:, None]
+
+
+def check_grid(tissue: Tissue, grid: Grid) -> None:
+    """ParameterError unless the top cell holds the absorbing layer (mu_a dz_0 <= 1)."""
+    dz0 = float(grid.dz_m[0])
+    if tissue.absorption_per_m * dz0 > 1.0:
+        raise ParameterError(
+            "grid.z_edges_m", f"top cell {dz0:.3g} m thick",
+            f"top cell <= absorption depth 1/mu_a = {tissue.absorption_depth_m:.3g} m",
+            "the top cell must hold the absorbing layer: mu_a * dz_0 <= 1")
+
+
+@dataclass(frozen=True, eq=False)
+class ModalBasis:
+    """What the solver needs of ``tissue`` on its grid and boundary (:func:`modal_basis`).
+
+    Attributes:
+        cv: the heat capacity c_v [J/(m^3 K)].
+        lam: Lambda = (lx_i + ly_j + lz_k) / c_v [1/s], shape (nx, ny, nz).
+        px, py, pz: the axes' eigenvectors (Phi^T V Phi = I), columns the modes.
+        frac: the Beer-Lambert fraction absorbed in each layer.
+        vx, vy, vz: each mode's integral over its axis (Phi^T widths) [m].
+        face_w: per face with a loss, its rank-one loss-rate weights (x, y, z rows).
+        face_const: per face, the loss rate of the constant part [W].
+        face_cond: per face, the conductance per unit area to its temperature [W/(m^2 K)].
+        bm: the boundary forcing b in modal space divided by c_v, shape (nx, ny, nz).
+    """
+
+    cv: float
+    lam: np.ndarray
+    px: np.ndarray
+    py: np.ndarray
+    pz: np.ndarray
+    frac: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    vz: np.ndarray
+    face_w: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
+    face_const: dict[str, float]
+    face_cond: dict[str, float]
+    bm: np.ndarray
+
+
+def modal_basis(tissue: Tissue, grid: Grid, boundary: Boundary, ambient_c: float, t_ref_c: float) -> ModalBasis:
+    """Eigenbases, source profile and face functionals of ``tissue`` in the block (``ambient_c``:
+    the ambient [degC]; ``t_ref_c``: the temperature of the zero state [degC])."""
+    check_grid(tissue, grid)
+    g, b = grid, boundary
+    kappa, cv = tissue.conductivity_w_per_m_k, tissue.heat_capacity_j_per_m3_k
+    h_rad = 0.0
+    if b.top_radiation:
+        h_rad = 4.0 * tissue.emissivity * STEFAN_BOLTZMANN_W_PER_M2_K4 * (ambient_c + _KELVIN) ** 3
+    widths = {"x": g.dx_m, "y": g.dy_m, "z": g.dz_m}
+    faces = {"x": ("x_min", "x_max"), "y": ("y_min", "y_max"), "z": ("top", "bottom")}
+    cond: dict[str, float] = {}
+    for ax, (lo, hi) in faces.items():
+        w = widths[ax]
+        cond[lo] = face_conductance(b.face(lo), 0.5 * w[0], kappa, h_rad if lo == "top" else 0.0)
+        cond[hi] = face_conductance(b.face(hi), 0.5 * w[-1], kappa)
+    modes = {ax: axis_modes(widths[ax], kappa, cond[lo], cond[hi]) for ax, (lo, hi) in faces.items()}
+    (lx, px), (ly, py), (lz, pz) = modes["x"], modes["y"], modes["z"]
+    lam = (lx[:, None, None] + ly[None, :, None] + lz[None, None, :]) / cv
+
+    # Beer-Lambert fraction absorbed in each layer (exact), and its modal transform / c_v.
+    frac = -np.diff(np.exp(-tissue.absorption_per_m * g.z_edges_m))
+    # Modal "volume" vectors: Phi^T dx etc. (integral of each mode over the axis).
+    vx, vy, vz = px.T @ g.dx_m, py.T @ g.dy_m, pz.T @ g.dz_m
+
+    # Faces: temperature, conductance, loss-rate weight (rank one in modal space), constant.
+    face_temp = {n: (ambient_c if b.face(n).temperature_c is None else b.face(n).temperature_c)
+                 for n in FACE_NAMES}
+    weights: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    const: dict[str, float] = {}
+    bm = np.zeros(lam.shape)
+    area = {"x": (g.dy_m.sum() * g.dz_m.sum()), "y": g.dx_m.sum() * g.dz_m.sum(),
+            "z": g.dx_m.sum() * g.dy_m.sum()}
+    for ax, (lo, hi) in faces.items():
+        for name, idx in ((lo, 0), (hi, -1)):
+            G = cond[name]
+            if G == 0.0:
+                continue
+            row = {"x": vx, "y": vy, "z": vz}
+            row[ax] = G * {"x": px, "y": py, "z": pz}[ax][idx, :]
+            weights[name] = (row["x"], row["y"], row["z"])
+            dT = face_temp[name] - t_ref_c
+            const[name] = -G * area[ax] * dT
+            if dT != 0.0:
+                # b = G (T_face - T_ref) on the face cells, transformed: rank one as well.
+                bm += dT * row["x"][:, None, None] * row["y"][None, :, None] * row["z"][None, None, :]
+    bm /= cv
+    return ModalBasis(cv, lam, px, py, pz, frac, vx, vy, vz, weights, const, cond, bm)
+
+
+def step_coefficients(lam: np.ndarray, pz_top: np.ndarray, gz: np.ndarray, bm: np.ndarray | None,
+                      dt: float) -> StepCoefficients:
+    """The coefficients of one exact step of ``dt`` [s] (``lam``: Lambda [1/s]; ``pz_top``: the z
+    modes at the top cell; ``gz``: Phi_z^T g / c_v; ``bm``: the boundary forcing, None when zero)."""
+    x = lam * dt
+    decay = np.exp(-x)
+    gain = np.empty_like(x)
+    pos = lam > 0.0
+    gain[pos] = -np.expm1(-x[pos]) / lam[pos]
+    gain[~pos] = dt
+    w_top = gain * (pz_top * gz)[None, None, :]
+    # z modes are sorted by lz; Lambda >= lz/c_v, so the fast ones form the tail.
+    n_slow = int(np.count_nonzero(lam[0, 0, :] * dt <= MEMORYLESS))
+    return StepCoefficients(
+        dt=dt,
+        n_slow=n_slow,
+        decay_slow=np.ascontiguousarray(decay[:, :, :n_slow]),
+        decay=decay,
+        gain=gain,
+        w_top_slow=np.ascontiguousarray(w_top[:, :, :n_slow]),
+        w_top_fast=w_top[:, :, n_slow:].sum(axis=2),
+        gain_b=None if bm is None else gain * bm,
+    )
