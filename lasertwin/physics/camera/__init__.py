@@ -8,8 +8,11 @@ One concept per module:
   (:func:`sample_surface`, :class:`SurfaceProbe`);
 * :mod:`lasertwin.physics.camera.config`     - detector, window modes, lens, imperfections
   (:class:`CameraConfig`, with the source of every value) and :class:`Frame`;
-* :mod:`lasertwin.physics.camera.model`      - :class:`ThermalCamera`: pose, pixel-to-grid map, blur,
-  noise, quantisation, latency, dropped frames;
+* :mod:`lasertwin.physics.camera.pixelmap`   - where each pixel looks: the rays' plane hits and the
+  interpolation weights of the pixel-to-grid map, shared by cameras of the same geometry;
+* :mod:`lasertwin.physics.camera.blur`       - the optics' PSF integrated over the pixel aperture;
+* :mod:`lasertwin.physics.camera.model`      - :class:`ThermalCamera`: pose, rendering, noise,
+  quantisation, latency, dropped frames;
 * :mod:`lasertwin.physics.camera.measure`    - T_peak and the surface Laplacian of Eq. 3 from a frame.
 
 Every name of the former single module is re-exported here (``from lasertwin.physics.camera import X``).

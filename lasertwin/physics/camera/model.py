@@ -31,7 +31,9 @@ camera:
 7. dropped frames: each frame is lost with probability ``drop_probability``.
 
 The values and their sources are in :mod:`lasertwin.physics.camera.config`; the radiometry in
-:mod:`lasertwin.physics.camera.radiometry`; the measurements of Eq. 3 on the frames in
+:mod:`lasertwin.physics.camera.radiometry`; the pixel-to-grid map in
+:mod:`lasertwin.physics.camera.pixelmap`; the blur kernel in :mod:`lasertwin.physics.camera.blur`;
+the measurements of Eq. 3 on the frames in
 :mod:`lasertwin.physics.camera.measure`.
 
 Speed
@@ -44,38 +46,22 @@ camera`` prints both; the README keeps the figures).
 
 from __future__ import annotations
 
-import math
 from collections import OrderedDict
 from typing import Any
 
 import numpy as np
 from scipy import sparse
-from scipy.special import ndtr
 
 from lasertwin.common import validate as check
 from lasertwin.exceptions import CameraError, ParameterError
 from lasertwin.physics.layout import TissuePlane
 from .config import DETECTOR_SHAPE_PX, WINDOW_MODES, CameraConfig, Frame
+from .blur import blur_kernel, blur_matrix, convolve_separable
+from .pixelmap import PRINCIPAL_POINT_PX, shared_pixel_map
 from .radiometry import UniformTable, band_radiance, radiance_table
-from .sampling import check_grid, csr_gather, grid_extent, interpolation_weights
+from .sampling import check_grid, csr_gather
 
 __all__ = ["ThermalCamera"]
-
-
-def _blur_kernel(sigma_px: float, box: bool) -> np.ndarray:
-    if sigma_px <= 0.0:
-        return np.ones(1)
-    radius = int(math.ceil(3.0 * sigma_px + 0.5))
-    k = np.arange(-radius, radius + 1, dtype=np.float64)
-    if box:  # Gaussian PSF integrated over the square pixel aperture
-        w = ndtr((k + 0.5) / sigma_px) - ndtr((k - 0.5) / sigma_px)
-    else:
-        w = np.exp(-0.5 * (k / sigma_px) ** 2)
-    return w / w.sum()
-
-
-#: Pixel-to-grid maps of the last cameras built (ThermalCamera._cached_mapping).
-_MAPPINGS: OrderedDict[tuple, tuple] = OrderedDict()
 
 
 class ThermalCamera:
@@ -167,9 +153,11 @@ class ThermalCamera:
             self._reading = None
 
         s = config.footprint_subsamples
-        self._kernel = _blur_kernel(config.blur_sigma_px, box=(s == 1))
+        self._kernel = blur_kernel(config.blur_sigma_px, box=(s == 1))
         self._margin = (self._kernel.size - 1) // 2
-        self._cached_mapping(s)
+        pm = shared_pixel_map(config, pos, rot, plane, x_c, y_c, self.window_rows, self._margin, s)
+        self.plane_xy_m, self.on_specimen = pm.plane_xy_m, pm.on_specimen
+        self._map_row0, self._idx, self._w, self._bg_w = pm.row0, pm.idx, pm.w, pm.bg_w
         self._roi_cache: OrderedDict[tuple, tuple] = OrderedDict()
         self._fit_cache: OrderedDict[tuple, tuple] = OrderedDict()
         self._pending: list[Frame] = []
@@ -193,78 +181,7 @@ class ThermalCamera:
     @property
     def principal_point_px(self) -> tuple[float, float]:
         """(u, v) of the optical axis: the detector centre."""
-        return (0.5 * (DETECTOR_SHAPE_PX[1] - 1), 0.5 * (DETECTOR_SHAPE_PX[0] - 1))
-
-    def _rays(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        cu, cv = self.principal_point_px
-        p = self.config.pixel_pitch_m
-        d_cam = np.stack([(u - cu) * p, -(v - cv) * p, np.full(np.shape(u), -self.config.focal_length_m)], -1)
-        return d_cam @ self.rotation.T
-
-    def _intersect(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Specimen (x, y) of each pixel ray's plane hit [m] and the mask of rays that hit it."""
-        d = self._rays(u, v)
-        n = self.plane.normal
-        denom = d @ n
-        t = np.dot(self.plane.origin_m - self.position_m, n) / np.where(denom < 0, denom, -1.0)
-        hit = (denom < -1e-12) & (t > 0)
-        pts = self.position_m + np.where(hit, t, 0.0)[..., None] * d
-        xy = self.plane.to_specimen(pts)[..., :2]
-        return xy, hit
-
-    def _cached_mapping(self, s: int) -> None:
-        """The pixel-to-grid map, shared (read-only) by cameras of the same geometry: a study or
-        an environment builds the same camera for every trial, and the map is its costly part."""
-        c = self.config  # the fields the map depends on (not noise, radiometry, timing: a sweep varies those)
-        key = (c.window, c.focal_length_m, c.pixel_pitch_m, c.blur_sigma_px, c.interpolation, s, self.position_m.tobytes(), self.rotation.tobytes(), self.plane.origin_m.tobytes(),
-               self.plane.rotation.tobytes(), self.x_centres_m.tobytes(), self.y_centres_m.tobytes())
-        names = ("plane_xy_m", "on_specimen", "_map_row0", "_idx", "_w", "_bg_w")
-        if key not in _MAPPINGS:
-            self._build_mapping(s)
-            for name in ("_idx", "_w", "_bg_w"):
-                getattr(self, name).flags.writeable = False
-            _MAPPINGS[key] = tuple(getattr(self, n) for n in names)
-            while len(_MAPPINGS) > 2:  # ~20 MB each
-                _MAPPINGS.popitem(last=False)
-        for name, value in zip(names, _MAPPINGS[key]):
-            setattr(self, name, value)
-
-    def _build_mapping(self, s: int) -> None:
-        rows, cols = DETECTOR_SHAPE_PX
-        v, u = np.meshgrid(np.arange(rows, dtype=np.float64), np.arange(cols, dtype=np.float64), indexing="ij")
-        xy, hit = self._intersect(u, v)
-        x_lo, x_hi = grid_extent(self.x_centres_m)
-        y_lo, y_hi = grid_extent(self.y_centres_m)
-        self.plane_xy_m = xy  # (rows, cols, 2), the whole detector
-        self.on_specimen = hit & (xy[..., 0] >= x_lo) & (xy[..., 0] <= x_hi) & (xy[..., 1] >= y_lo) & (xy[..., 1] <= y_hi)
-        # Interpolation weights only for the window's rows (and the blur margin): int32 indices
-        # and float32 weights (1e-7 relative: < 1e-5 K) keep a cubic map at ~20 MB.
-        m = self._margin
-        ra, rb = max(self.window_rows[0] - m, 0), min(self.window_rows[1] + m, rows)
-        self._map_row0 = ra
-        u, v = u[ra:rb], v[ra:rb]
-        idx_all, w_all, inside_all = [], [], []
-        offsets = (np.arange(s) + 0.5) / s - 0.5
-        for du in offsets:
-            for dv in offsets:
-                if s == 1:
-                    sxy, shit = xy[ra:rb], hit[ra:rb]
-                else:
-                    sxy, shit = self._intersect(u + du, v + dv)
-                idx, w, inside = interpolation_weights(
-                    self.x_centres_m, self.y_centres_m, sxy[..., 0].ravel(), sxy[..., 1].ravel(), self.config.interpolation
-                )
-                ok = inside & shit.ravel()
-                idx_all.append(np.where(ok, idx, 0).astype(np.int32))
-                w_all.append((np.where(ok, w, 0.0) / (s * s)).astype(np.float32))
-                inside_all.append(ok)
-        self._idx = np.concatenate(idx_all).reshape(-1, rb - ra, cols)  # (K, rows of the map, cols)
-        self._w = np.concatenate(w_all).reshape(-1, rb - ra, cols)
-        frac_in = np.mean(np.stack(inside_all), axis=0).reshape(rb - ra, cols)
-        self._bg_w = 1.0 - frac_in
-        # Frames hand out views of these maps: keep them read-only.
-        self.plane_xy_m.flags.writeable = False
-        self.on_specimen.flags.writeable = False
+        return PRINCIPAL_POINT_PX
 
     def project(self, points_specimen_xy_m: Any) -> np.ndarray:
         """Pixel coordinates (u = column, v = row; pixel centres at integers) of specimen-plane
@@ -326,17 +243,6 @@ class ThermalCamera:
 
     # -- rendering -----------------------------------------------------------------------------
 
-    def _blur_matrix(self, first: int, n_out: int, lo: int, hi: int) -> np.ndarray:
-        """(n_out, hi - lo) matrix applying the kernel along one axis, edge-replicated at the
-        detector's borders (the scene beyond the last pixel is taken equal to it)."""
-        k = self._kernel
-        m = self._margin
-        mat = np.zeros((n_out, hi - lo))
-        for i in range(n_out):
-            src = np.clip(first + i - m + np.arange(k.size), lo, hi - 1) - lo
-            np.add.at(mat[i], src, k)
-        return mat
-
     def _block(self, row0: int, col0: int, n_rows: int, n_cols: int) -> tuple:
         """Cached gather arrays of a block plus the blur margin (clipped to the detector)."""
         key = (row0, col0, n_rows, n_cols)
@@ -365,7 +271,7 @@ class ThermalCamera:
         if m == 0:
             blur = None
         elif small:  # small blocks: two tiny matrix products are fastest
-            blur = (self._blur_matrix(row0, n_rows, ra, rb), self._blur_matrix(col0, n_cols, ca, cb).T.copy())
+            blur = (blur_matrix(self._kernel, row0, n_rows, ra, rb), blur_matrix(self._kernel, col0, n_cols, ca, cb).T.copy())
         else:  # large blocks: separable convolution, edge-replicated beyond the detector
             pad = ((ra - (row0 - m), (row0 + n_rows + m) - rb), (ca - (col0 - m), (col0 + n_cols + m) - cb))
             blur = (pad, n_rows, n_cols)
@@ -374,18 +280,6 @@ class ThermalCamera:
         if len(self._roi_cache) > 8:
             self._roi_cache.popitem(last=False)
         return entry
-
-    def _convolve(self, l: np.ndarray, pad: tuple, n_rows: int, n_cols: int) -> np.ndarray:
-        if pad != ((0, 0), (0, 0)):
-            l = np.pad(l, pad, mode="edge")
-        k = self._kernel
-        acc = k[0] * l[0:n_rows]
-        for j in range(1, k.size):
-            acc += k[j] * l[j : j + n_rows]
-        out = k[0] * acc[:, 0:n_cols]
-        for j in range(1, k.size):
-            out += k[j] * acc[:, j : j + n_cols]
-        return out
 
     def _render(self, surf_flat: np.ndarray, row0: int, col0: int, n_rows: int, n_cols: int) -> np.ndarray:
         """Noise-free, unquantised reading [degC] of a block (blur and radiometry applied)."""
@@ -399,7 +293,7 @@ class ThermalCamera:
         if blur is not None:  # the PSF spreads radiance, not temperature
             if len(blur) == 2:
                 return self._from_detector(blur[0] @ self._to_detector(t) @ blur[1])
-            return self._from_detector(self._convolve(self._to_detector(t), *blur))
+            return self._from_detector(convolve_separable(self._kernel, self._to_detector(t), *blur))
         if self._reading is not None:
             return self._reading(t)
         return t
