@@ -4,7 +4,10 @@ One concept per module:
 
 * :mod:`~lasertwin.apps.viz.options`: where a recording goes (``--save``, ``--spawn``, ``--connect``);
 * :mod:`~lasertwin.apps.viz.viewer`: live viewers, checked with timeouts (nothing hangs without one);
-* :mod:`~lasertwin.apps.viz.recorder`: :class:`TrialRecorder` and :func:`record_trial`;
+* :mod:`~lasertwin.apps.viz.recorder`: :class:`TrialRecorder` (its streams, the 3-D scene per snapshot);
+  :mod:`~lasertwin.apps.viz.record`: :func:`record_trial`;
+* :mod:`~lasertwin.apps.viz.views`: the camera image and the depth section (their content, crops and
+  keys), the layout and the notes of a trial's recording;
 * :mod:`~lasertwin.apps.viz.blueprint`: the default layouts;
 * :mod:`~lasertwin.apps.viz.series`, :mod:`~lasertwin.apps.viz.scene`, :mod:`~lasertwin.apps.viz.geometry`,
   :mod:`~lasertwin.apps.viz.colour`: what the recorder logs;

@@ -15,6 +15,9 @@ off, so it depends only on the trial):
 * ``section``: the depth section through the spot on square pixels (:func:`lasertwin.apps.viz.geometry.section_geometry`);
 * ``series/...`` (:mod:`lasertwin.apps.viz.series`) and ``notes/legend``, ``notes/config``.
 
+The camera image, the section, their crops and keys, the layout and the notes are
+:mod:`lasertwin.apps.viz.views`'s; this module holds the streams and the 3-D scene.
+
 A file is written through a staging file and reordered at the end (:mod:`lasertwin.apps.viz.rrdfile`):
 series first, chunks compacted, so that a viewer draws it within seconds.  Its recording id is
 derived from the trial's config and series (the same trial gives the same recording; two
@@ -45,7 +48,8 @@ from lasertwin.exceptions import ParameterError, ViewerError
 from . import blueprint as bp
 from . import colour, geometry, rrdfile, scene, series, viewer
 from .options import DEFAULT_GRPC_URL
-from .result import check_outputs, check_result, config_text, content_recording_id, fmt
+from .result import check_outputs, check_result, content_recording_id
+from .views import CROP_MIN_HALF_WIDTH_M, KEY_BAND_SHARE, TrialViews
 
 __all__ = ["TrialRecorder", "STREAM_RANGE_MARGIN_K", "STREAM_SECTION_HALF_WIDTH_M", "CROP_MIN_HALF_WIDTH_M", "KEY_BAND_SHARE"]
 
@@ -54,19 +58,6 @@ STREAM_RANGE_MARGIN_K = 5.0
 #: Default lateral half-width of the depth section when streaming [m]: 3 spot radii of the widest
 #: spot of the default bench (w ~ 10 mm at d_f ~ 0.5 m).
 STREAM_SECTION_HALF_WIDTH_M = 0.03
-#: Smallest half-width of the cropped camera and section views [m]; otherwise 3 spot radii.
-CROP_MIN_HALF_WIDTH_M = 4e-3
-#: Least share of the camera view's height given to the overlays' key, above the crop [-]: 4 rows
-#: of labels (~22 px each) and a margin in the default layout's ~280 px tall view.
-KEY_BAND_SHARE = 0.4
-# Keys of the overlays: label text in a darker shade of each overlay's colour (the viewer draws a
-# label in its point's colour on a light pill, where white or yellow text would not read).
-_OVERLAYS = (("white ring: 1/e^2 radius", (90, 90, 90)), ("green: T_peak fit disc", (0, 140, 0)),
-             ("cyan: Laplacian fit disc", (0, 130, 170)), ("yellow box: controller ROI", (150, 120, 0)))
-# The section's key lies on the cold (black) depth: light text.
-_SECTION_KEY = (("white line: beam axis", (235, 235, 235)), ("white bar: 1/e^2 spot", (235, 235, 235)))
-
-
 class TrialRecorder:
     """Records one trial, snapshot by snapshot, to a .rrd file and/or a live viewer (module
     docstring); the snapshots need not be kept in memory.
@@ -148,9 +139,6 @@ class TrialRecorder:
         self._live: Any = None
         self._viewer_url: str | None = None
         self._closed = not self.enabled
-        self._widths: list[float] = []
-        self._spots: list[np.ndarray] = []
-        self._frame_geometry: tuple | None = None
         self._live_rows = 0
         self._live_styled: set[str] = set()
         if not self.enabled:
@@ -200,6 +188,8 @@ class TrialRecorder:
         self._window = geometry.camera_window(cam_cfg)
         self._roi = int(getattr(cam_cfg, "roi_size_px", 32))
         self._moving: list[tuple[int, str]] = []
+        self._views = TrialViews(config, self.plane, self._camera, self._window, self._section, self.temperature_range_c,
+                                 grid.x_centres_m, self._roi, (self._peak_r, self._lap_r), self._quality)
 
         streams = []
         if target is not None:
@@ -209,7 +199,7 @@ class TrialRecorder:
             self._stage.set_sinks(rr.FileSink(self._stage_path))
             streams.append(self._stage)
         if self._live is not None:
-            self._live.set_sinks(rr.GrpcSink(self._viewer_url), default_blueprint=self._blueprint(None))
+            self._live.set_sinks(rr.GrpcSink(self._viewer_url), default_blueprint=self._views.blueprint(None))
             streams.append(self._live)
         for rec in streams:
             rec.set_log_time_enabled(False)
@@ -217,7 +207,7 @@ class TrialRecorder:
         self._streams = streams
         self._log_static()
         if self._live is not None:
-            self._log_notes(self._live, None)
+            self._views.log_notes(self._live, None)
 
     # -- context manager -----------------------------------------------------------------------
     def __enter__(self) -> "TrialRecorder":
@@ -267,118 +257,6 @@ class TrialRecorder:
                                               skip_geoms=("specimen",))
             self._qadr = scene.arm_qpos_addresses(self._model)
             self._data = scene.scratch_data(self._model)
-
-    # -- crops, blueprint, notes ---------------------------------------------------------------
-    def _crop_half_m(self) -> float:
-        """Half-width of the cropped views [m]: 3 spot radii of the median spot (a brief wide spot
-        at the start would otherwise shrink the hold's heat to a dot), at least CROP_MIN_HALF_WIDTH_M."""
-        w = float(np.median(self._widths)) if self._widths else 0.0
-        return max(3.0 * w, CROP_MIN_HALF_WIDTH_M)
-
-    def _camera_bounds(self) -> tuple[float, float, float, float] | None:
-        if self._frame_geometry is None and not self._spots:
-            centres = [np.zeros(2)]
-        else:
-            centres = self._spots or [np.zeros(2)]
-        first_row, win_h, win_w = self._window
-        row0, col0, shape = self._frame_geometry or (first_row, 0, (win_h, win_w))
-        half = self._crop_half_m()
-        c = np.array(centres)
-        lo, hi = c.min(axis=0) - half, c.max(axis=0) + half
-        corners = np.array([[lo[0], lo[1], 0], [lo[0], hi[1], 0], [hi[0], lo[1], 0], [hi[0], hi[1], 0]])
-        px = self._camera.project(self.plane.to_world(corners)) - np.array([col0, row0])
-        if not np.all(np.isfinite(px)):
-            return None
-        u0, v0 = np.clip(px.min(axis=0), 0, None)
-        u1, v1 = np.minimum(px.max(axis=0), [shape[1], shape[0]])
-        if u1 - u0 < 4 or v1 - v0 < 4:
-            return None
-        return float(u0), float(u1), float(v0), float(v1)
-
-    def _section_bounds(self) -> tuple[float, float, float, float]:
-        _, _, pixel, n_x, n_z, _, _ = self._section
-        half_px = min(self._crop_half_m() / pixel, n_x / 2)
-        return float(n_x / 2 - half_px), float(n_x / 2 + half_px), 0.0, float(min(n_z, 1.2 * half_px))
-
-    def _blueprint(self, duration_s: float | None) -> Any:
-        profile = getattr(self.config, "profile", None)
-        if duration_s is None and profile is not None:
-            duration_s = getattr(profile, "duration_s", None)
-            if duration_s is None and hasattr(profile, "ramp_s"):
-                duration_s = float(profile.ramp_s) + float(getattr(profile, "hold_s", 0.0))
-        spot = self.plane.to_world(np.append(np.mean(self._spots, axis=0) if self._spots else np.zeros(2), 0.0))
-        return bp.trial_blueprint(getattr(self.config, "controller", "adaptive") == "adaptive", duration_s=duration_s,
-                                  specimen_centre_m=spot, specimen_normal=self.plane.normal,
-                                  closeup_distance_m=min(0.12, max(0.05, 4.0 * self._crop_half_m())),
-                                  camera_bounds_px=self._camera_view_bounds(), section_bounds_px=self._section_bounds())
-
-    def _camera_view_bounds(self) -> tuple[float, float, float, float] | None:
-        """(u0, u1, v0, v1) of the camera view [px]: the crop round the spot with a band above it
-        for the key (:data:`KEY_BAND_SHARE` of the view's height at least, more when the crop is
-        wide, so that the view is filled by height and the key's rows keep their screen spacing)."""
-        b = self._camera_bounds()
-        if b is None:
-            return None
-        u0, u1, v0, v1 = b
-        h = v1 - v0
-        band = max(KEY_BAND_SHARE / (1.0 - KEY_BAND_SHARE) * h, (u1 - u0) / bp.CROPPED_VIEW_ASPECT - h)
-        return u0, u1, v0 - band, v1
-
-    def _camera_key(self) -> tuple | None:
-        """Key of the camera overlays: one labelled point per overlay (the viewer centres a label
-        on its point), centred across the view, stacked in the band above the crop, so that no
-        label covers the spot or a ring however wide the spot grows within the crop."""
-        view, crop = self._camera_view_bounds(), self._camera_bounds()
-        if view is None or crop is None:
-            return None
-        u0, u1, top, v0 = view[0], view[1], view[2], crop[2]
-        step = (v0 - top) / (len(_OVERLAYS) + 0.5)  # half a row of margin above the crop
-        points = [[0.5 * (u0 + u1), top + step * (k + 0.5)] for k in range(len(_OVERLAYS))]
-        return points, [e[0] for e in _OVERLAYS], [e[1] for e in _OVERLAYS]
-
-    def _section_key(self) -> tuple:
-        """Key of the section overlays: side by side near the bottom (the cold depth), at 1/4 and
-        3/4 of the width (clear of the beam axis in the middle)."""
-        u0, u1, v0, v1 = self._section_bounds()
-        n = len(_SECTION_KEY)
-        points = [[u0 + (u1 - u0) * (2 * k + 1) / (2 * n), v1 - 0.08 * (v1 - v0)] for k in range(n)]
-        return points, [e[0] for e in _SECTION_KEY], [e[1] for e in _SECTION_KEY]
-
-    def _log_notes(self, rec: Any, result: Any) -> None:
-        import rerun as rr
-
-        cfg = self.config
-        lo, hi = self.temperature_range_c
-        status = f", status {result.status}" if result is not None and hasattr(result, "status") else ""
-        legend = [
-            f"# lasertwin trial: {getattr(cfg.specimen, 'name', 'specimen')}, controller "
-            f"{getattr(cfg, 'controller', '?')}, seed {getattr(cfg, 'seed', '?')}{status}",
-            f"**Colour map** inferno over [{lo:g}, {hi:g}] degC (black = {lo:g} degC, yellow-white = {hi:g} degC) on the "
-            "camera image, the depth section and the specimen surface.",
-            "**Close-up**: the specimen's surface temperature, the beam (red lines from the fibre tip) and its 1/e^2 "
-            "footprint (white ellipse).",
-            "**Camera image** (cropped to the spot): spot centre (dot), 1/e^2 radius (white), T_peak fit disc (green), "
-            "Laplacian fit disc (cyan), controller region of interest (yellow box).",
-            f"**Section**: 1 px = {self._section[2] * 1e6:.4g} um, surface at the top row, beam axis (vertical line) "
-            "and 1/e^2 spot (bar on the surface).",
-            "**Plots** (SI units): temperatures degC, errors K, d_f and w in m, I_peak in W/m^2; wide pale lines are "
-            "the actual value under the commanded one.",
-        ]
-        if result is not None:
-            legend.append("**Metrics**\n\n" + "".join(f"* {k}: {fmt(v)}\n" for k, v in getattr(result, "metrics", {}).items()))
-        rec.log("notes/legend", rr.TextDocument("\n\n".join(legend), media_type="text/markdown"), static=True)
-        text = config_text(cfg)
-        if text is not None:
-            # The recording carries what made it: version and full config (rerun it with
-            # lasertwin.common.serial.from_dict(TrialConfig, json.loads(text)["config"])).
-            rec.log("notes/config", rr.TextDocument(text, media_type="text/plain"), static=True)
-        key = self._camera_key()
-        if key is not None:
-            rec.log("world/camera/image/key", rr.Points2D(key[0], labels=key[1], colors=key[2], radii=[0.01],
-                                                          show_labels=True, draw_order=30), static=True)
-        key = self._section_key()
-        rec.log("section/key", rr.Points2D(key[0], labels=key[1], colors=key[2], radii=[0.01], show_labels=True,
-                                           draw_order=30), static=True)
 
     # -- per snapshot ----------------------------------------------------------------------------
     def snapshot(self, snap: Any) -> bool:
@@ -442,68 +320,11 @@ class TrialRecorder:
         for (_, path), (pos, quat) in zip(self._moving, poses or []):
             items.append((path, rr.Transform3D(translation=pos, quaternion=quat)))
         if image is not None:
-            items += self._frame_items(frame, image, spot, w)
-        items += self._section_items(section, spot, w)
-        self._widths.append(w)
-        self._spots.append(spot)
+            items += self._views.frame_items(frame, image, spot, w)
+        items += self._views.section_items(section, spot, w)
+        self._views.widths.append(w)
+        self._views.spots.append(spot)
         return items
-
-    def _frame_items(self, frame: Any, image: np.ndarray, spot: np.ndarray, w: float) -> list[tuple[str, Any]]:
-        import rerun as rr
-
-        camera = self._camera
-        first_row, win_h, win_w = self._window
-        row0 = int(getattr(frame, "row0", first_row))
-        col0 = int(getattr(frame, "col0", 0))
-        items: list[tuple[str, Any]] = []
-        geometry_now = (row0, col0, image.shape)
-        if geometry_now != self._frame_geometry:
-            # A pixel centre at integer (u, v) is the Rerun pixel (u + 0.5, v + 0.5).
-            items.append(("world/camera/image", rr.Pinhole(
-                focal_length=camera.focal_px, width=image.shape[1], height=image.shape[0],
-                principal_point=[camera.principal_px[0] - col0 + 0.5, camera.principal_px[1] - row0 + 0.5],
-                camera_xyz=rr.ViewCoordinates.RUB, image_plane_distance=0.08)))
-            self._frame_geometry = geometry_now
-        items.append(("world/camera/image", rr.EncodedImage(
-            contents=colour.jpeg(image, self.temperature_range_c, self._quality), media_type="image/jpeg")))
-
-        def to_image(xy: np.ndarray) -> np.ndarray:
-            world = self.plane.to_world(np.column_stack([xy, np.zeros(len(xy))]))
-            return camera.project(world) - np.array([col0, row0]) + 0.5
-
-        centre_px = to_image(spot[None, :])[0]
-        items.append(("world/camera/image/spot", rr.Points2D([centre_px], radii=[0.8], colors=[(255, 255, 255)],
-                                                             draw_order=20)))
-        circles = [to_image(geometry.circle_on_plane(spot, r)) for r in (w, self._peak_r, self._lap_r)]
-        items.append(("world/camera/image/stencil", rr.LineStrips2D(
-            circles, colors=[(255, 255, 255), (0, 220, 0), (0, 200, 255)], radii=[0.3, 0.3, 0.3], draw_order=15)))
-        # The controller's region: roi x roi pixels around the spot, kept inside the window
-        # (the rule of camera.ThermalCamera.roi_origin).
-        roi = self._roi
-        u, v = centre_px - 0.5 + np.array([col0, row0])
-        r0 = min(max(int(round(v)) - roi // 2, first_row), first_row + win_h - roi)
-        c0 = min(max(int(round(u)) - roi // 2, 0), win_w - roi)
-        items.append(("world/camera/image/roi", rr.Boxes2D(mins=[[c0 - col0, r0 - row0]], sizes=[[roi, roi]],
-                                                           colors=[(255, 230, 0)], radii=[0.3], draw_order=10)))
-        return items
-
-    def _section_items(self, section: np.ndarray, spot: np.ndarray, w: float) -> list[tuple[str, Any]]:
-        import rerun as rr
-
-        half, depth, pixel, n_x, n_z, kz, fz = self._section
-        xc = self.grid.x_centres_m
-        x_px = spot[0] - 0.5 * n_x * pixel + (np.arange(n_x) + 0.5) * pixel
-        kx, fx = geometry.interp_weights(xc, x_px)
-        img = geometry.interp(geometry.interp(section, kz, fz, axis=1), kx, fx, axis=0).T  # (n_z, n_x), surface on top
-        w_px = w / pixel
-        line = max(0.3, 0.004 * n_x)
-        return [
-            ("section/temperature", rr.EncodedImage(contents=colour.jpeg(img, self.temperature_range_c, self._quality),
-                                                    media_type="image/jpeg")),
-            ("section/spot", rr.LineStrips2D(
-                [[[n_x / 2, 0.0], [n_x / 2, n_z]], [[n_x / 2 - w_px, 0.5], [n_x / 2 + w_px, 0.5]]],
-                colors=[(255, 255, 255, 110), (255, 255, 255)], radii=[line * 0.5, line], draw_order=10)),
-        ]
 
     def stream_series(self, s: dict[str, np.ndarray], k: int) -> None:
         """Send the series rows ``< k`` that a live viewer has not had yet (rows past ``k`` are not
@@ -541,11 +362,11 @@ class TrialRecorder:
                 rid = self._recording_id or (content_recording_id(self.config, s) if s is not None else str(uuid.uuid4()))
 
                 def first(rec: Any) -> None:
-                    self._log_notes(rec, result)
+                    self._views.log_notes(rec, result)
                     series.send_series(rec, items)
 
                 rrdfile.write_ordered(self.path, application_id=self._app, recording_id=rid,  # type: ignore[arg-type]
-                                      blueprint=self._blueprint(duration), first=first, staging=self._stage_path)
+                                      blueprint=self._views.blueprint(duration), first=first, staging=self._stage_path)
                 os.unlink(self._stage_path)  # type: ignore[arg-type]
                 self._stage_path = None
         except BaseException:
@@ -564,9 +385,9 @@ class TrialRecorder:
         err: Exception | None = None
         try:
             if result is not None:
-                self._log_notes(live, result)
+                self._views.log_notes(live, result)
                 series.send_series(live, items, styled=self._live_styled)
-                live.send_blueprint(self._blueprint(None), make_active=False, make_default=True)
+                live.send_blueprint(self._views.blueprint(None), make_active=False, make_default=True)
             live.flush(timeout_sec=viewer.FLUSH_TIMEOUT_S)
         except Exception as e:  # a viewer gone or too slow; Rerun raises a RuntimeError
             err = e
