@@ -1,236 +1,29 @@
-"""Global sensitivity of the study's metrics to the unknowns: Sobol indices with bootstrap CIs.
-
-For each tissue and each output (the measured RMSE, the overshoot and the hold error of one trial),
-the first-order index S1 of an unknown is the share of the output's variance that the unknown
-explains alone, and the total index ST the share it has a hand in (alone or with others).  The
-estimators are Saltelli's (2010) on a scrambled Sobol sequence, via SALib: ``N (D + 2)`` trials per
-tissue for D unknowns, without the second-order indices.  Confidence intervals come from SALib's
-bootstrap over the N base rows.
-
-A study is a TOML file::
-
-    [sensitivity]
-    name = "gap"              # results/sensitivity/<name>
-    tissues = ["gelatin", "liver", "bone", "muscle"]
-    unknowns = ["gain_scale", "surface_h", "laser_power"]   # default: all of lasertwin.apps.unknowns
-    samples = 32              # N, a power of 2
-    seed = 0
-    fidelity = "fast"         # "fast" (default) or "full"
-    bootstrap = 200           # resamples for the CIs
-    confidence = 0.95
-    spot_check = 2            # the top-k unknowns (by ST of the RMSE) rerun on the full level
-    [base]                    # fixed TrialConfig overrides (lasertwin.common.serial.with_overrides paths)
-    "profile.hold_s" = 70.0
-
-Every trial is the tissue's nominal specimen with the unknowns set (the specimen's properties are
-unknowns themselves), and the same camera seed for every point of a tissue (common random numbers:
-differences between points are the unknowns' doing).  Trials run on the sweep's backends (serial,
-process pool, Ray) and are appended to ``points.csv`` as they finish: an interrupted study
-resumes where it stopped.  Outputs (atomic): ``sobol.csv``/``sobol.json`` (the indices),
-``sobol.png`` (bars with CIs), ``spot_check.csv`` (fast against full on the top unknowns).
-"""
+"""Running a sensitivity study: the trials of each tissue's design (:func:`plan_points`) on the
+sweep's backends, resumable; the indices, the spot check of the top unknowns on the full level,
+the tables and the plot (:func:`run_sensitivity`); and the ``lasertwin sensitivity`` command."""
 
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
 import math
 import os
 import sys
 import time
-import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
 
 import numpy as np
 
-from lasertwin.common import validate as check
 from lasertwin.common.files import atomic_write, write_json
-from lasertwin.common.serial import to_dict, with_overrides
-from lasertwin.exceptions import LaserTwinError, ParameterError
-from lasertwin.physics.tissue import TISSUE_NAMES, get_tissue
-from .unknowns import DEFAULT_UNKNOWNS, Unknown, apply_unknowns, get_unknowns
+from lasertwin.exceptions import LaserTwinError
+from lasertwin.physics.tissue import TISSUE_NAMES
+from lasertwin.apps.unknowns import Unknown, apply_unknowns, get_unknowns
+from .sobol import sobol_analyse, sobol_sample
+from .spec import FIDELITIES, SensitivitySpec, load_sensitivity
 
-__all__ = [
-    "OUTPUTS", "SobolResult", "SensitivitySpec", "SensitivityOutcome", "sobol_sample", "sobol_analyse",
-    "sobol_of_function", "load_sensitivity", "parse_sensitivity", "plan_points", "run_sensitivity",
-    "plot_indices", "add_sensitivity_arguments", "run_sensitivity_from_args",
-]
-
-#: Outputs analysed: a trial's measured RMSE [K], overshoot [K] and true hold RMSE [K].
-OUTPUTS = ("rmse_measured_k", "overshoot_k", "hold_rmse_true_k")
-_FIDELITIES = ("fast", "full")
-
-
-# ------------------------------------------------------------------------------ the machinery
-@dataclass(frozen=True)
-class SobolResult:
-    """Indices of one output over D inputs: arrays (D,); ``*_conf`` are CI half-widths."""
-
-    names: tuple[str, ...]
-    s1: np.ndarray
-    s1_conf: np.ndarray
-    st: np.ndarray
-    st_conf: np.ndarray
-    variance: float
-
-
-def _problem(names: Sequence[str], bounds: Sequence[tuple[float, float]]) -> dict[str, Any]:
-    return {"num_vars": len(names), "names": list(names), "bounds": [list(map(float, b)) for b in bounds]}
-
-
-def _check_n(n: int) -> int:
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2 or n & (n - 1):
-        raise ParameterError("samples", n, "a power of 2, >= 2 (Sobol sequences balance on powers of 2)")
-    return int(n)
-
-
-def sobol_sample(names: Sequence[str], bounds: Sequence[tuple[float, float]], n: int, seed: int) -> np.ndarray:
-    """Saltelli's design, (n (D + 2), D) points uniform in the box ``bounds`` (scrambled, seeded)."""
-    from SALib.sample import sobol
-
-    return sobol.sample(_problem(names, bounds), _check_n(n), calc_second_order=False, scramble=True,
-                        seed=np.random.default_rng(seed))
-
-
-def sobol_analyse(names: Sequence[str], bounds: Sequence[tuple[float, float]], y: np.ndarray, bootstrap: int = 200,
-                  confidence: float = 0.95, seed: int = 0) -> SobolResult:
-    """S1 and ST of outputs ``y`` (in :func:`sobol_sample`'s order), with bootstrap CIs."""
-    from SALib.analyze import sobol
-
-    y = np.asarray(y, dtype=float)
-    if y.ndim != 1 or y.size % (len(names) + 2) or not np.all(np.isfinite(y)):
-        raise ParameterError("y", f"array of {y.shape}", f"finite outputs, n (D + 2) = multiple of {len(names) + 2}")
-    if int(bootstrap) < 10:
-        raise ParameterError("bootstrap", bootstrap, "an integer >= 10")
-    check.in_range("confidence", confidence, 0.5, 1.0, lo_open=False, hi_open=True)
-    var = float(np.var(y))
-    if var == 0.0:
-        z = np.zeros(len(names))
-        return SobolResult(tuple(names), z, z.copy(), z.copy(), z.copy(), 0.0)
-    r = sobol.analyze(_problem(names, bounds), y, calc_second_order=False, num_resamples=int(bootstrap),
-                      conf_level=float(confidence), print_to_console=False, seed=np.random.default_rng(seed))
-    return SobolResult(tuple(names), np.asarray(r["S1"]), np.asarray(r["S1_conf"]), np.asarray(r["ST"]),
-                       np.asarray(r["ST_conf"]), var)
-
-
-def sobol_of_function(func: Callable[[np.ndarray], np.ndarray], names: Sequence[str],
-                      bounds: Sequence[tuple[float, float]], n: int, seed: int = 0, bootstrap: int = 200,
-                      confidence: float = 0.95) -> SobolResult:
-    """Sobol indices of a vectorised ``func`` (rows of inputs -> outputs) over uniform inputs."""
-    x = sobol_sample(names, bounds, n, seed)
-    return sobol_analyse(names, bounds, np.asarray(func(x), dtype=float), bootstrap, confidence, seed)
-
-
-# --------------------------------------------------------------------------------- the study
-@dataclass(frozen=True)
-class SensitivitySpec:
-    """A sensitivity study (module docstring for the fields); validated on construction."""
-
-    name: str = "sensitivity"
-    tissues: tuple[str, ...] = TISSUE_NAMES
-    unknowns: tuple[str, ...] = DEFAULT_UNKNOWNS
-    samples: int = 32
-    seed: int = 0
-    fidelity: str = "fast"
-    outputs: tuple[str, ...] = OUTPUTS
-    bootstrap: int = 200
-    confidence: float = 0.95
-    spot_check: int = 2
-    base: tuple[tuple[str, Any], ...] = field(default=())
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name or not all(c.isalnum() or c in "-_." for c in self.name):
-            raise ParameterError("[sensitivity] name", self.name, "a non-empty name of letters, digits, '-', '_', '.'")
-        for t in self.tissues:
-            check.choice("[sensitivity] tissues", t, TISSUE_NAMES)
-        if not self.tissues or len(set(self.tissues)) != len(self.tissues):
-            raise ParameterError("[sensitivity] tissues", self.tissues, "one or more distinct tissue names")
-        get_unknowns(self.unknowns)
-        _check_n(self.samples)
-        for o in self.outputs:
-            check.choice("[sensitivity] outputs", o, OUTPUTS)
-        check.choice("[sensitivity] fidelity", self.fidelity, _FIDELITIES)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ParameterError("[sensitivity] seed", self.seed, "an integer >= 0")
-        if isinstance(self.spot_check, bool) or not isinstance(self.spot_check, int) or not 0 <= self.spot_check <= len(self.unknowns):
-            raise ParameterError("[sensitivity] spot_check", self.spot_check, f"an integer in [0, {len(self.unknowns)}]")
-        self.template("gelatin" if "gelatin" in self.tissues else self.tissues[0])  # [base] keys checked now
-
-    def template(self, tissue: str, fidelity: str | None = None) -> Any:
-        """The TrialConfig of ``tissue`` before the unknowns are set: nominal specimen, the
-        tissue's camera seed, [base] applied."""
-        from .trial import TrialConfig
-
-        seed = int(np.random.SeedSequence(self.seed, spawn_key=(TISSUE_NAMES.index(tissue),)).generate_state(1)[0])
-        cfg = TrialConfig(specimen=get_tissue(tissue), seed=seed, fidelity=fidelity or self.fidelity)
-        try:
-            return with_overrides(cfg, dict(self.base))
-        except ParameterError as err:
-            raise ParameterError(f"[base] {err.name}", err.value, err.allowed) from None
-
-    def to_dict(self) -> dict[str, Any]:
-        d = to_dict(self)
-        d["base"] = {k: to_dict(v) for k, v in self.base}
-        return d
-
-    @property
-    def fingerprint(self) -> str:
-        """Hash of everything that decides each tissue's trials (not the name, the analysis settings
-        or the list of tissues: each tissue's design depends on its own name only, so tissues can be
-        added to a finished study's folder and only theirs run)."""
-        d = self.to_dict()
-        for k in ("name", "bootstrap", "confidence", "outputs", "spot_check", "tissues"):
-            d.pop(k)
-        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
-
-
-def parse_sensitivity(data: dict[str, Any], default_name: str = "sensitivity") -> SensitivitySpec:
-    """A :class:`SensitivitySpec` from parsed TOML; ParameterError naming the bad key."""
-    unknown = set(data) - {"sensitivity", "base"}
-    if unknown:
-        raise ParameterError(f"[{sorted(unknown)[0]}]", sorted(unknown)[0], "sections [sensitivity], [base]", "unknown section")
-    head = dict(data.get("sensitivity", {}))
-    allowed = {"name", "tissues", "unknowns", "samples", "seed", "fidelity", "outputs", "bootstrap", "confidence", "spot_check"}
-    for k in head:
-        if k not in allowed:
-            raise ParameterError(f"[sensitivity] {k}", head[k], "keys " + ", ".join(sorted(allowed)), "unknown key")
-    for k in ("tissues", "unknowns", "outputs"):
-        if k in head:
-            if isinstance(head[k], str):
-                head[k] = [head[k]]
-            if not isinstance(head[k], list):
-                raise ParameterError(f"[sensitivity] {k}", head[k], "a list of names")
-            head[k] = tuple(head[k])
-    head.setdefault("name", default_name)
-    base = data.get("base", {})
-    if not isinstance(base, dict):
-        raise ParameterError("[base]", base, "a table of dotted TrialConfig keys")
-    return SensitivitySpec(**head, base=tuple(_flatten(base)))
-
-
-def _flatten(table: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
-    out = []
-    for k, v in table.items():
-        if isinstance(v, dict):
-            out += _flatten(v, f"{prefix}{k}.")
-        else:
-            out.append((prefix + k, tuple(v) if isinstance(v, list) else v))
-    return out
-
-
-def load_sensitivity(path: str | os.PathLike) -> SensitivitySpec:
-    """Read and validate a sensitivity TOML file (its name defaults to the file's stem)."""
-    p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ParameterError("config", str(p), "an existing TOML file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ParameterError("config", str(p), "a valid TOML file", str(err)) from None
-    return parse_sensitivity(data, default_name=p.stem)
+__all__ = ["SensitivityOutcome", "plan_points", "run_sensitivity", "plot_indices", "add_sensitivity_arguments",
+           "run_sensitivity_from_args"]
 
 
 def _unit_design(spec: SensitivitySpec, tissue: str) -> tuple[tuple[Unknown, ...], list[tuple[float, float]], np.ndarray]:
@@ -245,7 +38,7 @@ def _unit_design(spec: SensitivitySpec, tissue: str) -> tuple[tuple[Unknown, ...
 def plan_points(spec: SensitivitySpec) -> list[Any]:
     """Every trial of the study as a :class:`lasertwin.apps.sweep.SweepTrial` (grid_index = row of the
     design, draw_index 0), each config built (so validated) before anything runs."""
-    from .sweep import SweepTrial
+    from lasertwin.apps.sweep import SweepTrial
 
     trials = []
     for tissue in spec.tissues:
@@ -262,8 +55,8 @@ def _run(trials: list[Any], out: Path, name: str, columns: list[str], backend: s
     """Run the trials not yet in ``out/name`` on the sweep's backends; every row by trial id."""
     from tqdm import tqdm
 
-    from .sweep.backends import RUNNERS, choose_backend
-    from .sweep.table import Table, make_row
+    from lasertwin.apps.sweep.backends import RUNNERS, choose_backend
+    from lasertwin.apps.sweep.table import Table, make_row
 
     table = Table(out / name, columns)
     done = table.open()
@@ -287,7 +80,7 @@ def _run(trials: list[Any], out: Path, name: str, columns: list[str], backend: s
 
 
 def _columns(spec: SensitivitySpec) -> list[str]:
-    from .sweep.table import METRIC_COLUMNS
+    from lasertwin.apps.sweep.table import METRIC_COLUMNS
 
     return (["trial", "index", "tissue", "grid_index", "draw_index", "seed"] + list(spec.unknowns)
             + list(METRIC_COLUMNS) + ["wall_time_s", "status", "error"])
@@ -362,7 +155,7 @@ def _spot_check(spec: SensitivitySpec, indices: list[dict[str, Any]], out: Path,
                 address: str | None, progress: bool) -> list[dict[str, Any]]:
     """For each tissue's top-k unknowns (ST of the first output), the one-at-a-time effect
     f(high) - f(low) (others nominal) on the study's level and on the full level."""
-    from .sweep import SweepTrial
+    from lasertwin.apps.sweep import SweepTrial
 
     levels = (spec.fidelity, "full") if spec.fidelity != "full" else ("full",)
     trials, plan = [], []
@@ -458,7 +251,7 @@ def add_sensitivity_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--backend", choices=("auto", "ray", "process", "serial"), default="auto")
     parser.add_argument("--address", default=None, help="an existing Ray cluster (as lasertwin sweep)")
     parser.add_argument("--workers", type=int, default=None, help="parallel trials (default: all cores)")
-    parser.add_argument("--fidelity", choices=_FIDELITIES, default=None, help="override the file's level")
+    parser.add_argument("--fidelity", choices=FIDELITIES, default=None, help="override the file's level")
     parser.add_argument("--dry-run", action="store_true", help="validate and plan only; print the size")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
