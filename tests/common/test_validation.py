@@ -225,3 +225,53 @@ def test_solver_rejects_every_bad_dt(value):
         with pytest.raises(ParameterError, match="dt_s"):
             solver.step(value, zero)
         assert solver.time_s == 0.0
+
+
+# ---------------------------------------------------------------------------------------- seeds
+def test_a_seed_is_an_integer_at_least_zero():
+    from lasertwin.common import validate as check
+
+    assert check.seed("seed", 0) == 0 and type(check.seed("seed", np.int64(7))) is int
+    for bad in (-1, True, 1.5, "3", None):
+        with pytest.raises(ParameterError, match=r"^seed=.* is invalid: allowed an integer >= 0$"):
+            check.seed("seed", bad)
+
+
+def _sweep_spec(seed):
+    from lasertwin.apps.sweep import SweepSpec
+
+    return SweepSpec(name="s", seed=seed)
+
+
+def _sensitivity_spec(seed):
+    from lasertwin.apps.sensitivity import SensitivitySpec
+
+    return SensitivitySpec(seed=seed)
+
+
+def _calibration_spec(seed):
+    from lasertwin.apps.calibrate import CalibrationSpec
+
+    return CalibrationSpec(seed=seed)
+
+
+def _region_config(seed):
+    from lasertwin.apps.region.trial import RegionConfig
+
+    return RegionConfig(seed=seed)
+
+
+@pytest.mark.parametrize("make,name", [
+    (lambda s: twin.TrialConfig(seed=s), "seed"),
+    (lambda s: study.StudyConfig(seed=s), "seed"),
+    (_region_config, "seed"),
+    (_sweep_spec, "[sweep] seed"),
+    (_sensitivity_spec, "[sensitivity] seed"),
+    (_calibration_spec, "[calibrate] seed"),
+    (lambda s: __import__("lasertwin.apps.specimens", fromlist=["x"]).plan_specimens(("gelatin",), 1, s, twin.TrialConfig()), "seed"),
+])
+def test_every_seed_is_checked_alike(make, name):
+    for bad in (-1, True):
+        with pytest.raises(ParameterError) as err:
+            make(bad)
+        assert err.value.name == name and err.value.allowed == "an integer >= 0"

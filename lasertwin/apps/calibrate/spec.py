@@ -86,8 +86,7 @@ class CalibrationSpec:
             if isinstance(v, bool) or not isinstance(v, int) or v < least:
                 raise ParameterError(name, v, f"an integer >= {least}")
         check.non_negative("min_epsilon", self.min_epsilon)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ParameterError("[calibrate] seed", self.seed, "an integer >= 0")
+        object.__setattr__(self, "seed", check.seed("[calibrate] seed", self.seed))
         self.template(self.tissues[0], None, 0)  # [base] checked now
 
     @property

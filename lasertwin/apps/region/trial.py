@@ -112,8 +112,7 @@ class RegionConfig:
         check.choice("arrhenius", self.arrhenius, tuple(ARRHENIUS_SETS))
         check.in_range("depth_dose_period_s", self.depth_dose_period_s, 0.01, 10.0, "s")
         check.in_range("snapshot_period_s", self.snapshot_period_s, 0.0, 100.0, "s")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ParameterError("seed", self.seed, "an integer >= 0")
+        check.seed("seed", self.seed)
 
 
 @dataclass

@@ -57,8 +57,7 @@ class SensitivitySpec:
         for o in self.outputs:
             check.choice("[sensitivity] outputs", o, OUTPUTS)
         check.choice("[sensitivity] fidelity", self.fidelity, FIDELITIES)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ParameterError("[sensitivity] seed", self.seed, "an integer >= 0")
+        object.__setattr__(self, "seed", check.seed("[sensitivity] seed", self.seed))
         if isinstance(self.spot_check, bool) or not isinstance(self.spot_check, int) or not 0 <= self.spot_check <= len(self.unknowns):
             raise ParameterError("[sensitivity] spot_check", self.spot_check, f"an integer in [0, {len(self.unknowns)}]")
         self.template("gelatin" if "gelatin" in self.tissues else self.tissues[0])  # [base] keys checked now

@@ -212,7 +212,7 @@ class SweepSpec:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name or not all(c.isalnum() or c in "-_." for c in self.name):
             raise ParameterError("[sweep] name", self.name, "a non-empty name of letters, digits, '-', '_', '.'")
-        _non_negative_int("[sweep] seed", self.seed)
+        check.seed("[sweep] seed", self.seed)
         if isinstance(self.tissues, str):
             object.__setattr__(self, "tissues", (self.tissues,))
         if not isinstance(self.tissues, (tuple, list)) or not self.tissues:
