@@ -305,3 +305,31 @@ def test_no_module_imports_a_layer_above_its_own():
 
 def test_no_front_end_reaches_into_another():
     assert _front_end_reaches() == []
+
+
+# ------------------------------------------------------------------------------ module size
+#: Longest module, in lines: a module holds one concept.
+MAX_MODULE_LINES = 450
+#: Modules over the limit that other changes own (to be split there): the study, the benches.
+KNOWN_LONG_MODULES = {"lasertwin.apps.study", "lasertwin.bench.full", "lasertwin.bench.fast.bench",
+                      "lasertwin.bench.fast.axisym"}
+
+
+def test_no_module_is_longer_than_the_limit():
+    long = {m: n for m, p in MODULES.items() if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES}
+    assert set(long) <= KNOWN_LONG_MODULES, long
+
+
+# ---------------------------------------------------------------------------- public face
+def test_every_public_name_resolves_and_star_import_works():
+    import importlib
+
+    for name in lasertwin.__all__:
+        assert getattr(lasertwin, name) is not None, name
+        if name != "__version__":
+            module = importlib.import_module(lasertwin._PUBLIC[name])
+            assert getattr(module, name) is getattr(lasertwin, name), name
+            assert name in getattr(module, "__all__", [name]), f"{name} is not public in {module.__name__}"
+    scope: dict = {}
+    exec("from lasertwin import *", scope)
+    assert set(lasertwin.__all__) <= set(scope)

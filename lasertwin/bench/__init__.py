@@ -6,5 +6,10 @@
   whole camera) and its :class:`~lasertwin.bench.full.BenchConfig`;
 * :mod:`.fast`: the fast level for the paper's set-up (axisymmetric solver, kinematic arm,
   reduced camera);
-* :mod:`.fidelity`: which bench a configuration gets (one config field, ``fidelity``).
+* :mod:`.fidelity`: which bench a configuration gets (one config field, ``fidelity``);
+* :mod:`.protocol`: :class:`~lasertwin.bench.protocol.BenchProtocol`, what the loop and the tasks
+  use of a bench (both levels satisfy it).
+
+The bench uses the physics and :mod:`lasertwin.common`; it never imports the tasks, control, the
+loop or the front-ends.
 """
