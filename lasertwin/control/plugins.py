@@ -12,7 +12,7 @@ Spec strings (the ``--controller`` of the command line, ``TrialConfig.controller
 * ``package.module:ClassName``: a class of an importable module.
 
 A plug-in class is called with the parameters as keywords, ``ClassName(**params)``, and its
-objects must satisfy :class:`lasertwin.control.builtin.Controller` (``update(ControllerInput,
+objects must satisfy :class:`lasertwin.tasks.spot.Controller` (``update(ControllerInput,
 IntensityLimits) -> I_peak [W/m^2]``, ``state() -> dict``, ``reset()``) and be deep-copyable
 (the twin asks a copy for the first request to pre-position the fibre).
 
@@ -66,7 +66,7 @@ __all__ = [
 ]
 
 BUILTIN_CONTROLLERS = ("adaptive", "pi", "fixed")
-#: Methods a plug-in class must have (lasertwin.control.builtin.Controller).
+#: Methods a plug-in class must have (the spot task's lasertwin.tasks.spot.Controller).
 REQUIRED_METHODS = ("update", "reset", "state")
 _SPEC_HELP = "'adaptive', 'pi', 'fixed', 'path/to/file.py:ClassName' or 'package.module:ClassName'"
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")

@@ -101,3 +101,9 @@ def test_the_runner_hands_the_controller_to_the_task_without_looking_at_it():
     controller = object()
     out = run(Bench(), Task(), controller)
     assert seen == [controller] and out.status == "ok"
+
+
+def test_the_plugin_loader_asks_for_the_spot_tasks_methods():
+    from lasertwin.control import plugins
+
+    assert set(plugins.REQUIRED_METHODS) == set(protocol_methods(SpotTask.controller_type))
