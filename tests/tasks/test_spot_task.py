@@ -144,6 +144,12 @@ def test_start_asks_a_copy_of_the_controller_about_the_untouched_specimen_at_t0(
             self.inputs.append((m, limits))
             return 0.5 * (limits.low_w_per_m2 + limits.high_w_per_m2)
 
+        def reset(self):
+            pass
+
+        def state(self):
+            return {}
+
     focus = FocusMap(GaussianBeam(), (0.01, 0.5))
     bench = SimpleNamespace(focus=focus)
     p = Profile(target_c=50.0, ramp_s=2.0, hold_s=1.0)
