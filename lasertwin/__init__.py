@@ -46,7 +46,7 @@ _PUBLIC = {
     "sample_specimen": "lasertwin.physics.tissue",
     "TISSUE_NAMES": "lasertwin.physics.tissue",
     "GaussianBeam": "lasertwin.physics.optics",
-    "BenchConfig": "lasertwin.bench.full",
+    "BenchConfig": "lasertwin.bench.config",
     "Bench": "lasertwin.bench.full",
     "make_bench": "lasertwin.bench.fidelity",
     "Command": "lasertwin.bench.signals",

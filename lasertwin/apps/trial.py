@@ -1,38 +1,51 @@
 """One trial of the study: the spot task on a bench, under a controller.
 
-:class:`TrialConfig` is everything one trial needs (physics and goal), frozen, so that a result
-can carry the config that made it and a trial can be rerun from its metadata.  :func:`run_trial`
-builds the bench (:mod:`lasertwin.bench.full`), the spot task (:mod:`lasertwin.tasks.spot`) and the
-controller, and runs them with the one loop of :mod:`lasertwin.loop.runner`.
+:class:`TrialConfig` is everything one trial needs, frozen, so that a result can carry the config
+that made it and a trial can be rerun from its metadata.  It is three parts, one per layer:
+
+* ``bench``: the physics (:class:`lasertwin.bench.config.BenchConfig`: specimen, beam, laser,
+  camera, arm, grid, interlock, faults, noise seed, and ``fidelity``, which picks the backend);
+* ``task``: the goal (:class:`SpotTaskConfig`: the reference profile r(t));
+* ``controller``: the law (:class:`lasertwin.control.config.ControllerConfig`: spec, parameters,
+  plug-in hash and the built-ins' settings).
+
+:func:`run_trial` builds the bench (:func:`lasertwin.bench.fidelity.make_bench`), the spot task
+(:mod:`lasertwin.tasks.spot`) and the controller, and runs them with the one loop of
+:mod:`lasertwin.loop.runner`.
+
+Old paths: the config's fields once sat side by side (``beam``, ``profile``, ``adaptive``,
+``seed``, ...).  :data:`LEGACY_PATHS` maps each old name to its path today, and
+:mod:`lasertwin.common.serial` applies it, so the old dotted paths of sweeps, unknowns,
+calibration and sensitivity files (``beam.power_w``, ``adaptive.gains``, ``controller``) and the
+metadata of trials saved in the old layout keep working.  Either spelling names the same field;
+what the package writes (metadata, recordings, summaries) is today's layout.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from types import MappingProxyType
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from lasertwin.common import validate as check
-from lasertwin.control import plugins
-from lasertwin.bench.full import FIDELITIES, VALIDITY_LIMIT_C, BenchConfig, Snapshot
+from lasertwin.bench.config import FIDELITIES, VALIDITY_LIMIT_C, BenchConfig
 from lasertwin.bench.fidelity import make_bench
-from lasertwin.physics.bioheat import Boundary, Grid
-from lasertwin.physics.camera import CameraConfig
-from lasertwin.control.builtin import AdaptiveConfig, Controller, PIConfig
+from lasertwin.bench.full import Snapshot
+from lasertwin.control.builtin import Controller
+from lasertwin.control.config import ControllerConfig
 from lasertwin.exceptions import ParameterError
-from lasertwin.physics.faults import FaultConfig
 from lasertwin.physics.optics.focus import FocusMap
-from lasertwin.physics.optics import GaussianBeam
-from lasertwin.physics.robot import PandaTwin, RobotConfig
+from lasertwin.physics.robot import PandaTwin
 from lasertwin.loop.runner import run
-from lasertwin.physics.safety import SafetyConfig
 from lasertwin.tasks.spot import Profile, SpotTask, spot_metrics
-from lasertwin.physics.tissue import Tissue, get_tissue
 
 __all__ = [
     "CONTROLLERS",
+    "FIDELITIES",
+    "LEGACY_PATHS",
     "Profile",
+    "SpotTaskConfig",
     "TrialConfig",
     "TrialResult",
     "Snapshot",
@@ -51,74 +64,82 @@ RUNAWAY_C = VALIDITY_LIMIT_C
 #: The spot task's metrics (see :func:`lasertwin.tasks.spot.spot_metrics`).
 trial_metrics = spot_metrics
 
+#: The fields of the old, flat TrialConfig -> their dotted paths today (module docstring).
+LEGACY_PATHS: Mapping[str, str] = MappingProxyType({
+    "specimen": "bench.specimen",
+    "beam": "bench.beam",
+    "camera": "bench.camera",
+    "robot": "bench.robot",
+    "grid": "bench.grid",
+    "boundary": "bench.boundary",
+    "faults": "bench.faults",
+    "safety": "bench.safety",
+    "seed": "bench.seed",
+    "fidelity": "bench.fidelity",
+    "profile": "task.profile",
+    "controller": "controller.spec",
+    "controller_params": "controller.params",
+    "controller_sha256": "controller.sha256",
+    "adaptive": "controller.adaptive",
+    "pi": "controller.pi",
+    "fixed_intensity_w_per_m2": "controller.fixed_intensity_w_per_m2",
+})
+
+
+@dataclass(frozen=True)
+class SpotTaskConfig:
+    """The spot task's settings (:class:`lasertwin.tasks.spot.SpotTask`).
+
+    Attributes:
+        profile: r(t), the reference the spot's temperature follows (it starts at the
+            specimen's initial temperature; the time-over-limit metric uses the interlock's
+            limit, ``bench.safety.max_temperature_c``).
+    """
+
+    profile: Profile = Profile()
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.profile, Profile):
+            raise ParameterError("profile", self.profile, "a lasertwin.tasks.spot.Profile")
+
 
 @dataclass(frozen=True)
 class TrialConfig:
     """Everything one trial needs; frozen, so that a result can carry the config that made it.
 
     Attributes:
-        specimen: the tissue block's properties (one draw of :func:`lasertwin.physics.tissue.sample_specimen`).
-        controller: "adaptive", "pi", "fixed", or a plug-in "path/to/file.py:Class" or
-            "package.module:Class" (lasertwin.control.plugins; a class given here becomes its spec).
-        controller_params: the controller's parameters, sorted (key, value) pairs (built-ins:
-            overrides of their config's fields; plug-ins: keywords of the class).
-        controller_sha256: the plug-in's source-file SHA-256 when it was resolved (the study
-            fills it in); a trial refuses to run a file whose hash differs.
-        faults: faults injected into this trial (lasertwin.physics.faults; default none).
-        safety: the interlock's limits (lasertwin.physics.safety; default on at 60 degC).
-        seed: seeds the camera's noise, bias and drops, and the faults' own stream.
-        fidelity: "full" (MuJoCo arm, 3-D solver) or "fast" (the reduced twin of
-            :mod:`lasertwin.bench.fast.bench`, for the normal beam on the axis).
-        fixed_intensity_w_per_m2: the open-loop request of the "fixed" controller, in [W/m^2]:
-            12.1 kW/m^2 (d_f ~ 0.33 m) ends a nominal-gelatin trial at the 50 degC target
-            (experiments/tune_controllers.py).
+        bench: the physics, with the camera's noise seed and the fidelity level
+            (lasertwin.bench.config.BenchConfig).
+        task: the spot task's settings (:class:`SpotTaskConfig`).
+        controller: the controller (lasertwin.control.config.ControllerConfig); a spec string
+            or a controller class is taken as ``ControllerConfig(spec)``.
     """
 
-    specimen: Tissue = field(default_factory=lambda: get_tissue("gelatin"))
-    controller: str = "adaptive"
-    controller_params: tuple[tuple[str, Any], ...] = ()
-    controller_sha256: str | None = None
-    profile: Profile = Profile()
-    adaptive: AdaptiveConfig = AdaptiveConfig()
-    pi: PIConfig = PIConfig()
-    fixed_intensity_w_per_m2: float = 12.1e3
-    beam: GaussianBeam = GaussianBeam()
-    camera: CameraConfig = CameraConfig()
-    robot: RobotConfig = RobotConfig()
-    grid: Grid | None = None
-    boundary: Boundary | None = None
-    faults: FaultConfig = FaultConfig()
-    safety: SafetyConfig = SafetyConfig()
-    seed: int = 0
-    fidelity: str = "full"
+    __legacy_paths__ = LEGACY_PATHS
+
+    bench: BenchConfig = BenchConfig()
+    task: SpotTaskConfig = SpotTaskConfig()
+    controller: ControllerConfig = ControllerConfig()
 
     def __post_init__(self) -> None:
-        ctrl = plugins.ControllerSpec.of(self.controller, self.controller_params, self.controller_sha256)
-        object.__setattr__(self, "controller", ctrl.spec)
-        object.__setattr__(self, "controller_params", ctrl.params)
-        if not isinstance(self.specimen, Tissue):
-            raise ParameterError("specimen", self.specimen, "a lasertwin.physics.tissue.Tissue")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ParameterError("seed", self.seed, "an integer >= 0")
-        check.positive("fixed_intensity_w_per_m2", self.fixed_intensity_w_per_m2, "W/m^2")
-        check.choice("fidelity", self.fidelity, FIDELITIES)
-
-    def bench_config(self) -> BenchConfig:
-        """The physics of this trial, for :func:`lasertwin.bench.fidelity.make_bench`."""
-        return BenchConfig(
-            specimen=self.specimen, beam=self.beam, camera=self.camera, robot=self.robot, grid=self.grid,
-            boundary=self.boundary, faults=self.faults, safety=self.safety, seed=self.seed, fidelity=self.fidelity,
-        )
+        if isinstance(self.controller, str) or isinstance(self.controller, type):
+            object.__setattr__(self, "controller", ControllerConfig(self.controller))
+        if not isinstance(self.bench, BenchConfig):
+            raise ParameterError("bench", self.bench, "a lasertwin.bench.config.BenchConfig")
+        if not isinstance(self.task, SpotTaskConfig):
+            raise ParameterError("task", self.task, "a lasertwin.apps.trial.SpotTaskConfig")
+        if not isinstance(self.controller, ControllerConfig):
+            raise ParameterError("controller", self.controller,
+                                 "a lasertwin.control.config.ControllerConfig, a spec string or a controller class")
 
     def make_task(self) -> SpotTask:
         """The spot task of this trial."""
-        return SpotTask(self.profile, self.specimen.initial_temperature_c, self.safety.max_temperature_c)
+        b = self.bench
+        return SpotTask(self.task.profile, b.specimen.initial_temperature_c, b.safety.max_temperature_c)
 
     def make_controller(self) -> Controller:
-        """A new controller (lasertwin.control.plugins.build; ControllerLoadError if a plug-in cannot be
-        loaded or its file changed since ``controller_sha256`` was recorded)."""
-        return plugins.build(self.controller, self.controller_params, self.controller_sha256, adaptive=self.adaptive,
-                             pi=self.pi, fixed_intensity_w_per_m2=self.fixed_intensity_w_per_m2)
+        """A new controller (:meth:`lasertwin.control.config.ControllerConfig.build`)."""
+        return self.controller.build()
 
 
 @dataclass
@@ -155,7 +176,7 @@ class Trial:
         if not isinstance(config, TrialConfig):
             raise ParameterError("config", config, "a lasertwin.apps.trial.TrialConfig")
         self.config = config
-        self.bench = make_bench(config.bench_config(), robot)
+        self.bench = make_bench(config.bench, robot)
         self.task = config.make_task()
         self.controller = controller if controller is not None else config.make_controller()
 
@@ -197,7 +218,7 @@ def warm_up(fidelity: str) -> None:
     them instead of each loading them (the first fast trial of a process costs about a second
     more than the next).  The full level has nothing worth it: no-op."""
     if fidelity == "fast":
-        Trial(TrialConfig(fidelity="fast", profile=Profile(ramp_s=0.0, hold_s=0.02))).run()
+        Trial(TrialConfig(bench=BenchConfig(fidelity="fast"), task=SpotTaskConfig(Profile(ramp_s=0.0, hold_s=0.02)))).run()
 
 
 def run_trial(

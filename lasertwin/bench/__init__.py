@@ -2,8 +2,10 @@
 
 * :mod:`.signals`: what crosses the bench's boundary (Command, Observation, TickTruth) and the
   camera's latency queue;
+* :mod:`.config`: :class:`~lasertwin.bench.config.BenchConfig`, the physics of a bench as data
+  (specimen, beam, laser, camera, arm, grid, interlock, faults, seed, fidelity);
 * :mod:`.full`: :class:`~lasertwin.bench.full.Bench`, the full level (MuJoCo arm, 3-D solver,
-  whole camera) and its :class:`~lasertwin.bench.full.BenchConfig`;
+  whole camera);
 * :mod:`.fast`: the fast level for the paper's set-up (axisymmetric solver, kinematic arm,
   reduced camera);
 * :mod:`.fidelity`: which bench a configuration gets (one config field, ``fidelity``).

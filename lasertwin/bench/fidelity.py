@@ -14,7 +14,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from .full import FIDELITIES, Bench, BenchConfig
+from .config import FIDELITIES, BenchConfig
+from .full import Bench
 from lasertwin.exceptions import ParameterError
 
 __all__ = ["FIDELITIES", "make_bench"]
@@ -23,7 +24,7 @@ __all__ = ["FIDELITIES", "make_bench"]
 def make_bench(config: BenchConfig, robot: Any = None) -> Any:
     """The bench of ``config.fidelity`` (``robot``: a PandaTwin to reuse, full level only)."""
     if not isinstance(config, BenchConfig):
-        raise ParameterError("config", config, "a lasertwin.bench.full.BenchConfig")
+        raise ParameterError("config", config, "a lasertwin.bench.config.BenchConfig")
     if config.fidelity == "fast":
         from .fast.bench import FastBench
 

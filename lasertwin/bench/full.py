@@ -29,33 +29,26 @@ from __future__ import annotations
 import functools
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any, Callable
 
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from lasertwin.common import validate as check
-from lasertwin.physics.bioheat import BioheatSolver, Boundary, Grid
-from lasertwin.physics.camera import CameraConfig, SurfaceProbe, ThermalCamera, peak_temperature
+from lasertwin.physics.bioheat import BioheatSolver
+from lasertwin.physics.camera import SurfaceProbe, ThermalCamera, peak_temperature
 from lasertwin.exceptions import ParameterError
-from lasertwin.physics.faults import FaultConfig, FaultInjector
+from lasertwin.physics.faults import FaultInjector
 from lasertwin.physics.optics.focus import FocusMap
-from lasertwin.physics.laser import LaserConfig, LaserSource
-from lasertwin.physics.optics import CellEdges, GaussianBeam, footprint
-from lasertwin.physics.robot import PandaTwin, RobotConfig
-from lasertwin.physics.safety import Interlock, SafetyConfig
+from lasertwin.physics.laser import LaserSource
+from lasertwin.physics.optics import CellEdges, footprint
+from lasertwin.physics.robot import PandaTwin
+from lasertwin.physics.safety import Interlock
+from .config import BenchConfig
 from .signals import Command, FrameQueue, Observation, TickTruth
-from lasertwin.physics.tissue import Tissue, get_tissue
 
-__all__ = ["FIDELITIES", "VALIDITY_LIMIT_C", "LaserConfig", "BenchConfig", "Bench", "Snapshot", "gate_command", "one_blas_thread"]
+__all__ = ["PICTURE_SIZE_PX", "Bench", "Snapshot", "gate_command", "one_blas_thread"]
 
-#: Fidelity levels: "full" (MuJoCo arm, 3-D solver, full camera) or "fast" (the reduced twin of
-#: :mod:`lasertwin.bench.fast.bench`, for the paper's normal beam on the specimen's axis).
-FIDELITIES = ("full", "fast")
-#: [degC] The model has no boiling, ablation or charring: past water's boiling point its numbers
-#: no longer describe tissue, so a trial that reaches it anywhere on the surface is ended.
-VALIDITY_LIMIT_C = 100.0
 #: [px] Side of the camera pictures' square around the aim point (~24 mm: a 10 mm disc and its margins fit).
 PICTURE_SIZE_PX = 96
 
@@ -111,58 +104,6 @@ def gate_command(time_s: float, d_f_m: float, laser_on: bool, fresh: bool, t_mea
 
 
 @dataclass(frozen=True)
-class BenchConfig:
-    """The physics of one bench.
-
-    Attributes:
-        specimen: the tissue block (one draw of :func:`lasertwin.physics.tissue.sample_specimen`).
-        beam, camera, robot: the beam, the thermal camera and the arm.
-        grid, boundary: the solver's grid and boundary (None: the solver's defaults).
-        faults: faults to inject (default none).
-        safety: the interlock's limits.
-        laser: the source's power limits (used when a command sets ``power_w``).
-        seed: seeds the camera's noise, bias and drops; the faults use ``[seed, 2]`` and the
-            pictures' camera ``[seed, 1]``, so neither changes what the controller sees.
-        aim_xy_m: the point the camera's window and the interlock's reading centre on, specimen
-            frame [m] (None: the robot's lateral target, where the spot task heats).
-        moving_beam: step the solver with sub-steps along the beam's path (a scanning task).
-        validity_limit_c: [degC] end the trial when the true surface passes this.
-        fidelity: "full" (this class) or "fast" (:func:`lasertwin.bench.fidelity.make_bench` builds
-            the reduced bench).
-    """
-
-    specimen: Tissue = field(default_factory=lambda: get_tissue("gelatin"))
-    beam: GaussianBeam = GaussianBeam()
-    camera: CameraConfig = CameraConfig()
-    robot: RobotConfig = RobotConfig()
-    grid: Grid | None = None
-    boundary: Boundary | None = None
-    faults: FaultConfig = FaultConfig()
-    safety: SafetyConfig = SafetyConfig()
-    laser: LaserConfig = LaserConfig()
-    seed: int = 0
-    aim_xy_m: tuple[float, float] | None = None
-    moving_beam: bool = False
-    validity_limit_c: float = VALIDITY_LIMIT_C
-    fidelity: str = "full"
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.specimen, Tissue):
-            raise ParameterError("specimen", self.specimen, "a lasertwin.physics.tissue.Tissue")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ParameterError("seed", self.seed, "an integer >= 0")
-        if self.aim_xy_m is not None:
-            xy = check.array("aim_xy_m", self.aim_xy_m, (2,), unit="m")
-            object.__setattr__(self, "aim_xy_m", (float(xy[0]), float(xy[1])))
-        if not isinstance(self.moving_beam, bool):
-            raise ParameterError("moving_beam", self.moving_beam, "True or False")
-        check.in_range("validity_limit_c", self.validity_limit_c, 30.0, 1000.0, "degC")
-        check.choice("fidelity", self.fidelity, FIDELITIES)
-        if self.beam.power_w > self.laser.max_power_w:
-            raise ParameterError("beam.power_w", self.beam.power_w, f"at most laser.max_power_w = {self.laser.max_power_w:g} W")
-
-
-@dataclass(frozen=True)
 class Snapshot:
     """The state of the twin at one instant, for pictures and recordings (not for control).
 
@@ -203,7 +144,7 @@ class Bench:
 
     def __init__(self, config: BenchConfig, robot: PandaTwin | None = None) -> None:
         if not isinstance(config, BenchConfig):
-            raise ParameterError("config", config, "a lasertwin.bench.full.BenchConfig")
+            raise ParameterError("config", config, "a lasertwin.bench.config.BenchConfig")
         if config.fidelity != "full":
             raise ParameterError("fidelity", config.fidelity, "'full' for Bench (lasertwin.bench.fidelity.make_bench builds the 'fast' one)")
         if robot is not None and robot.config != config.robot:

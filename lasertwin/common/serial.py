@@ -9,6 +9,16 @@ validation: a wrong key or value raises :class:`ParameterError` naming its dotte
 >>> cfg = TrialConfig()
 >>> from_dict(TrialConfig, to_dict(cfg)) == cfg
 True
+
+Earlier layouts: a dataclass whose fields were regrouped declares ``__legacy_paths__``, a
+mapping {old field name: its dotted path today} (e.g. TrialConfig's ``"beam": "bench.beam"``).
+:func:`canonical_path` rewrites an old dotted path to today's, so :func:`with_overrides` (and the
+sweep, calibration and sensitivity files built on it) take old and new paths alike, and
+:func:`from_dict` reads a table of the old layout (a saved trial's metadata) as the config it
+described.  An old name maps itself and every path below it; an old name that is also a field of
+today's layout (its old value was a plain value, today's is a table) maps only itself, and only
+a plain value, so that today's paths below it keep their meaning.  Paths that are neither are
+left alone, and the caller's own check reports them.
 """
 
 from __future__ import annotations
@@ -26,6 +36,7 @@ from lasertwin.exceptions import ParameterError
 
 __all__ = [
     "to_dict", "from_dict", "with_overrides", "coerce", "replace_path", "type_hints", "strip_optional", "dataclass_of",
+    "legacy_paths", "canonical_path",
 ]
 
 
@@ -63,6 +74,68 @@ def dataclass_of(hint: Any) -> type | None:
     """The dataclass a field holds (through ``| None``), or None."""
     inner, _ = strip_optional(hint)
     return inner if isinstance(inner, type) and dataclasses.is_dataclass(inner) else None
+
+
+def legacy_paths(cls: Any) -> dict[str, str]:
+    """{old field name: dotted path today} of a dataclass's earlier layouts (module docstring);
+    empty for one that was never regrouped."""
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+        return {}
+    return dict(getattr(cls, "__legacy_paths__", {}))
+
+
+def _is_table(value: Any) -> bool:
+    return isinstance(value, dict) or (dataclasses.is_dataclass(value) and not isinstance(value, type))
+
+
+def canonical_path(cls: type, path: str, plain: bool = True) -> str:
+    """Dotted ``path`` into dataclass ``cls`` in today's layout: at every level, an old name of
+    that level's ``__legacy_paths__`` is rewritten (module docstring).  ``plain``: the value the
+    path is given is a plain value, not a table (an old name that is also today's field is
+    rewritten only then).  A path that names no field is returned with what could be rewritten
+    rewritten; the caller reports it."""
+    parts = path.split(".")
+    out: list[str] = []
+    current: Any = cls
+    while parts and current is not None:
+        names = {f.name for f in dataclasses.fields(current)}
+        table = legacy_paths(current)
+        head = parts[0]
+        if head in table and (head not in names or (len(parts) == 1 and plain)):
+            parts = table[head].split(".") + parts[1:]
+            head = parts[0]
+        parts.pop(0)
+        out.append(head)
+        current = dataclass_of(type_hints(current)[head]) if head in names else None
+    return ".".join(out + parts)
+
+
+def _upgrade(cls: type, data: dict[str, Any], path: str) -> dict[str, Any]:
+    """``data`` with the keys of an earlier layout of ``cls`` moved to where they live today."""
+    table = legacy_paths(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    old = [k for k in data if k in table and (k not in names or not _is_table(data[k]))]
+    if not old:
+        return data
+    out = {k: v for k, v in data.items() if k not in old}
+    for key in old:
+        node = out
+        parts = table[key].split(".")
+        for part in parts[:-1]:
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            elif isinstance(child, dict):
+                child = node[part] = dict(child)
+            else:
+                raise ParameterError(f"{path}.{key}" if path else key, data[key],
+                                     f"one value: {table[key]} is given as a whole as well")
+            node = child
+        if parts[-1] in node:
+            raise ParameterError(f"{path}.{key}" if path else key, data[key],
+                                 f"one value: {key} is the old name of {table[key]}, given as well")
+        node[parts[-1]] = data[key]
+    return out
 
 
 def replace_path(obj: Any, path: tuple[str, ...], value: Any) -> Any:
@@ -115,6 +188,7 @@ def from_dict(cls: type, data: dict[str, Any], path: str = "") -> Any:
     """Build ``cls`` from plain data; unknown keys and bad values raise ParameterError."""
     if not isinstance(data, dict):
         raise ParameterError(path or cls.__name__, data, f"a table of {cls.__name__} fields")
+    data = _upgrade(cls, data, path)
     hints = type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(data) - names)
@@ -131,9 +205,11 @@ def from_dict(cls: type, data: dict[str, Any], path: str = "") -> Any:
 
 
 def with_overrides(obj: Any, overrides: dict[str, Any]) -> Any:
-    """A copy of dataclass ``obj`` with dotted-path overrides, e.g. {"beam.power_w": 1.2}."""
+    """A copy of dataclass ``obj`` with dotted-path overrides, e.g. {"bench.beam.power_w": 1.2}
+    (old paths of ``__legacy_paths__`` too: {"beam.power_w": 1.2}); ParameterError naming the
+    path as given if it names no field or its value does not fit."""
     for key, value in overrides.items():
-        parts = tuple(key.split("."))
+        parts = tuple(canonical_path(type(obj), key, plain=not _is_table(value)).split("."))
         cls, hint = type(obj), None
         for i, part in enumerate(parts):
             names = [f.name for f in dataclasses.fields(cls)] if cls is not None else []

@@ -5,27 +5,34 @@ The bench (:class:`lasertwin.bench.full.Bench`) owns the physics, the latency qu
 pre-positioning, the interlock and the faults; :class:`lasertwin.tasks.region.task.RegionTask` owns the
 goal and the figures; the controller is the planner's (``method="planned"``) or today's ring
 scan (``"ring"``); :func:`lasertwin.loop.runner.run` is the loop.
+
+:class:`RegionConfig` is composed as :class:`lasertwin.apps.trial.TrialConfig` is: ``bench``
+(the physics; :data:`REGION_BENCH` by default), ``task`` (:class:`RegionTaskConfig`: the region,
+its margin, r(t), the dose settings) and ``controller`` (:class:`RegionControllerConfig`: the
+method and its settings).  :data:`LEGACY_PATHS` maps the old flat fields (``specimen``,
+``region``, ``method``, ``control``, ...) to their paths today, so old dotted paths and tables
+still load (:mod:`lasertwin.common.serial`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable
+from types import MappingProxyType
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from lasertwin.common import validate as check
-from lasertwin.bench.full import Bench, BenchConfig, LaserConfig
-from lasertwin.physics.bioheat import Boundary, Grid
+from lasertwin.bench.config import BenchConfig, LaserConfig
+from lasertwin.bench.full import Bench
+from lasertwin.physics.bioheat import Grid
 from lasertwin.physics.camera import CameraConfig
 from lasertwin.physics.dose import ARRHENIUS_SETS
 from lasertwin.exceptions import ParameterError
-from lasertwin.physics.faults import FaultConfig
-from lasertwin.physics.optics import GaussianBeam, normal_reflectance
-from lasertwin.physics.robot import PandaTwin, RobotConfig
+from lasertwin.physics.optics import normal_reflectance
+from lasertwin.physics.robot import PandaTwin
 from lasertwin.loop.runner import run
-from lasertwin.physics.safety import SafetyConfig
 from lasertwin.physics.tissue import TISSUE_NAMES, Tissue, get_tissue
 from lasertwin.tasks.spot import Profile
 from lasertwin.control.region.controller import DefocusController, PlannedController
@@ -36,7 +43,7 @@ from lasertwin.control.region.planner import PlannerConfig, RegionPlanner, Respo
 from lasertwin.control.region.scan import RingScan, ScanConfig
 from lasertwin.tasks.region.task import RegionTask
 
-__all__ = ["METHODS", "region_grid", "RegionConfig", "RegionResult", "RegionTrial", "run_region_trial", "planner_banks"]
+__all__ = ["METHODS", "REGION_BENCH", "LEGACY_PATHS", "region_grid", "RegionTaskConfig", "RegionControllerConfig", "RegionConfig", "RegionResult", "RegionTrial", "run_region_trial", "planner_banks"]
 
 #: Region controllers: the planner's ring powers, or today's ring scan through the defocus.
 METHODS = ("planned", "ring")
@@ -51,69 +58,123 @@ def region_grid(region: Region, margin_m: float = 2e-3, cell_m: float = 3e-4) ->
     return Grid.graded(core_half_width_m=reach, core_cell_m=cell_m, lateral_growth=1.25)
 
 
+#: The region trials' physics unless told otherwise: the camera's window a 96 px square (the
+#: region and its margins), the laser's power limits and slew rate, the moving-beam solver step.
+#: The laser: 30 W, the rating of the paper's Sharplan 30C (a 30 W class surgical CO2 laser);
+#: 300 W/s, an assumption (no datasheet gives how fast the 30C follows a remote power command; a
+#: DC-excited CO2 tube follows its current within milliseconds), chosen slow: 0 to 30 W in 100 ms,
+#: still 3 W per 10 ms tick, so the power can change between two rings within one transfer.
+REGION_BENCH = BenchConfig(camera=CameraConfig(roi_size_px=96), laser=LaserConfig(slew_w_per_s=300.0), moving_beam=True)
+
+#: The fields of the old, flat RegionConfig -> their dotted paths today
+#: (lasertwin.common.serial.canonical_path; as lasertwin.apps.trial.LEGACY_PATHS).
+LEGACY_PATHS: Mapping[str, str] = MappingProxyType({
+    **{name: f"bench.{name}" for name in ("specimen", "beam", "camera", "robot", "grid", "boundary", "faults", "safety",
+                                          "laser", "seed")},
+    **{name: f"task.{name}" for name in ("region", "margin_m", "profile", "arrhenius", "depth_dose_period_s",
+                                         "snapshot_period_s")},
+    **{name: f"controller.{name}" for name in ("method", "scan", "planner", "planner_tissue")},
+    "control": "controller.ring",
+})
+
+
+@dataclass(frozen=True)
+class RegionTaskConfig:
+    """The region task's settings (:class:`lasertwin.tasks.region.task.RegionTask`).
+
+    Attributes:
+        region: the region (default the task's 10 mm disc at the specimen centre).
+        margin_m: the margin beyond the region for the outside metrics [m].
+        profile: r(t) of the region's mean.
+        arrhenius: constants of the damage integral (lasertwin.physics.dose.ARRHENIUS_SETS name).
+        depth_dose_period_s: the depth-section dose is accumulated this often [s].
+        snapshot_period_s: surface maps kept for pictures this often [s] (0: none).
+    """
+
+    region: Region = field(default_factory=Region.disc)
+    margin_m: float = 2e-3
+    profile: Profile = Profile()
+    arrhenius: str = "skin"
+    depth_dose_period_s: float = 0.1
+    snapshot_period_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.region, Region):
+            raise ParameterError("region", self.region, "a lasertwin.tasks.region.geometry.Region")
+        check.in_range("margin_m", self.margin_m, 0.0, 0.02, "m")
+        if not isinstance(self.profile, Profile):
+            raise ParameterError("profile", self.profile, "a lasertwin.tasks.spot.Profile")
+        check.choice("arrhenius", self.arrhenius, tuple(ARRHENIUS_SETS))
+        check.in_range("depth_dose_period_s", self.depth_dose_period_s, 0.01, 10.0, "s")
+        check.in_range("snapshot_period_s", self.snapshot_period_s, 0.0, 100.0, "s")
+
+
+@dataclass(frozen=True)
+class RegionControllerConfig:
+    """The region trial's controller.
+
+    Attributes:
+        method: "planned" (lasertwin.control.region.planner) or "ring" (today's defocus ring scan).
+        scan: the ring scan (for "planned" its rings are the planner's ``ring_s``).
+        planner: the planner's settings ("planned").
+        planner_tissue: the planner's model tissue (None: the nominal tissue of the specimen's
+            type; the planner never sees the drawn specimen).
+        ring: the ring scan's mean law ("ring"; lasertwin.control.region.meanlaw).
+    """
+
+    method: str = "planned"
+    scan: ScanConfig = ScanConfig()
+    planner: PlannerConfig = PlannerConfig()
+    planner_tissue: Tissue | None = None
+    ring: RegionMeanConfig = RegionMeanConfig()
+
+    def __post_init__(self) -> None:
+        check.choice("method", self.method, METHODS)
+        if self.planner_tissue is not None and not isinstance(self.planner_tissue, Tissue):
+            raise ParameterError("planner_tissue", self.planner_tissue, "None or a lasertwin.physics.tissue.Tissue")
+
+
 @dataclass(frozen=True)
 class RegionConfig:
     """Everything one region trial needs.
 
     Attributes:
-        region: the region (default the task's 10 mm disc at the specimen centre).
-        margin_m: the margin beyond the region for the outside metrics [m].
-        specimen, profile, beam, camera, robot, boundary, faults, safety: as in
-            lasertwin.bench.full.BenchConfig (camera: a square window of ``roi_size_px`` around the
-            region centre).  ``beam.power_w`` is the ring scan's constant power.
-        laser: the laser's power limits and slew rate (lasertwin.bench.full.LaserConfig): 30 W, the
-            rating of the paper's Sharplan 30C (a 30 W class surgical CO2 laser); 300 W/s, an
-            assumption (no datasheet gives how fast the 30C follows a remote power command; a
-            DC-excited CO2 tube follows its current within milliseconds), chosen slow: 0 to 30 W
-            in 100 ms, still 3 W per 10 ms tick, so the power can change between two rings
-            within one transfer.
-        grid: solver grid (None: :func:`region_grid`).
-        method: "planned" (lasertwin.control.region.planner) or "ring" (today's defocus ring scan).
-        scan: the ring scan (for "planned" its rings are the planner's ``ring_s``).
-        control: today's controller's settings ("ring").
-        planner: the planner's settings ("planned").
-        planner_tissue: the planner's model tissue (None: the nominal tissue of the specimen's
-            type; the planner never sees the drawn specimen).
-        arrhenius: constants of the damage integral (lasertwin.physics.dose.ARRHENIUS_SETS name).
-        depth_dose_period_s: the depth-section dose is accumulated this often [s].
-        snapshot_period_s: surface maps kept for pictures this often [s] (0: none).
-        seed: camera noise and drops.
+        bench: the physics (lasertwin.bench.config.BenchConfig; default :data:`REGION_BENCH`).
+            ``grid`` None: :func:`region_grid` of the task's region and margin; ``aim_xy_m``
+            None: the region's centroid (where the camera's window and the interlock centre);
+            ``beam.power_w`` is the ring scan's constant power.  The region task scans the beam
+            on the full bench: ``moving_beam`` must be True and ``fidelity`` "full".
+        task: the goal and its figures (:class:`RegionTaskConfig`).
+        controller: the law (:class:`RegionControllerConfig`).
     """
 
-    region: Region = field(default_factory=Region.disc)
-    margin_m: float = 2e-3
-    specimen: Tissue = field(default_factory=lambda: get_tissue("gelatin"))
-    profile: Profile = Profile()
-    beam: GaussianBeam = GaussianBeam()
-    camera: CameraConfig = CameraConfig(roi_size_px=96)
-    robot: RobotConfig = RobotConfig()
-    grid: Grid | None = None
-    boundary: Boundary | None = None
-    faults: FaultConfig = FaultConfig()
-    safety: SafetyConfig = SafetyConfig()
-    laser: LaserConfig = LaserConfig(slew_w_per_s=300.0)
-    method: str = "planned"
-    scan: ScanConfig = ScanConfig()
-    control: RegionMeanConfig = RegionMeanConfig()
-    planner: PlannerConfig = PlannerConfig()
-    planner_tissue: Tissue | None = None
-    arrhenius: str = "skin"
-    depth_dose_period_s: float = 0.1
-    snapshot_period_s: float = 0.5
-    seed: int = 0
+    __legacy_paths__ = LEGACY_PATHS
+
+    bench: BenchConfig = REGION_BENCH
+    task: RegionTaskConfig = RegionTaskConfig()
+    controller: RegionControllerConfig = RegionControllerConfig()
 
     def __post_init__(self) -> None:
-        if not isinstance(self.region, Region):
-            raise ParameterError("region", self.region, "a lasertwin.tasks.region.geometry.Region")
-        if not isinstance(self.specimen, Tissue):
-            raise ParameterError("specimen", self.specimen, "a lasertwin.physics.tissue.Tissue")
-        check.in_range("margin_m", self.margin_m, 0.0, 0.02, "m")
-        check.choice("method", self.method, METHODS)
-        check.choice("arrhenius", self.arrhenius, tuple(ARRHENIUS_SETS))
-        check.in_range("depth_dose_period_s", self.depth_dose_period_s, 0.01, 10.0, "s")
-        check.in_range("snapshot_period_s", self.snapshot_period_s, 0.0, 100.0, "s")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ParameterError("seed", self.seed, "an integer >= 0")
+        if not isinstance(self.bench, BenchConfig):
+            raise ParameterError("bench", self.bench, "a lasertwin.bench.config.BenchConfig")
+        if not self.bench.moving_beam:
+            raise ParameterError("bench.moving_beam", False,
+                                 "True: the region task scans the beam (start from lasertwin.apps.region.trial.REGION_BENCH)")
+        if self.bench.fidelity != "full":
+            raise ParameterError("bench.fidelity", self.bench.fidelity, "'full': the region task moves the beam laterally")
+        if not isinstance(self.task, RegionTaskConfig):
+            raise ParameterError("task", self.task, "a lasertwin.apps.region.trial.RegionTaskConfig")
+        if not isinstance(self.controller, RegionControllerConfig):
+            raise ParameterError("controller", self.controller, "a lasertwin.apps.region.trial.RegionControllerConfig")
+
+    def bench_config(self) -> BenchConfig:
+        """The bench this trial runs on: ``bench`` with the task's grid and aim point filled in
+        where it leaves them to the task."""
+        b, t = self.bench, self.task
+        grid = b.grid if b.grid is not None else region_grid(t.region, t.margin_m)
+        c = t.region.centroid_m
+        aim = b.aim_xy_m if b.aim_xy_m is not None else (float(c[0]), float(c[1]))
+        return replace(b, grid=grid, aim_xy_m=aim)
 
 
 @dataclass
@@ -156,15 +217,17 @@ _BANKS: dict[str, list[ResponseBank]] = {}
 def planner_banks(config: RegionConfig, zones: RegionZones, n_intervals: int, scan: RingScan) -> list[ResponseBank]:
     """The planner's response banks (one per candidate spot radius) for ``config``, built on its
     model tissue and kept for the process (trials of one tissue share them)."""
-    pc = config.planner.for_tissue(config.specimen.name)
-    tissue = config.planner_tissue
+    ctrl, task, specimen = config.controller, config.task, config.bench.specimen
+    pc = ctrl.planner.for_tissue(specimen.name)
+    tissue = ctrl.planner_tissue
     if tissue is None:
-        tissue = get_tissue(config.specimen.name) if config.specimen.name in TISSUE_NAMES else config.specimen
-    key = repr((tissue, config.region.as_dict(), pc, config.margin_m, n_intervals, config.boundary, scan.config,
+        tissue = get_tissue(specimen.name) if specimen.name in TISSUE_NAMES else specimen
+    boundary = config.bench.boundary
+    key = repr((tissue, task.region.as_dict(), pc, task.margin_m, n_intervals, boundary, scan.config,
                 scan.max_accel_m_per_s2, scan.max_speed_m_per_s))
     hit = _BANKS.get(key)
     if hit is None:
-        hit = [ResponseBank(tissue, config.region, zones, pc.ring_s, w, pc.interval_s, n_intervals, pc.cell_m, config.boundary,
+        hit = [ResponseBank(tissue, task.region, zones, pc.ring_s, w, pc.interval_s, n_intervals, pc.cell_m, boundary,
                             scan, pc.ripple_cycles)
                for w in pc.spot_radii_m]
         if len(_BANKS) >= 8:
@@ -178,53 +241,53 @@ class RegionTrial:
 
     Args:
         config: the trial.
-        robot: a PandaTwin for ``config.robot`` to reuse (None: build one).
+        robot: a PandaTwin for ``config.bench.robot`` to reuse (None: build one).
     """
 
     def __init__(self, config: RegionConfig, robot: PandaTwin | None = None) -> None:
         if not isinstance(config, RegionConfig):
             raise ParameterError("config", config, "a lasertwin.apps.region.trial.RegionConfig")
-        self.config = cfg = config
-        grid = cfg.grid if cfg.grid is not None else region_grid(cfg.region, cfg.margin_m)
+        self.config = config
+        bench_cfg = config.bench_config()
+        task, ctrl = config.task, config.controller
+        grid = bench_cfg.grid
         self.grid = grid
-        c = cfg.region.centroid_m
-        self.bench = Bench(BenchConfig(
-            specimen=cfg.specimen, beam=cfg.beam, camera=cfg.camera, robot=cfg.robot, grid=grid, boundary=cfg.boundary,
-            faults=cfg.faults, safety=cfg.safety, laser=cfg.laser, seed=cfg.seed, aim_xy_m=(float(c[0]), float(c[1])),
-            moving_beam=True), robot)
+        self.bench = Bench(bench_cfg, robot)
         self.robot = self.bench.robot
         rc = self.robot.config
         dt = self.bench.frame_period_s
-        initial_c = cfg.specimen.initial_temperature_c
+        initial_c = bench_cfg.specimen.initial_temperature_c
+        region, profile, beam = task.region, task.profile, bench_cfg.beam
         self.design = None
-        if cfg.method == "planned":
-            pc = cfg.planner.for_tissue(cfg.specimen.name)
-            scan_cfg = replace(cfg.scan, ring_s=pc.ring_s, accel_fraction=pc.turn_accel_fraction, spin_up_s=pc.spin_up_s)
-            self.scan = RingScan(cfg.region, scan_cfg, rc.max_accel_m_per_s2, rc.max_speed_m_per_s)
-            zones = RegionZones(cfg.region, pc.n_inside_bands, pc.outside_edges_m, cfg.margin_m)
-            n_int = int(math.ceil(cfg.profile.duration_s / pc.interval_s)) + pc.horizon_intervals + 1
-            banks = planner_banks(cfg, zones, n_int, self.scan)
-            p_max = cfg.laser.max_power_w if pc.max_power_w is None else min(pc.max_power_w, cfg.laser.max_power_w)
+        if ctrl.method == "planned":
+            pc = ctrl.planner.for_tissue(bench_cfg.specimen.name)
+            scan_cfg = replace(ctrl.scan, ring_s=pc.ring_s, accel_fraction=pc.turn_accel_fraction, spin_up_s=pc.spin_up_s)
+            self.scan = RingScan(region, scan_cfg, rc.max_accel_m_per_s2, rc.max_speed_m_per_s)
+            zones = RegionZones(region, pc.n_inside_bands, pc.outside_edges_m, task.margin_m)
+            n_int = int(math.ceil(profile.duration_s / pc.interval_s)) + pc.horizon_intervals + 1
+            banks = planner_banks(config, zones, n_int, self.scan)
+            laser_max = bench_cfg.laser.max_power_w
+            p_max = laser_max if pc.max_power_w is None else min(pc.max_power_w, laser_max)
             transmission = 1.0 - float(normal_reflectance())
-            design = design_plan(banks, cfg.profile, initial_c, pc, p_max, transmission, self.scan.set_time_shares)
+            design = design_plan(banks, profile, initial_c, pc, p_max, transmission, self.scan.set_time_shares)
             shares = self.scan.time_shares()
-            planner = RegionPlanner(pc, design.bank, shares, transmission, p_max, cfg.profile, initial_c, design.plan_w)
-            self.controller: Any = PlannedController(planner, design, self.scan, cfg.beam, dt, p_max)
+            planner = RegionPlanner(pc, design.bank, shares, transmission, p_max, profile, initial_c, design.plan_w)
+            self.controller: Any = PlannedController(planner, design, self.scan, beam, dt, p_max)
             self.design = design
             state_cols = tuple(f"ring_power_{j}_w" for j in range(self.scan.n_rings)) + tuple(
                 f"gain_{b}" for b in range(zones.n_zones))
         else:
             zones = None
-            self.scan = RingScan(cfg.region, cfg.scan, rc.max_accel_m_per_s2, rc.max_speed_m_per_s)
-            inner = RegionMeanLaw(cfg.control, self.scan, cfg.beam, grid, self.robot.focus_range_m)
-            self.controller = DefocusController(inner, cfg.profile, initial_c, dt, self.robot.focus_range_m)
+            self.scan = RingScan(region, ctrl.scan, rc.max_accel_m_per_s2, rc.max_speed_m_per_s)
+            inner = RegionMeanLaw(ctrl.ring, self.scan, beam, grid, self.robot.focus_range_m)
+            self.controller = DefocusController(inner, profile, initial_c, dt, self.robot.focus_range_m)
             state_cols = ("a_T", "a_f", "a_r") + tuple(f"dwell_{j}" for j in range(self.scan.n_rings))
         # the task's logged annuli: the planner's inside bands (its rings may lie beyond the
         # boundary), or the ring scan's own annuli
         edges = zones.s_edges if zones is not None else self.scan.band_edges()
-        self.task = RegionTask(cfg.region, cfg.profile, initial_c, grid, cfg.margin_m, self.scan.period_s, zones,
-                               edges, cfg.arrhenius, cfg.depth_dose_period_s, state_columns=state_cols,
-                               snapshot_period_s=cfg.snapshot_period_s)
+        self.task = RegionTask(region, profile, initial_c, grid, task.margin_m, self.scan.period_s, zones,
+                               edges, task.arrhenius, task.depth_dose_period_s, state_columns=state_cols,
+                               snapshot_period_s=task.snapshot_period_s)
 
     @property
     def solver(self) -> Any:

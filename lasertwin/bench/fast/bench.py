@@ -36,7 +36,8 @@ import numpy as np
 from lasertwin.common import validate as check
 from lasertwin.loop.compiled import ticks as fast_loop
 from .axisym import AxisymGrid, AxisymSolver, RadialSampler
-from lasertwin.bench.full import PICTURE_SIZE_PX, BenchConfig, Snapshot, gate_command, one_blas_thread
+from lasertwin.bench.config import BenchConfig
+from lasertwin.bench.full import PICTURE_SIZE_PX, Snapshot, gate_command, one_blas_thread
 from lasertwin.physics.bioheat import Grid
 from lasertwin.physics.camera import LAPLACIAN_RADIUS_M, PEAK_RADIUS_M, WINDOW_MODES, ThermalCamera, peak_temperature
 from lasertwin.control.builtin import AdaptiveController, FixedIntensityController, PIController
@@ -87,7 +88,7 @@ class FastBench:
 
     def __init__(self, config: BenchConfig, robot: Any = None) -> None:
         if not isinstance(config, BenchConfig):
-            raise ParameterError("config", config, "a lasertwin.bench.full.BenchConfig")
+            raise ParameterError("config", config, "a lasertwin.bench.config.BenchConfig")
         if config.fidelity != "fast":
             raise ParameterError("fidelity", config.fidelity, "'fast' for FastBench (Bench is the 'full' one)")
         _refuse_unrepresentable(config)
