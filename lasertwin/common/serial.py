@@ -36,7 +36,7 @@ from lasertwin.exceptions import ParameterError
 
 __all__ = [
     "to_dict", "from_dict", "with_overrides", "coerce", "replace_path", "type_hints", "strip_optional", "dataclass_of",
-    "legacy_paths", "canonical_path",
+    "legacy_paths", "canonical_path", "upgrade_layout",
 ]
 
 
@@ -110,8 +110,10 @@ def canonical_path(cls: type, path: str, plain: bool = True) -> str:
     return ".".join(out + parts)
 
 
-def _upgrade(cls: type, data: dict[str, Any], path: str) -> dict[str, Any]:
-    """``data`` with the keys of an earlier layout of ``cls`` moved to where they live today."""
+def upgrade_layout(cls: type, data: dict[str, Any], path: str = "") -> dict[str, Any]:
+    """Table ``data`` of dataclass ``cls`` with the keys of an earlier layout moved to where they
+    live today (its own level only: :func:`from_dict` upgrades the nested tables as it reads
+    them); ParameterError if an old key and its new place are both given."""
     table = legacy_paths(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     old = [k for k in data if k in table and (k not in names or not _is_table(data[k]))]
@@ -188,7 +190,7 @@ def from_dict(cls: type, data: dict[str, Any], path: str = "") -> Any:
     """Build ``cls`` from plain data; unknown keys and bad values raise ParameterError."""
     if not isinstance(data, dict):
         raise ParameterError(path or cls.__name__, data, f"a table of {cls.__name__} fields")
-    data = _upgrade(cls, data, path)
+    data = upgrade_layout(cls, data, path)
     hints = type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(data) - names)

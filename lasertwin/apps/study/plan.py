@@ -1,0 +1,88 @@
+"""The study's plan: :class:`StudyConfig` (which trials) and :func:`plan_trials` (each trial's
+config, its specimen drawn and its camera seed fixed from the study's seed)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from lasertwin.common import validate as check
+from lasertwin.control import plugins
+from lasertwin.exceptions import ParameterError
+from lasertwin.physics.tissue import TISSUE_NAMES, sample_specimen
+from ..trial import TrialConfig
+
+__all__ = ["StudyConfig", "TrialSpec", "plan_trials"]
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """Which trials to run.
+
+    Attributes:
+        tissues: tissue names (subset of TISSUE_NAMES).
+        trials: specimens per tissue.
+        controller: "adaptive", "pi", "fixed" or a plug-in spec ("path/to/file.py:Class",
+            "package.module:Class"; lasertwin.control.plugins), or a controller class.
+        controller_params: its parameters ((key, value) pairs or a dict; lasertwin.control.plugins).  The
+            controller is loaded and checked once, before any trial starts, and every trial
+            records its source file's SHA-256.
+        seed: the study's seed; trial (tissue i, k) uses SeedSequence(seed).spawn(...)[i][k].
+        template: every other trial setting (the bench's beam, camera, ...; the task's profile;
+            the controller's gains); each trial replaces its specimen, its seed and its
+            controller's spec and parameters.
+    """
+
+    tissues: tuple[str, ...] = TISSUE_NAMES
+    trials: int = 5
+    controller: str = "adaptive"
+    controller_params: tuple[tuple[str, Any], ...] = ()
+    seed: int = 0
+    template: TrialConfig = TrialConfig()
+
+    def __post_init__(self) -> None:
+        if isinstance(self.tissues, str):
+            object.__setattr__(self, "tissues", (self.tissues,))
+        if not self.tissues:
+            raise ParameterError("tissues", self.tissues, "one or more of " + ", ".join(TISSUE_NAMES))
+        for name in self.tissues:
+            check.choice("tissue", name, TISSUE_NAMES)
+        if isinstance(self.trials, bool) or not isinstance(self.trials, (int, np.integer)) or not 1 <= self.trials <= 1000:
+            raise ParameterError("trials", self.trials, "an integer in [1, 1000]")
+        ctrl = plugins.ControllerSpec.of(self.controller, self.controller_params)
+        object.__setattr__(self, "controller", ctrl.spec)
+        object.__setattr__(self, "controller_params", ctrl.params)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ParameterError("seed", self.seed, "an integer >= 0")
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    tissue: str
+    index: int
+    config: TrialConfig
+
+    @property
+    def label(self) -> str:
+        return f"{self.tissue}_{self.index}"
+
+
+def plan_trials(study: StudyConfig) -> list[TrialSpec]:
+    """The trials of a study, each with its specimen drawn and its camera seed fixed."""
+    root = np.random.SeedSequence(study.seed)
+    # One child per tissue of TISSUE_NAMES (not of the subset), so a tissue's trials do not depend
+    # on which other tissues were asked for.
+    per_tissue = dict(zip(TISSUE_NAMES, root.spawn(len(TISSUE_NAMES))))
+    t = study.template  # the controller is loaded and checked here, before any trial runs
+    ctrl = replace(t.controller, spec=study.controller, params=study.controller_params, sha256=None).resolve()
+    specs = []
+    for tissue in study.tissues:
+        for k, child in enumerate(per_tissue[tissue].spawn(study.trials)):
+            specimen_seq, camera_seq = child.spawn(2)
+            specimen = sample_specimen(tissue, np.random.default_rng(specimen_seq))
+            camera_seed = int(camera_seq.generate_state(1, dtype=np.uint32)[0])
+            cfg = replace(t, bench=replace(t.bench, specimen=specimen, seed=camera_seed), controller=ctrl)
+            specs.append(TrialSpec(tissue, k, cfg))
+    return specs
