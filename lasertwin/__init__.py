@@ -10,8 +10,9 @@ The names a user needs are here; the layers they come from are folders of the pa
 * ``loop``: the runner that steps a bench under a task and a controller, and its compiled form;
 * ``apps``: front-ends (trial, study, sweep, envs, calibration, sensitivity, viz, CLI, benchmarks).
 
->>> from lasertwin import Profile, TrialConfig, run_trial
->>> result = run_trial(TrialConfig(profile=Profile(ramp_s=1.0, hold_s=1.0), fidelity="fast"))
+>>> from lasertwin import BenchConfig, Profile, SpotTaskConfig, TrialConfig, run_trial
+>>> config = TrialConfig(bench=BenchConfig(fidelity="fast"), task=SpotTaskConfig(Profile(ramp_s=1.0, hold_s=1.0)))
+>>> result = run_trial(config)
 >>> result.status
 'ok'
 
@@ -29,6 +30,7 @@ __version__ = "0.1.0"
 _PUBLIC = {
     # one trial, and the study
     "TrialConfig": "lasertwin.apps.trial",
+    "SpotTaskConfig": "lasertwin.apps.trial",
     "TrialResult": "lasertwin.apps.trial",
     "run_trial": "lasertwin.apps.trial",
     "StudyConfig": "lasertwin.apps.study",
@@ -38,6 +40,9 @@ _PUBLIC = {
     # region heating
     "Region": "lasertwin.tasks.region.geometry",
     "RegionConfig": "lasertwin.apps.region.trial",
+    "RegionTaskConfig": "lasertwin.apps.region.trial",
+    "RegionControllerConfig": "lasertwin.apps.region.trial",
+    "REGION_BENCH": "lasertwin.apps.region.trial",
     "RegionResult": "lasertwin.apps.region.trial",
     "run_region_trial": "lasertwin.apps.region.trial",
     # the layers, for composing a trial by hand
@@ -62,6 +67,7 @@ _PUBLIC = {
     "PIConfig": "lasertwin.control.builtin",
     "PIController": "lasertwin.control.builtin",
     "FixedIntensityController": "lasertwin.control.builtin",
+    "ControllerConfig": "lasertwin.control.config",
     "run": "lasertwin.loop.runner",
     "RunResult": "lasertwin.loop.runner",
     # configurations as data

@@ -234,7 +234,8 @@ def _study(args: argparse.Namespace) -> int:
     config = StudyConfig(tissues=tissues, trials=args.trials, controller=args.controller, seed=args.seed,
                          controller_params=parse_params(args.controller_params))
     # the fidelity on StudyConfig's own template (its other defaults kept)
-    config = replace(config, template=replace(config.template, fidelity=args.fidelity))
+    template = config.template
+    config = replace(config, template=replace(template, bench=replace(template.bench, fidelity=args.fidelity)))
     t0 = time.perf_counter()
     outcome = run_study(config, args.out, workers=args.workers, progress=not args.no_progress, record=args.record,
                         fresh=args.fresh)
@@ -244,7 +245,7 @@ def _study(args: argparse.Namespace) -> int:
     total_cpu = sum(cpu.values()) or 1.0
     parts = ", ".join(f"{k} {100 * v / total_cpu:.0f} %" for k, v in sorted(cpu.items(), key=lambda kv: -kv[1]))
     n = sum(len(t["trials"]) for t in summary["tissues"].values())
-    print(f"{n} trials of {config.template.profile.duration_s:g} s in {time.perf_counter() - t0:.1f} s wall "
+    print(f"{n} trials of {config.template.task.profile.duration_s:g} s in {time.perf_counter() - t0:.1f} s wall "
           f"({summary['wall_time_s']:.1f} s running trials); loop CPU time: {parts}")
     rec = summary.get("recordings", {})
     extra = f", {len(rec)} Rerun recordings ({args.out}/<tissue>_median.rrd; view with `rerun FILE`)" if rec else ""
@@ -273,8 +274,9 @@ def _run(args: argparse.Namespace) -> int:
 
     spec = plan_trials(StudyConfig(tissues=(args.tissue,), trials=1, controller=args.controller, seed=args.seed,
                                    controller_params=parse_params(args.controller_params)))[0]
-    config = replace(spec.config, specimen=get_tissue(args.tissue)) if args.nominal else spec.config
-    config = replace(config, fidelity=args.fidelity)
+    bench = spec.config.bench
+    bench = replace(bench, specimen=get_tissue(args.tissue)) if args.nominal else bench
+    config = replace(spec.config, bench=replace(bench, fidelity=args.fidelity))
     options = viz.viewer_options(args)
     bar = tqdm(total=100, desc=f"{args.tissue} trial", unit="%", file=sys.stderr)
 

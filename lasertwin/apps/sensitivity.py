@@ -162,10 +162,11 @@ class SensitivitySpec:
     def template(self, tissue: str, fidelity: str | None = None) -> Any:
         """The TrialConfig of ``tissue`` before the unknowns are set: nominal specimen, the
         tissue's camera seed, [base] applied."""
+        from lasertwin.bench.config import BenchConfig
         from .trial import TrialConfig
 
         seed = int(np.random.SeedSequence(self.seed, spawn_key=(TISSUE_NAMES.index(tissue),)).generate_state(1)[0])
-        cfg = TrialConfig(specimen=get_tissue(tissue), seed=seed, fidelity=fidelity or self.fidelity)
+        cfg = TrialConfig(bench=BenchConfig(specimen=get_tissue(tissue), seed=seed, fidelity=fidelity or self.fidelity))
         try:
             return with_overrides(cfg, dict(self.base))
         except ParameterError as err:

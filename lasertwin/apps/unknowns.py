@@ -5,11 +5,15 @@ specimens' exact properties.  Each of these is an :class:`Unknown`: a dotted pat
 :class:`lasertwin.apps.trial.TrialConfig` (the paths of :func:`lasertwin.common.serial.with_overrides`), a
 plausible range and where that range comes from (docs/parameters.md has the references).
 
+Paths are today's (``bench.beam.power_w``, ``controller.adaptive.gains``); an old short one
+(``beam.power_w``, ``adaptive.gains``; :data:`lasertwin.apps.trial.LEGACY_PATHS`) is accepted and
+stored as today's, so that an unknown names one field one way.
+
 Three kinds of range:
 
-* absolute: the value itself, e.g. ``beam.power_w`` in [0.70, 1.05] W;
+* absolute: the value itself, e.g. ``bench.beam.power_w`` in [0.70, 1.05] W;
 * relative (``relative=True``): a factor on the base config's value, e.g. ``gain_scale`` multiplies
-  all three adaptation gains of ``adaptive.gains``;
+  all three adaptation gains of ``controller.adaptive.gains``;
 * per tissue (``per_tissue=True``): the factors ``low``/``high`` multiply the low and high end of
   the tissue's own range in :data:`lasertwin.physics.tissue.TISSUE_RANGES` (1, 1: exactly that range).
 
@@ -19,7 +23,7 @@ coordinate that the samplers and priors are uniform in.
 
 >>> from lasertwin.apps.trial import TrialConfig
 >>> cfg = apply_unknowns(TrialConfig(), {"laser_power": 1.0, "gain_scale": 2.0})
->>> cfg.beam.power_w, cfg.adaptive.gains
+>>> cfg.bench.beam.power_w, cfg.controller.adaptive.gains
 (1.0, (0.004, 0.04, 0.004))
 """
 
@@ -32,11 +36,15 @@ from types import MappingProxyType
 from typing import Any, Iterable, Mapping
 
 from lasertwin.common import validate as check
-from lasertwin.common.serial import dataclass_of, type_hints, with_overrides
+from lasertwin.common.serial import canonical_path, dataclass_of, type_hints, with_overrides
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.tissue import TISSUE_NAMES, TISSUE_RANGES
+from .trial import TrialConfig
 
 __all__ = ["Unknown", "UNKNOWNS", "DEFAULT_UNKNOWNS", "get_unknowns", "apply_unknowns", "config_value"]
+
+#: Where a per-tissue unknown's property lives in a TrialConfig.
+_SPECIMEN = "bench.specimen."
 
 
 @dataclass(frozen=True)
@@ -45,7 +53,8 @@ class Unknown:
 
     Attributes:
         name: short label (a column of every table).
-        path: dotted path into TrialConfig (``adaptive.gains``, ``boundary.top.h_w_per_m2_k``).
+        path: dotted path into TrialConfig (``controller.adaptive.gains``,
+            ``bench.boundary.top.h_w_per_m2_k``; an old short path is stored as today's).
         low, high: the range (absolute, a factor, or factors on the tissue's range; module docstring).
         unit: unit of the value ("1" for a factor).
         source: where the range comes from, in a few words (docs/parameters.md for the references).
@@ -65,14 +74,17 @@ class Unknown:
     per_tissue: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.path, str) or not self.path:
+            raise ParameterError(f"{self.name}.path", self.path, "a dotted path into TrialConfig")
+        object.__setattr__(self, "path", canonical_path(TrialConfig, self.path))
         check.finite("low", self.low, self.unit)
         check.finite("high", self.high, self.unit)
         if not (self.low < self.high or (self.per_tissue and 0 < self.low <= self.high)):
             raise ParameterError(f"{self.name}.high", self.high, f"> low = {self.low:g}")
         if self.log and self.low <= 0:
             raise ParameterError(f"{self.name}.low", self.low, "> 0 for a log-uniform range")
-        if self.per_tissue and not self.path.startswith("specimen."):
-            raise ParameterError(f"{self.name}.path", self.path, "a specimen.<property> path for a per-tissue range")
+        if self.per_tissue and not self.path.startswith(_SPECIMEN):
+            raise ParameterError(f"{self.name}.path", self.path, f"a {_SPECIMEN}<property> path for a per-tissue range")
         if self.relative and self.per_tissue:
             raise ParameterError(f"{self.name}.relative", self.relative, "False for a per-tissue range")
 
@@ -83,7 +95,7 @@ class Unknown:
         if tissue is None:
             raise ParameterError("tissue", tissue, "one of " + ", ".join(TISSUE_NAMES) + f" (the range of {self.name} depends on it)")
         check.choice("tissue", tissue, TISSUE_NAMES)
-        rng = TISSUE_RANGES[tissue][self.path.split(".", 1)[1]]
+        rng = TISSUE_RANGES[tissue][self.path[len(_SPECIMEN):]]
         return self.low * rng.low, self.high * rng.high
 
     def to_unit(self, value: float, tissue: str | None = None) -> float:
@@ -108,10 +120,11 @@ class Unknown:
 
 
 def config_value(config: Any, path: str) -> Any:
-    """The value at dotted ``path`` of a (nested) dataclass; an optional section left at None
-    counts as its defaults (as :func:`lasertwin.common.serial.with_overrides` does)."""
+    """The value at dotted ``path`` of a (nested) dataclass (an old path of its
+    ``__legacy_paths__`` too); an optional section left at None counts as its defaults (as
+    :func:`lasertwin.common.serial.with_overrides` does)."""
     obj = config
-    for part in path.split("."):
+    for part in canonical_path(type(config), path).split("."):
         if not dataclasses.is_dataclass(obj) or part not in {f.name for f in dataclasses.fields(obj)}:
             raise ParameterError("path", path, f"a dotted path into {type(config).__name__}", f"unknown field {part!r}")
         child = getattr(obj, part)
@@ -127,32 +140,32 @@ _GAIN_SRC = ("the paper gives neither its adaptation law nor its gains; ours wer
 _TISSUE_SRC = "the tissue's range in lasertwin.physics.tissue (docs/parameters.md)"
 
 _LIST = (
-    Unknown("gain_scale", "adaptive.gains", 0.25, 4.0, "1", _GAIN_SRC, log=True, relative=True),
-    Unknown("surface_h", "boundary.top.h_w_per_m2_k", 10.0, 500.0, "W/(m^2 K)",
+    Unknown("gain_scale", "controller.adaptive.gains", 0.25, 4.0, "1", _GAIN_SRC, log=True, relative=True),
+    Unknown("surface_h", "bench.boundary.top.h_w_per_m2_k", 10.0, 500.0, "W/(m^2 K)",
             "free convection 5-25; the lab's FEM code uses effective 80-500 (evaporation)", log=True),
-    Unknown("camera_latency", "camera.latency_s", 0.005, 0.05, "s",
+    Unknown("camera_latency", "bench.camera.latency_s", 0.005, 0.05, "s",
             "not documented for the lab's A655sc over GigE; assumed 0.5-5 frame periods at 100 Hz"),
-    Unknown("camera_netd", "camera.netd_k", 0.02, 0.08, "K",
+    Unknown("camera_netd", "bench.camera.netd_k", 0.02, 0.08, "K",
             "datasheet class figure < 30 mK; assumed up to ~3x in a lab at the windowed rate"),
-    Unknown("camera_emissivity", "camera.emissivity_setting", 0.90, 0.99, "1",
+    Unknown("camera_emissivity", "bench.camera.emissivity_setting", 0.90, 0.99, "1",
             "the operator's setting, not reported; tissue settings are usually 0.95-0.98"),
-    Unknown("specimen_emissivity", "specimen.emissivity", 0.90, 0.98, "1",
+    Unknown("specimen_emissivity", "bench.specimen.emissivity", 0.90, 0.98, "1",
             "water-rich tissue 0.92-0.98 (Steketee 1973); drier bone lower, unsourced"),
-    Unknown("absorption", "specimen.absorption_per_m", 0.4, 1.0, "1/m",
+    Unknown("absorption", "bench.specimen.absorption_per_m", 0.4, 1.0, "1/m",
             _TISSUE_SRC + ", low end widened x0.4: the lab's FEM code uses 2-4e4 1/m for gelatin", per_tissue=True),
-    Unknown("conductivity", "specimen.conductivity_w_per_m_k", 1.0, 1.0, "W/(m K)", _TISSUE_SRC, per_tissue=True),
-    Unknown("heat_capacity", "specimen.heat_capacity_j_per_m3_k", 1.0, 1.0, "J/(m^3 K)", _TISSUE_SRC, per_tissue=True),
-    Unknown("initial_temperature", "specimen.initial_temperature_c", 19.0, 23.0, "degC",
+    Unknown("conductivity", "bench.specimen.conductivity_w_per_m_k", 1.0, 1.0, "W/(m K)", _TISSUE_SRC, per_tissue=True),
+    Unknown("heat_capacity", "bench.specimen.heat_capacity_j_per_m3_k", 1.0, 1.0, "J/(m^3 K)", _TISSUE_SRC, per_tissue=True),
+    Unknown("initial_temperature", "bench.specimen.initial_temperature_c", 19.0, 23.0, "degC",
             "assumed: an ex-vivo specimen at room temperature"),
-    Unknown("arm_speed", "robot.max_speed_m_per_s", 0.15, 0.6, "m/s",
+    Unknown("arm_speed", "bench.robot.max_speed_m_per_s", 0.15, 0.6, "m/s",
             "the lab's own Panda controller applies 0.30 (Franka's limit is 1.7)"),
-    Unknown("arm_accel", "robot.max_accel_m_per_s2", 1.2, 4.8, "m/s^2",
+    Unknown("arm_accel", "bench.robot.max_accel_m_per_s2", 1.2, 4.8, "m/s^2",
             "the lab's own Panda controller applies 2.4 (Franka's limit is 13)"),
-    Unknown("laser_power", "beam.power_w", 0.70, 1.05, "W",
+    Unknown("laser_power", "bench.beam.power_w", 0.70, 1.05, "W",
             "0.88 W in the same lab's later CO2 set-up; the paper does not state it (+-20 %)"),
-    Unknown("power_drift", "faults.power_drift_per_s", -1.0e-3, 1.0e-3, "1/s",
+    Unknown("power_drift", "bench.faults.power_drift_per_s", -1.0e-3, 1.0e-3, "1/s",
             "assumed: a CO2 laser's output drifts a few % over a minute (+-9 % over a 90 s trial)"),
-    Unknown("beam_waist", "beam.waist_m", 1.4e-4, 2.0e-4, "m",
+    Unknown("beam_waist", "bench.beam.waist_m", 1.4e-4, 2.0e-4, "m",
             "168 um in the lab's later set-up; 170 um derived for a 530 um hollow waveguide"),
 )
 

@@ -1,7 +1,7 @@
 """Controllers as plug-ins: a spec string names the controller, parameters configure it, and a
 description (spec, parameters, SHA-256 of the source file) lets a rerun reproduce it.
 
-Spec strings (the ``--controller`` of the command line, ``TrialConfig.controller`` in Python):
+Spec strings (the ``--controller`` of the command line, ``ControllerConfig.spec`` in Python):
 
 * ``adaptive``, ``pi``, ``fixed``: the built-ins of :mod:`lasertwin.control.builtin`; parameters override
   fields of their config (``AdaptiveConfig``, ``PIConfig``; ``fixed`` takes

@@ -1,6 +1,6 @@
 """Fault injection: what goes wrong in a real trial, scheduled per trial and usable in sweeps.
 
-A :class:`FaultConfig` is part of :class:`lasertwin.apps.trial.TrialConfig`; its default injects
+A :class:`FaultConfig` is part of :class:`lasertwin.bench.config.BenchConfig`; its default injects
 nothing.  Every random draw of a fault comes from the trial's own fault stream
 (``numpy.random.default_rng([seed, 2])``), so adding a fault never changes the camera's noise.
 

@@ -103,8 +103,9 @@ class CalibrationSpec:
         from lasertwin.common.serial import with_overrides
         from lasertwin.physics.tissue import get_tissue
         from lasertwin.apps.trial import TrialConfig
+        from lasertwin.bench.config import BenchConfig
 
-        cfg = TrialConfig(specimen=specimen or get_tissue(tissue), seed=int(seed), fidelity=self.fidelity)
+        cfg = TrialConfig(bench=BenchConfig(specimen=specimen or get_tissue(tissue), seed=int(seed), fidelity=self.fidelity))
         try:
             return with_overrides(cfg, dict(self.base))
         except ParameterError as err:
@@ -160,12 +161,12 @@ def _run_trial(cfg: Any) -> Any:
     global _ROBOT
     from lasertwin.apps.trial import run_trial
 
-    if cfg.fidelity != "full":
+    if cfg.bench.fidelity != "full":
         return run_trial(cfg)
     from lasertwin.physics.robot import PandaTwin
 
-    if _ROBOT is None or _ROBOT.config != cfg.robot:
-        _ROBOT = PandaTwin(cfg.robot)
+    if _ROBOT is None or _ROBOT.config != cfg.bench.robot:
+        _ROBOT = PandaTwin(cfg.bench.robot)
     return run_trial(cfg, robot=_ROBOT)
 
 
@@ -218,7 +219,7 @@ def observed_statistics(spec: CalibrationSpec) -> tuple[dict[str, float], float 
     if not with_r:
         logs = [type(log)(log.time_s, log.t_peak_c, log.d_f_m, None, log.source) for log in logs]
     stats, duration = log_statistics(logs, spec.bins)
-    profile = spec.template(spec.tissues[0], None, 0).profile
+    profile = spec.template(spec.tissues[0], None, 0).task.profile
     if profile.duration_s + 1e-9 < duration:
         raise ParameterError("[base] profile", f"{profile.duration_s:g} s", f">= the logs' {duration:g} s",
                              "set profile.ramp_s / profile.hold_s in [base] to the lab's profile")

@@ -5,7 +5,7 @@ The bench is the one of the region trials (:mod:`lasertwin.tasks.region`): the s
 :func:`lasertwin.apps.region.trial.region_grid`, the camera's window (``roi_size_px``, default 96 px) centred on
 the region, the moving-beam solver step, the interlock watching the region's centre and the
 beam's offset from its lateral command, and the laser's power limits and slew
-(:class:`lasertwin.bench.full.LaserConfig`).  The fast bench cannot move the beam laterally, so this
+(:class:`lasertwin.bench.config.LaserConfig`).  The fast bench cannot move the beam laterally, so this
 environment is full fidelity only.
 
 Action, a ``Box(4,)`` in [-1, 1], float64 (finite values outside are clipped, NaN or inf raise
@@ -44,7 +44,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from lasertwin.bench.full import BenchConfig, LaserConfig
+from lasertwin.bench.config import BenchConfig, LaserConfig
 from lasertwin.physics.camera import CameraConfig
 from lasertwin.exceptions import ParameterError
 from lasertwin.tasks.region.geometry import Region
@@ -76,7 +76,8 @@ class RegionHeatingEnv(gym.Env):
         profile: r(t) of the region's mean.
         max_power_w: the power at a[3] = 1 [W].
         laser: the source's limits (default 30 W, 300 W/s slew).
-        template: beam, robot, faults, safety of a trial (its specimen and seed are replaced).
+        template: a trial's bench (beam, robot, faults, safety; its specimen and seed are
+            replaced, its camera, laser, grid and aim are the environment's) and profile.
         camera: the camera (default a 96 px window, to see the region).
         image: add the camera window to the observation.
         lateral_speed_m_per_s: the lateral speed at |a[1:3]| = 1 [m/s].
@@ -104,7 +105,7 @@ class RegionHeatingEnv(gym.Env):
         if not (isinstance(max_power_w, (int, float)) and 0.0 < max_power_w <= laser.max_power_w):
             raise ParameterError("max_power_w", max_power_w, f"(0, {laser.max_power_w:g}] W (laser.max_power_w)")
         template = template if template is not None else TrialConfig()
-        accel = 0.6 * template.robot.max_accel_m_per_s2 if lateral_accel_m_per_s2 is None else lateral_accel_m_per_s2
+        accel = 0.6 * template.bench.robot.max_accel_m_per_s2 if lateral_accel_m_per_s2 is None else lateral_accel_m_per_s2
         for name, v in (("spread_weight", spread_weight), ("trip_penalty", trip_penalty), ("margin_m", margin_m),
                         ("lateral_speed_m_per_s", lateral_speed_m_per_s), ("lateral_accel_m_per_s2", accel)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
@@ -112,7 +113,8 @@ class RegionHeatingEnv(gym.Env):
         if render_mode not in (None, "rgb_array"):
             raise ParameterError("render_mode", render_mode, "None or 'rgb_array'")
         self.lateral_speed_m_per_s, self.lateral_accel_m_per_s2 = float(lateral_speed_m_per_s), float(accel)
-        self.template = replace(template, profile=profile if profile is not None else template.profile, camera=camera)
+        task = template.task if profile is None else replace(template.task, profile=profile)
+        self.template = replace(template, bench=replace(template.bench, camera=camera), task=task)
         self.tissue, self.region, self.margin_m = tissue, region, float(margin_m)
         self.max_power_w, self.laser = float(max_power_w), laser
         self.image, self.spread_weight, self.trip_penalty = bool(image), float(spread_weight), float(trip_penalty)
@@ -147,10 +149,11 @@ class RegionHeatingEnv(gym.Env):
         return plan_trials(StudyConfig(tissues=(tissue,), trials=1, seed=study_seed, template=self.template))[0].config
 
     def _bench_config(self, cfg: TrialConfig) -> BenchConfig:
+        """The trial's bench with the region's grid, aim point and the moving-beam step, and the
+        environment's laser."""
         c = self.centre_m
-        return BenchConfig(specimen=cfg.specimen, beam=cfg.beam, camera=cfg.camera, robot=cfg.robot, grid=self.grid,
-                           boundary=cfg.boundary, faults=cfg.faults, safety=cfg.safety, laser=self.laser, seed=cfg.seed,
-                           aim_xy_m=(float(c[0]), float(c[1])), moving_beam=True)
+        return replace(cfg.bench, grid=self.grid, laser=self.laser, aim_xy_m=(float(c[0]), float(c[1])), moving_beam=True,
+                       fidelity="full")
 
     @property
     def frame_period_s(self) -> float:
@@ -212,11 +215,11 @@ class RegionHeatingEnv(gym.Env):
         cfg = self._trial_config(study_seed, tissue)
         self.trial_config = cfg
         self.bench = self._bench_cls(self._bench_config(cfg), self.bench.robot)
-        self.profile = cfg.profile
-        self.initial_c = cfg.specimen.initial_temperature_c
+        self.profile = cfg.task.profile
+        self.initial_c = cfg.bench.specimen.initial_temperature_c
         self._target = self.centre_m.copy()
         self._velocity = np.zeros(2)
-        default = np.array([0.0, 0.0, 0.0, min(-1.0 + 2.0 * cfg.beam.power_w / self.max_power_w, 1.0)])
+        default = np.array([0.0, 0.0, 0.0, min(-1.0 + 2.0 * cfg.bench.beam.power_w / self.max_power_w, 1.0)])
         first, _, _, _ = self.command_for_action(options.get("action", default))
         first = replace(first, tip_xy_m=(float(self.centre_m[0]), float(self.centre_m[1])), tip_velocity_m_per_s=(0.0, 0.0))
         self._power_w = first.power_w
@@ -228,8 +231,8 @@ class RegionHeatingEnv(gym.Env):
         self._image = None
         obs = self.bench.reset(first)
         self._ready = True
-        self._view.start(self, replace(cfg, grid=self.grid))
-        return self._observation(obs), {"tissue": tissue, "study_seed": study_seed, "specimen": cfg.specimen.name,
+        self._view.start(self, replace(cfg, bench=replace(cfg.bench, grid=self.grid)))
+        return self._observation(obs), {"tissue": tissue, "study_seed": study_seed, "specimen": cfg.bench.specimen.name,
                                         "initial_c": self.initial_c, "time_s": obs.time_s}
 
     def _measure(self, frame: Any) -> tuple[float, float]:
@@ -268,7 +271,7 @@ class RegionHeatingEnv(gym.Env):
         out = {k: np.clip(np.array(v, dtype=np.float64), self.observation_space[k].low, self.observation_space[k].high)
                for k, v in values.items()}
         if self.image:
-            n = self.template.camera.roi_size_px
+            n = self.template.bench.camera.roi_size_px
             img = self._image if self._image is not None and self._image.shape == (n, n) else np.full((n, n), mean, np.float32)
             out["image"] = np.clip(img, -273.15, 2000.0).astype(np.float32)
         return out

@@ -87,8 +87,9 @@ class SpotHeatingEnv(gym.Env):
     Args:
         tissue: one of TISSUE_NAMES, or None for a tissue drawn at each reset.
         profile: r(t) (default the study's 20 s ramp to 50 degC and 70 s hold).
-        template: every other trial setting (beam, camera, faults, safety, grid, gains of the
-            default pre-positioning controller); its specimen, seed and profile are replaced.
+        template: every other trial setting (the bench's beam, camera, faults, safety, grid; the
+            gains of the default pre-positioning controller); its specimen, seed, fidelity and
+            profile are replaced.
         fidelity: "full" (the MuJoCo arm and the 3-D solver) or "fast" (the reduced bench).
         action: one of ACTION_MODES.
         image: add the camera window to the observation.
@@ -118,7 +119,8 @@ class SpotHeatingEnv(gym.Env):
         template = template if template is not None else TrialConfig()
         if not isinstance(template, TrialConfig):
             raise ParameterError("template", template, "a lasertwin.apps.trial.TrialConfig")
-        self.template = replace(template, profile=profile if profile is not None else template.profile, fidelity=fidelity)
+        task = template.task if profile is None else replace(template.task, profile=profile)
+        self.template = replace(template, bench=replace(template.bench, fidelity=fidelity), task=task)
         self.tissue = tissue
         self.action_mode = action
         self.image = bool(image)
@@ -131,7 +133,7 @@ class SpotHeatingEnv(gym.Env):
         from lasertwin.bench.fidelity import make_bench
 
         self._make_bench = make_bench
-        self.bench = make_bench(self.trial_config.bench_config())
+        self.bench = make_bench(self.trial_config.bench)
         self.focus = self.bench.focus
         lo, hi = self.focus.range_m
         self._d_range = (lo, hi)
@@ -150,7 +152,7 @@ class SpotHeatingEnv(gym.Env):
             "laser_on": _box(0.0, 1.0),
         }
         if self.image:
-            n = self.template.camera.roi_size_px
+            n = self.template.bench.camera.roi_size_px
             obs["image"] = spaces.Box(-273.15, 2000.0, shape=(n, n), dtype=np.float32)
         self.observation_space = spaces.Dict(obs)
         self._bounds = {k: (float(sp.low[0]), float(sp.high[0])) for k, sp in obs.items() if k != "image"}
@@ -219,15 +221,15 @@ class SpotHeatingEnv(gym.Env):
         cfg = self._trial_config(study_seed, tissue)
         self.trial_config = cfg
         robot = getattr(self.bench, "robot", None)
-        self.bench = self._make_bench(cfg.bench_config(), robot)
+        self.bench = self._make_bench(cfg.bench, robot)
         self.task = cfg.make_task()
         bench, task = self.bench, self.task
         self.initial_c = task.initial_c
-        self.profile = cfg.profile
+        self.profile = cfg.task.profile
         if "d_f_m" in options:
             first = Command(min(max(float(d0), lo), hi))
         else:
-            controller = copy.deepcopy(pre) if pre is not None else AdaptiveController(cfg.adaptive)
+            controller = copy.deepcopy(pre) if pre is not None else AdaptiveController(cfg.controller.adaptive)
             first = task.start(bench, controller)
         self.first_d_f_m = first.d_f_m
         self._k = 0
@@ -238,11 +240,11 @@ class SpotHeatingEnv(gym.Env):
         obs = bench.reset(first)
         self._obs = obs
         self._ready = True
-        self.episode = {"tissue": tissue, "study_seed": study_seed, "trial_seed": cfg.seed,
-                        "specimen": cfg.specimen, "config": cfg}
+        self.episode = {"tissue": tissue, "study_seed": study_seed, "trial_seed": cfg.bench.seed,
+                        "specimen": cfg.bench.specimen, "config": cfg}
         out = self._observation(obs)
         self._view.start(self, cfg)
-        return out, {"tissue": tissue, "study_seed": study_seed, "specimen": cfg.specimen.name,
+        return out, {"tissue": tissue, "study_seed": study_seed, "specimen": cfg.bench.specimen.name,
                      "initial_c": self.initial_c, "d_f_first_m": first.d_f_m, "time_s": obs.time_s}
 
     def _observation(self, obs: Any) -> dict[str, np.ndarray]:
@@ -275,7 +277,7 @@ class SpotHeatingEnv(gym.Env):
             lo, hi = bounds[key]
             result[key] = np.array([value if lo <= value <= hi else min(max(value, lo), hi)])
         if self.image:
-            n = self.template.camera.roi_size_px
+            n = self.template.bench.camera.roi_size_px
             img = self._image if self._image is not None and self._image.shape == (n, n) else np.full((n, n), t_peak, np.float32)
             result["image"] = np.clip(img, -273.15, 2000.0).astype(np.float32)
         return result

@@ -169,7 +169,7 @@ class EpisodeView:
             return None
         if self._scene is None:
             t0 = float(getattr(env, "initial_c", 20.0))
-            top = float(env.trial_config.profile.target_c) + 10.0
+            top = float(env.trial_config.task.profile.target_c) + 10.0
             self._scene = SceneRenderer(range_c=(math.floor(t0), math.ceil(max(top, t0 + 1.0))))
         return self._scene.render(env.bench)
 

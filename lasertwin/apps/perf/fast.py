@@ -27,10 +27,9 @@ __all__ = ["run_benchmark"]
 _FIRST_TRIAL = """
 import time
 t0 = time.perf_counter()
-from lasertwin.tasks import Profile
-from lasertwin.twin import Trial, TrialConfig
+from lasertwin.apps.trial import warm_up
 t1 = time.perf_counter()
-Trial(TrialConfig(fidelity="fast", profile=Profile(ramp_s=0.0, hold_s=0.02))).run()
+warm_up("fast")
 t2 = time.perf_counter()
 print(t1 - t0, t2 - t1)
 """
@@ -60,7 +59,7 @@ def _cpu(config: Any, **run: Any) -> tuple[float, Any]:
 def run_benchmark(quick: bool = False) -> dict[str, Any]:
     from lasertwin.bench.fast.arm import SERVO_LAG_S, identify_servo_lag
     from lasertwin.tasks.spot import Profile
-    from lasertwin.apps.trial import TrialConfig, warm_up
+    from lasertwin.apps.trial import SpotTaskConfig, TrialConfig, warm_up
 
     figures: dict[str, Any] = {}
     ident = identify_servo_lag(hold_s=0.6 if quick else 1.5)
@@ -72,11 +71,13 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
 
     cfg = TrialConfig()
     warm_up("fast")
-    fast_cpu, fast = _cpu(replace(cfg, fidelity="fast"), compiled=True)
-    python_cpu, _ = _cpu(replace(cfg, fidelity="fast"), compiled=False)
-    full_s = 10.0 if quick else cfg.profile.duration_s
+    fast_cfg = replace(cfg, bench=replace(cfg.bench, fidelity="fast"))
+    fast_cpu, fast = _cpu(fast_cfg, compiled=True)
+    python_cpu, _ = _cpu(fast_cfg, compiled=False)
+    duration_s = cfg.task.profile.duration_s
+    full_s = 10.0 if quick else duration_s
     short = Profile(ramp_s=min(20.0, full_s / 2), hold_s=full_s - min(20.0, full_s / 2))
-    full_cpu = _cpu(replace(cfg, profile=short))[0] * cfg.profile.duration_s / full_s
+    full_cpu = _cpu(replace(cfg, task=SpotTaskConfig(short)))[0] * duration_s / full_s
     figures.update(fast_trial_cpu_s=fast_cpu, fast_python_loop_cpu_s=python_cpu, full_trial_cpu_s=full_cpu,
                    ratio=full_cpu / fast_cpu, fast_timings_s=dict(fast.timings_s))
     print(f"  90 s trial, CPU: fast {fast_cpu:.3f} s (compiled loop; the Python loop {python_cpu:.2f} s), "

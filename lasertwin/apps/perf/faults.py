@@ -20,12 +20,12 @@ __all__ = ["run_benchmark", "region_fault_trial"]
 
 def region_fault_trial(name: str, faults: FaultConfig, hold_s: float) -> tuple[str, Any]:
     """One region trial of the matrix (a top-level function, so a process pool can run it)."""
-    from lasertwin.apps.region.trial import RegionConfig, run_region_trial
+    from lasertwin.apps.region.trial import REGION_BENCH, RegionConfig, RegionTaskConfig, run_region_trial
     from lasertwin.physics.tissue import get_tissue
     from lasertwin.tasks.spot import Profile
 
-    cfg = RegionConfig(specimen=get_tissue("gelatin"), profile=Profile(ramp_s=20.0, hold_s=hold_s), faults=faults,
-                    snapshot_period_s=0.0)
+    cfg = RegionConfig(bench=replace(REGION_BENCH, specimen=get_tissue("gelatin"), faults=faults),
+                       task=RegionTaskConfig(profile=Profile(ramp_s=20.0, hold_s=hold_s), snapshot_period_s=0.0))
     return name, run_region_trial(cfg)
 
 
@@ -33,12 +33,14 @@ def _spot_rows(quick: bool) -> dict[str, Any]:
     from lasertwin.apps.study import TrialSpec, run_trials
     from lasertwin.physics.tissue import get_tissue
     from lasertwin.tasks.spot import Profile
-    from lasertwin.apps.trial import TrialConfig
+    from lasertwin.apps.trial import SpotTaskConfig, TrialConfig
+    from lasertwin.bench.config import BenchConfig
 
     profile = Profile(ramp_s=20.0, hold_s=20.0 if quick else 70.0)
-    base = TrialConfig(specimen=get_tissue("gelatin"), profile=profile)
-    specs = [TrialSpec(name, k, replace(base, faults=FaultConfig(**kw))) for k, (name, kw) in enumerate(FAULT_SCENARIOS.items())]
-    limit = base.safety.max_temperature_c
+    base = TrialConfig(bench=BenchConfig(specimen=get_tissue("gelatin")), task=SpotTaskConfig(profile))
+    specs = [TrialSpec(name, k, replace(base, bench=replace(base.bench, faults=FaultConfig(**kw))))
+             for k, (name, kw) in enumerate(FAULT_SCENARIOS.items())]
+    limit = base.bench.safety.max_temperature_c
     rows = {}
     print(f"spot task: nominal gelatin, {profile.duration_s:g} s trials, interlock limit {limit:g} degC")
     head = f"{'fault':<36} {'max true':>9} {'RMSE':>7} {'over limit':>10} {'NaN':>4}  interlock"
@@ -70,7 +72,7 @@ def _region_rows(quick: bool) -> dict[str, Any]:
         s, m = res.series, res.metrics
         hottest = float(np.nanmax(s["surface_max_c"])) if "surface_max_c" in s else float(np.nanmax(s["max_true_c"]))
         nan = bool(np.isnan(s["mean_true_c"]).any())
-        limit = res.config.safety.max_temperature_c
+        limit = res.config.bench.safety.max_temperature_c
         over = float(np.count_nonzero(s["surface_max_c"] > limit) * 0.01) if "surface_max_c" in s else float("nan")
         rows[name] = {"max_true_c": hottest, "hold_mean_error_k": m.get("hold_mean_error_k", float("nan")),
                       "time_over_limit_s": over, "status": res.status, "interlock": res.interlock, "nan": nan}

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 from .cli import add_region_arguments, run_benchmark, run_region_from_args, run_region_study
 from .pictures import write_comparison_png, write_dose_png
-from .trial import METHODS, RegionConfig, RegionResult, RegionTrial, planner_banks, region_grid, run_region_trial
+from .trial import (METHODS, REGION_BENCH, RegionConfig, RegionControllerConfig, RegionResult, RegionTaskConfig, RegionTrial,
+                    planner_banks, region_grid, run_region_trial)
 
-__all__ = ["METHODS", "RegionConfig", "RegionResult", "RegionTrial", "region_grid", "run_region_trial", "planner_banks",
+__all__ = ["METHODS", "REGION_BENCH", "RegionConfig", "RegionTaskConfig", "RegionControllerConfig", "RegionResult", "RegionTrial", "region_grid", "run_region_trial", "planner_banks",
            "run_region_study", "add_region_arguments", "run_region_from_args", "run_benchmark", "write_dose_png",
            "write_comparison_png"]

@@ -19,7 +19,8 @@ from lasertwin.control.region.meanlaw import RegionMeanConfig
 from lasertwin.tasks.region.geometry import Region
 from lasertwin.tasks.region.metrics import goal_met, summary
 from .pictures import write_dose_png
-from .trial import METHODS, RegionConfig, RegionTrial, region_grid, run_region_trial
+from .trial import (METHODS, REGION_BENCH, RegionConfig, RegionControllerConfig, RegionTaskConfig, RegionTrial, region_grid,
+                    run_region_trial)
 
 __all__ = ["specimens", "run_region_study", "add_region_arguments", "run_region_from_args", "run_benchmark"]
 
@@ -36,7 +37,8 @@ def _row(res: Any, method: str, index: int) -> dict[str, Any]:
     row = summary(res)
     row["method"] = method
     row["specimen_index"] = index
-    row["specimen"] = {f: getattr(res.config.specimen, f) for f in res.config.specimen.__dataclass_fields__}
+    specimen = res.config.bench.specimen
+    row["specimen"] = {f: getattr(specimen, f) for f in specimen.__dataclass_fields__}
     row["interlock"] = res.interlock
     row["design"] = res.design
     return row
@@ -64,7 +66,7 @@ def run_region_study(
 
     base = base if base is not None else RegionConfig()
     out = Path(out_dir)
-    robot = PandaTwin(base.robot)
+    robot = PandaTwin(base.bench.robot)
     plan = []
     drawn = {name: specimens(name, n_specimens, seed) for name in tissues}
     for method in methods:
@@ -81,9 +83,11 @@ def run_region_study(
             "surface point above 55 degC, nothing > 2 mm outside above 45 degC, arm within 0.3 m/s and 2.4 m/s^2, "
             "power within the laser's limits")
     for j, (method, p, name, i, sp) in enumerate(plan):
-        beam = base.beam if p is None else replace(base.beam, power_w=float(p))
+        beam = base.bench.beam if p is None else replace(base.bench.beam, power_w=float(p))
         # the camera's seed: the same per specimen for every method, so both see the same noise
-        cfg = replace(base, specimen=sp, beam=beam, method=method, seed=int(seed) * 1000 + 10 * TISSUE_NAMES.index(name) + i)
+        camera_seed = int(seed) * 1000 + 10 * TISSUE_NAMES.index(name) + i
+        cfg = replace(base, bench=replace(base.bench, specimen=sp, beam=beam, seed=camera_seed),
+                      controller=replace(base.controller, method=method))
         done = bar.n
 
         def advance(fraction: float, done: int = done) -> None:
@@ -146,12 +150,13 @@ def add_region_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_region_from_args(args: argparse.Namespace) -> int:
     """Run ``lasertwin region``: returns the exit code (0; 1 if a trial ran away)."""
+    region = Region.disc((0.0, 0.0), args.radius_mm * 1e-3)
+    margin_m = args.margin_mm * 1e-3
     base = RegionConfig(
-        region=Region.disc((0.0, 0.0), args.radius_mm * 1e-3),
-        margin_m=args.margin_mm * 1e-3,
-        profile=Profile(target_c=args.target, ramp_s=args.ramp, hold_s=args.hold),
-        control=RegionMeanConfig(law=args.law),
-        grid=region_grid(Region.disc((0.0, 0.0), args.radius_mm * 1e-3), args.margin_mm * 1e-3, args.cell_mm * 1e-3),
+        bench=replace(REGION_BENCH, grid=region_grid(region, margin_m, args.cell_mm * 1e-3)),
+        task=RegionTaskConfig(region=region, margin_m=margin_m,
+                              profile=Profile(target_c=args.target, ramp_s=args.ramp, hold_s=args.hold)),
+        controller=RegionControllerConfig(ring=RegionMeanConfig(law=args.law)),
     )
     data = run_region_study(args.tissue or TISSUE_NAMES, args.out, args.power or (GaussianBeam().power_w,), base,
                          progress=print, rerun=args.rerun, methods=args.method or ("planned",),
@@ -166,7 +171,7 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     90 s): the planner's build (response banks, ripple, design) and its cost per re-plan (wall
     and CPU), and the loop's cost per tick."""
     prof = Profile(ramp_s=2.0, hold_s=7.0) if quick else Profile()
-    cfg = RegionConfig(profile=prof, snapshot_period_s=0.0)
+    cfg = RegionConfig(task=RegionTaskConfig(profile=prof, snapshot_period_s=0.0))
     t0 = time.perf_counter()
     trial = RegionTrial(cfg)
     build = time.perf_counter() - t0

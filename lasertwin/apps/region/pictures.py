@@ -23,8 +23,8 @@ def write_dose_png(result: Any, path: str | Path) -> Path:
 
 
     cfg = result.config
-    c = cfg.region.centroid_m
-    half = cfg.region.max_radius_m + cfg.margin_m + 3e-3
+    c = cfg.task.region.centroid_m
+    half = cfg.task.region.max_radius_m + cfg.task.margin_m + 3e-3
     x, y = result.surface_x_m, result.surface_y_m
     ix = np.abs(x - c[0]) <= half
     iy = np.abs(y - c[1]) <= half
@@ -34,17 +34,17 @@ def write_dose_png(result: Any, path: str | Path) -> Path:
     im = ax.pcolormesh(x[ix] * 1e3, y[iy] * 1e3, dose.T, norm=LogNorm(vmin=1e-3, vmax=max(dose.max(), 1.0)),
                        cmap="inferno", shading="nearest")
     fig.colorbar(im, ax=ax, label="CEM43 [min]")
-    out = cfg.region.outline_m()
+    out = cfg.task.region.outline_m()
     ax.plot(out[:, 0] * 1e3, out[:, 1] * 1e3, "c-", lw=1, label="region")
-    if cfg.region.kind == "disc":
+    if cfg.task.region.kind == "disc":
         th = np.linspace(0, 2 * np.pi, 97)
-        rr = cfg.region.radius_m + cfg.margin_m
+        rr = cfg.task.region.radius_m + cfg.task.margin_m
         ax.plot((c[0] + rr * np.cos(th)) * 1e3, (c[1] + rr * np.sin(th)) * 1e3, "c--", lw=1, label="margin")
     ax.contour(x[ix] * 1e3, y[iy] * 1e3, result.cem43_surface_min[np.ix_(ix, iy)].T, levels=[240.0], colors="w", linewidths=1)
     ax.set_aspect("equal")
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
-    ax.set_title(f"{cfg.specimen.name}: surface CEM43 (white: 240 min)")
+    ax.set_title(f"{cfg.bench.specimen.name}: surface CEM43 (white: 240 min)")
     ax.legend(loc="lower right", fontsize=7)
     ax = axes[1]
     dd = np.clip(result.cem43_depth_min, 1e-3, None)
@@ -66,7 +66,7 @@ def write_dose_png(result: Any, path: str | Path) -> Path:
     ax.axhline(45.0, color="C3", ls=":", lw=0.8)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("temperature [degC]")
-    ax.set_title(f"P = {cfg.beam.power_w:g} W, hold RMSE {result.metrics['hold_rmse_mean_true_k']:.2f} K, "
+    ax.set_title(f"P = {cfg.bench.beam.power_w:g} W, hold RMSE {result.metrics['hold_rmse_mean_true_k']:.2f} K, "
                  f"SD {result.metrics['hold_sd_mean_k']:.2f} K", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()

@@ -23,10 +23,12 @@ A sweep is a TOML file (parsed with :mod:`tomllib`)::
     "camera.netd_k" = { uniform = [0.0, 0.2] }
     controller = { choice = ["adaptive", "pi"] }
 
-Keys are dotted paths into :class:`lasertwin.apps.trial.TrialConfig` (``beam.power_w``,
-``specimen.conductivity_w_per_m_k``, ``camera.drop_probability``, ``robot.target_xy_m``,
-``boundary.top.h_w_per_m2_k``, ``controller``, ...); unquoted dotted TOML keys (nested tables)
-work too.  Every key is checked against the dataclass fields and their types when the file is
+Keys are dotted paths into :class:`lasertwin.apps.trial.TrialConfig`, today's
+(``bench.beam.power_w``, ``task.profile.ramp_s``, ``controller.spec``, ...) or the old short ones
+(``beam.power_w``, ``specimen.conductivity_w_per_m_k``, ``camera.drop_probability``,
+``robot.target_xy_m``, ``boundary.top.h_w_per_m2_k``, ``controller``, ...;
+:data:`lasertwin.apps.trial.LEGACY_PATHS`); the tables name each key as the file writes it
+(:mod:`lasertwin.apps.sweep.spec`).  Unquoted dotted TOML keys (nested tables) work too.  Every key is checked against the dataclass fields and their types when the file is
 read, and every planned trial's config is built (so each dataclass validates its values) before
 the first trial starts: a bad sweep fails at once, naming the key.
 

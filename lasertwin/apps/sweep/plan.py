@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import zlib
 from dataclasses import dataclass
 from typing import Any, Container, Iterator
@@ -9,10 +10,11 @@ from typing import Any, Container, Iterator
 import numpy as np
 
 from lasertwin.common import validate as check
-from lasertwin.common.serial import replace_path, strip_optional
+from lasertwin.common.serial import canonical_path, replace_path, strip_optional
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.tissue import TISSUE_NAMES, Tissue, get_tissue, sample_specimen
 from lasertwin.apps.trial import TrialConfig
+from lasertwin.bench.config import BenchConfig
 from .spec import SweepSpec, resolve_key
 
 __all__ = [
@@ -42,9 +44,15 @@ class SweepTrial:
         return f"{self.tissue}/g{self.grid_index}/d{self.draw_index}"
 
 
+@functools.lru_cache(maxsize=1024)
+def _path(key: str) -> tuple[str, ...]:
+    """Today's path of a sweep key as written (an old one is rewritten; lasertwin.apps.sweep.spec)."""
+    return tuple(canonical_path(TrialConfig, key).split("."))
+
+
 def _apply(cfg: TrialConfig, section: str, key: str, value: Any) -> TrialConfig:
     try:
-        return replace_path(cfg, tuple(key.split(".")), value)
+        return replace_path(cfg, _path(key), value)
     except ParameterError as err:
         raise ParameterError(f"[{section}] {key}", value, err.allowed, f"{err}") from None
     except (TypeError, ValueError) as err:
@@ -78,7 +86,7 @@ def _grid_values(spec: SweepSpec, grid_index: int) -> list[tuple[str, Any]]:
 def _build(spec: SweepSpec, tissue: str, grid_index: int, draw_index: int, replicate: int, index: int,
            cache: dict | None = None) -> SweepTrial:
     specimen, camera_seed = _replicate_seeds(spec, tissue, replicate)
-    cfg = TrialConfig(specimen=specimen, seed=camera_seed)
+    cfg = TrialConfig(bench=BenchConfig(specimen=specimen, seed=camera_seed))
     for key, value in spec.base:
         cfg = _apply(cfg, "base", key, value)
     grid = _grid_values(spec, grid_index)

@@ -1,4 +1,17 @@
-"""The sweep file: its keys (dotted paths into TrialConfig), distributions and :class:`SweepSpec`."""
+"""The sweep file: its keys (dotted paths into TrialConfig), distributions and :class:`SweepSpec`.
+
+Keys are dotted paths into :class:`lasertwin.apps.trial.TrialConfig`, in today's layout
+(``bench.beam.power_w``, ``task.profile.ramp_s``, ``controller.adaptive.gains``,
+``controller.spec``) or in the old flat one that earlier sweep files use (``beam.power_w``,
+``profile.ramp_s``, ``adaptive.gains``, ``controller``; :data:`lasertwin.apps.trial.LEGACY_PATHS`).
+Both name the same field, and a field named twice (in two spellings or two sections) is refused.
+
+A sweep names each key as its file writes it: the table's columns, the summary, the
+fingerprint and the draws' seeds all use the key as written, so a sweep file written for the old
+layout gives the same trials, the same table and the same fingerprint as before (and its
+folder resumes), and a file in today's layout prints today's paths.  The key is rewritten to
+today's path only where it is applied to the config (:attr:`_Key.path`).
+"""
 
 from __future__ import annotations
 
@@ -18,7 +31,7 @@ import numpy as np
 
 from lasertwin.common import validate as check
 from lasertwin.common.files import read_text_file
-from lasertwin.common.serial import coerce, dataclass_of, strip_optional, type_hints
+from lasertwin.common.serial import canonical_path, coerce, dataclass_of, legacy_paths, strip_optional, type_hints
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.tissue import TISSUE_NAMES
 from lasertwin.apps.trial import TrialConfig
@@ -32,11 +45,11 @@ DISTRIBUTIONS = ("uniform", "loguniform", "choice")
 SPECIMEN_FIELDS = (
     "conductivity_w_per_m_k", "heat_capacity_j_per_m3_k", "absorption_per_m", "emissivity", "initial_temperature_c",
 )
-#: Keys a sweep may not set: the sweep itself decides them.
+#: Keys a sweep may not set (today's paths; the sweep itself decides them).
 _RESERVED = {
-    "seed": "the sweep's [sweep] seed decides every trial's seed",
-    "specimen.name": "set the tissue with [sweep] tissue / tissues",
-    "grid": "the solver grid holds arrays; it is not sweepable",
+    "bench.seed": "the sweep's [sweep] seed decides every trial's seed",
+    "bench.specimen.name": "set the tissue with [sweep] tissue / tissues",
+    "bench.grid": "the solver grid holds arrays; it is not sweepable",
 }
 MAX_TRIALS = 10_000_000
 
@@ -44,13 +57,14 @@ MAX_TRIALS = 10_000_000
 # ----------------------------------------------------------------------------------------- keys
 @dataclass(frozen=True)
 class _Key:
-    """A resolved dotted path: the field names and the leaf's type hint."""
+    """A resolved dotted path: the field names in today's layout and the leaf's type hint."""
 
     path: tuple[str, ...]
     hint: Any
 
     @property
     def name(self) -> str:
+        """Today's dotted path (the key as written may be an old one)."""
         return ".".join(self.path)
 
 
@@ -59,7 +73,7 @@ def _field_names(cls: type) -> list[str]:
 
 
 def _all_keys(cls: type = TrialConfig, prefix: str = "") -> list[str]:
-    """Every sweepable dotted key (for suggestions on a misspelt one)."""
+    """Every sweepable dotted key in today's layout (for suggestions on a misspelt one)."""
     out = []
     for name in _field_names(cls):
         full = prefix + name
@@ -70,20 +84,30 @@ def _all_keys(cls: type = TrialConfig, prefix: str = "") -> list[str]:
     return out
 
 
+def _suggestions() -> list[str]:
+    """Today's keys and their old short spellings (LEGACY_PATHS), for suggestions."""
+    keys = _all_keys()
+    short = []
+    for old, new in legacy_paths(TrialConfig).items():
+        short += [old + k[len(new):] for k in keys if k == new or k.startswith(new + ".")]
+    return keys + short
+
+
 def resolve_key(key: str, where: str) -> _Key:
     """Check a dotted key against TrialConfig's fields; ParameterError naming it if it is not one."""
     label = f"[{where}] {key}"
     if not isinstance(key, str) or not key:
         raise ParameterError(label, key, "a dotted path into TrialConfig")
-    reason = _RESERVED.get(key) or _RESERVED.get(key.split(".")[0])
+    path = canonical_path(TrialConfig, key)
+    reason = next((why for k, why in _RESERVED.items() if path == k or path.startswith(k + ".")), None)
     if reason:
         raise ParameterError(label, key, "a sweepable TrialConfig field", reason)
-    parts = tuple(key.split("."))
+    parts = tuple(path.split("."))
     cls: type = TrialConfig
     hint: Any = None
     for i, part in enumerate(parts):
         if cls is None or part not in _field_names(cls):
-            near = difflib.get_close_matches(key, _all_keys(), n=3)
+            near = difflib.get_close_matches(key, _suggestions(), n=3)
             hint_text = f"did you mean {', '.join(near)}?" if near else "e.g. beam.power_w, camera.netd_k, adaptive.gains"
             raise ParameterError(label, key, "a dotted path into TrialConfig", f"unknown field {part!r}; {hint_text}")
         hint = type_hints(cls)[part]
@@ -93,7 +117,7 @@ def resolve_key(key: str, where: str) -> _Key:
                 raise ParameterError(label, key, "a dotted path into TrialConfig", f"{'.'.join(parts[: i + 1])} has no fields")
             cls = sub
     if dataclass_of(hint) is not None:
-        fields = ", ".join([k for k in _all_keys() if k.startswith(key + ".")][:4])
+        fields = ", ".join([k for k in _all_keys() if k.startswith(path + ".")][:4])
         raise ParameterError(label, key, "a field holding a value, not a whole dataclass", f"sweep its fields: {fields}, ...")
     return _Key(parts, hint)
 
@@ -101,7 +125,7 @@ def resolve_key(key: str, where: str) -> _Key:
 def _is_group(path: str) -> bool:
     """True if ``path`` names a nested dataclass of TrialConfig (so a TOML sub-table is a group of keys)."""
     cls: Any = TrialConfig
-    for part in path.split("."):
+    for part in canonical_path(TrialConfig, path, plain=False).split("."):
         if cls is None or part not in _field_names(cls):
             return False
         cls = dataclass_of(type_hints(cls)[part])
@@ -225,13 +249,15 @@ class SweepSpec:
         if _non_negative_int("[sweep] trials_per_point", self.trials_per_point) < 1:
             raise ParameterError("[sweep] trials_per_point", self.trials_per_point, "an integer >= 1")
         check.choice("[sweep] specimen", self.specimen, ("sample", "nominal"))
-        seen: dict[str, str] = {}
+        seen: dict[str, tuple[str, str]] = {}
         for section, entries in (("base", self.base), ("grid", self.grid), ("random", self.random)):
             for key, _ in entries:
-                resolve_key(key, section)
-                if key in seen:
-                    raise ParameterError(f"[{section}] {key}", key, "a key set in one section only", f"also in [{seen[key]}]")
-                seen[key] = section
+                name = resolve_key(key, section).name
+                if name in seen:
+                    where, first = seen[name]
+                    also = f"also in [{where}]" if first == key else f"also in [{where}] as {first}"
+                    raise ParameterError(f"[{section}] {key}", key, "a key set in one section only", also)
+                seen[name] = (section, key)
         for key, values in self.grid:
             if not isinstance(values, tuple) or not values:
                 raise ParameterError(f"[grid] {key}", values, "a non-empty list of values", "empty grid")
@@ -304,7 +330,9 @@ def _flatten(section: str, table: Any, prefix: str = "") -> list[tuple[str, Any]
     out = []
     for k, v in table.items():
         path = prefix + k
-        if isinstance(v, dict) and _is_group(path):
+        # in [random], a one-entry table of a distribution is the key's draw, not a group of keys
+        draw = section == "random" and isinstance(v, dict) and len(v) == 1 and next(iter(v)) in DISTRIBUTIONS
+        if isinstance(v, dict) and not draw and _is_group(path):
             out += _flatten(section, v, path + ".")
         else:
             out.append((path, v))

@@ -72,10 +72,10 @@ def parse_value(text: str) -> Any:
 def make_row(trial: SweepTrial, outcome: dict[str, Any], columns: list[str]) -> dict[str, Any]:
     row: dict[str, Any] = {
         "trial": trial.trial_id, "index": trial.index, "tissue": trial.tissue, "grid_index": trial.grid_index,
-        "draw_index": trial.draw_index, "replicate": trial.replicate, "seed": trial.config.seed,
+        "draw_index": trial.draw_index, "replicate": trial.replicate, "seed": trial.config.bench.seed,
     }
     for f in SPECIMEN_FIELDS:
-        row[f"specimen.{f}"] = getattr(trial.config.specimen, f)
+        row[f"specimen.{f}"] = getattr(trial.config.bench.specimen, f)
     row.update(dict(trial.values))
     row.update(outcome)
     return {c: row.get(c) for c in columns}

@@ -58,9 +58,9 @@ def temperature_range_c(result: Any) -> tuple[float, float]:
     reading, if colder) to the hottest of the true spot temperature, the target and the snapshot
     surfaces, rounded outward to whole degrees."""
     cfg = result.config
-    lo = float(cfg.specimen.initial_temperature_c)
+    lo = float(cfg.bench.specimen.initial_temperature_c)
     his = [lo + 1.0]
-    profile = getattr(cfg, "profile", None)
+    profile = getattr(getattr(cfg, "task", None), "profile", None)
     if profile is not None:
         his.append(float(profile.target_c))
     t_true = np.asarray(result.series.get("t_true_c", []), dtype=float)

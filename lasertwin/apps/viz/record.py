@@ -56,7 +56,7 @@ def record_trial(
         include_robot: False: no robot at all (and no model is loaded).
         tissue_plane: pose of the specimen's top face (None: the model's ``tissue_plane`` site,
             else :func:`lasertwin.physics.layout.default_tissue_plane`).
-        grid: the solver grid (None: ``result.config.grid``, else ``bioheat.Grid.default()``).
+        grid: the solver grid (None: ``result.config.bench.grid``, else ``bioheat.Grid.default()``).
         snapshot_rate_hz: keep at most this many snapshots per simulated second (None: all).
         temperature_range: colour range (lo, hi) [degC] (None: :func:`temperature_range_c`).
         application_id, recording_id: Rerun ids (recording_id None: derived from the trial's

@@ -82,7 +82,8 @@ class TrialRecorder:
     that cannot be reached raises :class:`lasertwin.exceptions.ViewerError` here, before the run.
 
     Args:
-        config: the trial's config (specimen, camera, grid, profile, robot are read).
+        config: the trial's config (its bench's specimen, camera, grid, robot, seed; its task's
+            profile; its controller's spec are read).
         path, spawn, connect, robot_model, include_robot, tissue_plane, grid, snapshot_rate_hz,
             application_id, recording_id, jpeg_quality: as :func:`record_trial`.
         temperature_range: colour range (lo, hi) [degC]; None: the specimen's initial
@@ -110,8 +111,8 @@ class TrialRecorder:
         jpeg_quality: int = colour.JPEG_QUALITY,
     ) -> None:
         for attr in ("specimen", "camera"):
-            if not hasattr(config, attr):
-                raise ParameterError("config", type(config).__name__, f"a TrialConfig (it has no .{attr})")
+            if not hasattr(getattr(config, "bench", None), attr):
+                raise ParameterError("config", type(config).__name__, f"a TrialConfig (it has no .bench.{attr})")
         target, spawn, connect = check_outputs(path, spawn, connect)
         period = None
         if snapshot_rate_hz is not None:
@@ -122,8 +123,8 @@ class TrialRecorder:
         if temperature_range is not None:
             t_range = colour.check_range(temperature_range)
         else:
-            t0 = float(config.specimen.initial_temperature_c)
-            profile = getattr(config, "profile", None)
+            t0 = float(config.bench.specimen.initial_temperature_c)
+            profile = getattr(getattr(config, "task", None), "profile", None)
             top = max(float(getattr(profile, "target_c", t0)), t0 + 1.0) + STREAM_RANGE_MARGIN_K
             t_range = (float(math.floor(t0)), float(math.ceil(top)))
         if section_half_width_m is not None:
@@ -178,7 +179,7 @@ class TrialRecorder:
         import rerun as rr
 
         if grid is None:
-            grid = getattr(config, "grid", None)
+            grid = config.bench.grid
         if grid is None:
             from lasertwin.physics.bioheat import Grid
 
@@ -193,7 +194,7 @@ class TrialRecorder:
         half = min(section_half_width_m or STREAM_SECTION_HALF_WIDTH_M, 0.5 * float(grid.x_edges_m[-1] - grid.x_edges_m[0]))
         self._section = geometry.section_geometry(half, grid)
         (rows, cols), self._peak_r, self._lap_r = geometry.camera_constants()
-        cam_cfg = self.config.camera
+        cam_cfg = self.config.bench.camera
         focal_px = float(getattr(cam_cfg, "focal_length_m", 24.6e-3)) / float(getattr(cam_cfg, "pixel_pitch_m", 17e-6))
         self._camera = geometry.PinholeCamera(np.asarray(cam_pose[0], float), np.asarray(cam_pose[1], float), focal_px,
                                               (0.5 * (cols - 1), 0.5 * (rows - 1)))
@@ -301,13 +302,13 @@ class TrialRecorder:
         return float(n_x / 2 - half_px), float(n_x / 2 + half_px), 0.0, float(min(n_z, 1.2 * half_px))
 
     def _blueprint(self, duration_s: float | None) -> Any:
-        profile = getattr(self.config, "profile", None)
+        profile = getattr(getattr(self.config, "task", None), "profile", None)
         if duration_s is None and profile is not None:
             duration_s = getattr(profile, "duration_s", None)
             if duration_s is None and hasattr(profile, "ramp_s"):
                 duration_s = float(profile.ramp_s) + float(getattr(profile, "hold_s", 0.0))
         spot = self.plane.to_world(np.append(np.mean(self._spots, axis=0) if self._spots else np.zeros(2), 0.0))
-        return bp.trial_blueprint(getattr(self.config, "controller", "adaptive") == "adaptive", duration_s=duration_s,
+        return bp.trial_blueprint(getattr(getattr(self.config, "controller", None), "spec", "adaptive") == "adaptive", duration_s=duration_s,
                                   specimen_centre_m=spot, specimen_normal=self.plane.normal,
                                   closeup_distance_m=min(0.12, max(0.05, 4.0 * self._crop_half_m())),
                                   camera_bounds_px=self._camera_view_bounds(), section_bounds_px=self._section_bounds())
@@ -351,8 +352,8 @@ class TrialRecorder:
         lo, hi = self.temperature_range_c
         status = f", status {result.status}" if result is not None and hasattr(result, "status") else ""
         legend = [
-            f"# lasertwin trial: {getattr(cfg.specimen, 'name', 'specimen')}, controller "
-            f"{getattr(cfg, 'controller', '?')}, seed {getattr(cfg, 'seed', '?')}{status}",
+            f"# lasertwin trial: {getattr(cfg.bench.specimen, 'name', 'specimen')}, controller "
+            f"{getattr(getattr(cfg, 'controller', None), 'spec', '?')}, seed {getattr(cfg.bench, 'seed', '?')}{status}",
             f"**Colour map** inferno over [{lo:g}, {hi:g}] degC (black = {lo:g} degC, yellow-white = {hi:g} degC) on the "
             "camera image, the depth section and the specimen surface.",
             "**Close-up**: the specimen's surface temperature, the beam (red lines from the fibre tip) and its 1/e^2 "

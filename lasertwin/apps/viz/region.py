@@ -71,9 +71,9 @@ def record_region_trial(result: Any, path: str | os.PathLike, *, recording_id: s
         pts = np.column_stack([xy, np.zeros(len(xy))])
         return np.array([plane.to_world(p) for p in pts])
 
-    region = cfg.region
+    region = cfg.task.region
     c = region.centroid_m
-    half = region.max_radius_m + cfg.margin_m + 3e-3
+    half = region.max_radius_m + cfg.task.margin_m + 3e-3
     xs, ys = np.asarray(result.surface_x_m), np.asarray(result.surface_y_m)
     ix = np.nonzero(np.abs(xs - c[0]) <= half)[0]
     iy = np.nonzero(np.abs(ys - c[1]) <= half)[0]
@@ -88,7 +88,7 @@ def record_region_trial(result: Any, path: str | os.PathLike, *, recording_id: s
         return geometry.interp(a, ky, fy, 1).T[::-1]  # rows = y, top row = largest y
 
     snaps = list(result.snapshots)
-    t0 = float(cfg.specimen.initial_temperature_c)
+    t0 = float(cfg.bench.specimen.initial_temperature_c)
     hot = max([float(np.nanmax(m[np.ix_(ix, iy)])) for _, m in snaps] + [t0 + 1.0])
     t_range = (math.floor(t0), math.ceil(hot))
     images = [colour.jpeg(raster(surf), t_range, quality) for _, surf in snaps]
@@ -97,12 +97,12 @@ def record_region_trial(result: Any, path: str | os.PathLike, *, recording_id: s
     items = series.roi_series(s)
 
     # the ring scan runs at the beam's power; the planner sets it (the delivered power's largest value)
-    power = (f"P = {cfg.beam.power_w:g} W" if cfg.method == "ring" else
+    power = (f"P = {cfg.bench.beam.power_w:g} W" if cfg.controller.method == "ring" else
              f"planned power, at most {float(np.nanmax(s['delivered_power_w'])):.1f} W")
 
     def first(rec: Any) -> None:
         rec.log("notes/legend", rr.TextDocument(
-            f"# lasertwin region trial: {cfg.specimen.name}, {cfg.method}, {power}\n\n"
+            f"# lasertwin region trial: {cfg.bench.specimen.name}, {cfg.controller.method}, {power}\n\n"
             f"**roi/surface**: true surface temperature, inferno over {t_range[0]:g}..{t_range[1]:g} degC; "
             f"**roi/cem43**: log10 CEM43 [min] from -3; raster 0.1 mm over +-{half * 1e3:.1f} mm about the region "
             "centroid.  **3-D**: region outline (cyan), margin (dark cyan), commanded path (white), measured spot.",
@@ -113,7 +113,7 @@ def record_region_trial(result: Any, path: str | os.PathLike, *, recording_id: s
                 static=True)
         if region.kind == "disc":
             th = np.linspace(0.0, 2.0 * np.pi, 97)
-            ring = c + (region.radius_m + cfg.margin_m) * np.column_stack([np.cos(th), np.sin(th)])
+            ring = c + (region.radius_m + cfg.task.margin_m) * np.column_stack([np.cos(th), np.sin(th)])
             rec.log("world/margin", rr.LineStrips3D([world(ring)], colors=[(0, 140, 170)], radii=[6e-5]), static=True)
         path_xy = np.column_stack([s["path_x_m"], s["path_y_m"]])
         ok = np.all(np.isfinite(path_xy), axis=1)

@@ -162,11 +162,11 @@ def model_poses(model: Any) -> tuple[Any, Any]:
 
 
 def default_robot_model(config: Any) -> Any:
-    """The MuJoCo model of ``config.robot`` (None, with a warning saying why, if it does not load)."""
+    """The MuJoCo model of ``config.bench.robot`` (None, with a warning saying why, if it does not load)."""
     try:
         from lasertwin.physics.robot import RobotConfig, load_model
 
-        robot_cfg = getattr(config, "robot", None)
+        robot_cfg = getattr(getattr(config, "bench", config), "robot", None)
         return load_model(robot_cfg if isinstance(robot_cfg, RobotConfig) else RobotConfig())
     except Exception as err:  # the robot is optional in a picture; say why it is missing
         warnings.warn(f"lasertwin.apps.viz: no robot in the recording (the MuJoCo model did not load: {err})", stacklevel=3)

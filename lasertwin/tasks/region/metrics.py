@@ -90,12 +90,12 @@ def summary(result: Any) -> dict[str, Any]:
     """JSON-able summary of one trial."""
     cfg = result.config
     return {
-        "tissue": cfg.specimen.name,
-        "power_w": cfg.beam.power_w,
-        "region": cfg.region.as_dict(),
-        "margin_m": cfg.margin_m,
-        "target_c": cfg.profile.target_c,
-        "law": cfg.control.law,
+        "tissue": cfg.bench.specimen.name,
+        "power_w": cfg.bench.beam.power_w,
+        "region": cfg.task.region.as_dict(),
+        "margin_m": cfg.task.margin_m,
+        "target_c": cfg.task.profile.target_c,
+        "law": cfg.controller.ring.law,
         "rings": len(result.ring_s),
         "status": result.status,
         "metrics": result.metrics,
