@@ -1,6 +1,8 @@
 """The study: planning, outputs, and bad configuration."""
 
 import json
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,7 +10,10 @@ import pytest
 from lasertwin.exceptions import ParameterError
 from lasertwin.apps.study import StudyConfig, format_table, plan_trials, run_study
 from lasertwin.tasks.spot import Profile
-from lasertwin.apps.trial import TrialConfig
+from lasertwin.apps.trial import SpotTaskConfig, TrialConfig
+
+#: a study folder written by the old, flat TrialConfig (tests/golden/README.md)
+LEGACY_STUDY = Path(__file__).resolve().parents[1] / "golden" / "legacy_study"
 
 
 def test_plan_is_seeded_and_independent_of_the_other_tissues():
@@ -18,9 +23,9 @@ def test_plan_is_seeded_and_independent_of_the_other_tissues():
     assert len(a) == 20
     liver_only = plan_trials(StudyConfig(tissues=("liver",), seed=3))
     assert [s.config for s in liver_only] == [s.config for s in a if s.tissue == "liver"]
-    specimens = {s.config.specimen for s in a}
+    specimens = {s.config.bench.specimen for s in a}
     assert len(specimens) == 20
-    assert len({s.config.seed for s in a}) == 20
+    assert len({s.config.bench.seed for s in a}) == 20
 
 
 @pytest.mark.parametrize(
@@ -39,7 +44,7 @@ def test_bad_study_config(kwargs, name):
 
 
 def test_study_writes_summary_series_and_figure(tmp_path):
-    template = TrialConfig(profile=Profile(ramp_s=2.0, hold_s=2.0))
+    template = TrialConfig(task=SpotTaskConfig(Profile(ramp_s=2.0, hold_s=2.0)))
     study = StudyConfig(tissues=("gelatin", "bone"), trials=2, template=template, seed=1)
     outcome = run_study(study, tmp_path, workers=2, progress=False, record="none")
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -62,11 +67,11 @@ def test_study_writes_summary_series_and_figure(tmp_path):
 def test_a_trial_reruns_exactly_from_its_recorded_metadata(tmp_path):
     from lasertwin.apps.study import rerun_trial
 
-    template = TrialConfig(profile=Profile(ramp_s=1.0, hold_s=1.0))
+    template = TrialConfig(task=SpotTaskConfig(Profile(ramp_s=1.0, hold_s=1.0)))
     study = StudyConfig(tissues=("muscle",), trials=1, template=template, seed=11)
     outcome = run_study(study, tmp_path, workers=1, progress=False, record="median")
     meta = json.loads((tmp_path / "trials" / "muscle_0.json").read_text())
-    assert meta["lasertwin_version"] and meta["seed"] == outcome.results[0][0].config.seed
+    assert meta["lasertwin_version"] and meta["seed"] == outcome.results[0][0].config.bench.seed
     again = rerun_trial(tmp_path / "trials" / "muscle_0.json")
     assert again.metrics == pytest.approx(meta["metrics"], rel=0, abs=0, nan_ok=True)
     np.testing.assert_array_equal(again.series["t_measured_c"], outcome.results[0][1].series["t_measured_c"])
@@ -77,7 +82,7 @@ def test_a_trial_reruns_exactly_from_its_recorded_metadata(tmp_path):
         rerun_trial({"metrics": {}})
 
 
-TINY = TrialConfig(profile=Profile(ramp_s=0.3, hold_s=0.2))
+TINY = TrialConfig(task=SpotTaskConfig(Profile(ramp_s=0.3, hold_s=0.2)))
 
 
 def test_a_study_resumes_what_is_done_and_refuses_another_studys_folder(tmp_path):
@@ -113,8 +118,8 @@ def test_an_interrupted_study_keeps_finished_trials_leaves_no_process_and_resume
         "import signal, sys\n"
         "signal.signal(signal.SIGINT, signal.default_int_handler)\n"  # as a foreground job has it (see test_sweep_signals)
         "from lasertwin.apps.study import StudyConfig, run_study\n"
-        "from lasertwin.apps.trial import Profile, TrialConfig\n"
-        "t = TrialConfig(profile=Profile(ramp_s=1.0, hold_s=2.0))\n"
+        "from lasertwin.apps.trial import Profile, SpotTaskConfig, TrialConfig\n"
+        "t = TrialConfig(task=SpotTaskConfig(Profile(ramp_s=1.0, hold_s=2.0)))\n"
         "try:\n"
         "    run_study(StudyConfig(tissues=('gelatin',), trials=6, template=t), sys.argv[1], workers=2,"
         " progress=False, record='none')\n"
@@ -137,8 +142,50 @@ def test_an_interrupted_study_keeps_finished_trials_leaves_no_process_and_resume
     assert alive == [], "workers outlived the study"
     done = {p.stem for p in (tmp_path / "trials").glob("*.json")}
     assert 1 <= len(done) < 6
-    t = TrialConfig(profile=Profile(ramp_s=1.0, hold_s=2.0))
+    t = TrialConfig(task=SpotTaskConfig(Profile(ramp_s=1.0, hold_s=2.0)))
     out = run_study(StudyConfig(tissues=("gelatin",), trials=6, template=t), tmp_path, workers=2, progress=False,
                     record="none")
     assert out.summary["resumed_trials"] == len(done)
     assert sorted(p.stem for p in (tmp_path / "trials").glob("*.json")) == [f"gelatin_{k}" for k in range(6)]
+
+
+def _legacy_study() -> StudyConfig:
+    """The study of tests/golden/legacy_study in today's layout."""
+    from lasertwin.bench.config import BenchConfig
+    from lasertwin.control.builtin import PIConfig
+    from lasertwin.control.config import ControllerConfig
+    from lasertwin.physics.camera import CameraConfig
+    from lasertwin.physics.optics import GaussianBeam
+
+    template = TrialConfig(bench=BenchConfig(beam=GaussianBeam(power_w=1.0), camera=CameraConfig(netd_k=0.04)),
+                           task=SpotTaskConfig(Profile(ramp_s=0.3, hold_s=0.2)),
+                           controller=ControllerConfig(pi=PIConfig(kp_w_per_m2_k=1200.0)))
+    return StudyConfig(tissues=("liver",), trials=1, seed=4, controller="pi", template=template)
+
+
+def test_a_study_folder_of_the_old_layout_resumes_and_its_trial_reruns(tmp_path):
+    from lasertwin.apps.study import rerun_trial
+    from lasertwin.common.serial import from_dict, to_dict
+
+    study = _legacy_study()
+    old = json.loads((LEGACY_STUDY / "study.json").read_text())
+    assert "template" in old["study"] and "profile" in old["study"]["template"]  # the old, flat layout
+    assert from_dict(StudyConfig, old["study"]) == study
+    meta = json.loads((LEGACY_STUDY / "trials" / "liver_0.json").read_text())
+    spec = plan_trials(study)[0]
+    assert from_dict(TrialConfig, meta["config"]) == spec.config
+    assert from_dict(TrialConfig, to_dict(spec.config)) == spec.config  # today's layout reads back too
+    # the old folder resumes under today's layout: the trial is read back, not run
+    shutil.copytree(LEGACY_STUDY, tmp_path / "study")
+    written = (tmp_path / "study" / "trials" / "liver_0.json").stat().st_mtime_ns
+    out = run_study(study, tmp_path / "study", workers=1, progress=False, record="none")
+    assert out.summary["resumed_trials"] == 1
+    assert (tmp_path / "study" / "trials" / "liver_0.json").stat().st_mtime_ns == written
+    # and the old metadata reruns the trial it recorded
+    again = rerun_trial(LEGACY_STUDY / "trials" / "liver_0.json")
+    assert again.config == spec.config and again.status == meta["status"]
+    assert again.metrics == pytest.approx(meta["metrics"], rel=1e-9, nan_ok=True)
+    csv = np.genfromtxt(LEGACY_STUDY / "trials" / "liver_0.csv", delimiter=",", names=True)
+    np.testing.assert_allclose(again.series["t_true_c"], csv["t_true_c"], rtol=2e-8)
+    with pytest.raises(ParameterError, match="bench.specimen"):
+        rerun_trial({**meta, "config": {k: v for k, v in meta["config"].items() if k != "specimen"}})

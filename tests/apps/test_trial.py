@@ -11,7 +11,8 @@ from lasertwin.physics.optics import GaussianBeam
 from lasertwin.physics.tissue import get_tissue
 from lasertwin.physics.optics.focus import FocusMap
 from lasertwin.tasks.spot import Profile
-from lasertwin.apps.trial import Trial, TrialConfig, run_trial
+from lasertwin.apps.trial import SpotTaskConfig, Trial, TrialConfig, run_trial
+from lasertwin.bench.config import BenchConfig
 
 
 @pytest.fixture(scope="module")
@@ -49,11 +50,22 @@ def test_trial_config_rejects_bad_input():
     with pytest.raises(ParameterError, match="controller"):
         TrialConfig(controller="bang-bang")
     with pytest.raises(ParameterError, match="seed"):
-        TrialConfig(seed=-1)
+        TrialConfig(bench=BenchConfig(seed=-1))
+    with pytest.raises(ParameterError, match="task"):
+        TrialConfig(task=Profile())
+    with pytest.raises(ParameterError, match="bench"):
+        TrialConfig(bench=get_tissue("gelatin"))
+
+
+def test_trial_config_is_bench_task_and_controller():
+    cfg = TrialConfig(controller="pi")
+    assert cfg.controller.spec == "pi" and cfg.bench == BenchConfig() and cfg.task == SpotTaskConfig()
+    task = cfg.make_task()
+    assert task.profile == Profile() and task.initial_c == cfg.bench.specimen.initial_temperature_c
 
 
 def test_paper_initial_values_on_gelatin_give_a_sensible_first_second(robot):
-    cfg = TrialConfig(specimen=get_tissue("gelatin"), profile=Profile(ramp_s=20.0, hold_s=70.0))
+    cfg = TrialConfig(bench=BenchConfig(specimen=get_tissue("gelatin")), task=SpotTaskConfig(Profile(ramp_s=20.0, hold_s=70.0)))
     trial = Trial(cfg, robot)
     trial.task.duration_s = 1.0  # the paper's profile, run for its first second only
     res = trial.run()
@@ -67,7 +79,7 @@ def test_paper_initial_values_on_gelatin_give_a_sensible_first_second(robot):
     # than the 1 mm diffusion length, so this is the centre's rise but for two losses, each bounded:
     # the top face's convection, at most h max(rise) D[1](t), and the absorption below the surface,
     # which lowers the surface by at most I / (mu_a kappa).  The solver's grid adds < 1 %.
-    sp = cfg.specimen
+    sp = cfg.bench.specimen
     kappa, cv = sp.conductivity_w_per_m_k, sp.heat_capacity_j_per_m3_k
     dt = 0.01
     t, irr = s["time_s"][first], s["i_delivered_w_per_m2"][first]
@@ -85,7 +97,7 @@ def test_paper_initial_values_on_gelatin_give_a_sensible_first_second(robot):
 
 
 def test_absorbed_energy_matches_delivered_power(robot):
-    cfg = TrialConfig(profile=SHORT)
+    cfg = TrialConfig(task=SpotTaskConfig(SHORT))
     trial = Trial(cfg, robot)
     trial.run()
     # what the solver absorbed equals what the footprints delivered into the block (1 - exp(-mu_a D))
@@ -97,18 +109,18 @@ def test_absorbed_energy_matches_delivered_power(robot):
 
 
 def test_trials_are_deterministic_and_snapshots_do_not_change_them(robot):
-    cfg = TrialConfig(profile=SHORT, seed=5)
+    cfg = TrialConfig(bench=BenchConfig(seed=5), task=SpotTaskConfig(SHORT))
     a = run_trial(cfg, robot)
     b = run_trial(cfg, robot, snapshot_period_s=0.5)
     for key in ("t_measured_c", "t_true_c", "d_f_actual_m", "a_r"):
         np.testing.assert_array_equal(a.series[key], b.series[key])
     assert len(b.snapshots) == 6 and not a.snapshots
-    c = run_trial(replace(cfg, seed=6), robot)
+    c = run_trial(replace(cfg, bench=replace(cfg.bench, seed=6)), robot)
     assert not np.array_equal(a.series["t_measured_c"], c.series["t_measured_c"], equal_nan=True)
 
 
 def test_the_robot_follows_the_controller(robot):
-    res = run_trial(TrialConfig(profile=Profile(ramp_s=3.0, hold_s=2.0)), robot)
+    res = run_trial(TrialConfig(task=SpotTaskConfig(Profile(ramp_s=3.0, hold_s=2.0))), robot)
     s = res.series
     # d_f actual lags the command by the Cartesian limits, never leaves the robot's range
     lo, hi = robot.focus_range_m
@@ -118,7 +130,7 @@ def test_the_robot_follows_the_controller(robot):
     # (normal incidence: the fibre is held vertical, the tilt's O(theta^2) change of R is < 1e-7)
     from lasertwin.physics.optics import normal_reflectance
 
-    beam = res.config.beam
+    beam = res.config.bench.beam
     expected = beam.peak_intensity_w_per_m2(s["d_f_actual_m"]) * (1.0 - normal_reflectance())
     np.testing.assert_allclose(s["i_delivered_w_per_m2"], expected, rtol=1e-7)
 
