@@ -186,18 +186,36 @@ def coerce(hint: Any, value: Any, path: str, *, finite: bool = False) -> Any:
     return value
 
 
-def from_dict(cls: type, data: dict[str, Any], path: str = "") -> Any:
-    """Build ``cls`` from plain data; unknown keys and bad values raise ParameterError."""
+def _default(field: dataclasses.Field) -> Any:
+    if field.default is not dataclasses.MISSING:
+        return field.default
+    if field.default_factory is not dataclasses.MISSING:
+        return field.default_factory()
+    return None
+
+
+def from_dict(cls: type, data: dict[str, Any], path: str = "", base: Any = None) -> Any:
+    """Build ``cls`` from plain data; unknown keys and bad values raise ParameterError.
+
+    A key left out takes its value from ``base`` (an instance of ``cls``), or else the field's
+    default; a nested table likewise starts from the field's value there, so a partial table
+    changes only what it names (a field whose default is not its class's defaults, such as
+    RegionConfig's bench, keeps the rest of that default)."""
     if not isinstance(data, dict):
         raise ParameterError(path or cls.__name__, data, f"a table of {cls.__name__} fields")
     data = upgrade_layout(cls, data, path)
     hints = type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls) if f.init}
-    unknown = sorted(set(data) - names)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    unknown = sorted(set(data) - set(fields))
     if unknown:
         where = f"{path}.{unknown[0]}" if path else unknown[0]
-        raise ParameterError(where, data[unknown[0]], f"a field of {cls.__name__}: one of {', '.join(sorted(names))}")
-    kwargs = {k: coerce(hints[k], v, f"{path}.{k}" if path else k) for k, v in data.items()}
+        raise ParameterError(where, data[unknown[0]], f"a field of {cls.__name__}: one of {', '.join(sorted(fields))}")
+    kwargs = {} if base is None else {name: getattr(base, name) for name in fields}
+    for k, v in data.items():
+        where = f"{path}.{k}" if path else k
+        sub = dataclass_of(hints[k])
+        start = (getattr(base, k) if base is not None else _default(fields[k])) if sub is not None and isinstance(v, dict) else None
+        kwargs[k] = from_dict(sub, v, where, start) if isinstance(start, sub or ()) else coerce(hints[k], v, where)
     try:
         return cls(**kwargs)
     except ParameterError as err:

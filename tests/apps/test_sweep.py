@@ -72,15 +72,15 @@ def test_plan_size_order_and_values():
         v = dict(t.values)
         c = t.config
         # the grid is a cartesian product in file order (last key fastest)
-        assert v["beam.power_w"] == [0.6, 0.9, 1.2][t.grid_index // 2] == c.beam.power_w
-        assert v["controller"] == ["adaptive", "pi"][t.grid_index % 2] == c.controller
-        assert 1.2e-4 <= c.beam.waist_m <= 2.4e-4 and v["beam.waist_m"] == c.beam.waist_m
-        assert 0.0 <= c.camera.netd_k <= 0.2
-        assert c.adaptive.gains in ((1e-3, 1e-2, 1e-3), (4e-3, 4e-2, 4e-3))
-        assert isinstance(c.camera.roi_size_px, int) and 16 <= c.camera.roi_size_px <= 32
-        assert c.specimen.name == t.tissue
+        assert v["beam.power_w"] == [0.6, 0.9, 1.2][t.grid_index // 2] == c.bench.beam.power_w
+        assert v["controller"] == ["adaptive", "pi"][t.grid_index % 2] == c.controller.spec
+        assert 1.2e-4 <= c.bench.beam.waist_m <= 2.4e-4 and v["beam.waist_m"] == c.bench.beam.waist_m
+        assert 0.0 <= c.bench.camera.netd_k <= 0.2
+        assert c.controller.adaptive.gains in ((1e-3, 1e-2, 1e-3), (4e-3, 4e-2, 4e-3))
+        assert isinstance(c.bench.camera.roi_size_px, int) and 16 <= c.bench.camera.roi_size_px <= 32
+        assert c.bench.specimen.name == t.tissue
         lo, hi = TISSUE_RANGES[t.tissue]["conductivity_w_per_m_k"].low, TISSUE_RANGES[t.tissue]["conductivity_w_per_m_k"].high
-        assert lo <= c.specimen.conductivity_w_per_m_k <= hi
+        assert lo <= c.bench.specimen.conductivity_w_per_m_k <= hi
     # a draw's values are the same at every grid point and tissue; different draws differ
     by_draw = {}
     for t in trials:
@@ -94,10 +94,10 @@ def test_replicates_share_specimen_and_noise_across_points_and_trials_rerun_alon
     trials = plan_sweep(spec)
     for k in range(3):
         reps = [t for t in trials if t.replicate == k]
-        assert len({t.config.specimen for t in reps}) == 1  # common random numbers
-        assert len({t.config.seed for t in reps}) == 1
-    assert len({t.config.specimen for t in trials}) == 3
-    assert len({t.config.seed for t in trials}) == 3
+        assert len({t.config.bench.specimen for t in reps}) == 1  # common random numbers
+        assert len({t.config.bench.seed for t in reps}) == 1
+    assert len({t.config.bench.specimen for t in trials}) == 3
+    assert len({t.config.bench.seed for t in trials}) == 3
     for t in trials:
         assert plan_trial(spec, t.tissue, t.grid_index, t.draw_index, t.replicate) == t
         assert find_trial(spec, t.trial_id) == t
@@ -113,11 +113,11 @@ def test_draws_of_a_key_do_not_depend_on_other_keys_or_tissues():
     del more["sweep"]["tissue"]
     more["random"]["camera.latency_s"] = {"uniform": [0.0, 0.05]}
     b = [t for t in plan_sweep(parse_sweep(more)) if t.tissue == "gelatin"]
-    assert [t.config.camera.netd_k for t in a] == [t.config.camera.netd_k for t in b]
-    assert [t.config.specimen for t in a] == [t.config.specimen for t in b]
-    assert [t.config.seed for t in a] == [t.config.seed for t in b]
+    assert [t.config.bench.camera.netd_k for t in a] == [t.config.bench.camera.netd_k for t in b]
+    assert [t.config.bench.specimen for t in a] == [t.config.bench.specimen for t in b]
+    assert [t.config.bench.seed for t in a] == [t.config.bench.seed for t in b]
     c = plan_sweep(parse_sweep(small(seed=8)))
-    assert [t.config.camera.netd_k for t in a] != [t.config.camera.netd_k for t in c]
+    assert [t.config.bench.camera.netd_k for t in a] != [t.config.bench.camera.netd_k for t in c]
 
 
 def test_dotted_keys_as_nested_tables_and_optional_parents():
@@ -128,9 +128,50 @@ def test_dotted_keys_as_nested_tables_and_optional_parents():
     a, b = parse_sweep(quoted), parse_sweep(nested)
     assert a == b
     (t,) = plan_sweep(a)
-    assert t.config.beam.power_w == 0.5 and t.config.profile.ramp_s == 2.0
+    assert t.config.bench.beam.power_w == 0.5 and t.config.task.profile.ramp_s == 2.0
     # boundary defaults to None in TrialConfig: the sweep starts from Boundary()'s defaults
-    assert t.config.boundary.top.h_w_per_m2_k == 150.0 and t.config.boundary.top.kind == "convective"
+    assert t.config.bench.boundary.top.h_w_per_m2_k == 150.0 and t.config.bench.boundary.top.kind == "convective"
+
+
+def test_old_and_new_keys_plan_the_same_trials_and_the_file_names_its_keys():
+    old = {"sweep": {"name": "k", "seed": 2}, "base": {"profile.ramp_s": 2.0, "fidelity": "fast"},
+           "grid": {"beam.power_w": [0.7, 1.0], "controller": ["adaptive", "pi"]},
+           "random": {"draws": 2, "adaptive.gains": {"choice": [[1e-3, 1e-2, 1e-3], [2e-3, 2e-2, 2e-3]]}}}
+    new = {"sweep": {"name": "k", "seed": 2}, "base": {"task.profile.ramp_s": 2.0, "bench.fidelity": "fast"},
+           "grid": {"bench.beam.power_w": [0.7, 1.0], "controller.spec": ["adaptive", "pi"]},
+           "random": {"draws": 2, "controller.adaptive.gains": {"choice": [[1e-3, 1e-2, 1e-3], [2e-3, 2e-2, 2e-3]]}}}
+    a, b = parse_sweep(old), parse_sweep(new)
+    # the keys as written: an old file's tables and fingerprint are those it always had
+    assert a.swept_keys == ("beam.power_w", "controller", "adaptive.gains")
+    assert b.swept_keys == ("bench.beam.power_w", "controller.spec", "controller.adaptive.gains")
+    ta, tb = plan_sweep(a), plan_sweep(b)
+    for x, y in zip(ta, tb):
+        # the draws are seeded by the key as written, so compare the grid and base only
+        assert x.config.bench == y.config.bench and x.config.task == y.config.task
+        assert x.config.controller.spec == y.config.controller.spec
+    assert {t.config.bench.fidelity for t in ta} == {"fast"} and {t.config.task.profile.ramp_s for t in ta} == {2.0}
+    # nested tables of today's layout work as the old ones do
+    nested = parse_sweep(tomllib.loads("[base]\nbench.beam.power_w = 0.5\ncontroller.spec = \"pi\"\n"))
+    (t,) = plan_sweep(nested)
+    assert t.config.bench.beam.power_w == 0.5 and t.config.controller.spec == "pi"
+
+
+@pytest.mark.parametrize(
+    "patch,name",
+    [
+        ({"base": {"beam.power_w": 1.0}, "grid": {"bench.beam.power_w": [1.0]}},
+         r"\[grid\] bench.beam.power_w.*one section.*as beam.power_w"),
+        ({"base": {"bench.seed": 4}}, r"\[base\] bench.seed"),
+        ({"base": {"bench.specimen.name": "kidney"}}, r"\[base\] bench.specimen.name"),
+        ({"grid": {"bench.beam.powr_w": [1.0]}}, r"\[grid\] bench.beam.powr_w.*did you mean bench.beam.power_w"),
+        ({"grid": {"bench.grid": [1.0]}}, r"\[grid\] bench.grid.*not sweepable"),
+    ],
+)
+def test_bad_keys_in_either_layout_name_the_key(patch, name):
+    data = {"sweep": {"name": "x"}}
+    data.update(patch)
+    with pytest.raises(ParameterError, match=name):
+        parse_sweep(data)
 
 
 @pytest.mark.parametrize(

@@ -15,6 +15,9 @@ from lasertwin.control import builtin as control
 from lasertwin.apps import study, trial as twin
 from lasertwin.physics.bioheat import BioheatSolver, Face, Grid
 from lasertwin.apps.cli import main
+from lasertwin.apps.region.trial import RegionConfig
+from lasertwin.bench.config import BenchConfig
+from lasertwin.control.config import ControllerConfig
 from lasertwin.common.serial import from_dict, with_overrides
 from lasertwin.exceptions import LaserTwinError, ParameterError
 from lasertwin.physics.faults import FaultConfig
@@ -74,7 +77,9 @@ CASES = [
     ("profile target", lambda: twin.Profile(target_c=150.0), "target_c"),
     ("profile ramp", lambda: twin.Profile(ramp_s=-1.0), "ramp_s"),
     ("trial controller", lambda: twin.TrialConfig(controller="bang"), "controller"),
-    ("trial fixed intensity", lambda: twin.TrialConfig(fixed_intensity_w_per_m2=0.0), "fixed_intensity_w_per_m2"),
+    ("trial fixed intensity", lambda: ControllerConfig(fixed_intensity_w_per_m2=0.0), "fixed_intensity_w_per_m2"),
+    ("trial bench", lambda: twin.TrialConfig(bench=RobotConfig()), "bench"),
+    ("region bench not moving", lambda: RegionConfig(bench=BenchConfig()), "moving_beam"),
     ("study trials", lambda: study.StudyConfig(trials=0), "trials"),
     ("study record mode", lambda: study.run_study(study.StudyConfig(trials=1, tissues=("bone",)), None, record="some"), "record"),
     ("fault probability", lambda: FaultConfig(extra_drop_probability=-0.1), "extra_drop_probability"),
@@ -84,6 +89,8 @@ CASES = [
     ("config nested bad value", lambda: from_dict(twin.TrialConfig, {"beam": {"power_w": "lots"}}), "beam.power_w"),
     ("override unknown path", lambda: with_overrides(twin.TrialConfig(), {"beam.colour": 1}), "beam.colour"),
     ("override bad value", lambda: with_overrides(twin.TrialConfig(), {"camera.netd_k": -1.0}), "camera.netd_k"),
+    ("override unknown new path", lambda: with_overrides(twin.TrialConfig(), {"bench.beam.colour": 1}), "bench.beam.colour"),
+    ("override bad new value", lambda: with_overrides(twin.TrialConfig(), {"bench.camera.netd_k": -1.0}), "bench.camera.netd_k"),
 ]
 
 

@@ -29,12 +29,13 @@ def _robot_for(config: Any) -> Any:
     """One Panda per worker process (building MuJoCo and Pinocchio models costs more than the
     reset each trial does); none for a fidelity without the Panda."""
     global _ROBOT
-    if getattr(config, "fidelity", "full") != "full":
+    bench = config.bench
+    if bench.fidelity != "full":
         return None
     from lasertwin.physics.robot import PandaTwin
 
-    if _ROBOT is None or _ROBOT.config != config.robot:
-        _ROBOT = PandaTwin(config.robot)
+    if _ROBOT is None or _ROBOT.config != bench.robot:
+        _ROBOT = PandaTwin(bench.robot)
     return _ROBOT
 
 
@@ -82,7 +83,7 @@ def _run_process(trials: Iterable[SweepTrial], workers: int, address: str | None
     pending = iter(trials)
     first = list(itertools.islice(pending, 1))
     if first:
-        warm_up(getattr(first[0].config, "fidelity", "full"))  # before the workers fork, so that they share it
+        warm_up(first[0].config.bench.fidelity)  # before the workers fork, so that they share it
     pending = itertools.chain(first, pending)
     pool = worker_pool(max(1, workers))
     running: dict[Any, SweepTrial] = {}
