@@ -20,7 +20,7 @@ import pytest
 from lasertwin.apps import cli, study
 from lasertwin.apps.perf import BENCHMARKS
 from lasertwin.tasks.spot import Profile
-from lasertwin.apps.trial import TrialConfig
+from lasertwin.apps.trial import SpotTaskConfig, TrialConfig
 
 #: the short trial of these tests: a 1 s ramp to 50 degC and a 0.5 s hold
 SHORT = Profile(target_c=50.0, ramp_s=1.0, hold_s=0.5)
@@ -33,7 +33,7 @@ def short_studies(monkeypatch):
 
     @functools.wraps(real)
     def short(*args, **kwargs):
-        kwargs.setdefault("template", TrialConfig(profile=SHORT))
+        kwargs.setdefault("template", TrialConfig(task=SpotTaskConfig(SHORT)))
         return real(*args, **kwargs)
 
     monkeypatch.setattr(study, "StudyConfig", short)
@@ -57,7 +57,7 @@ def test_study_command_writes_its_outputs_and_passes_max_rmse(short_studies, tmp
     assert "OK: every tissue's mean RMSE is at most 100.0 K" in text and "gelatin" in text
     summary = json.loads((out / "summary.json").read_text())
     assert summary["study"]["tissues"] == ["gelatin"] and summary["study"]["trials"] == 1
-    assert summary["template"]["profile"] == {"target_c": 50.0, "ramp_s": 1.0, "hold_s": 0.5}
+    assert summary["template"]["task"]["profile"] == {"target_c": 50.0, "ramp_s": 1.0, "hold_s": 0.5}
     assert summary["recordings"]["gelatin"]["file"] == "gelatin_median.rrd"
     assert (out / "gelatin_median.rrd").stat().st_size > 0 and (out / "fig3.png").stat().st_size > 0
     rows = (out / "trials" / "gelatin_0.csv").read_text().splitlines()

@@ -4,6 +4,7 @@ bad actions, vectorised use, rendering and recording."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -85,7 +86,7 @@ def test_the_environment_is_the_study_trial(env):
     """The paper's adaptive law as a policy over the environment gives the study's trial: the
     same specimen and seeds, the same series and RMSE to the last bit."""
     seed = 7
-    policy = envs.ControllerPolicy(AdaptiveController(env.template.adaptive), env)
+    policy = envs.ControllerPolicy(AdaptiveController(env.template.controller.adaptive), env)
     rows = run_policy(env, policy, seed)
     spec = plan_trials(StudyConfig(tissues=("gelatin",), trials=1, seed=seed, template=env.template))[0]
     assert env.trial_config == spec.config
@@ -106,7 +107,7 @@ def test_same_seed_same_episode_other_seed_other_specimen(env):
         out = [obs]
         for a in actions:
             out.append(env.step(a)[0])
-        return info, env.trial_config.specimen, out
+        return info, env.trial_config.bench.specimen, out
 
     i1, s1, o1 = episode(11)
     i2, s2, o2 = episode(11)
@@ -161,9 +162,10 @@ def test_normalised_action_maps(env):
 
 
 def test_other_controllers_run_as_policies(env):
-    policy = envs.ControllerPolicy(PIController(env.template.pi), env)
+    policy = envs.ControllerPolicy(PIController(env.template.controller.pi), env)
     rows = run_policy(env, policy, 4)
-    result = run_trial(__import__("dataclasses").replace(env.trial_config, controller="pi"))
+    cfg = env.trial_config
+    result = run_trial(replace(cfg, controller=replace(cfg.controller, spec="pi")))
     assert np.array_equal(column(rows, "t_true_c"), result.series["t_true_c"])
 
 
@@ -184,7 +186,7 @@ def test_render_and_record(tmp_path):
     e = envs.SpotHeatingEnv(profile=Profile(target_c=40.0, ramp_s=0.1, hold_s=0.1), render_mode="rgb_array",
                             record=str(tmp_path / "ep.rrd"), image=True)  # rendering after heating: the spot shows
     obs, _ = e.reset(seed=0)
-    assert obs["image"].shape == (e.template.camera.roi_size_px,) * 2
+    assert obs["image"].shape == (e.template.bench.camera.roi_size_px,) * 2
     done = False
     while not done:
         obs, r, term, trunc, info = e.step(np.array([0.0]))

@@ -87,8 +87,8 @@ def assert_series_equal(got: dict[str, np.ndarray], want: dict[str, np.ndarray],
 def test_golden_short_trial_series(golden_runs, name):
     cfg, result, _ = golden_runs[name]
     meta, want = make_golden.load(name)
-    assert to_dict(cfg.specimen) == meta["specimen"], "the golden trial's specimen is not the one drawn today"
-    assert int(cfg.seed) == meta["seed"]
+    assert to_dict(cfg.bench.specimen) == meta["specimen"], "the golden trial's specimen is not the one drawn today"
+    assert int(cfg.bench.seed) == meta["seed"]
     assert result.status == meta["status"]
     assert_series_equal(result.series, want)
     for key, value in meta["metrics"].items():

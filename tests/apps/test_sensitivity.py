@@ -54,11 +54,11 @@ def test_plan_maps_every_unknown_onto_the_config():
     for t in trials:
         values = dict(t.values)
         cfg = t.config
-        assert cfg.profile.hold_s == 1.0
-        assert cfg.beam.power_w == values["laser_power"]
-        assert cfg.boundary.top.h_w_per_m2_k == values["surface_h"]
-        assert cfg.specimen.conductivity_w_per_m_k == values["conductivity"]
-        assert cfg.adaptive.gains[1] == pytest.approx(2.0e-2 * values["gain_scale"], rel=1e-12)
+        assert cfg.task.profile.hold_s == 1.0
+        assert cfg.bench.beam.power_w == values["laser_power"]
+        assert cfg.bench.boundary.top.h_w_per_m2_k == values["surface_h"]
+        assert cfg.bench.specimen.conductivity_w_per_m_k == values["conductivity"]
+        assert cfg.controller.adaptive.gains[1] == pytest.approx(2.0e-2 * values["gain_scale"], rel=1e-12)
         for u in get_unknowns():
             lo, hi = u.bounds("bone")
             assert lo * (1 - 1e-9) <= values[u.name] <= hi * (1 + 1e-9) or lo == hi

@@ -29,7 +29,8 @@ from lasertwin.physics.camera import DETECTOR_SHAPE_PX, CameraConfig, ThermalCam
 from lasertwin.exceptions import ParameterError, ViewerError
 from lasertwin.physics.tissue import get_tissue
 from lasertwin.tasks.spot import Profile
-from lasertwin.apps.trial import Snapshot, TrialConfig, TrialResult
+from lasertwin.apps.trial import Snapshot, SpotTaskConfig, TrialConfig, TrialResult
+from lasertwin.bench.config import BenchConfig
 
 
 # A 7-joint toy arm: l1 turns about z at (0, 0, 0.2); l2 sits 0.2 m along l1's x.  The tetrahedron
@@ -116,7 +117,9 @@ def make_result(controller: str = "adaptive", snap_every: int = SNAP_EVERY, drop
             tip_position_m=np.array([0.5, 0.0, 0.02 + s["d_f_actual_m"][k]]), tip_rotation=np.diag([1.0, -1.0, -1.0]),
             spot_centre_m=np.array([1e-3 * i, -5e-4]), spot_radius_m=float(s["spot_radius_m"][k]),
         ))
-    config = TrialConfig(controller=controller, grid=GRID, profile=Profile(target_c=50.0, ramp_s=1.0, hold_s=2.0))
+    config = TrialConfig(bench=BenchConfig(grid=GRID),
+                         task=SpotTaskConfig(Profile(target_c=50.0, ramp_s=1.0, hold_s=2.0)),
+                         controller=controller)
     return TrialResult(config=config, series=s, metrics={"rmse_measured_k": 0.05}, wall_time_s=0.1, status="ok",
                        timings_s={}, snapshots=snaps)
 
@@ -253,7 +256,7 @@ def test_surface_vertex_colours_are_the_colour_map_of_the_surface(recorded):
 def test_colour_range_spans_initial_temperature_to_hottest_and_is_in_the_legend(recorded):
     result, _, data = recorded
     lo, hi = viz.temperature_range_c(result)
-    assert lo == math.floor(result.config.specimen.initial_temperature_c)
+    assert lo == math.floor(result.config.bench.specimen.initial_temperature_c)
     assert hi == math.ceil(max(np.nanmax(result.series["t_true_c"]), 50.0))
     text = column(data[("/notes/legend", True)], "TextDocument:text")[-1]  # static: the last write wins
     text = text[0] if isinstance(text, list) else text
@@ -646,12 +649,13 @@ def test_roi_recording_holds_region_path_heat_and_series(tmp_path):
     from PIL import Image
 
     from lasertwin.tasks.region.geometry import Region
-    from lasertwin.apps.region.trial import RegionConfig, region_grid, run_region_trial
+    from lasertwin.apps.region.trial import REGION_BENCH, RegionConfig, RegionTaskConfig, region_grid, run_region_trial
     from lasertwin.tasks.spot import Profile
 
     region = Region.disc((0.0, 0.0), 2e-3)
-    cfg = RegionConfig(region=region, profile=Profile(target_c=40.0, ramp_s=0.5, hold_s=0.5),
-                    grid=region_grid(region, 2e-3, cell_m=5e-4), snapshot_period_s=0.25)
+    cfg = RegionConfig(bench=dataclasses.replace(REGION_BENCH, grid=region_grid(region, 2e-3, cell_m=5e-4)),
+                       task=RegionTaskConfig(region=region, profile=Profile(target_c=40.0, ramp_s=0.5, hold_s=0.5),
+                                             snapshot_period_s=0.25))
     res = run_region_trial(cfg)
     out = viz.record_region_trial(res, tmp_path / "roi.rrd", recording_id="roi-under-test")
     assert out == tmp_path / "roi.rrd" and [p.name for p in tmp_path.iterdir()] == ["roi.rrd"]
@@ -689,8 +693,8 @@ def test_the_recording_carries_its_version_and_full_config(recorded):
     meta = json.loads(text)
     assert meta["lasertwin_version"] == __version__
     back = from_dict(TrialConfig, meta["config"])
-    assert back.specimen == result.config.specimen and back.seed == result.config.seed
-    np.testing.assert_array_equal(back.grid.x_edges_m, result.config.grid.x_edges_m)
+    assert back.bench.specimen == result.config.bench.specimen and back.bench.seed == result.config.bench.seed
+    np.testing.assert_array_equal(back.bench.grid.x_edges_m, result.config.bench.grid.x_edges_m)
 
 
 # ---------------------------------------------------------------------------------------------- keys

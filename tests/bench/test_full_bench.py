@@ -7,15 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from lasertwin.bench.full import Bench, BenchConfig, LaserConfig
+from lasertwin.bench.config import BenchConfig, LaserConfig
+from lasertwin.bench.full import Bench
 from lasertwin.bench.fidelity import make_bench
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FaultConfig
 from lasertwin.physics.robot import PandaTwin
+from lasertwin.physics.safety import SafetyConfig
 from lasertwin.loop.runner import run
 from lasertwin.bench.signals import Command
 from lasertwin.tasks.spot import Profile
-from lasertwin.apps.trial import TrialConfig
+from lasertwin.apps.trial import SpotTaskConfig, TrialConfig
 
 
 @pytest.fixture(scope="module")
@@ -27,11 +29,11 @@ SHORT = Profile(ramp_s=0.6, hold_s=0.4)
 
 
 def test_stepping_a_bench_by_hand_gives_the_runners_series(robot):
-    cfg = TrialConfig(profile=SHORT, seed=5)
-    by_runner = run(make_bench(cfg.bench_config(), robot), cfg.make_task(), cfg.make_controller())
+    cfg = TrialConfig(bench=BenchConfig(seed=5), task=SpotTaskConfig(SHORT))
+    by_runner = run(make_bench(cfg.bench, robot), cfg.make_task(), cfg.make_controller())
 
     # the same loop, written out by hand against the public API
-    bench = Bench(cfg.bench_config(), robot)
+    bench = Bench(cfg.bench, robot)
     task, controller = cfg.make_task(), cfg.make_controller()
     n = int(round(SHORT.duration_s / bench.frame_period_s))
     series = {c: np.full(n, np.nan) for c in task.columns}
@@ -51,11 +53,11 @@ def test_stepping_a_bench_by_hand_gives_the_runners_series(robot):
 
 
 def test_light_snapshots_render_the_frames_a_live_recorder_gets(robot):
-    cfg = TrialConfig(profile=Profile(ramp_s=0.3, hold_s=0.2), seed=2)
-    live = run(make_bench(cfg.bench_config(), robot), cfg.make_task(), cfg.make_controller(), snapshot_period_s=0.1)
-    light = run(make_bench(cfg.bench_config(), robot), cfg.make_task(), cfg.make_controller(), snapshot_period_s=0.1,
+    cfg = TrialConfig(bench=BenchConfig(seed=2), task=SpotTaskConfig(Profile(ramp_s=0.3, hold_s=0.2)))
+    live = run(make_bench(cfg.bench, robot), cfg.make_task(), cfg.make_controller(), snapshot_period_s=0.1)
+    light = run(make_bench(cfg.bench, robot), cfg.make_task(), cfg.make_controller(), snapshot_period_s=0.1,
                 snapshot_frames=False)
-    bench = Bench(cfg.bench_config(), robot)
+    bench = Bench(cfg.bench, robot)
     bench.reset(Command(float(light.series["d_f_command_m"][0])))
     assert len(live.snapshots) == len(light.snapshots) == 5
     for a, b in zip(live.snapshots, light.snapshots):
@@ -67,9 +69,9 @@ def test_light_snapshots_render_the_frames_a_live_recorder_gets(robot):
 
 def test_a_surface_past_the_validity_limit_ends_the_trial_as_runaway(robot):
     # 60 degC as the limit, interlock off: the spot passes it within the first second
-    cfg = TrialConfig(profile=Profile(target_c=90.0, ramp_s=0.5, hold_s=1.0), safety=TrialConfig().safety.__class__(enabled=False))
-    bench_cfg = BenchConfig(**{**cfg.bench_config().__dict__, "validity_limit_c": 60.0})
-    out = run(Bench(bench_cfg, robot), cfg.make_task(), cfg.make_controller())
+    cfg = TrialConfig(bench=BenchConfig(safety=SafetyConfig(enabled=False), validity_limit_c=60.0),
+                      task=SpotTaskConfig(Profile(target_c=90.0, ramp_s=0.5, hold_s=1.0)))
+    out = run(Bench(cfg.bench, robot), cfg.make_task(), cfg.make_controller())
     assert out.status == "runaway" and out.metrics["runaway"] == 1.0
     t_true = out.series["t_true_c"]
     assert t_true.size < int(round(1.5 / 0.01))  # ended early
@@ -77,9 +79,9 @@ def test_a_surface_past_the_validity_limit_ends_the_trial_as_runaway(robot):
 
 
 def test_the_shutter_closes_on_a_trip_and_no_light_reaches_the_tissue_after(robot):
-    cfg = TrialConfig(profile=Profile(ramp_s=0.5, hold_s=0.5),
-                      faults=FaultConfig(bad_command_start_s=0.3, bad_command_s=0.2, bad_command_m=2.0))
-    out = run(make_bench(cfg.bench_config(), robot), cfg.make_task(), cfg.make_controller())
+    cfg = TrialConfig(bench=BenchConfig(faults=FaultConfig(bad_command_start_s=0.3, bad_command_s=0.2, bad_command_m=2.0)),
+                      task=SpotTaskConfig(Profile(ramp_s=0.5, hold_s=0.5)))
+    out = run(make_bench(cfg.bench, robot), cfg.make_task(), cfg.make_controller())
     assert out.status == "interlock" and out.interlock["reason"] == "command outside workspace"
     t = np.arange(out.series["laser_on"].size) * 0.01
     off = t >= out.interlock["time_s"] - 1e-9
@@ -91,8 +93,8 @@ def test_the_shutter_closes_on_a_trip_and_no_light_reaches_the_tissue_after(robo
 
 
 def test_bench_edges_reject_bad_input_and_leave_state_as_it_was(robot):
-    cfg = TrialConfig(profile=SHORT)
-    bench = Bench(cfg.bench_config(), robot)
+    cfg = TrialConfig(task=SpotTaskConfig(SHORT))
+    bench = Bench(cfg.bench, robot)
     with pytest.raises(ParameterError, match="not reset"):
         bench.step(Command(0.3))
     obs = bench.reset(Command(0.3))
@@ -148,7 +150,7 @@ def test_power_commands_slew_at_the_lasers_rate_and_timings_only_grow(robot):
     # beam's power for 4: down 0.8 W, then up to the new power in 3 ticks, which it then holds
     from lasertwin.physics.optics import WATER_REFRACTIVE_INDEX, normal_reflectance
 
-    cfg = TrialConfig(profile=SHORT).bench_config()
+    cfg = TrialConfig(task=SpotTaskConfig(SHORT)).bench
     cfg = BenchConfig(**{**cfg.__dict__, "laser": LaserConfig(max_power_w=30.0, slew_w_per_s=40.0)})
     bench = Bench(cfg, robot)
     p0 = cfg.beam.power_w
@@ -170,7 +172,7 @@ def test_power_commands_slew_at_the_lasers_rate_and_timings_only_grow(robot):
 
 
 def test_a_snapshot_is_the_pose_and_footprint_of_the_last_tick(robot):
-    cfg = TrialConfig(profile=SHORT).bench_config()
+    cfg = TrialConfig(task=SpotTaskConfig(SHORT)).bench
     bench = Bench(cfg, robot)
     bench.reset(Command(0.25))
     for _ in range(3):

@@ -151,9 +151,11 @@ def test_script_guard_does_not_run(tmp_path, monkeypatch):
 def test_a_file_controller_runs_through_the_study_and_its_results_carry_its_hash(plugin_file, tmp_path):
     from lasertwin.apps.study import StudyConfig, rerun_trial, run_study
     from lasertwin.tasks.spot import Profile
-    from lasertwin.apps.trial import TrialConfig
+    from lasertwin.apps.trial import SpotTaskConfig, TrialConfig
+    from lasertwin.bench.config import BenchConfig
 
-    template = TrialConfig(profile=Profile(target_c=30.0, ramp_s=0.1, hold_s=0.2), fidelity="fast")
+    template = TrialConfig(bench=BenchConfig(fidelity="fast"),
+                           task=SpotTaskConfig(Profile(target_c=30.0, ramp_s=0.1, hold_s=0.2)))
     study = StudyConfig(tissues=("bone",), trials=1, controller="my_ctrl.py:Bang",
                         controller_params={"high_w_per_m2": 3.0e4}, template=template)
     out = tmp_path / "study"
@@ -162,7 +164,7 @@ def test_a_file_controller_runs_through_the_study_and_its_results_carry_its_hash
     assert outcome.summary["study"]["controller_sha256"] == digest
     meta = json.loads((out / "trials" / "bone_0.json").read_text(encoding="utf-8"))
     assert meta["controller"]["sha256"] == digest and meta["controller"]["params"] == {"high_w_per_m2": 3.0e4}
-    assert meta["config"]["controller_sha256"] == digest
+    assert meta["config"]["controller"]["sha256"] == digest
     again, first = rerun_trial(meta).metrics, outcome.results[0][1].metrics
     assert again.keys() == first.keys() and all(np.array_equal(again[k], first[k], equal_nan=True) for k in first)
     plugin_file.write_text(GOOD + "\n# edited\n", encoding="utf-8")

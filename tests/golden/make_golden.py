@@ -33,13 +33,15 @@ def golden_configs() -> dict:
     from lasertwin.apps.study import StudyConfig, plan_trials
     from lasertwin.physics.tissue import get_tissue
     from lasertwin.tasks.spot import Profile
-    from lasertwin.apps.trial import TrialConfig
+    from lasertwin.apps.trial import SpotTaskConfig, TrialConfig
+    from lasertwin.bench.config import BenchConfig
 
     profile = Profile(**SHORT_PROFILE)
     bone = plan_trials(StudyConfig(tissues=("bone",), trials=1, seed=0))[0].config
     return {
-        "gelatin_nominal": TrialConfig(specimen=get_tissue("gelatin"), profile=profile, seed=0),
-        "bone_drawn": replace(bone, profile=profile),
+        "gelatin_nominal": TrialConfig(bench=BenchConfig(specimen=get_tissue("gelatin"), seed=0),
+                                       task=SpotTaskConfig(profile)),
+        "bone_drawn": replace(bone, task=SpotTaskConfig(profile)),
     }
 
 
@@ -73,8 +75,8 @@ def make(name: str, config) -> Path:
         "status": result.status,
         "metrics": result.metrics,
         "energy": {"absorbed_j": ledger.absorbed_j, "stored_j": ledger.stored_j, "lost_j": ledger.lost_j},
-        "specimen": to_dict(config.specimen),
-        "seed": int(config.seed),
+        "specimen": to_dict(config.bench.specimen),
+        "seed": int(config.bench.seed),
         "columns": list(result.series),
     }
     arrays = {f"series/{k}": np.asarray(v, dtype=np.float64) for k, v in result.series.items()}

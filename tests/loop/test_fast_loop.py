@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from lasertwin.bench.full import BenchConfig
+from lasertwin.bench.config import BenchConfig
 from lasertwin.physics.camera import CameraConfig
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FaultConfig
@@ -19,7 +19,7 @@ from lasertwin.physics.safety import SafetyConfig
 from lasertwin.bench.signals import Command
 from lasertwin.tasks.spot import Profile
 from lasertwin.physics.tissue import get_tissue
-from lasertwin.apps.trial import Trial, TrialConfig
+from lasertwin.apps.trial import SpotTaskConfig, Trial, TrialConfig
 
 SHORT = Profile(ramp_s=2.0, hold_s=2.0)
 
@@ -57,24 +57,29 @@ def _assert_same(a, b):
 
 @pytest.mark.parametrize("controller", ["adaptive", "pi", "fixed"])
 def test_compiled_loop_is_bit_identical_for_each_built_in_controller(controller):
-    _assert_same(*_both(TrialConfig(fidelity="fast", controller=controller, profile=SHORT, seed=3)))
+    _assert_same(*_both(TrialConfig(bench=BenchConfig(fidelity="fast", seed=3),
+                                    task=SpotTaskConfig(SHORT),
+                                    controller=controller)))
 
 
 def test_compiled_loop_is_bit_identical_on_liver_with_power_drift_and_frequent_drops():
-    cfg = TrialConfig(fidelity="fast", specimen=get_tissue("liver"), profile=SHORT, seed=11,
-                      camera=CameraConfig(drop_probability=0.2), faults=FaultConfig(power_drift_per_s=0.05))
+    cfg = TrialConfig(bench=BenchConfig(fidelity="fast", specimen=get_tissue("liver"), seed=11,
+                                        camera=CameraConfig(drop_probability=0.2), faults=FaultConfig(power_drift_per_s=0.05)),
+                      task=SpotTaskConfig(SHORT))
     _assert_same(*_both(cfg))
 
 
 def test_compiled_loop_without_noise_or_latency_is_bit_identical():
     # no noise: the interlock's stale check is off; no latency: a frame arrives on its own tick
-    cfg = TrialConfig(fidelity="fast", profile=SHORT, camera=CameraConfig(netd_k=0.0, latency_s=0.0, quantisation_k=0.0))
+    cfg = TrialConfig(bench=BenchConfig(fidelity="fast", camera=CameraConfig(netd_k=0.0, latency_s=0.0, quantisation_k=0.0)),
+                      task=SpotTaskConfig(SHORT))
     _assert_same(*_both(cfg))
 
 
 def test_compiled_loop_trips_the_interlock_at_the_same_tick_for_the_same_reason():
     # 30 degC: the ramp passes it within the first seconds -> over temperature
-    cfg = TrialConfig(fidelity="fast", profile=SHORT, safety=SafetyConfig(max_temperature_c=30.0))
+    cfg = TrialConfig(bench=BenchConfig(fidelity="fast", safety=SafetyConfig(max_temperature_c=30.0)),
+                      task=SpotTaskConfig(SHORT))
     a, b = _both(cfg)
     _assert_same(a, b)
     assert b[1].status == "interlock" and b[1].interlock["reason"] == "over temperature"
@@ -88,7 +93,8 @@ def test_compiled_loop_trips_the_interlock_at_the_same_tick_for_the_same_reason(
 
 def test_compiled_loop_trips_on_a_silent_camera():
     # (almost) every frame dropped: no fresh frame for 0.1 s -> the interlock's timeout
-    cfg = TrialConfig(fidelity="fast", profile=SHORT, camera=CameraConfig(drop_probability=0.999999))
+    cfg = TrialConfig(bench=BenchConfig(fidelity="fast", camera=CameraConfig(drop_probability=0.999999)),
+                      task=SpotTaskConfig(SHORT))
     a, b = _both(cfg)
     _assert_same(a, b)
     assert b[1].interlock["reason"] == "no fresh frame"
@@ -96,8 +102,8 @@ def test_compiled_loop_trips_on_a_silent_camera():
 
 
 def test_compiled_loop_ends_a_runaway_at_the_same_tick():
-    cfg = TrialConfig(fidelity="fast", profile=SHORT)
-    a, b = _both(cfg, replace(cfg.bench_config(), validity_limit_c=35.0))
+    cfg = TrialConfig(bench=BenchConfig(fidelity="fast"), task=SpotTaskConfig(SHORT))
+    a, b = _both(cfg, replace(cfg.bench, validity_limit_c=35.0))
     _assert_same(a, b)
     assert b[1].status == "runaway"
     t_true = b[1].series["t_true_c"]
@@ -108,14 +114,15 @@ def test_compiled_loop_ends_a_runaway_at_the_same_tick():
 def test_progress_is_reported_every_simulated_second_as_by_the_python_loop():
     seen = {False: [], True: []}
     for compiled in (False, True):
-        trial = Trial(TrialConfig(fidelity="fast", profile=SHORT))
+        trial = Trial(TrialConfig(bench=BenchConfig(fidelity="fast"), task=SpotTaskConfig(SHORT)))
         run(trial.bench, trial.task, trial.controller, compiled=compiled, progress=seen[compiled].append)
     assert seen[True] == seen[False] == [k / 4.0 for k in range(4)]
 
 
 def test_runner_refuses_compiled_for_what_it_cannot_run():
-    trial = Trial(TrialConfig(fidelity="fast", profile=SHORT))
-    faulty = Trial(TrialConfig(fidelity="fast", profile=SHORT, faults=FaultConfig(extra_noise_k=0.1)))
+    trial = Trial(TrialConfig(bench=BenchConfig(fidelity="fast"), task=SpotTaskConfig(SHORT)))
+    faulty = Trial(TrialConfig(bench=BenchConfig(fidelity="fast", faults=FaultConfig(extra_noise_k=0.1)),
+                               task=SpotTaskConfig(SHORT)))
     with pytest.raises(ParameterError, match="faults other than power drift"):
         run(faulty.bench, faulty.task, faulty.controller, compiled=True)
     with pytest.raises(ParameterError, match="compiled"):
@@ -139,21 +146,21 @@ def test_a_plug_in_controller_runs_on_the_python_loop():
         def state(self):
             return self.inner.state()
 
-    trial = Trial(TrialConfig(fidelity="fast", profile=SHORT))
+    trial = Trial(TrialConfig(bench=BenchConfig(fidelity="fast"), task=SpotTaskConfig(SHORT)))
     reference = run(trial.bench, trial.task, trial.controller, compiled=True)
-    trial = Trial(TrialConfig(fidelity="fast", profile=SHORT))
+    trial = Trial(TrialConfig(bench=BenchConfig(fidelity="fast"), task=SpotTaskConfig(SHORT)))
     assert "reset" in trial.bench.compiled_support(trial.task, trial.controller)  # not reset yet
     trial.bench.reset(Command(0.3))
     why = trial.bench.compiled_support(trial.task, Shadow(trial.controller))
     assert "Shadow" in why
-    trial = Trial(TrialConfig(fidelity="fast", profile=SHORT))
+    trial = Trial(TrialConfig(bench=BenchConfig(fidelity="fast"), task=SpotTaskConfig(SHORT)))
     shadowed = run(trial.bench, trial.task, Shadow(trial.controller))
     assert "compiled" not in shadowed.timings_s
     np.testing.assert_array_equal(shadowed.series["t_measured_c"], reference.series["t_measured_c"])
 
 
 def test_after_a_compiled_run_the_bench_needs_a_reset_and_snapshots_still_work():
-    a, b = _both(TrialConfig(fidelity="fast", profile=SHORT))
+    a, b = _both(TrialConfig(bench=BenchConfig(fidelity="fast"), task=SpotTaskConfig(SHORT)))
     bench = b[0].bench
     with pytest.raises(ParameterError, match="reset"):
         bench.step(Command(0.3))
@@ -175,7 +182,7 @@ def test_snapshots_and_live_series_match_the_python_loop():
     taken = {False: [], True: []}
     streamed = {False: [], True: []}
     for compiled in (False, True):
-        trial = Trial(TrialConfig(fidelity="fast", profile=SHORT, seed=5))
+        trial = Trial(TrialConfig(bench=BenchConfig(fidelity="fast", seed=5), task=SpotTaskConfig(SHORT)))
         result = run(trial.bench, trial.task, trial.controller, compiled=compiled, snapshot_period_s=0.7,
                      on_snapshot=taken[compiled].append, keep_snapshots=True,
                      on_series=lambda series, k, c=compiled: streamed[c].append((k, series["t_measured_c"][:k].copy())))

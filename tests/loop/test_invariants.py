@@ -33,7 +33,8 @@ from lasertwin.physics.robot import PandaTwin
 from lasertwin.physics.safety import SafetyConfig
 from lasertwin.physics.tissue import get_tissue
 from lasertwin.tasks.spot import Profile
-from lasertwin.apps.trial import Trial, TrialConfig
+from lasertwin.apps.trial import SpotTaskConfig, Trial, TrialConfig
+from lasertwin.bench.config import BenchConfig
 
 #: a 2 s ramp to 50 degC and a 1 s hold: 300 frames
 SHORT = Profile(target_c=50.0, ramp_s=2.0, hold_s=1.0)
@@ -59,18 +60,19 @@ def _run(cfg: TrialConfig, robot: PandaTwin):
 
 @pytest.fixture(scope="module")
 def nominal(robot):
-    return _run(TrialConfig(specimen=get_tissue("gelatin"), profile=SHORT, seed=3), robot)
+    return _run(TrialConfig(bench=BenchConfig(specimen=get_tissue("gelatin"), seed=3),
+                            task=SpotTaskConfig(SHORT)), robot)
 
 
 def _transmitted_w(cfg: TrialConfig) -> float:
     """P (1 - R) at normal incidence: the arm holds the fibre vertical (tilt < 0.1 deg, test_robot),
     which moves the Fresnel reflectance by O(theta^2) ~ 3e-6 of R, below 1e-7 of the power."""
-    return cfg.beam.power_w * (1.0 - normal_reflectance(WATER_REFRACTIVE_INDEX))
+    return cfg.bench.beam.power_w * (1.0 - normal_reflectance(WATER_REFRACTIVE_INDEX))
 
 
 def _absorbed_fraction(cfg: TrialConfig, depth_m: float = 0.02) -> float:
     """Beer-Lambert: the share of the transmitted power absorbed within the block's depth [1]."""
-    return -math.expm1(-cfg.specimen.absorption_per_m * depth_m)
+    return -math.expm1(-cfg.bench.specimen.absorption_per_m * depth_m)
 
 
 # ----------------------------------------------------------------------------------- energy
@@ -91,7 +93,8 @@ def test_absorbed_energy_follows_beer_lambert_and_power_drift(robot):
     # the trapezoid of P(t) = P0 (1 + r t) over each tick, so the sum is P0 (T + r T^2 / 2) exactly
     weak = get_tissue("gelatin").with_(absorption_per_m=50.0)
     drift = 0.01
-    cfg = TrialConfig(specimen=weak, profile=SHORT, faults=FaultConfig(power_drift_per_s=drift))
+    cfg = TrialConfig(bench=BenchConfig(specimen=weak, faults=FaultConfig(power_drift_per_s=drift)),
+                      task=SpotTaskConfig(SHORT))
     result, energy = _run(cfg, robot)
     assert result.status == "ok"
     T = len(result.series["time_s"]) * 0.01
@@ -101,7 +104,7 @@ def test_absorbed_energy_follows_beer_lambert_and_power_drift(robot):
 
 def test_delivered_peak_is_the_beams_at_the_measured_distance(nominal):
     result, _ = nominal
-    s, beam = result.series, result.config.beam
+    s, beam = result.series, result.config.bench.beam
     w = beam.waist_m * np.sqrt(1.0 + (s["d_f_actual_m"] / beam.rayleigh_range_m) ** 2)  # fibre: waist at the tip
     np.testing.assert_allclose(s["spot_radius_m"], w, rtol=1e-9)
     peak = 2.0 * _transmitted_w(result.config) / (np.pi * w**2)
@@ -111,7 +114,7 @@ def test_delivered_peak_is_the_beams_at_the_measured_distance(nominal):
 # -------------------------------------------------------------------------------- frame age
 def test_frame_age_is_the_configured_latency(nominal):
     result, _ = nominal
-    s, cam = result.series, result.config.camera
+    s, cam = result.series, result.config.bench.camera
     dt = 0.01  # 100 fps
     expected = math.ceil(cam.latency_s / dt - 1e-9) * dt  # 15 ms -> the frame of 20 ms ago
     age = s["frame_age_s"]
@@ -120,12 +123,13 @@ def test_frame_age_is_the_configured_latency(nominal):
     np.testing.assert_allclose(age[used], expected, atol=1e-12)
     assert np.all(np.isnan(s["t_measured_c"][~used])) and np.all(np.isfinite(s["t_measured_c"][used]))
     # the reference a frame is judged against is r at that frame's exposure
-    r = result.config.profile.reference_c(s["time_s"][used] - expected, result.config.specimen.initial_temperature_c)
+    r = result.config.task.profile.reference_c(s["time_s"][used] - expected, result.config.bench.specimen.initial_temperature_c)
     np.testing.assert_allclose(s["reference_measured_c"][used], r, rtol=1e-12)
 
 
 def test_frame_age_follows_a_longer_latency(robot):
-    cfg = TrialConfig(profile=Profile(target_c=50.0, ramp_s=1.0, hold_s=0.5), camera=replace(TrialConfig().camera, latency_s=0.031))
+    cfg = TrialConfig(bench=BenchConfig(camera=replace(BenchConfig().camera, latency_s=0.031)),
+                      task=SpotTaskConfig(Profile(target_c=50.0, ramp_s=1.0, hold_s=0.5)))
     result, _ = _run(cfg, robot)
     age = result.series["frame_age_s"]
     np.testing.assert_allclose(age[np.isfinite(age)], 0.04, atol=1e-12)
@@ -205,7 +209,7 @@ def test_footprint_centre_stays_on_target(nominal):
     # drift < 1e-4 m over a 0.30 m move at full speed), a tenth of the interlock's 1 mm limit
     off = result.series["spot_offset_m"]
     assert np.all(np.isfinite(off)) and off.max() <= 1e-4
-    assert result.config.safety.max_spot_offset_m >= 10 * off.max()
+    assert result.config.bench.safety.max_spot_offset_m >= 10 * off.max()
 
 
 # -------------------------------------------------------------------------------- interlock
@@ -231,13 +235,13 @@ def test_interlock_trips_on_the_first_frame_of_an_over_temperature_bias(robot):
     # a +40 K calibration bias from t = 1 s makes the reading ~65 degC > 60: the first biased frame
     # (exposed at 1.00 s) reaches the loop one frame age later, and the interlock must trip then
     start = 1.0
-    cfg = TrialConfig(profile=Profile(target_c=50.0, ramp_s=2.0, hold_s=0.5),
-                      faults=FaultConfig(bias_k=40.0, bias_start_s=start))
+    cfg = TrialConfig(bench=BenchConfig(faults=FaultConfig(bias_k=40.0, bias_start_s=start)),
+                      task=SpotTaskConfig(Profile(target_c=50.0, ramp_s=2.0, hold_s=0.5)))
     result, energy = _run(cfg, robot)
-    age = math.ceil(cfg.camera.latency_s / 0.01 - 1e-9) * 0.01
+    age = math.ceil(cfg.bench.camera.latency_s / 0.01 - 1e-9) * 0.01
     assert result.interlock["reason"] == "over temperature"
     assert result.interlock["time_s"] == pytest.approx(start + age, abs=1e-9)
-    assert result.interlock["value"] > cfg.safety.max_temperature_c
+    assert result.interlock["value"] > cfg.bench.safety.max_temperature_c
     _assert_dark_after_trip(result, energy)
 
 
@@ -246,7 +250,7 @@ def test_interlock_trips_no_later_than_its_horizon_allows(robot):
     # whose extrapolation over the horizon (rate over the last 3 frame intervals) passes 40 degC,
     # which is before the reading itself passes it
     safety = SafetyConfig(max_temperature_c=40.0)
-    cfg = TrialConfig(profile=SHORT, safety=safety)
+    cfg = TrialConfig(bench=BenchConfig(safety=safety), task=SpotTaskConfig(SHORT))
     result, energy = _run(cfg, robot)
     s = result.series
     k_trip = _trip_row(result)
@@ -266,13 +270,13 @@ def test_interlock_trips_no_later_than_its_horizon_allows(robot):
 
 
 def test_interlock_trips_when_a_push_moves_the_spot_off_target(robot):
-    cfg = TrialConfig(profile=Profile(target_c=50.0, ramp_s=1.5, hold_s=0.5),
-                      faults=FaultConfig(push_start_s=1.0, push_s=0.3, push_force_n=(30.0, 0.0, 0.0)))
+    cfg = TrialConfig(bench=BenchConfig(faults=FaultConfig(push_start_s=1.0, push_s=0.3, push_force_n=(30.0, 0.0, 0.0))),
+                      task=SpotTaskConfig(Profile(target_c=50.0, ramp_s=1.5, hold_s=0.5)))
     result, energy = _run(cfg, robot)
     s = result.series
     k = _trip_row(result)
     assert result.interlock["reason"] == "spot off target"
-    limit = cfg.safety.max_spot_offset_m
+    limit = cfg.bench.safety.max_spot_offset_m
     assert k == int(np.argmax(s["spot_offset_m"] > limit))  # the first tick past the limit
     assert s["time_s"][k] >= 1.0
     _assert_dark_after_trip(result, energy)
@@ -310,7 +314,7 @@ def test_runner_rejects_a_controller_without_update_and_keeps_snapshots_by_defau
     from lasertwin.exceptions import ParameterError
     from lasertwin.loop.runner import run
 
-    trial = Trial(TrialConfig(profile=Profile(target_c=50.0, ramp_s=0.1, hold_s=0.1)), robot)
+    trial = Trial(TrialConfig(task=SpotTaskConfig(Profile(target_c=50.0, ramp_s=0.1, hold_s=0.1))), robot)
     with pytest.raises(ParameterError, match=r"^controller='object' is invalid: allowed an object with update\(ControllerInput, IntensityLimits\)$"):
         run(trial.bench, trial.task, object())
     out = run(trial.bench, trial.task, trial.controller, snapshot_period_s=0.1)

@@ -12,7 +12,8 @@ from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FAULT_SCENARIOS, FaultConfig, FaultInjector
 from lasertwin.physics.tissue import get_tissue
 from lasertwin.tasks.spot import Profile
-from lasertwin.apps.trial import Trial, TrialConfig, run_trial
+from lasertwin.bench.config import BenchConfig
+from lasertwin.apps.trial import SpotTaskConfig, Trial, TrialConfig, run_trial
 
 
 def frame(t, value=30.0, latency=0.015):
@@ -69,8 +70,9 @@ def test_power_drift_push_command_and_property_step_schedules():
 
 
 def test_property_step_reaches_the_solver():
-    cfg = TrialConfig(specimen=get_tissue("liver"), profile=Profile(ramp_s=0.5, hold_s=0.5),
-                      faults=FaultConfig(property_step_s=0.5, conductivity_scale=2.0, absorption_scale=0.5))
+    cfg = TrialConfig(bench=BenchConfig(specimen=get_tissue("liver"),
+                                        faults=FaultConfig(property_step_s=0.5, conductivity_scale=2.0, absorption_scale=0.5)),
+                      task=SpotTaskConfig(Profile(ramp_s=0.5, hold_s=0.5)))
     trial = Trial(cfg)
     trial.run()
     assert trial.solver.tissue.conductivity_w_per_m_k == pytest.approx(2 * 0.51)
@@ -114,9 +116,10 @@ def robot():
 
 @pytest.mark.parametrize("name", list(FAULT_SCENARIOS))
 def test_every_fault_of_the_matrix_stays_safe_finite_and_finishes(robot, name):
-    cfg = TrialConfig(profile=Profile(ramp_s=1.0, hold_s=2.5), faults=FaultConfig(**_early(FAULT_SCENARIOS[name])))
+    cfg = TrialConfig(bench=BenchConfig(faults=FaultConfig(**_early(FAULT_SCENARIOS[name]))),
+                      task=SpotTaskConfig(Profile(ramp_s=1.0, hold_s=2.5)))
     res = run_trial(cfg, robot)
-    limit = cfg.safety.max_temperature_c
+    limit = cfg.bench.safety.max_temperature_c
     assert res.metrics["max_true_c"] <= limit + 2.0
     assert res.status in ("ok", "interlock")
     for key in ("t_true_c", "d_f_actual_m", "i_delivered_w_per_m2", "spot_radius_m"):

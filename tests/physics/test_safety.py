@@ -10,7 +10,8 @@ from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FaultConfig
 from lasertwin.physics.safety import Interlock, SafetyConfig
 from lasertwin.tasks.spot import Profile
-from lasertwin.apps.trial import TrialConfig, run_trial
+from lasertwin.bench.config import BenchConfig
+from lasertwin.apps.trial import SpotTaskConfig, TrialConfig, run_trial
 
 SHORT = Profile(ramp_s=1.0, hold_s=1.5)
 
@@ -95,7 +96,7 @@ def robot():
     ],
 )
 def test_faults_trip_the_interlock_and_the_laser_goes_off(robot, faults, reason):
-    res = run_trial(TrialConfig(profile=SHORT, faults=faults), robot)
+    res = run_trial(TrialConfig(bench=BenchConfig(faults=faults), task=SpotTaskConfig(SHORT)), robot)
     assert res.status == "interlock" and res.interlock["reason"] == reason
     t_trip = res.interlock["time_s"]
     s = res.series
@@ -110,13 +111,13 @@ def test_faults_trip_the_interlock_and_the_laser_goes_off(robot, faults, reason)
 def test_a_focused_command_inside_the_workspace_is_stopped_before_the_limit(robot):
     # d_f = 2 cm is reachable, so only the temperature can stop it: the true peak must stay within
     # 2 K of the limit (the goal), which the predicted trip achieves.
-    cfg = TrialConfig(profile=Profile(ramp_s=1.0, hold_s=3.0),
-                      faults=FaultConfig(bad_command_start_s=1.0, bad_command_s=2.0, bad_command_m=0.02))
+    cfg = TrialConfig(bench=BenchConfig(faults=FaultConfig(bad_command_start_s=1.0, bad_command_s=2.0, bad_command_m=0.02)),
+                      task=SpotTaskConfig(Profile(ramp_s=1.0, hold_s=3.0)))
     res = run_trial(cfg, robot)
     assert res.interlock["reason"] == "over temperature"
-    assert res.metrics["max_true_c"] <= cfg.safety.max_temperature_c + 2.0
+    assert res.metrics["max_true_c"] <= cfg.bench.safety.max_temperature_c + 2.0
 
 
 def test_no_fault_no_trip(robot):
-    res = run_trial(TrialConfig(profile=SHORT), robot)
+    res = run_trial(TrialConfig(task=SpotTaskConfig(SHORT)), robot)
     assert res.status == "ok" and res.interlock is None and np.all(res.series["laser_on"] == 1)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -17,7 +18,9 @@ from lasertwin.physics.robot import RobotConfig
 from lasertwin.tasks.region.geometry import Region
 from lasertwin.tasks.region.measurement import RegionCamera
 from lasertwin.control.region.scan import RingScan, ScanConfig
-from lasertwin.apps.region.trial import RegionConfig, RegionTrial, region_grid
+from lasertwin.apps.region.trial import (REGION_BENCH, RegionConfig, RegionControllerConfig, RegionTaskConfig, RegionTrial,
+                                         region_grid)
+from lasertwin.bench.config import BenchConfig
 from lasertwin.control.region.meanlaw import RegionMeanConfig, RegionMeanLaw
 from lasertwin.apps.region.cli import add_region_arguments, run_region_from_args
 from lasertwin.tasks.region.metrics import goal_met, summary
@@ -68,8 +71,12 @@ def test_square_polygon_geometry() -> None:
     lambda: ScanConfig(cycle_s=0.0),
     lambda: RegionMeanConfig(spot_radius_range_m=(3e-3, 2e-3)),
     lambda: RegionMeanConfig(law="bang-bang"),
-    lambda: RegionConfig(margin_m=-1e-3),
-    lambda: RegionConfig(region="disc"),
+    lambda: RegionTaskConfig(margin_m=-1e-3),
+    lambda: RegionTaskConfig(region="disc"),
+    lambda: RegionControllerConfig(method="scan"),
+    lambda: RegionConfig(bench=BenchConfig()),  # not the moving-beam step
+    lambda: RegionConfig(bench=replace(REGION_BENCH, fidelity="fast")),
+    lambda: RegionConfig(task=RegionControllerConfig()),
 ])
 def test_bad_configuration_raises(make) -> None:  # noqa: ANN001
     with pytest.raises(ParameterError):
@@ -185,8 +192,10 @@ def test_region_camera_statistics_on_a_known_image() -> None:
 @pytest.fixture(scope="module")
 def short_trial():
     region = Region.disc((0.0, 0.0), 3e-3)
-    cfg = RegionConfig(region=region, specimen=get_tissue("gelatin"), profile=Profile(target_c=40.0, ramp_s=2.0, hold_s=4.0),
-                    grid=region_grid(region, 2e-3, cell_m=4e-4), snapshot_period_s=1.0, method="ring")
+    cfg = RegionConfig(bench=replace(REGION_BENCH, specimen=get_tissue("gelatin"), grid=region_grid(region, 2e-3, cell_m=4e-4)),
+                       task=RegionTaskConfig(region=region, profile=Profile(target_c=40.0, ramp_s=2.0, hold_s=4.0),
+                                             snapshot_period_s=1.0),
+                       controller=RegionControllerConfig(method="ring"))
     trial = RegionTrial(cfg)
     return trial, trial.run()
 

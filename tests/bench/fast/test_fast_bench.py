@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from lasertwin.bench.fast.axisym import AxisymGrid, RadialSampler
-from lasertwin.bench.full import BenchConfig
+from lasertwin.bench.config import BenchConfig
 from lasertwin.physics.bioheat import Boundary, Face, Grid
 from lasertwin.physics.camera import CameraConfig, ThermalCamera, peak_temperature, surface_laplacian
 from lasertwin.exceptions import ParameterError
@@ -20,7 +20,7 @@ from lasertwin.bench.fast.camera import ReducedCamera
 from lasertwin.physics.robot import RobotConfig
 from lasertwin.bench.signals import Command
 from lasertwin.tasks.spot import Profile
-from lasertwin.apps.trial import TrialConfig, run_trial
+from lasertwin.apps.trial import SpotTaskConfig, TrialConfig, run_trial
 
 
 def test_reduced_camera_is_the_full_camera_on_its_stencil() -> None:
@@ -93,9 +93,9 @@ def test_short_trial_matches_the_full_level() -> None:
     from lasertwin.apps.study import StudyConfig, plan_trials
 
     cfg = next(s.config for s in plan_trials(StudyConfig(tissues=("liver",), trials=1)))
-    cfg = replace(cfg, profile=Profile(ramp_s=2.0, hold_s=2.0))
+    cfg = replace(cfg, task=SpotTaskConfig(Profile(ramp_s=2.0, hold_s=2.0)))
     full = run_trial(cfg)
-    fast = run_trial(replace(cfg, fidelity="fast"))
+    fast = run_trial(replace(cfg, bench=replace(cfg.bench, fidelity="fast")))
     assert full.status == fast.status == "ok"
     assert abs(full.metrics["rmse_measured_k"] - fast.metrics["rmse_measured_k"]) <= 0.05
     assert abs(full.metrics["max_true_c"] - fast.metrics["max_true_c"]) <= 0.1
@@ -106,7 +106,8 @@ def test_short_trial_matches_the_full_level() -> None:
 
 
 def test_trial_config_fast_runs_through_the_runner() -> None:
-    res = run_trial(TrialConfig(fidelity="fast", profile=Profile(ramp_s=1.0, hold_s=1.0)), snapshot_period_s=1.0)
+    cfg = TrialConfig(bench=BenchConfig(fidelity="fast"), task=SpotTaskConfig(Profile(ramp_s=1.0, hold_s=1.0)))
+    res = run_trial(cfg, snapshot_period_s=1.0)
     assert res.status == "ok" and np.all(np.isnan(res.series["q1"]))
     assert np.isfinite(res.metrics["rmse_measured_k"])
     snap = res.snapshots[-1]  # pictures: the 3-D grid's surface and section, a picture frame

@@ -4,6 +4,7 @@ and an over-temperature fault trips the interlock and closes the shutter, as in 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from lasertwin.physics.faults import FaultConfig
 from lasertwin.physics.optics import normal_reflectance
 from lasertwin.control.region.planner import PlannerConfig
 from lasertwin.tasks.region.geometry import Region
-from lasertwin.apps.region.trial import RegionConfig, RegionTrial, region_grid
+from lasertwin.apps.region.trial import REGION_BENCH, RegionConfig, RegionControllerConfig, RegionTaskConfig, RegionTrial, region_grid
 from lasertwin.physics.tissue import get_tissue
 from lasertwin.tasks.spot import Profile
 
@@ -22,9 +23,12 @@ PLANNER = PlannerConfig(ring_s=(1.4,), spot_radii_m=(5.0e-3,), interval_s=0.5, h
                         outside_edges_m=(0.0, 1e-3, 2e-3, 3e-3), n_inside_bands=3, ripple_cycles=0.0)
 
 
-def _config(**kw) -> RegionConfig:  # noqa: ANN003
-    return RegionConfig(region=REGION, specimen=get_tissue("gelatin"), profile=Profile(target_c=40.0, ramp_s=1.0, hold_s=1.0),
-                     grid=region_grid(REGION, 2e-3, cell_m=5e-4), planner=PLANNER, snapshot_period_s=0.0, **kw)
+def _config(**bench) -> RegionConfig:  # noqa: ANN003
+    return RegionConfig(bench=replace(REGION_BENCH, specimen=get_tissue("gelatin"), grid=region_grid(REGION, 2e-3, cell_m=5e-4),
+                                      **bench),
+                        task=RegionTaskConfig(region=REGION, profile=Profile(target_c=40.0, ramp_s=1.0, hold_s=1.0),
+                                              snapshot_period_s=0.0),
+                        controller=RegionControllerConfig(planner=PLANNER))
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +45,7 @@ def test_over_temperature_fault_trips_the_interlock_and_closes_the_shutter(tripp
     assert res.interlock["reason"] == "over temperature"
     t_trip = res.interlock["time_s"]
     # the first biased frame (exposed at 0.50 s) reaches the loop one frame age later
-    age = math.ceil(trial.config.camera.latency_s / 0.01 - 1e-9) * 0.01
+    age = math.ceil(trial.config.bench.camera.latency_s / 0.01 - 1e-9) * 0.01
     assert t_trip == pytest.approx(0.5 + age, abs=1e-9)
     s = res.series
     after = s["time_s"] > t_trip + 0.01 + 1e-9
@@ -64,12 +68,12 @@ def test_planned_power_reaches_the_tissue_within_the_laser_limits(tripped) -> No
     cmd = s["power_command_w"][on]
     got = s["delivered_power_w"][on]
     t = 1.0 - normal_reflectance()
-    step = trial.config.laser.slew_w_per_s * 0.01
-    p = trial.config.beam.power_w
+    step = trial.config.bench.laser.slew_w_per_s * 0.01
+    p = trial.config.bench.beam.power_w
     expected = []
     for c in cmd:
-        p = min(max(min(c, trial.config.laser.max_power_w), p - step), p + step)
+        p = min(max(min(c, trial.config.bench.laser.max_power_w), p - step), p + step)
         expected.append(p)
     np.testing.assert_allclose(got, np.array(expected) * t, rtol=1e-9, atol=1e-12)
-    assert np.all(got <= trial.config.laser.max_power_w * t + 1e-9)
+    assert np.all(got <= trial.config.bench.laser.max_power_w * t + 1e-9)
     assert res.metrics["replans"] >= 1
