@@ -70,8 +70,9 @@ def synthetic_result(duration_s: float = 90.0, snapshot_period_s: float = DEFAUL
             time_s=float(t[k]), surface_c=surface, section_c=section, frame=frame, qpos=np.array([series[f"q{j + 1}"][k] for j in range(7)]),
             tip_position_m=np.array(layout.SPECIMEN_CENTRE_M) + np.array([0.0, 0.0, d]), tip_rotation=tip_rot,
             spot_centre_m=np.zeros(2), spot_radius_m=float(w)))
-    config = SimpleNamespace(specimen=tissue, controller="adaptive", seed=seed, camera=cam, grid=grid,
-                             profile=SimpleNamespace(target_c=50.0, ramp_s=20.0, hold_s=70.0), robot=None)
+    config = SimpleNamespace(bench=SimpleNamespace(specimen=tissue, seed=seed, camera=cam, grid=grid, robot=None),
+                             task=SimpleNamespace(profile=SimpleNamespace(target_c=50.0, ramp_s=20.0, hold_s=70.0)),
+                             controller=SimpleNamespace(spec="adaptive"))
     return SimpleNamespace(config=config, series=series, metrics={"rmse_measured_k": 0.05}, status="ok",
                            wall_time_s=0.0, timings_s={}, snapshots=snaps)
 
