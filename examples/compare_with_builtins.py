@@ -28,6 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     from lasertwin.apps.study import PAPER_RMSE_K, StudyConfig, run_study
     from lasertwin.physics.tissue import TISSUE_NAMES
     from lasertwin.apps.trial import TrialConfig
+    from lasertwin.bench.config import BenchConfig
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--controller", default=f"{HERE / 'gain_scheduled_pi.py'}:GainScheduledPI", help="your controller's spec")
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     for name, spec, params in runs:
         study = StudyConfig(trials=args.trials, controller=spec, controller_params=params,
-                            template=TrialConfig(fidelity=args.fidelity))
+                            template=TrialConfig(bench=BenchConfig(fidelity=args.fidelity)))
         folder = Path(args.out) / name.replace(" ", "_")
         outcome = run_study(study, folder, workers=args.workers, progress=False, record="none", fresh=True)
         s = outcome.summary

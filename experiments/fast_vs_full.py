@@ -43,7 +43,7 @@ def run_pair(cfg, robot=None, levels=("full", "fast")) -> dict:
     out = {}
     for level in levels:
         t0 = time.process_time()
-        res = run_trial(replace(cfg, fidelity=level), robot=robot if level == "full" else None)
+        res = run_trial(replace(cfg, bench=replace(cfg.bench, fidelity=level)), robot=robot if level == "full" else None)
         out[level] = {"metrics": {k: float(v) for k, v in res.metrics.items()}, "status": res.status,
                       "d_f_actual_m": res.series["d_f_actual_m"].tolist(), "cpu_s": time.process_time() - t0}
     return out
@@ -55,7 +55,7 @@ def _worker(args) -> tuple[str, dict]:
     from lasertwin.physics.robot import PandaTwin
 
     if _ROBOT is None and "full" in levels:
-        _ROBOT = PandaTwin(cfg.robot)
+        _ROBOT = PandaTwin(cfg.bench.robot)
     return label, run_pair(cfg, _ROBOT, levels)
 
 
@@ -76,10 +76,12 @@ def main() -> None:
     for sp in specs:
         cfg = sp.config
         if a.duration is not None:
+            from lasertwin.apps.trial import SpotTaskConfig
             from lasertwin.tasks.spot import Profile
 
-            ramp = min(cfg.profile.ramp_s, a.duration / 2)
-            cfg = replace(cfg, profile=Profile(target_c=cfg.profile.target_c, ramp_s=ramp, hold_s=a.duration - ramp))
+            profile = cfg.task.profile
+            ramp = min(profile.ramp_s, a.duration / 2)
+            cfg = replace(cfg, task=SpotTaskConfig(Profile(target_c=profile.target_c, ramp_s=ramp, hold_s=a.duration - ramp)))
         jobs.append((sp.label, cfg, ("fast",) if sp.label in earlier else ("full", "fast")))
     t0 = time.perf_counter()
     with ProcessPoolExecutor(a.workers) as pool:

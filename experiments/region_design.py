@@ -19,7 +19,7 @@ from dataclasses import replace
 
 from lasertwin.physics.optics import normal_reflectance
 from lasertwin.tasks.region.geometry import Region
-from lasertwin.apps.region.trial import RegionConfig, RegionTrial, region_grid
+from lasertwin.apps.region.trial import REGION_BENCH, RegionConfig, RegionControllerConfig, RegionTaskConfig, RegionTrial, region_grid
 from lasertwin.control.region.modelcheck import check_design, score
 from lasertwin.physics.tissue import TISSUE_NAMES, get_tissue
 
@@ -38,28 +38,30 @@ def main() -> None:
     p.add_argument("--line-limit", default=None, help="the planner's ceiling on the margin's line [degC], or 'off'")
     a = p.parse_args()
     region = Region.disc((0.0, 0.0), 5e-3)
-    base = RegionConfig(specimen=get_tissue(a.tissue), grid=region_grid(region, 2e-3, 5e-4), snapshot_period_s=0.0)
-    base = replace(base, planner=replace(base.planner, tissue_layouts=()))  # the layouts asked for, on every tissue
+    bench = replace(REGION_BENCH, specimen=get_tissue(a.tissue), grid=region_grid(region, 2e-3, 5e-4))
+    planner = replace(RegionControllerConfig().planner, tissue_layouts=())  # the layouts asked for, on every tissue
     if a.accel_fraction is not None:
-        base = replace(base, planner=replace(base.planner, turn_accel_fraction=a.accel_fraction))
+        planner = replace(planner, turn_accel_fraction=a.accel_fraction)
     if a.outside_limit is not None:
-        base = replace(base, planner=replace(base.planner, outside_limit_c=a.outside_limit))
-    if a.cycle is not None:
-        base = replace(base, scan=replace(base.scan, cycle_s=a.cycle))
+        planner = replace(planner, outside_limit_c=a.outside_limit)
     if a.line_limit is not None:
-        base = replace(base, planner=replace(base.planner, line_limit_c=None if a.line_limit == "off" else float(a.line_limit)))
+        planner = replace(planner, line_limit_c=None if a.line_limit == "off" else float(a.line_limit))
+    scan = RegionControllerConfig().scan if a.cycle is None else replace(RegionControllerConfig().scan, cycle_s=a.cycle)
+    base = RegionConfig(bench=bench, task=RegionTaskConfig(region=region, snapshot_period_s=0.0),
+                        controller=RegionControllerConfig(scan=scan, planner=planner))
     rows = []
     for spec in a.layout or CANDIDATES:
         w_mm, rings = spec.split(":")
         ring_s = tuple(float(x) for x in rings.split(","))
-        cfg = replace(base, planner=replace(base.planner, spot_radii_m=(float(w_mm) * 1e-3,), ring_s=ring_s))
+        ctrl = base.controller
+        cfg = replace(base, controller=replace(ctrl, planner=replace(ctrl.planner, spot_radii_m=(float(w_mm) * 1e-3,), ring_s=ring_s)))
         c0 = time.process_time()
         trial = RegionTrial(cfg)  # builds the bank and the open-loop design; the bench is not stepped
         c1 = time.process_time()
-        fig = check_design(trial.design, trial.scan, get_tissue(a.tissue), cfg.profile, cfg.specimen.initial_temperature_c,
-                           region, cfg.margin_m, 1.0 - normal_reflectance(), dt_s=a.dt)
+        fig = check_design(trial.design, trial.scan, get_tissue(a.tissue), cfg.task.profile, cfg.bench.specimen.initial_temperature_c,
+                           region, cfg.task.margin_m, 1.0 - normal_reflectance(), dt_s=a.dt)
         row = {"spot_radius_mm": float(w_mm), "ring_s": ring_s, "design_cost_k": trial.design.cost_k,
-               "score": score(fig, cfg.profile.target_c), **fig, "design_cpu_s": c1 - c0,
+               "score": score(fig, cfg.task.profile.target_c), **fig, "design_cpu_s": c1 - c0,
                "check_cpu_s": time.process_time() - c1}
         rows.append(row)
         print(f"w {w_mm:>4s} mm rings {rings:<14s} score {row['score']:5.2f} | SD cycle max {fig['sd_cycle_max_k']:.2f} K, "

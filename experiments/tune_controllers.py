@@ -36,7 +36,9 @@ from lasertwin.control.builtin import AdaptiveConfig, PIConfig
 from lasertwin.apps.study import TrialSpec, run_trials
 from lasertwin.physics.tissue import get_tissue
 from lasertwin.tasks.spot import Profile
-from lasertwin.apps.trial import TrialConfig, run_trial
+from lasertwin.apps.trial import SpotTaskConfig, TrialConfig, run_trial
+from lasertwin.bench.config import BenchConfig
+from lasertwin.control.config import ControllerConfig
 
 PROFILES = {"study": Profile(ramp_s=20.0, hold_s=70.0), "fast": Profile(ramp_s=3.0, hold_s=20.0),
             "slow": Profile(ramp_s=40.0, hold_s=20.0)}
@@ -77,15 +79,18 @@ def main(argv=None) -> int:
         print("chosen:", data["chosen"])
         write_json(args.out, data)
         return 0
-    base = TrialConfig(specimen=get_tissue("gelatin"), seed=0)
+    base = TrialConfig(bench=BenchConfig(specimen=get_tissue("gelatin"), seed=0))
     candidates = [("adaptive", (s,)) for s in SCALES] + [("pi", (kp, ki)) for kp in KP for ki in KI]
 
     def config(kind, params, profile):
         if kind == "adaptive":
-            return replace(base, controller="adaptive", profile=profile,
-                           adaptive=AdaptiveConfig(gains=tuple(BASE_GAINS * params[0])))
-        return replace(base, controller="pi", profile=profile,
-                       pi=replace(PIConfig(), kp_w_per_m2_k=params[0], ki_w_per_m2_k_s=params[1]))
+            return replace(base, task=SpotTaskConfig(profile),
+                           controller=ControllerConfig("adaptive", adaptive=AdaptiveConfig(gains=tuple(BASE_GAINS * params[0]))))
+        pi = replace(PIConfig(), kp_w_per_m2_k=params[0], ki_w_per_m2_k_s=params[1])
+        return replace(base, task=SpotTaskConfig(profile), controller=ControllerConfig("pi", pi=pi))
+
+    def fixed(intensity_w_per_m2):
+        return replace(base, controller=ControllerConfig("fixed", fixed_intensity_w_per_m2=intensity_w_per_m2))
 
     specs = [TrialSpec(f"{kind}:{params}:{name}", i, config(kind, params, prof))
              for i, (kind, params, name, prof) in enumerate(
@@ -104,15 +109,15 @@ def main(argv=None) -> int:
         print(rows[-1])
     best = choose(rows)
     # Fixed focus: secant on the final true temperature of the study's profile.
-    target = base.profile.target_c
+    target = base.task.profile.target_c
     i0, i1 = 8e3, 14e3
-    f0 = run_trial(replace(base, controller="fixed", fixed_intensity_w_per_m2=i0)).series["t_true_c"][-1] - target
-    f1 = run_trial(replace(base, controller="fixed", fixed_intensity_w_per_m2=i1)).series["t_true_c"][-1] - target
+    f0 = run_trial(fixed(i0)).series["t_true_c"][-1] - target
+    f1 = run_trial(fixed(i1)).series["t_true_c"][-1] - target
     for _ in range(6):
         if abs(f1) < 0.05 or f1 == f0:
             break
         i0, i1, f0 = i1, i1 - f1 * (i1 - i0) / (f1 - f0), f1
-        f1 = run_trial(replace(base, controller="fixed", fixed_intensity_w_per_m2=i1)).series["t_true_c"][-1] - target
+        f1 = run_trial(fixed(i1)).series["t_true_c"][-1] - target
     best["fixed"] = {"intensity_w_per_m2": float(i1), "final_error_k": float(f1)}
     print("chosen:", best)
     write_json(args.out, {"profiles": {k: vars(v) for k, v in PROFILES.items()}, "rows": rows, "chosen": best})
