@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 
 from lasertwin.common import validate as check
-from lasertwin.control import plugins
 from lasertwin.physics.tissue import TISSUE_NAMES, sample_specimen
 from .trial import TrialConfig
 
@@ -48,16 +47,13 @@ def plan_specimens(tissues: tuple[str, ...], trials: int, seed: int, template: T
     check.seed("seed", seed)
     root = np.random.SeedSequence(seed)
     per_tissue = dict(zip(TISSUE_NAMES, root.spawn(len(TISSUE_NAMES))))
-    t = template
-    ctrl = plugins.resolve(controller, controller_params, adaptive=t.adaptive, pi=t.pi,
-                           fixed_intensity_w_per_m2=t.fixed_intensity_w_per_m2)
+    ctrl = replace(template.controller, spec=controller, params=controller_params, sha256=None).resolve()
     specs = []
     for tissue in tissues:
         for k, child in enumerate(per_tissue[tissue].spawn(trials)):
             specimen_seq, camera_seq = child.spawn(2)
             specimen = sample_specimen(tissue, np.random.default_rng(specimen_seq))
             camera_seed = int(camera_seq.generate_state(1, dtype=np.uint32)[0])
-            cfg = replace(template, specimen=specimen, controller=ctrl.spec, controller_params=ctrl.params,
-                          controller_sha256=ctrl.sha256, seed=camera_seed)
+            cfg = replace(template, bench=replace(template.bench, specimen=specimen, seed=camera_seed), controller=ctrl)
             specs.append(TrialSpec(tissue, k, cfg))
     return specs

@@ -5,6 +5,7 @@ the tables and the plot (:func:`run_sensitivity`); and the ``lasertwin sensitivi
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys

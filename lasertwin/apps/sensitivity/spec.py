@@ -66,9 +66,10 @@ class SensitivitySpec:
         """The TrialConfig of ``tissue`` before the unknowns are set: nominal specimen, the
         tissue's camera seed, [base] applied."""
         from lasertwin.apps.trial import TrialConfig
+        from lasertwin.bench.config import BenchConfig
 
         seed = int(np.random.SeedSequence(self.seed, spawn_key=(TISSUE_NAMES.index(tissue),)).generate_state(1)[0])
-        cfg = TrialConfig(specimen=get_tissue(tissue), seed=seed, fidelity=fidelity or self.fidelity)
+        cfg = TrialConfig(bench=BenchConfig(specimen=get_tissue(tissue), seed=seed, fidelity=fidelity or self.fidelity))
         try:
             return with_overrides(cfg, dict(self.base))
         except ParameterError as err:

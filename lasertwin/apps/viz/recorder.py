@@ -73,7 +73,8 @@ class TrialRecorder:
     that cannot be reached raises :class:`lasertwin.exceptions.ViewerError` here, before the run.
 
     Args:
-        config: the trial's config (specimen, camera, grid, profile, robot are read).
+        config: the trial's config (its bench's specimen, camera, grid, robot, seed; its task's
+            profile; its controller's spec are read).
         path, spawn, connect, robot_model, include_robot, tissue_plane, grid, snapshot_rate_hz,
             application_id, recording_id, jpeg_quality: as :func:`record_trial`.
         temperature_range: colour range (lo, hi) [degC]; None: the specimen's initial
@@ -101,8 +102,8 @@ class TrialRecorder:
         jpeg_quality: int = colour.JPEG_QUALITY,
     ) -> None:
         for attr in ("specimen", "camera"):
-            if not hasattr(config, attr):
-                raise ParameterError("config", type(config).__name__, f"a TrialConfig (it has no .{attr})")
+            if not hasattr(getattr(config, "bench", None), attr):
+                raise ParameterError("config", type(config).__name__, f"a TrialConfig (it has no .bench.{attr})")
         target, spawn, connect = check_outputs(path, spawn, connect)
         period = None
         if snapshot_rate_hz is not None:
@@ -113,8 +114,8 @@ class TrialRecorder:
         if temperature_range is not None:
             t_range = colour.check_range(temperature_range)
         else:
-            t0 = float(config.specimen.initial_temperature_c)
-            profile = getattr(config, "profile", None)
+            t0 = float(config.bench.specimen.initial_temperature_c)
+            profile = getattr(getattr(config, "task", None), "profile", None)
             top = max(float(getattr(profile, "target_c", t0)), t0 + 1.0) + STREAM_RANGE_MARGIN_K
             t_range = (float(math.floor(t0)), float(math.ceil(top)))
         if section_half_width_m is not None:
@@ -166,7 +167,7 @@ class TrialRecorder:
         import rerun as rr
 
         if grid is None:
-            grid = getattr(config, "grid", None)
+            grid = config.bench.grid
         if grid is None:
             from lasertwin.physics.bioheat import Grid
 
@@ -181,7 +182,7 @@ class TrialRecorder:
         half = min(section_half_width_m or STREAM_SECTION_HALF_WIDTH_M, 0.5 * float(grid.x_edges_m[-1] - grid.x_edges_m[0]))
         self._section = geometry.section_geometry(half, grid)
         (rows, cols), self._peak_r, self._lap_r = geometry.camera_constants()
-        cam_cfg = self.config.camera
+        cam_cfg = self.config.bench.camera
         focal_px = float(getattr(cam_cfg, "focal_length_m", 24.6e-3)) / float(getattr(cam_cfg, "pixel_pitch_m", 17e-6))
         self._camera = geometry.PinholeCamera(np.asarray(cam_pose[0], float), np.asarray(cam_pose[1], float), focal_px,
                                               (0.5 * (cols - 1), 0.5 * (rows - 1)))

@@ -102,13 +102,14 @@ class TrialViews:
         return float(n_x / 2 - half_px), float(n_x / 2 + half_px), 0.0, float(min(n_z, 1.2 * half_px))
 
     def blueprint(self, duration_s: float | None) -> Any:
-        profile = getattr(self.config, "profile", None)
+        profile = getattr(getattr(self.config, "task", None), "profile", None)
         if duration_s is None and profile is not None:
             duration_s = getattr(profile, "duration_s", None)
             if duration_s is None and hasattr(profile, "ramp_s"):
                 duration_s = float(profile.ramp_s) + float(getattr(profile, "hold_s", 0.0))
         spot = self.plane.to_world(np.append(np.mean(self.spots, axis=0) if self.spots else np.zeros(2), 0.0))
-        return bp.trial_blueprint(getattr(self.config, "controller", "adaptive") == "adaptive", duration_s=duration_s,
+        return bp.trial_blueprint(getattr(getattr(self.config, "controller", None), "spec", "adaptive") == "adaptive",
+                                  duration_s=duration_s,
                                   specimen_centre_m=spot, specimen_normal=self.plane.normal,
                                   closeup_distance_m=min(0.12, max(0.05, 4.0 * self.crop_half_m())),
                                   camera_bounds_px=self.camera_view_bounds(), section_bounds_px=self.section_bounds())
@@ -152,8 +153,8 @@ class TrialViews:
         lo, hi = self.temperature_range_c
         status = f", status {result.status}" if result is not None and hasattr(result, "status") else ""
         legend = [
-            f"# lasertwin trial: {getattr(cfg.specimen, 'name', 'specimen')}, controller "
-            f"{getattr(cfg, 'controller', '?')}, seed {getattr(cfg, 'seed', '?')}{status}",
+            f"# lasertwin trial: {getattr(cfg.bench.specimen, 'name', 'specimen')}, controller "
+            f"{getattr(getattr(cfg, 'controller', None), 'spec', '?')}, seed {getattr(cfg.bench, 'seed', '?')}{status}",
             f"**Colour map** inferno over [{lo:g}, {hi:g}] degC (black = {lo:g} degC, yellow-white = {hi:g} degC) on the "
             "camera image, the depth section and the specimen surface.",
             "**Close-up**: the specimen's surface temperature, the beam (red lines from the fibre tip) and its 1/e^2 "

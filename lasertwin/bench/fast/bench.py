@@ -36,7 +36,8 @@ import numpy as np
 from lasertwin.common import validate as check
 from .axisym import AxisymSolver
 from .rings import AxisymGrid, RadialSampler, gaussian_peak_w_per_m2, normal_spot, ring_mean
-from lasertwin.bench.full import PICTURE_SIZE_PX, BenchConfig, Snapshot, one_blas_thread
+from lasertwin.bench.config import BenchConfig
+from lasertwin.bench.full import PICTURE_SIZE_PX, Snapshot, one_blas_thread
 from lasertwin.bench.gate import gate_command
 from lasertwin.physics.bioheat import Grid
 from lasertwin.physics.camera import WINDOW_MODES, ThermalCamera, peak_temperature
@@ -84,7 +85,7 @@ class FastBench:
 
     def __init__(self, config: BenchConfig, robot: Any = None) -> None:
         if not isinstance(config, BenchConfig):
-            raise ParameterError("config", config, "a lasertwin.bench.full.BenchConfig")
+            raise ParameterError("config", config, "a lasertwin.bench.config.BenchConfig")
         if config.fidelity != "fast":
             raise ParameterError("fidelity", config.fidelity, "'fast' for FastBench (Bench is the 'full' one)")
         _refuse_unrepresentable(config)
