@@ -31,6 +31,7 @@ _PUBLIC = {
     "TrialConfig": "lasertwin.apps.trial",
     "TrialResult": "lasertwin.apps.trial",
     "run_trial": "lasertwin.apps.trial",
+    "Trial": "lasertwin.apps.trial",
     "StudyConfig": "lasertwin.apps.study",
     "run_study": "lasertwin.apps.study",
     "rerun_trial": "lasertwin.apps.study",
@@ -64,6 +65,12 @@ _PUBLIC = {
     "FixedIntensityController": "lasertwin.control.builtin",
     "run": "lasertwin.loop.runner",
     "RunResult": "lasertwin.loop.runner",
+    # Gymnasium (importing one of these registers lasertwin/SpotHeating-v0 and lasertwin/RegionHeating-v0)
+    "SpotHeatingEnv": "lasertwin.apps.envs",
+    "RegionHeatingEnv": "lasertwin.apps.envs",
+    "ControllerPolicy": "lasertwin.apps.envs",
+    # Rerun recordings
+    "record_trial": "lasertwin.apps.viz",
     # configurations as data
     "to_dict": "lasertwin.common.serial",
     "from_dict": "lasertwin.common.serial",

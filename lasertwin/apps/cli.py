@@ -4,7 +4,7 @@
     lasertwin run   [--tissue T] [--controller C] [--seed S] [--save F.rrd | --spawn | --connect [URL]]
     lasertwin sweep CONFIG.toml [--backend ray|process|serial] [--address ADDR] [--out DIR]
     lasertwin region   [--tissue T ...] [--power W] [--radius-mm R] [--out DIR]   (region-of-interest heating)
-    lasertwin bench NAME [--quick] [--json]
+    lasertwin bench NAME [--quick] [--json] | report [--out docs/benchmarks.md]
     lasertwin sensitivity CONFIG.toml | calibrate CONFIG.toml [--logs F.csv ...]   (issue 18: the reality gap)
     lasertwin --debug COMMAND ...   (or LASERTWIN_DEBUG=1): a traceback with any error
 
@@ -165,10 +165,16 @@ def _add_roi(sub: Any) -> None:
 def _add_bench(sub: Any) -> None:
     from .perf import BENCHMARKS
 
-    bench = sub.add_parser("bench", help="print speed figures of a part of the twin")
-    bench.add_argument("name", choices=sorted(BENCHMARKS), help="what to benchmark")
+    bench = sub.add_parser("bench", help="print speed figures of a part of the twin, or write docs/benchmarks.md",
+                           description="lasertwin bench NAME prints one benchmark's figures; lasertwin bench report "
+                                       "runs every benchmark's quick form and writes them, with the machine they "
+                                       "ran on, to a markdown file (docs/benchmarks.md)")
+    bench.add_argument("name", choices=[*sorted(BENCHMARKS), "report"],
+                       help="what to benchmark, or report: all of them (quick) into --out")
     bench.add_argument("--json", action="store_true", help="also print the figures as JSON")
-    bench.add_argument("--quick", action="store_true", help="a shorter run (smoke check)")
+    bench.add_argument("--quick", action="store_true", help="a shorter run (smoke check; report always runs these)")
+    bench.add_argument("--out", default=None, metavar="FILE.md",
+                       help="report only: the markdown file to write (default docs/benchmarks.md)")
     bench.set_defaults(handler=_bench)
 
 
@@ -307,7 +313,32 @@ def _roi(args: argparse.Namespace) -> int:
     return run_region_from_args(args)
 
 
+def _check_bench(args: argparse.Namespace) -> None:
+    if args.out is None:
+        return
+    if args.name != "report":
+        raise ParameterError("out", args.out, "only with `lasertwin bench report`")
+    if not str(args.out) or os.path.isdir(args.out):
+        raise ParameterError("out", args.out, "a file path (FILE.md), not a folder")
+    check_output_dir(os.path.dirname(os.path.abspath(args.out)), "out")
+
+
 def _bench(args: argparse.Namespace) -> int:
+    _check_bench(args)
+    if args.name == "report":
+        import shlex
+
+        from .perf import dump
+        from .perf.report import DEFAULT_OUT, write_report
+
+        command = "lasertwin bench report" + (f" --out {shlex.quote(args.out)}" if args.out is not None else "")
+        path, runs = write_report(args.out if args.out is not None else DEFAULT_OUT, command)
+        failed = [run.name for run in runs if run.error is not None]
+        if args.json:
+            print(dump({run.name: run.figures for run in runs}))
+        note = f"; failed: {', '.join(failed)}" if failed else ""
+        print(f"wrote {path} ({len(runs)} benchmarks{note})")
+        return EXIT_FAILED if failed else EXIT_OK
     from .perf import dump, get_benchmark
 
     figures = get_benchmark(args.name)(quick=args.quick)

@@ -27,8 +27,8 @@ __all__ = ["run_benchmark"]
 _FIRST_TRIAL = """
 import time
 t0 = time.perf_counter()
-from lasertwin.tasks import Profile
-from lasertwin.twin import Trial, TrialConfig
+from lasertwin.tasks.spot import Profile
+from lasertwin.apps.trial import Trial, TrialConfig
 t1 = time.perf_counter()
 Trial(TrialConfig(fidelity="fast", profile=Profile(ramp_s=0.0, hold_s=0.02))).run()
 t2 = time.perf_counter()
@@ -102,7 +102,7 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     print(f"  `lasertwin study --fidelity fast --record none` (20 trials, {workers} workers): {plain:.1f} s wall "
           f"(goal: < 5 s); with its 4 median-trial Rerun recordings (the default): {recorded:.1f} s")
 
-    toml = Path(__file__).resolve().parents[2] / "experiments" / "sweep_fast_1000.toml"
+    toml = Path(__file__).resolve().parents[3] / "experiments" / "sweep_fast_1000.toml"
     if toml.is_file():
         limit = 40 if quick else 1000
         with tempfile.TemporaryDirectory() as tmp:
