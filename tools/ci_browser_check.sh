@@ -25,7 +25,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from lasertwin import viz
+from lasertwin.apps import viz
 from lasertwin.apps.study import StudyConfig, plan_trials, run_recorded
 from lasertwin.apps.trial import Profile
 
