@@ -105,3 +105,12 @@ def test_figures_are_read_from_the_end_of_the_output():
     assert text == "a report\n{ not json" and figures == {"x": 1.0}
     with pytest.raises(ValueError):
         report._split_json("no figures\n")
+
+
+def test_a_long_figures_table_is_folded_under_its_report():
+    many = report.BenchmarkRun("faults", {f"row{i:03d}": float(i) for i in range(report.FOLD_ROWS + 1)}, "the matrix",
+                               1.0, (0.1, 0.1, 0.1), None, ["lasertwin", "bench", "faults", "--quick", "--json"])
+    text = report.render([many, _canned("optics")], {"command": "`lasertwin bench report`"})
+    faults, optics = text.split("\n## faults\n")[1].split("\n## optics\n")
+    assert f"<details><summary>its {report.FOLD_ROWS + 1} figures</summary>" in faults and "</details>" in faults
+    assert "<details>" not in optics and "| `figure_s` | 1.5 |" in optics

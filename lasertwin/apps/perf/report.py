@@ -38,6 +38,9 @@ __all__ = ["DEFAULT_OUT", "BenchmarkRun", "run_one", "machine_header", "render",
 #: Where ``lasertwin bench report`` writes by default (relative to the working directory).
 DEFAULT_OUT = "docs/benchmarks.md"
 
+#: A benchmark with more figures than this has its table folded (``<details>``) under its report.
+FOLD_ROWS = 40
+
 #: What each benchmark measures (one line; the module docstrings say more).
 WHAT = {
     "camera": "synthetic A655sc: a frame of the controller's window and the whole sensor, the fits",
@@ -146,14 +149,14 @@ def _fmt_load(load: Iterable[float]) -> str:
 
 
 def machine_header(command: str, load_before: tuple[float, float, float], load_after: tuple[float, float, float],
-                   started: _dt.datetime, wall_s: float) -> dict[str, str]:
-    """The header's fields, in order."""
+                   started: _dt.datetime, wall_s: float, commit: str | None = None) -> dict[str, str]:
+    """The header's fields, in order (``commit``: the checkout's, taken when the run started)."""
     from lasertwin import __version__
 
     return {
         "command": f"`{command}`",
         "date": started.isoformat(timespec="seconds"),
-        "git commit": _git_commit(),
+        "git commit": commit if commit is not None else _git_commit(),
         "CPU": _cpu_model(),
         "cores": _cores(),
         "load average before": _fmt_load(load_before),
@@ -207,9 +210,13 @@ def render(runs: list[BenchmarkRun], header: dict[str, str]) -> str:
     for run in runs:
         out += ["", f"## {run.name}", "", f"`{shlex.join(run.command)}`: {WHAT.get(run.name, '')}.", ""]
         if run.figures is not None:
+            rows = _flatten(run.figures)
+            folded = len(rows) > FOLD_ROWS
+            if folded:
+                out += [f"<details><summary>its {len(rows)} figures</summary>", ""]
             out += ["| figure | value |", "| --- | --- |"]
-            out += [f"| `{_cell(key)}` | {_cell(_fmt_value(value))} |" for key, value in _flatten(run.figures)]
-            out.append("")
+            out += [f"| `{_cell(key)}` | {_cell(_fmt_value(value))} |" for key, value in rows]
+            out += ["", "</details>", ""] if folded else [""]
         else:
             out += [f"Failed: {run.error}", ""]
         if run.text:
@@ -224,6 +231,7 @@ def write_report(out: str | os.PathLike = DEFAULT_OUT, command: str = "lasertwin
 
     names = sorted(BENCHMARKS) if names is None else list(names)
     started = _dt.datetime.now(_dt.timezone.utc).astimezone()
+    commit = _git_commit()  # the code that runs, before anything can change the checkout
     load_before = _loadavg()
     t0 = time.perf_counter()
     runs = []
@@ -234,7 +242,7 @@ def write_report(out: str | os.PathLike = DEFAULT_OUT, command: str = "lasertwin
         runs.append(run)
         if progress:
             print(f"{'ok' if run.error is None else 'FAILED'} ({run.wall_s:.1f} s)", file=sys.stderr, flush=True)
-    header = machine_header(command, load_before, _loadavg(), started, time.perf_counter() - t0)
+    header = machine_header(command, load_before, _loadavg(), started, time.perf_counter() - t0, commit)
     text = render(runs, header)
 
     def write(tmp: str) -> None:
