@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.bioheat import Boundary, Grid

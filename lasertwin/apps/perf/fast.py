@@ -103,7 +103,7 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     print(f"  `lasertwin study --fidelity fast --record none` (20 trials, {workers} workers): {plain:.1f} s wall "
           f"(goal: < 5 s); with its 4 median-trial Rerun recordings (the default): {recorded:.1f} s")
 
-    toml = Path(__file__).resolve().parents[2] / "experiments" / "sweep_fast_1000.toml"
+    toml = Path(__file__).resolve().parents[3] / "experiments" / "sweep_fast_1000.toml"
     if toml.is_file():
         limit = 40 if quick else 1000
         with tempfile.TemporaryDirectory() as tmp:
