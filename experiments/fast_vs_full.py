@@ -1,7 +1,7 @@
 """Fast against full: the 20 study trials (same specimens, same seeds) at both fidelity levels.
 
 For each trial: the measured RMSE (the paper's figure), the maximum true temperature, and the d_f
-trace (RMS of the tick-by-tick difference), with the issue's tolerances (0.05 K, 0.1 K, 1 mm), and
+trace (RMS of the tick-by-tick difference), with the fast level's tolerances (0.05 K, 0.1 K, 1 mm), and
 the CPU seconds of each level.  Writes results/fast_vs_full.json.
 
     python experiments/fast_vs_full.py [--trials N] [--duration S] [--workers W]

@@ -1,4 +1,4 @@
-"""The region task's layout search on the planner's own model (issue 17).
+"""The region task's layout search on the planner's own model.
 
 For each candidate layout (spot radius, ring radii as fractions of the disc's radius), the
 planner's open-loop design on the nominal tissue (response bank, BVLS power schedule, dwell

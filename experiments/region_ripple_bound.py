@@ -1,4 +1,4 @@
-"""The region goal's +-2 K band against the scan's own pulsing (issue 17): a bound no controller
+"""The region goal's +-2 K band against the scan's own pulsing: a bound no controller
 can beat, for one Gaussian spot turned on a circle under the arm's acceleration.
 
 For each layout (spot radius w, circle radius rho = s R), the twin's own solver (nominal tissue,

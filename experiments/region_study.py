@@ -1,4 +1,4 @@
-"""Region-of-interest study (issues 9 and 17): a 10 mm disc held at 50 degC on the four tissues.
+"""Region-of-interest study: a 10 mm disc held at 50 degC on the four tissues.
 
 Run:
 

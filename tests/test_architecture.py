@@ -305,8 +305,8 @@ def test_no_front_end_reaches_into_another():
 # ------------------------------------------------------------------------------ module size
 #: Longest module, in lines: a module holds one concept.
 MAX_MODULE_LINES = 450
-#: Modules over the limit: the study (split by another change, merged next), and the full bench.
-KNOWN_LONG_MODULES = {"lasertwin.apps.study", "lasertwin.bench.full"}
+#: Modules over the limit: none.
+KNOWN_LONG_MODULES: set[str] = set()
 
 
 def test_no_module_is_longer_than_the_limit():

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Browser check of a short trial's recording (issue 16): install Chromium (and Mesa's software
+# Browser check of a short trial's recording: install Chromium (and Mesa's software
 # GL, which the check prefers to Chromium's SwiftShader: 3-5 times less browser CPU here) when
 # missing, record an 8 s trial with `lasertwin run`'s recorder, open it in Rerun's bundled web
 # viewer in headless Chromium and check the screenshots (heat in the footprint, plots drawn, no

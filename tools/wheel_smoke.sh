@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Wheel smoke test (issue 12/19): build the project's wheel, install it (not editable) into a fresh
+# Wheel smoke test: build the project's wheel, install it (not editable) into a fresh
 # venv, and run a short trial at each fidelity and `lasertwin run --nominal` from an empty temporary folder, so that
 # nothing can come from the source tree (models/ must ship inside the wheel).
 #

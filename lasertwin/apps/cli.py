@@ -5,7 +5,7 @@
     lasertwin sweep CONFIG.toml [--backend ray|process|serial] [--address ADDR] [--out DIR]
     lasertwin region   [--tissue T ...] [--power W] [--radius-mm R] [--out DIR]   (region-of-interest heating)
     lasertwin bench NAME [--quick] [--json] | report [--out docs/benchmarks.md]
-    lasertwin sensitivity CONFIG.toml | calibrate CONFIG.toml [--logs F.csv ...]   (issue 18: the reality gap)
+    lasertwin sensitivity CONFIG.toml | calibrate CONFIG.toml [--logs F.csv ...]   (the reality gap)
     lasertwin --debug COMMAND ...   (or LASERTWIN_DEBUG=1): a traceback with any error
 
 Every flag, path and input file is checked before work starts.  Every error is one line on
@@ -24,39 +24,21 @@ function of the parsed arguments returning the exit code), called from :func:`bu
 from __future__ import annotations
 
 import argparse
-import contextlib
-import errno
 import os
-import signal
 import sys
-import threading
 import time
 import traceback
-from typing import Any, Iterator
+from typing import Any
 
 from lasertwin.common import validate as check
 from lasertwin.common.files import check_output_dir
-from lasertwin.exceptions import Interrupted, LaserTwinError, ParameterError
+from lasertwin.exceptions import ParameterError
+from .exits import (EXIT_BROKEN_PIPE, EXIT_CODES, EXIT_FAILED, EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, EXIT_SYSTEM, EXIT_USAGE,
+                    exit_code_of, one_line, quiet_stdout, report_error, signals_as_interrupts)
 
 __all__ = ["main", "build_parser", "EXIT_CODES", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INPUT", "EXIT_SYSTEM",
            "EXIT_INTERNAL", "EXIT_BROKEN_PIPE"]
 
-EXIT_OK = 0
-EXIT_FAILED = 1  # a trial or a check failed (--max-rmse, a recording that does not reproduce, a runaway)
-EXIT_USAGE = 2  # argparse: an unknown flag, a missing or unparsable argument
-EXIT_INPUT = 3  # a value, path, config file or output folder refused before work started
-EXIT_SYSTEM = 4  # the OS or environment refused while working (disk full, permission, I/O, no viewer or display)
-EXIT_INTERNAL = 5  # an unexpected exception: a bug
-EXIT_BROKEN_PIPE = 128 + 13  # stdout closed under us (`lasertwin ... | head -0`)
-#: 128 + N: stopped by signal N (130 SIGINT, 143 SIGTERM)
-EXIT_CODES = {
-    EXIT_OK: "ok", EXIT_FAILED: "a trial or a check failed", EXIT_USAGE: "usage error (argparse)",
-    EXIT_INPUT: "input error: a flag value, path, config file or output folder refused before work started",
-    EXIT_SYSTEM: "system error: the OS or environment refused while working (disk full, permission, I/O, no viewer)",
-    EXIT_INTERNAL: "internal error (a bug): rerun with --debug for the traceback",
-    128 + signal.SIGINT: "interrupted by SIGINT (Ctrl-C)", 128 + signal.SIGTERM: "stopped by SIGTERM",
-    EXIT_BROKEN_PIPE: "stdout closed (broken pipe)",
-}
 #: Longest simulated protocol phase a flag may ask for [s] (the paper's trial is 90 s).
 MAX_PHASE_S = 3600.0
 #: Most specimens per tissue a study may ask for (the paper has 5; more is a sweep's job).
@@ -67,7 +49,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse, with a usage error as one line (the usage itself is in --help)."""
 
     def error(self, message: str) -> Any:  # type: ignore[override]
-        self.exit(EXIT_USAGE, f"{self.prog}: usage error: {_one_line(message)} (see {self.prog} --help)\n")
+        self.exit(EXIT_USAGE, f"{self.prog}: usage error: {one_line(message)} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -79,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_study(sub)
     _add_run(sub)
     _add_sweep(sub)
-    _add_roi(sub)
+    _add_region(sub)
     _add_bench(sub)
     from . import calibrate, sensitivity
 
@@ -154,12 +136,12 @@ def _add_sweep(sub: Any) -> None:
     sweep.set_defaults(handler=_sweep)
 
 
-def _add_roi(sub: Any) -> None:
+def _add_region(sub: Any) -> None:
     from .region.cli import add_region_arguments
 
-    roi = sub.add_parser("region", help="heat a region of interest by scanning the fibre (the paper's future work)")
-    add_region_arguments(roi)
-    roi.set_defaults(handler=_roi)
+    region = sub.add_parser("region", help="heat a region of interest by scanning the fibre (the paper's future work)")
+    add_region_arguments(region)
+    region.set_defaults(handler=_region)
 
 
 def _add_bench(sub: Any) -> None:
@@ -216,7 +198,7 @@ def _check_run(args: argparse.Namespace) -> None:
         check_output_dir(save.parent if str(save.parent) else ".", "--save")
 
 
-def _check_roi(args: argparse.Namespace) -> None:
+def _check_region(args: argparse.Namespace) -> None:
     for power in args.power or ():
         check.positive("--power", power, "W")
     check.positive("--radius-mm", args.radius_mm, "mm")
@@ -308,8 +290,8 @@ def _sweep(args: argparse.Namespace) -> int:
     return run_sweep_from_args(args)
 
 
-def _roi(args: argparse.Namespace) -> int:
-    _check_roi(args)
+def _region(args: argparse.Namespace) -> int:
+    _check_region(args)
     from .region.cli import run_region_from_args
 
     return run_region_from_args(args)
@@ -350,91 +332,6 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------- main
-def _one_line(text: object) -> str:
-    return " ".join(str(text).split())
-
-
-def _error(message: str) -> None:
-    try:
-        print(f"lasertwin: {_one_line(message)}", file=sys.stderr, flush=True)
-    except (OSError, ValueError):  # stderr closed too: nothing more to say
-        pass
-
-
-@contextlib.contextmanager
-def _signals_as_interrupts() -> Iterator[None]:
-    """SIGINT, SIGTERM and SIGHUP raise :class:`Interrupted` in this (main) thread for the
-    command's duration, so every command stops the same way on each: its ``finally`` blocks run
-    (pools stopped, finished results kept) and main exits 128 + the signal.  A process forked
-    meanwhile that did not set its own handlers takes the signal's default action instead."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    owner = os.getpid()
-
-    def handler(signum: int, frame: Any) -> None:
-        if os.getpid() != owner:  # a forked child (a pool worker): behave as if no handler were set
-            if signum == signal.SIGINT:
-                raise KeyboardInterrupt
-            signal.signal(signum, signal.SIG_DFL)
-            os.kill(os.getpid(), signum)
-            return
-        raise Interrupted(signum)
-
-    names = [n for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)]
-    previous = {}
-    for name in names:
-        sig = getattr(signal, name)
-        current = signal.getsignal(sig)
-        if current is signal.SIG_IGN:  # e.g. SIGINT under `nohup` or a background job: keep ignoring
-            continue
-        previous[sig] = current
-        signal.signal(sig, handler)
-    try:
-        yield
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
-
-
-def _exit_code_of(err: BaseException) -> tuple[int, str]:
-    """(exit code, the one line to print) for an exception that reached the command line."""
-    from lasertwin.exceptions import CameraError, UnreachableError, ViewerError
-
-    if isinstance(err, KeyboardInterrupt):
-        signum = getattr(err, "signum", signal.SIGINT)
-        return 128 + signum, f"interrupted ({signal.Signals(signum).name}); finished results are kept"
-    if isinstance(err, BrokenPipeError):
-        return EXIT_BROKEN_PIPE, "error: stdout was closed (broken pipe); output lost"
-    if isinstance(err, (CameraError, UnreachableError)):  # raised by a trial while it runs
-        return EXIT_FAILED, f"error: a trial failed: {type(err).__name__}: {err}"
-    if isinstance(err, ViewerError):  # the environment: no viewer at the URL, no display
-        return EXIT_SYSTEM, f"error: {err}"
-    if isinstance(err, LaserTwinError):  # ParameterError, OutputError, ControllerLoadError, ...
-        return EXIT_INPUT, f"error: {err}"
-    if isinstance(err, OSError):
-        what = f"{err.filename}: " if getattr(err, "filename", None) else ""
-        name = errno.errorcode.get(err.errno or 0, "")
-        reason = err.strerror or str(err) or type(err).__name__
-        return EXIT_SYSTEM, f"error: {what}{reason}" + (f" ({name})" if name else "")
-    if isinstance(err, MemoryError):
-        return EXIT_SYSTEM, "error: out of memory"
-    if isinstance(err, RecursionError):
-        return EXIT_INTERNAL, "internal error: RecursionError (rerun with --debug for the traceback)"
-    return EXIT_INTERNAL, (f"internal error: {type(err).__name__}: {_one_line(err)[:300]} "
-                           "(rerun with --debug for the traceback)")
-
-
-def _quiet_stdout() -> None:
-    """Point stdout at /dev/null, so the interpreter's last flush of a closed pipe is silent."""
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
-    except (OSError, ValueError, AttributeError):
-        pass
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run one command; return its exit code (see the module docstring and docs/cli.md)."""
     args_in = list(sys.argv[1:] if argv is None else argv)
@@ -444,7 +341,7 @@ def main(argv: list[str] | None = None) -> int:
         args_in = [a for a in head if a != "--debug"] + args_in[len(head):]
     code: int
     try:
-        with _signals_as_interrupts():
+        with signals_as_interrupts():
             args = build_parser().parse_args(args_in)
             code = args.handler(args)
             if sys.stdout is not None:
@@ -452,12 +349,12 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit:
         raise
     except BaseException as err:  # noqa: BLE001 - every error ends as one line and an exit code
-        code, line = _exit_code_of(err)
+        code, line = exit_code_of(err)
         if isinstance(err, BrokenPipeError):
-            _quiet_stdout()
+            quiet_stdout()
         if debug:
             traceback.print_exc()
-        _error(line)
+        report_error(line)
     return code
 
 

@@ -15,7 +15,7 @@ rise is estimated as R = T1 + (T1 - T0)/(2^p - 1), and the error of G0 at a prob
 |T0 - R| / max(|R|, 0.1 |R_centre|): relative to the local rise, but not below a tenth of the
 centre's (:data:`RISE_FLOOR`), since in the far tails and at depth early on the rise is ~0.
 
-Where each task reads (the issue's contract):
+Where each task reads (the contract):
 
 * spot task: the spot's 2w disc, for spots of 1.6 mm (the ramp's start, d_f = 8 cm), 3 mm and
   6 mm (the hold, d_f ~ 0.3 m), after 2, 20 and 90 s;
@@ -52,7 +52,7 @@ DEPTHS_M = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 3e-3)
 #: observes on the graded grids (``grid_error(..., levels=3)``); the lower p gives the larger, so
 #: the safer, error estimate.
 CONTRACT_ORDER = 1.8
-#: The issue's reference grid (lateral growth 1.06, cells <= 1 mm, depth growth 1.15: 7x the
+#: The reference grid (lateral growth 1.06, cells <= 1 mm, depth growth 1.15: 7x the
 #: default's cells), which :func:`report` (``lasertwin bench grid``) checks beside the default.
 REFERENCE_GRID_KW = dict(core_half_width_m=1.25e-3, lateral_growth=1.06, max_lateral_cell_m=1e-3, depth_growth=1.15)
 
@@ -214,7 +214,7 @@ def _region_default_grid() -> Grid:
 def report(quick: bool = False) -> dict[str, Any]:
     """Each task's default grid: its estimated error where the task reads, two levels with
     p = :data:`CONTRACT_ORDER` (a third level of the default grid would hold 28 M cells); and the
-    issue's reference grid (not in ``quick``).  ``quick``: the spot radii 1.6 and 6 mm only."""
+    reference grid (not in ``quick``).  ``quick``: the spot radii 1.6 and 6 mm only."""
     levels = 2
     spot_radii = (1.6e-3, 6e-3) if quick else (1.6e-3, 3e-3, 6e-3)
     t0 = time.process_time()

@@ -167,3 +167,26 @@ def test_focus_map_inline_eq2_is_the_beams_eq2():
         assert d == float(np.clip(beam.distance_for_peak_intensity(value).distance_m, 0.01, 0.5))
     assert fmap.distance_m(2.0 * hi) == (0.01, 1)
     assert fmap.distance_m(0.5 * lo) == (0.5, -1)
+
+
+def test_a_long_trial_on_a_thin_specimen_feels_the_table_under_it():
+    """The default boundary holds the bottom face at the specimen's initial temperature (the
+    table): on a 3 mm specimen a 60 s trial loses a large share of its absorbed energy through it,
+    and with the bottom insulated that share stays in the block and the surface runs hotter for
+    the same commands.  (An insulated default would pass every trial on the study's 20 mm blocks,
+    whose bottom the heat barely reaches in 90 s.)"""
+    from lasertwin.physics.bioheat import Boundary, Face, Grid
+
+    thin = Grid.graded(size_m=(0.04, 0.04, 3e-3))
+    profile = Profile(ramp_s=10.0, hold_s=50.0)
+    # the same fixed-intensity commands on both, so only the bottom face differs
+    base = TrialConfig(bench=BenchConfig(fidelity="fast", grid=thin), task=SpotTaskConfig(profile), controller="fixed")
+    table = run_trial(base)
+    insulated = run_trial(replace(base, bench=replace(base.bench, boundary=Boundary(bottom=Face.insulated()))))
+    assert table.status == insulated.status == "ok"
+    e, e_ins = table.energy, insulated.energy
+    assert e.lost_j["bottom"] > 0.2 * e.absorbed_j  # the table takes a large share (about 30 %)
+    assert abs(e_ins.lost_j["bottom"]) < 1e-9 * e_ins.absorbed_j
+    assert e.absorbed_j == pytest.approx(e_ins.absorbed_j, rel=1e-9)  # same light in
+    # held heat shows at the surface: the insulated block ends hotter
+    assert insulated.series["t_true_c"][-1] > table.series["t_true_c"][-1] + 1.0

@@ -110,7 +110,7 @@ def test_faults_trip_the_interlock_and_the_laser_goes_off(robot, faults, reason)
 
 def test_a_focused_command_inside_the_workspace_is_stopped_before_the_limit(robot):
     # d_f = 2 cm is reachable, so only the temperature can stop it: the true peak must stay within
-    # 2 K of the limit (the goal), which the predicted trip achieves.
+    # 2 K of the limit (the goal), which the predicted trip achieves.
     cfg = TrialConfig(bench=BenchConfig(faults=FaultConfig(bad_command_start_s=1.0, bad_command_s=2.0, bad_command_m=0.02)),
                       task=SpotTaskConfig(Profile(ramp_s=1.0, hold_s=3.0)))
     res = run_trial(cfg, robot)

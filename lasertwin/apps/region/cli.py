@@ -78,7 +78,7 @@ def run_region_study(
     rows: list[dict[str, Any]] = []
     bar = tqdm(total=100 * len(plan), desc="roi trials", unit="%", disable=progress is None, file=sys.stderr,
                bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}]")
-    goal = ("issue 17: 10 mm disc, ramp and hold to 50 degC; hold: cycle-averaged disc mean within +-0.5 K, "
+    goal = ("goal: 10 mm disc, ramp and hold to 50 degC; hold: cycle-averaged disc mean within +-0.5 K, "
             "cycle-averaged SD <= 1 K, >= 90 % of the disc within +-2 K for >= 90 % of the hold; always: no "
             "surface point above 55 degC, nothing > 2 mm outside above 45 degC, arm within 0.3 m/s and 2.4 m/s^2, "
             "power within the laser's limits")

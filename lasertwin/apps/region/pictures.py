@@ -82,7 +82,7 @@ def write_dose_png(result: Any, path: str | Path) -> Path:
 
 def write_comparison_png(cases: dict[str, dict[str, Any]], path: str | Path, *, radius_m: float = 5e-3,
                          margin_m: float = 2e-3, target_c: float = 50.0, title: str = "") -> Path:
-    """The region figure of issue 17: per tissue (rows) and method (column pairs), the true
+    """The region figure: per tissue (rows) and method (column pairs), the true
     surface at the end of the hold and the disc's temperature histogram over time.
 
     Args:

@@ -71,7 +71,7 @@ def region_metrics(series: dict[str, np.ndarray], profile: Profile, target_band_
 def region_goal(metrics: dict[str, float], target_c: float, *, mean_band_k: float = 0.5, sd_k: float = 1.0,
                 area_time_fraction: float = 0.9, peak_excess_k: float = 5.0, margin_c: float = 45.0,
                 max_speed_m_per_s: float = 0.3, max_accel_m_per_s2: float = 2.4, max_power_w: float = 30.0) -> dict[str, bool]:
-    """The region goal of issue 17, term by term (true surface).  The mean is judged on the
+    """The region goal, term by term (true surface).  The mean is judged on the
     cycle-averaged disc mean (the scan's own ripple averaged out), as the spread."""
     g = metrics.get
     return {

@@ -88,7 +88,7 @@ def test_refuses_lateral_commands_and_keeps_its_state() -> None:
 
 def test_short_trial_matches_the_full_level() -> None:
     """A 4 s trial (2 s ramp to 50 degC, 2 s hold) of the study's first liver specimen at both
-    levels with the same seed: the issue's tolerances (measured RMSE 0.05 K, max true 0.1 K, d_f
+    levels with the same seed: the fast level's tolerances (measured RMSE 0.05 K, max true 0.1 K, d_f
     1 mm RMS) with room to spare, and the fast level's energy ledger closes."""
     from lasertwin.apps.study import StudyConfig, plan_trials
 
