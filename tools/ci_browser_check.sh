@@ -27,10 +27,10 @@ from pathlib import Path
 
 from lasertwin.apps import viz
 from lasertwin.apps.study import StudyConfig, plan_trials, run_recorded
-from lasertwin.apps.trial import Profile
+from lasertwin.apps.trial import Profile, SpotTaskConfig
 
 spec = plan_trials(StudyConfig(tissues=("gelatin",), trials=1))[0]
-config = replace(spec.config, profile=Profile(target_c=50.0, ramp_s=3.0, hold_s=5.0))
+config = replace(spec.config, task=SpotTaskConfig(Profile(target_c=50.0, ramp_s=3.0, hold_s=5.0)))
 result, path = run_recorded(config, viz.ViewerOptions(save=Path(sys.argv[1])))
 print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB), status {result.status}")
 PY

@@ -34,12 +34,13 @@ cd "$work/elsewhere"
 "$work/venv/bin/python" - <<'PY'
 import lasertwin
 assert "site-packages" in lasertwin.__file__, f"lasertwin imported from {lasertwin.__file__}, not the installed wheel"
-from lasertwin.apps.trial import Profile, TrialConfig, run_trial
-result = run_trial(TrialConfig(profile=Profile(ramp_s=1.0, hold_s=1.0)))
+from lasertwin import BenchConfig, Profile, SpotTaskConfig, TrialConfig, run_trial
+short = SpotTaskConfig(Profile(ramp_s=1.0, hold_s=1.0))
+result = run_trial(TrialConfig(task=short))
 assert result.status == "ok" and len(result.series["time_s"]) == 200, result.status
 print(f"short trial from the wheel: RMSE {result.metrics['rmse_measured_k']:.2f} K, status {result.status}")
 # the fast level's compiled loop from an installed package (numba compiles it into the install's cache)
-fast = run_trial(TrialConfig(fidelity="fast", profile=Profile(ramp_s=1.0, hold_s=1.0)))
+fast = run_trial(TrialConfig(bench=BenchConfig(fidelity="fast"), task=short))
 assert fast.status == "ok" and "compiled" in fast.timings_s, (fast.status, fast.timings_s)
 print(f"short fast trial from the wheel (compiled loop): RMSE {fast.metrics['rmse_measured_k']:.2f} K")
 PY

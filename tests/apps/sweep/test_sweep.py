@@ -16,7 +16,7 @@ from lasertwin.exceptions import LaserTwinError, ParameterError
 from lasertwin.apps.sweep import SweepSpec, add_sweep_arguments, find_trial, load_sweep, parse_sweep, plan_sweep, plan_trial, read_table, rerun_trial, run_sweep, run_sweep_from_args
 from lasertwin.physics.tissue import TISSUE_RANGES
 
-EXPERIMENTS = Path(__file__).resolve().parents[2] / "experiments"
+EXPERIMENTS = Path(__file__).resolve().parents[3] / "experiments"
 #: Columns that differ between two runs of the same trial: timing and where it ran.
 RUN_COLUMNS = {"wall_time_s", "loop_time_s", "host"}
 SHORT = {"profile": {"ramp_s": 1.0, "hold_s": 1.0}}  # 2 s trials: ~0.3 s each on one core
