@@ -21,6 +21,25 @@ mkdir -p "$dest"
 (cd "$repo" && tar cf - --exclude=.venv --exclude=.git --exclude=mutants --exclude=results --exclude=__pycache__ \
     --exclude='*.egg-info' lasertwin models tests tools pyproject.toml setup.py) | (cd "$dest" && tar xf -)
 cd "$dest"
+# The per-tick laws are marked @law (numba's register_jitable, lasertwin/common/jit.py) and mutmut
+# leaves decorated functions alone: strip the marks in the scratch copy so that it mutates them.
+# A mutmut trampoline cannot be compiled by numba, so every run goes to the Python loop there (the
+# compiled loop only orders the same laws; tests/loop/test_fast_loop.py guards that, unmutated).
+python - <<'PY'
+import pathlib
+import re
+
+for path in pathlib.Path("lasertwin").rglob("*.py"):
+    text = path.read_text(encoding="utf-8")
+    stripped = re.sub(r"^@law\n", "", text, flags=re.M)
+    if stripped != text:
+        path.write_text(stripped, encoding="utf-8")
+run = pathlib.Path("lasertwin/loop/compiled/run.py")
+text = run.read_text(encoding="utf-8")
+doc = '    """Why the run cannot go through :func:`run_compiled` from here ("" if it can)."""\n'
+assert doc in text, "tools/mutation.sh: support()'s docstring moved; update the patch"
+run.write_text(text.replace(doc, doc + '    return "mutation testing: the laws are mutmut trampolines"\n', 1), encoding="utf-8")
+PY
 if [ "$#" -gt 0 ]; then  # another test selection, e.g. the suite before a change
     python - "$@" <<'PY'
 import re, sys

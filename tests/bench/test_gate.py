@@ -55,3 +55,11 @@ def test_gate_command_on_a_bench_s_parts():
     il = Interlock(SafetyConfig())
     assert gate_command(0.0, lo / 2, True, True, 30.0, 0.0, il, faults, KinematicArm()) == (False, hi)
     assert il.event.reason == "command outside workspace" and il.event.value == lo / 2
+
+
+def test_a_command_the_interlock_stops_is_neither_sent_nor_outside_the_workspace():
+    send_m, outside, laser_on, d_f_m = gate_law(True, False, True, True, 5.0, math.nan, 0.1, 0.5)
+    assert math.isnan(send_m) and outside is False  # nothing sent, nothing judged
+    assert laser_on is False and d_f_m == 0.5  # the trip retracts the fibre to the far end
+    send_m, outside, laser_on, d_f_m = gate_law(False, False, False, True, 0.3, math.nan, 0.1, 0.5)
+    assert math.isnan(send_m) and outside is False and laser_on is False and d_f_m == 0.3  # shutter closed: held

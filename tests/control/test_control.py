@@ -274,3 +274,24 @@ def test_fixed_law_asks_the_same_whatever_the_frame():
 
     assert fixed_law(7e3, 90.0, 50.0) == (7e3, 40.0)
     assert fixed_law(7e3, 10.0, 50.0) == (7e3, -40.0)
+
+
+def test_saturated_high_a_small_excess_still_adapts_toward_less_light():
+    # too hot by less than 1 K past the dead zone while the request is saturated high: the step
+    # asks for less light, out of saturation, so it is taken (only steps deeper in are skipped)
+    before, after, phi = _adaptive_step(0.4, 1e5, last_side=1)
+    assert not np.array_equal(before, after)
+    assert np.all(np.sign((after - before) * phi) == -1.0)
+    before, after, phi = _adaptive_step(-0.4, 1e5, last_side=-1)  # too cold while saturated low
+    assert np.all(np.sign((after - before) * phi) == 1.0)
+
+
+def test_pi_law_does_not_wind_into_high_saturation_on_a_small_error():
+    from lasertwin.control.builtin import pi_law
+
+    # too cold by 0.9 K with the request above the high limit: the integral must not grow
+    request, integral, _ = pi_law(9.9e4, 0.0, 2e3, 1e3, 0.01, 39.1, 40.0, 1e3, 1e5)
+    assert request > 1e5 and integral == 9.9e4
+    # inside the limits the same error integrates by Ki e dt
+    _, integral, _ = pi_law(5e4, 0.0, 2e3, 1e3, 0.01, 39.1, 40.0, 1e3, 1e5)
+    assert integral == pytest.approx(5e4 + 1e3 * 0.9 * 0.01, rel=1e-12)

@@ -184,3 +184,24 @@ def test_the_spot_offset_rule_is_inclusive_at_its_limit():
     assert Interlock(cfg).check(0.0, True, 30.0, 1e-3) is None
     event = Interlock(cfg).check(0.0, True, 30.0, 1.5e-3)
     assert event.reason == "spot off target" and event.value == 1.5e-3
+
+
+def test_the_prediction_keeps_using_the_last_four_readings_once_the_history_is_full():
+    """After the 4th reading the history rolls: each new reading drops the oldest, and the rate of
+    rise is always taken over the last 4.  Four flat readings then one step up predicts an
+    over-temperature at once (the rate from the 2nd to the 5th reading), although the reading
+    itself is far below the limit."""
+    lock = Interlock(SafetyConfig(max_temperature_c=55.0, prediction_horizon_s=0.5))
+    for k in range(1, 5):
+        assert lock.check(0.01 * k, True, 50.0, 0.0) is None  # flat: rate 0, predicted 50 degC
+    event = lock.check(0.05, True, 50.5, 0.0)  # rate 0.5 K / 30 ms: 50.5 + 16.7 K/s * 0.5 s = 58.8 degC
+    assert event is not None and event.reason == "over temperature" and event.value == 50.5
+    # the same step after a longer flat history: still judged on the last 4 readings alone
+    lock = Interlock(SafetyConfig(max_temperature_c=55.0, prediction_horizon_s=0.5))
+    for k in range(1, 9):
+        assert lock.check(0.01 * k, True, 50.0, 0.0) is None
+    assert lock.check(0.09, True, 50.5, 0.0) is not None
+    # and a rise spread over more than 4 readings is judged on its last 4: slow enough, no trip
+    lock = Interlock(SafetyConfig(max_temperature_c=55.0, prediction_horizon_s=0.5))
+    for k in range(1, 12):
+        assert lock.check(0.01 * k, True, 50.0 + 0.01 * k, 0.0) is None  # 1 K/s: 50.1 + 0.5 degC

@@ -108,3 +108,37 @@ def test_the_measured_d_f_lags_the_reference_by_the_servo_lag_times_the_speed() 
     assert servo_follow(0.0, 0.003, 0.0, 0.01, 0.0, 0.0, 0.005) == pytest.approx(0.0015)
     y = servo_follow(0.0, 0.003, -0.3 * 1e-3, 0.01, 1e-3, np.exp(-10.0), 0.01)
     assert y == pytest.approx(0.003 - 1e-3 * 0.3, rel=1e-9)
+
+
+def test_the_trapezoid_decelerates_onto_the_goal_after_a_cruise() -> None:
+    """A move long enough to cruise: accelerate (0.5 s), cruise at vmax (1.5 s), brake (0.5 s);
+    evaluated inside each phase against the closed form."""
+    from lasertwin.physics.robot import trapezoid_advance
+
+    e, a, vmax = 1.0, 1.0, 0.5
+    assert trapezoid_advance(e, 0.0, a, vmax, 0.3) == pytest.approx((0.045, 0.3))
+    assert trapezoid_advance(e, 0.0, a, vmax, 1.0) == pytest.approx((0.125 + 0.25, 0.5))
+    s = 0.3  # into the braking phase, which starts at 2.0 s
+    assert trapezoid_advance(e, 0.0, a, vmax, 2.0 + s) == pytest.approx((0.875 + 0.5 * s - 0.5 * a * s * s, 0.5 - a * s))
+    assert trapezoid_advance(e, 0.0, a, vmax, 2.6) == (e, 0.0)
+
+
+def test_the_servo_lag_is_the_exact_first_order_response_within_and_at_the_end_of_a_segment() -> None:
+    """y' = (x(s) - y) / lag for a reference ramp x(s) = x0 + k s: from y(0) = y0 the exact answer
+    is y(s) = x(s) - lag k + (y0 - x0 + lag k) exp(-s / lag); with lag 0, y follows x."""
+    import math
+
+    from lasertwin.bench.fast.arm import servo_follow
+
+    x0, x1, period, lag = 0.30, 0.303, 0.01, 0.02
+    k = (x1 - x0) / period
+    decay = math.exp(-period / lag)
+    for y0 in (x0, x0 - 0.002):  # from rest on the reference, and from behind it
+        for s in (0.0025, 0.005, period):
+            exact = x0 + k * s - lag * k + (y0 - x0 + lag * k) * math.exp(-s / lag)
+            assert servo_follow(x0, x1, y0, period, lag, decay, s) == pytest.approx(exact, abs=1e-15)
+    # from rest the measured d_f trails the reference by lag k (1 - exp(-s / lag)), growing
+    trail = [x0 + k * s - servo_follow(x0, x1, x0, period, lag, decay, s) for s in (0.0025, 0.005, period)]
+    assert 0.0 < trail[0] < trail[1] < trail[2] < lag * k
+    assert servo_follow(x0, x1, x0, period, 0.0, 0.0, 0.004) == pytest.approx(x0 + k * 0.004, abs=1e-15)
+    assert servo_follow(x0, x1, x0 - 0.002, period, 0.0, 0.0, period) == pytest.approx(x1, abs=1e-15)
