@@ -13,7 +13,8 @@ this module, kept the sweep's folder lock.  Three things see to it:
   inherited through fork, would turn it into an exception).
 * :func:`stop_pool`: on every exit path that is not a normal end (an interrupt, an error, the
   caller closing the generator early), the workers are terminated, not waited for: their
-  trials in flight are lost anyway and run again on resume.
+  trials in flight are lost anyway and run again on resume; a result cut off in the pipe by
+  that cannot hold the shutdown.
 
 :func:`worker_pool` is a ``ProcessPoolExecutor`` with all of this (fork start method on Linux,
 where the workers are children of this process and so covered by the death signal).
@@ -86,4 +87,23 @@ def stop_pool(pool: ProcessPoolExecutor, finished: bool) -> None:
                     proc.join(timeout=2.0)
             except (OSError, AttributeError, ValueError, AssertionError):
                 pass
+        # A worker killed while it was sending a result leaves half a message in the result
+        # pipe, and the executor's manager thread waits in recv() for the rest, for ever: this
+        # process holds the pipe's write end too, so no end of file comes.  With every worker
+        # gone, closing that end gives the reader its end of file; the manager thread then
+        # marks the pool broken and ends, and the shutdown below can join it.
+        queue = getattr(pool, "_result_queue", None)
+        writer = getattr(queue, "_writer", None)
+        if writer is not None and not any(_alive(proc) for proc in procs):
+            try:
+                writer.close()
+            except OSError:
+                pass
     pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _alive(proc: object) -> bool:
+    try:
+        return bool(proc.is_alive())  # type: ignore[attr-defined]
+    except (OSError, AttributeError, ValueError, AssertionError):
+        return False

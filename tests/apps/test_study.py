@@ -134,7 +134,12 @@ def test_an_interrupted_study_keeps_finished_trials_leaves_no_process_and_resume
     children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=20)
+    try:
+        _, err = proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()  # a hung study must fail the test, not outlive it
+        proc.communicate()
+        raise AssertionError("the study did not stop within 20 s of Ctrl-C") from None
     assert time.monotonic() - t0 < 5.0 and proc.returncode == 130, err
     assert "Traceback" not in err
     time.sleep(0.5)
