@@ -14,11 +14,12 @@ are made (the classes' constructors and methods), not inside it.
 
 from __future__ import annotations
 
+import math
 from typing import Callable, TypeVar
 
 from numba.extending import register_jitable
 
-__all__ = ["law"]
+__all__ = ["law", "nan_if_none", "none_if_nan"]
 
 F = TypeVar("F", bound=Callable)
 
@@ -26,3 +27,13 @@ F = TypeVar("F", bound=Callable)
 def law(fn: F) -> F:
     """Mark ``fn`` as a law: callable from Python unchanged, and from numba-compiled code."""
     return register_jitable(fn)
+
+
+def nan_if_none(value: float | None) -> float:
+    """A Python-side "not yet" (None) as a law takes it: NaN (a law has no None)."""
+    return math.nan if value is None else float(value)
+
+
+def none_if_nan(value: float) -> float | None:
+    """A law's NaN "not yet" back as the Python classes keep it: None."""
+    return None if math.isnan(value) else float(value)

@@ -47,10 +47,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+
 import numpy as np
 
 from lasertwin.common import validate as check
-from lasertwin.common.jit import law
+from lasertwin.common.jit import law, nan_if_none
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.optics.focus import IntensityLimits, saturation_side
 from lasertwin.tasks.spot import Controller, ControllerInput
@@ -80,10 +81,6 @@ K_PER_MM2 = 1.0e6
 PAPER_INITIAL_COEFFICIENTS = (0.152, -0.288, 1.0)
 
 
-def _nan_if_none(value: float | None) -> float:
-    return math.nan if value is None else float(value)
-
-
 def _check_measurement(m: ControllerInput) -> None:
     check.finite("time_s", m.time_s, "s")
     check.finite("t_peak_c", m.t_peak_c, "degC")
@@ -91,12 +88,12 @@ def _check_measurement(m: ControllerInput) -> None:
     check.finite("reference_c", m.reference_c, "degC")
 
 
-def _frame_interval(m: ControllerInput, last_time_s: float | None) -> float:
-    """Validate a frame and return the time since the previous one [s] (0 for the first)."""
+def _check_frame(m: ControllerInput, last_time_s: float | None) -> None:
+    """Validate a frame: finite readings, later than the previous frame (the laws take dt from
+    the times themselves)."""
     _check_measurement(m)
     if last_time_s is not None and m.time_s <= last_time_s:
         raise ParameterError("time_s", m.time_s, f"> previous frame time {last_time_s:g} s")
-    return 0.0 if last_time_s is None else m.time_s - last_time_s
 
 
 @law
@@ -213,12 +210,12 @@ class AdaptiveController:
 
     def update(self, measurement: ControllerInput, limits: IntensityLimits) -> float:
         m = measurement
-        _frame_interval(m, self.last_time_s)
+        _check_frame(m, self.last_time_s)
         c = self.config
         coefficients = self.coefficients.copy()
         request, self.model_c, self.error_k = adaptive_law(
             coefficients, self._gains, self._lo, self._hi, c.dead_zone_k, c.reference_time_constant_s,
-            _nan_if_none(self.last_time_s), self.last_saturation, _nan_if_none(self.model_c), m.time_s, m.t_peak_c,
+            nan_if_none(self.last_time_s), self.last_saturation, nan_if_none(self.model_c), m.time_s, m.t_peak_c,
             m.laplacian_k_per_m2, m.reference_c)
         self.coefficients = coefficients
         self.last_time_s = m.time_s
@@ -269,10 +266,10 @@ class PIController:
 
     def update(self, measurement: ControllerInput, limits: IntensityLimits) -> float:
         m = measurement
-        _frame_interval(m, self.last_time_s)
+        _check_frame(m, self.last_time_s)
         c = self.config
         request, integral, self.error_k = pi_law(
-            self.integral_w_per_m2, _nan_if_none(self.last_time_s), c.kp_w_per_m2_k, c.ki_w_per_m2_k_s, m.time_s,
+            self.integral_w_per_m2, nan_if_none(self.last_time_s), c.kp_w_per_m2_k, c.ki_w_per_m2_k_s, m.time_s,
             m.t_peak_c, m.reference_c, limits.low_w_per_m2, limits.high_w_per_m2)
         self.integral_w_per_m2 = float(integral)
         self.last_time_s = m.time_s

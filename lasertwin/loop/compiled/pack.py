@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from lasertwin.common.jit import nan_if_none, none_if_nan
 from lasertwin.control.builtin import AdaptiveController, FixedIntensityController, PIController
 from lasertwin.physics.camera import LAPLACIAN_RADIUS_M, PEAK_RADIUS_M
 from lasertwin.physics.safety import REASONS, Interlock
@@ -60,14 +61,6 @@ STATE = np.dtype([
 ])
 
 
-def _nan_if_none(value: float | None) -> float:
-    return math.nan if value is None else float(value)
-
-
-def _none_if_nan(value: float) -> float | None:
-    return None if math.isnan(value) else float(value)
-
-
 class Packed:
     """One trial packed for :func:`lasertwin.loop.compiled.ticks.run_ticks`: ``params`` and
     ``state`` (one-record arrays), ``cols`` (where the loop's series go in ``task.columns``) and
@@ -86,14 +79,14 @@ def _pack_controller(p: np.void, s: np.void, controller: Any) -> None:
     elif kind == "pi":
         c = controller.config
         p["kp_w_per_m2_k"], p["ki_w_per_m2_k_s"] = c.kp_w_per_m2_k, c.ki_w_per_m2_k_s
-        s["integral_w_per_m2"], s["last_time_s"] = controller.integral_w_per_m2, _nan_if_none(controller.last_time_s)
+        s["integral_w_per_m2"], s["last_time_s"] = controller.integral_w_per_m2, nan_if_none(controller.last_time_s)
     else:
         c = controller.config
         p["gains"], p["lower"], p["upper"] = c.gains, c.lower, c.upper
         p["dead_zone_k"], p["time_constant_s"] = c.dead_zone_k, c.reference_time_constant_s
         s["coefficients"] = controller.coefficients
-        s["last_time_s"], s["last_saturation"] = _nan_if_none(controller.last_time_s), controller.last_saturation
-        s["model_c"] = _nan_if_none(controller.model_c)
+        s["last_time_s"], s["last_saturation"] = nan_if_none(controller.last_time_s), controller.last_saturation
+        s["model_c"] = nan_if_none(controller.model_c)
 
 
 def _unpack_controller(s: np.void, controller: Any) -> None:
@@ -101,12 +94,12 @@ def _unpack_controller(s: np.void, controller: Any) -> None:
     controller.error_k = float(s["error_k"])
     if kind == "pi":
         controller.integral_w_per_m2 = float(s["integral_w_per_m2"])
-        controller.last_time_s = _none_if_nan(s["last_time_s"])
+        controller.last_time_s = none_if_nan(s["last_time_s"])
     elif kind == "adaptive":
         controller.coefficients = np.array(s["coefficients"], dtype=float)
-        controller.last_time_s = _none_if_nan(s["last_time_s"])
+        controller.last_time_s = none_if_nan(s["last_time_s"])
         controller.last_saturation = int(s["last_saturation"])
-        controller.model_c = _none_if_nan(s["model_c"])
+        controller.model_c = none_if_nan(s["model_c"])
 
 
 def _pack_interlock(p: np.void, s: np.void, interlock: Interlock, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:

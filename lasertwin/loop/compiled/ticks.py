@@ -32,13 +32,13 @@ from lasertwin.bench.fast.axisym import step_top_kernel
 from lasertwin.bench.fast.camera import frame_kernel
 from lasertwin.bench.fast.arm import arm_step
 from lasertwin.bench.fast.rings import gaussian_peak_w_per_m2, normal_spot, ring_mean
-from lasertwin.bench.gate import gate_law
+from lasertwin.bench.gate import WORKSPACE_REASON, gate_law
 from lasertwin.bench.signals import has_arrived, runaway
 from lasertwin.control.builtin import adaptive_law, fixed_law, pi_law
 from lasertwin.physics.faults import power_drift_scale
 from lasertwin.physics.optics.focus import distance_for_intensity, saturation_side
 from lasertwin.physics.robot import clip_focus
-from lasertwin.physics.safety import interlock_check, repeats_image
+from lasertwin.physics.safety import REASONS, interlock_check, repeats_image
 from lasertwin.tasks.spot import reference_c
 
 __all__ = ["KERNEL_COLUMNS", "LAWS", "STOP_REASONS", "WORKSPACE_CODE", "run_ticks"]
@@ -51,7 +51,7 @@ KERNEL_COLUMNS = ("time_s", "reference_measured_c", "t_measured_c", "t_true_c", 
 LAWS = {"adaptive": 1, "pi": 2, "fixed": 3}
 _ADAPTIVE, _PI, _FIXED = LAWS["adaptive"], LAWS["pi"], LAWS["fixed"]
 #: The interlock's reason code (lasertwin.physics.safety.REASONS) for a command outside the workspace.
-WORKSPACE_CODE = 4
+WORKSPACE_CODE = REASONS.index(WORKSPACE_REASON) + 1
 #: Why run_ticks stopped before its last tick (0: it ran them all).
 STOP_REASONS = {1: "runaway", 2: "non-finite camera scene", 3: "unreachable d_f command"}
 _RUNAWAY, _NONFINITE, _UNREACHABLE = 1, 2, 3
