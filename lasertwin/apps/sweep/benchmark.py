@@ -36,8 +36,7 @@ def run_benchmark(quick: bool = False, trials: int | None = None, hold_s: float 
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
     figures: dict[str, Any] = {"trials": n, "trial_sim_s": 1.0 + hold, "cores": cores, "load_average_1min": load}
     backends = ["serial", "process"] + (["ray"] if ray_available() else [])
-    print(f"sweep benchmark: {n} trials of {1.0 + hold:g} s simulated, {cores} cores, load average {load:.2f} "
-          "(other work on the machine slows the parallel backends)")
+    print(f"sweep benchmark: {n} trials of {1.0 + hold:g} s simulated, {cores} cores, load average {load:.2f}")
     execute(plan_sweep(spec)[0])  # warm this process's imports and Panda for the serial run
     for backend in backends:
         with tempfile.TemporaryDirectory() as tmp:
