@@ -26,6 +26,7 @@ from lasertwin.physics.camera import surface_laplacian
 from lasertwin.physics.optics.focus import IntensityLimits
 from lasertwin.bench.signals import Command, Observation, TickTruth
 from .protocol import check_controller
+from .errors import error_structure
 
 __all__ = ["Profile", "ControllerInput", "Controller", "SpotTask", "SPOT_COLUMNS", "spot_metrics", "rmse", "reference_c"]
 
@@ -115,7 +116,8 @@ def rmse(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def spot_metrics(series: dict[str, np.ndarray], profile: Profile) -> dict[str, float]:
-    """RMSE (measured, as the paper, and true), overshoot, settling time and d_f range."""
+    """RMSE (measured, as the paper, and true), overshoot, settling time, d_f range and the error
+    structure of :func:`lasertwin.tasks.errors.error_structure`."""
     t = series["time_s"]
     r = series["reference_c"]
     hold = t >= profile.ramp_s
@@ -138,6 +140,7 @@ def spot_metrics(series: dict[str, np.ndarray], profile: Profile) -> dict[str, f
         "d_f_min_m": float(np.nanmin(d)),
         "d_f_max_m": float(np.nanmax(d)),
         "hold_rmse_true_k": rmse(series["t_true_c"][hold], r[hold]),
+        **error_structure(series, profile.ramp_s),
     }
 
 

@@ -189,7 +189,8 @@ def test_a_study_folder_of_the_old_layout_resumes_and_its_trial_reruns(tmp_path)
     # and the old metadata reruns the trial it recorded
     again = rerun_trial(LEGACY_STUDY / "trials" / "liver_0.json")
     assert again.config == spec.config and again.status == meta["status"]
-    assert again.metrics == pytest.approx(meta["metrics"], rel=1e-9, nan_ok=True)
+    # every figure the old trial recorded comes back (today's metrics add the error structure)
+    assert {k: again.metrics[k] for k in meta["metrics"]} == pytest.approx(meta["metrics"], rel=1e-9, nan_ok=True)
     csv = np.genfromtxt(LEGACY_STUDY / "trials" / "liver_0.csv", delimiter=",", names=True)
     np.testing.assert_allclose(again.series["t_true_c"], csv["t_true_c"], rtol=2e-8)
     with pytest.raises(ParameterError, match="bench.specimen"):

@@ -16,10 +16,11 @@ import numpy as np
 
 from lasertwin import __version__
 from lasertwin.control import plugins
+from lasertwin.tasks.errors import summarise_structure
 from ..trial import TrialResult
 from .plan import StudyConfig, TrialSpec
 
-__all__ = ["PAPER_RMSE_K", "median_trial", "config_dict", "summarise", "format_table", "plot_fig3"]
+__all__ = ["PAPER_RMSE_K", "median_trial", "config_dict", "summarise", "format_table", "format_structure", "plot_fig3"]
 
 #: The paper's RMSE per tissue, (mean, SD) over 5 trials, in [K].
 PAPER_RMSE_K = {"gelatin": (2.46, 0.20), "liver": (1.95, 0.09), "bone": (1.84, 0.25), "muscle": (2.07, 0.29)}
@@ -54,6 +55,7 @@ def summarise(study: StudyConfig, results: list[tuple[TrialSpec, TrialResult]], 
             "rmse_measured_k": {"mean": float(np.mean(rmse)), "sd": float(np.std(rmse, ddof=1)) if len(rmse) > 1 else 0.0},
             "rmse_true_k": {"mean": float(np.mean(rmse_true)), "sd": float(np.std(rmse_true, ddof=1)) if len(rmse) > 1 else 0.0},
             "paper_rmse_k": {"mean": PAPER_RMSE_K[tissue][0], "sd": PAPER_RMSE_K[tissue][1]},
+            "error_structure": summarise_structure([r.metrics for _, r in rows]),
             "median_trial": med_spec.label,
             "runaways": int(sum(r.status == "runaway" for _, r in rows)),
             "interlocks": int(sum(r.status == "interlock" for _, r in rows)),
@@ -100,6 +102,26 @@ def format_table(summary: dict[str, Any]) -> str:
             f"{over:>8.2f} K {settle:>6.1f} s {dmin:>6.1f}-{dmax:<5.1f} cm {t['runaways']:>7d}"
         )
     lines.append("RMSE in K (= degC differences), mean ± SD over trials; settle: time into the hold until the true error stays within ±1 K.")
+    if all("error_structure" in t for t in summary["tissues"].values()):
+        lines += ["", format_structure(summary)]
+    return "\n".join(lines)
+
+
+def format_structure(summary: dict[str, Any]) -> str:
+    """The error structure per tissue (means over trials; lasertwin.tasks.errors)."""
+    head = (f"{'tissue':<9} {'ramp RMSE':>10} {'hold RMSE':>10} {'hold SD':>8} {'hold f':>8} {'chatter':>9} "
+            f"{'overshoot0':>10} {'first 5 s':>9}")
+    lines = [head, "-" * len(head)]
+    for tissue, t in summary["tissues"].items():
+        e = {k: v["mean"] for k, v in t["error_structure"].items()}
+        lines.append(
+            f"{tissue:<9} {e['rmse_ramp_k']:>8.2f} K {e['rmse_hold_k']:>8.2f} K {e['hold_sd_k']:>6.3f} K "
+            f"{e['hold_frequency_hz']:>5.2f} Hz {e['d_f_chatter_m'] * 1e3:>6.2f} mm {e['initial_overshoot_k']:>8.2f} K "
+            f"{100 * e['early_error_share']:>8.0f} %"
+        )
+    lines.append("Measured (camera) error T_peak - r, means over trials: RMSE over the ramp and the hold; the hold's SD and "
+                 "dominant frequency; RMS frame-to-frame d_f step in the hold; largest T_peak - r in the ramp; share of "
+                 "the squared error in the first 5 s.")
     return "\n".join(lines)
 
 
