@@ -13,6 +13,7 @@ import numpy as np
 
 from lasertwin.common.files import atomic_write
 from lasertwin.exceptions import OutputError
+from lasertwin.tasks.errors import ERROR_KEYS
 from .plan import SweepTrial
 from .spec import SPECIMEN_FIELDS, SweepSpec
 
@@ -24,7 +25,7 @@ __all__ = [
 #: Metrics of one trial written to the table (keys of TrialResult.metrics).
 METRIC_COLUMNS = (
     "rmse_measured_k", "rmse_true_k", "hold_rmse_true_k", "overshoot_k", "max_true_c",
-    "settling_time_s", "d_f_min_m", "d_f_max_m", "time_over_limit_s",
+    "settling_time_s", "d_f_min_m", "d_f_max_m", "time_over_limit_s", *ERROR_KEYS,
 )
 #: Statuses of a row: TrialResult.status, or "error" (the trial raised).
 STATUSES = ("ok", "interlock", "runaway", "error")
