@@ -1,0 +1,158 @@
+"""Predictive studies: many draws of the unknowns, each a study of a few specimens per tissue.
+
+One draw is a set of values of the unknowns (natural units); for it, every tissue gets ``trials``
+specimens drawn from the tissue's own ranges (as the paper's five), and the draw's study gives
+each tissue's mean RMSE, the SD of its RMSE and the means of the error-structure figures
+(:mod:`lasertwin.tasks.errors`).  Over the draws these are the twin's predictive distributions.
+
+* :func:`prior_draws` draws the unknowns from their sourced priors (uniform in each unknown's
+  sampling coordinate, :class:`lasertwin.apps.unknowns.Unknown`): the *prior* predictive check,
+  which says what the twin can produce before it sees any data.
+* :func:`lasertwin.apps.calibrate.smc.Posterior.resample` gives posterior draws: the
+  posterior-predictive study of a calibration.
+
+:func:`placement` puts the paper's values into these distributions: the quantile at which the
+paper's mean falls, whether it is inside the 90 % predictive interval, and how far outside.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from lasertwin.tasks.errors import ERROR_KEYS
+from .spec import PAPER_RMSE_K
+
+__all__ = ["prior_draws", "predictive_rows", "placement", "plot_predictive"]
+
+
+def prior_draws(unknowns: Sequence[Any], n: int, rng: np.random.Generator, tissue: str | None = None) -> list[dict[str, float]]:
+    """``n`` draws of ``unknowns`` from their priors (uniform in each sampling coordinate; a
+    per-tissue unknown's range is ``tissue``'s)."""
+    out = []
+    for _ in range(int(n)):
+        values = {}
+        for u in unknowns:
+            lo, hi = u.unit_bounds(tissue if u.per_tissue else None)
+            values[u.name] = u.from_unit(float(rng.uniform(lo, hi)))
+        out.append(values)
+    return out
+
+
+def predictive_rows(draws: Sequence[Mapping[str, float]] | Callable[[str], Sequence[Mapping[str, float]]],
+                    tissues: Sequence[str], make_trials: Callable[[str, Mapping[str, float], np.random.SeedSequence], list[Any]],
+                    seed: int, workers: int = 1, backend: str = "serial", progress: bool = True,
+                    desc: str = "predictive") -> list[dict[str, Any]]:
+    """One row per (draw, tissue): the draw's values, the study's mean and SD of the measured RMSE
+    and the mean of each error-structure figure over its trials, and how many trials failed.
+
+    Args:
+        draws: the draws (the same for every tissue), or a function tissue -> its draws (for
+            per-tissue priors).
+        make_trials: (tissue, values, seed sequence) -> the trial configs of one draw's study.
+        seed: the study seeds: draw i of a tissue uses SeedSequence(seed, spawn_key=(8, i)).
+        workers, backend: the sweep's backends (lasertwin.apps.sweep.backends).
+    """
+    from tqdm import tqdm
+
+    from lasertwin.apps.sweep import SweepTrial
+    from lasertwin.apps.sweep.backends import RUNNERS, choose_backend
+
+    trials, meta = [], {}
+    for tissue in tissues:
+        tissue_draws = draws(tissue) if callable(draws) else draws
+        for i, values in enumerate(tissue_draws):
+            seq = np.random.SeedSequence(seed, spawn_key=(8, i, list(PAPER_RMSE_K).index(tissue) if tissue in PAPER_RMSE_K else 9))
+            for k, cfg in enumerate(make_trials(tissue, values, seq)):
+                trials.append(SweepTrial(len(trials), tissue, i, 0, k, tuple(values.items()), cfg))
+            meta[(i, tissue)] = dict(values)
+    chosen = choose_backend(backend, None) if workers > 1 else "serial"
+    res: dict[tuple[int, str], list[dict[str, Any]]] = {}
+    bar = tqdm(total=len(trials), desc=desc, unit="trial", disable=not progress, file=sys.stderr)
+    for trial, outcome in RUNNERS[chosen](trials, workers, None):
+        res.setdefault((trial.grid_index, trial.tissue), []).append(outcome)
+        bar.update(1)
+    bar.close()
+    rows = []
+    for (i, tissue), values in meta.items():
+        outs = res.get((i, tissue), [])
+        r = np.array([o.get("rmse_measured_k", math.nan) if o.get("status") != "error" else math.nan for o in outs], dtype=float)
+        row: dict[str, Any] = {"draw": i, "tissue": tissue, **values}
+        row["rmse_mean_k"] = float(np.nanmean(r)) if np.isfinite(r).any() else math.nan
+        row["rmse_sd_k"] = float(np.nanstd(r, ddof=1)) if np.isfinite(r).sum() > 1 else math.nan
+        for key in ERROR_KEYS:
+            v = np.array([o.get(key, math.nan) for o in outs], dtype=float)
+            row[key] = float(np.nanmean(v)) if np.isfinite(v).any() else math.nan
+        row["failed"] = int((~np.isfinite(r)).sum())
+        row["interlocks"] = int(sum(o.get("status") == "interlock" for o in outs))
+        row["runaways"] = int(sum(o.get("status") == "runaway" for o in outs))
+        rows.append(row)
+    return rows
+
+
+def placement(rows: Sequence[Mapping[str, Any]], paper: Mapping[str, tuple[float, float]] = PAPER_RMSE_K) -> list[dict[str, Any]]:
+    """Per tissue: the predictive distribution of the mean RMSE and of the RMSE's SD over a
+    study (median, 90 % interval), and where the paper's values fall in them (the share of draws
+    below the paper's value, inside the 90 % interval or not, and by how many K outside); the
+    error-structure figures' median and 90 % interval."""
+    out = []
+    for tissue in dict.fromkeys(r["tissue"] for r in rows):
+        sub = [r for r in rows if r["tissue"] == tissue]
+        item: dict[str, Any] = {"tissue": tissue, "draws": len(sub)}
+        p_mean, p_sd = paper.get(tissue, (math.nan, math.nan))
+        for key, pv in (("rmse_mean_k", p_mean), ("rmse_sd_k", p_sd)):
+            v = np.array([r[key] for r in sub], dtype=float)
+            v = v[np.isfinite(v)]
+            lo, med, hi = np.quantile(v, [0.05, 0.5, 0.95]) if v.size else (math.nan,) * 3
+            item[f"{key}_median"], item[f"{key}_q05"], item[f"{key}_q95"] = float(med), float(lo), float(hi)
+            item[f"paper_{key}"] = pv
+            item[f"paper_{key}_quantile"] = float(np.mean(v < pv)) if v.size and math.isfinite(pv) else math.nan
+            item[f"paper_{key}_inside_pi90"] = bool(lo <= pv <= hi) if math.isfinite(pv) and v.size else None
+            item[f"paper_{key}_outside_by_k"] = float(max(0.0, lo - pv, pv - hi)) if math.isfinite(pv) and v.size else math.nan
+        for key in ERROR_KEYS:
+            v = np.array([r[key] for r in sub], dtype=float)
+            v = v[np.isfinite(v)]
+            lo, med, hi = np.quantile(v, [0.05, 0.5, 0.95]) if v.size else (math.nan,) * 3
+            item[f"{key}_median"], item[f"{key}_q05"], item[f"{key}_q95"] = float(med), float(lo), float(hi)
+        out.append(item)
+    return out
+
+
+def plot_predictive(rows: Sequence[Mapping[str, Any]], path: Any, title: str,
+                    paper: Mapping[str, tuple[float, float]] = PAPER_RMSE_K) -> Any:
+    """Per tissue, the histogram of the draws' mean RMSE, the 90 % predictive interval dotted and
+    the paper's mean +- SD as a red band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lasertwin.common.files import atomic_write
+
+    tissues = list(dict.fromkeys(r["tissue"] for r in rows))
+    fig, axes = plt.subplots(1, len(tissues), figsize=(3.4 * len(tissues), 2.9), squeeze=False, layout="constrained")
+    every = np.array([r["rmse_mean_k"] for r in rows], dtype=float)
+    every = every[np.isfinite(every)]
+    top = max(float(np.quantile(every, 0.99)) if every.size else 3.0, max(m + s for m, s in paper.values())) * 1.1
+    for ax, tissue in zip(axes[0], tissues):
+        v = np.array([r["rmse_mean_k"] for r in rows if r["tissue"] == tissue], dtype=float)
+        v = v[np.isfinite(v)]
+        ax.hist(v, bins=30, range=(0.0, top), color="tab:blue", alpha=0.75)
+        if v.size:
+            for q in np.quantile(v, [0.05, 0.95]):
+                ax.axvline(q, color="tab:blue", ls=":", lw=1.2)
+        if tissue in paper:
+            m, s = paper[tissue]
+            ax.axvspan(m - s, m + s, color="tab:red", alpha=0.25, lw=0)
+            ax.axvline(m, color="tab:red", lw=1.5, label="paper mean ± SD")
+        ax.set_title(f"{tissue} ({v.size} draws)", fontsize=9)
+        ax.set_xlabel("study mean RMSE [K]", fontsize=8)
+        ax.set_yticks([])
+    axes[0][0].legend(fontsize=7, loc="upper right")
+    fig.suptitle(title, fontsize=9)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))
+    plt.close(fig)
+    return path
