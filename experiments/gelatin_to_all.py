@@ -1,0 +1,265 @@
+"""The twin against the paper: a prior predictive check, a calibration on gelatin alone that runs
+until it has converged, the held-out prediction of liver, bone and muscle, and an ablation.
+
+1. **Prior predictive check.** ``--prior-draws`` draws of every shared unknown from its sourced
+   prior (apps/unknowns.py), each a study of five specimens per tissue (the specimens drawn from
+   their tissue's ranges): the twin's predictive distribution of each tissue's mean RMSE, of its
+   SD and of the error structure, with the paper's values placed in it.
+2. **Calibration on gelatin alone** (the paper tuned its controller on gelatin too): ABC-SMC of
+   the shared unknowns against the paper's gelatin mean RMSE and SD, on the fast level, until the
+   convergence criterion of lasertwin/apps/calibrate/converge.py holds (at least ``--min-trials``
+   model trials).
+3. **Held-out prediction.** ``--predict-draws`` posterior draws, each a five-specimen study of all
+   four tissues with the tissues' own priors: each tissue's predicted mean RMSE and 90 %
+   predictive interval beside the paper's.
+4. **Ablation** at the posterior median: each mechanism of lasertwin/bench/mechanisms.py off in
+   turn, on the same specimens.
+
+Run (resumable: the same command continues an interrupted calibration from its sqlite history):
+
+    python experiments/gelatin_to_all.py --out results/reality --workers 2
+    python experiments/gelatin_to_all.py --out /tmp/r --quick      # a smoke run, minutes
+
+Writes into --out: prior.csv, prior.png, generations.csv, posterior.csv, posterior.png,
+predictive.csv, predictive.png, ablation.csv, result.json and report.md (the tables of
+docs/calibration.md).  ``--docs`` also copies the pictures into docs/img/ and report.md into
+docs/calibration.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lasertwin.apps.calibrate.ablation import ablation_rows
+from lasertwin.apps.calibrate.converge import Convergence, run_until_converged
+from lasertwin.apps.calibrate.predictive import placement, plot_predictive, predictive_rows, prior_draws
+from lasertwin.apps.calibrate.run import plot_marginals
+from lasertwin.apps.calibrate.spec import PAPER_RMSE_K, CalibrationSpec, TwinModel, draw_trials
+from lasertwin.apps.unknowns import get_unknowns
+from lasertwin.common.files import write_json
+from lasertwin.physics.tissue import TISSUE_NAMES
+
+#: The unknowns one rig shares across tissues: the laser, the robot's path, the camera, the air,
+#: and the controller's adaptation gains (the paper tuned them on gelatin).
+SHARED = (
+    "laser_power", "beam_waist", "gain_scale", "arm_speed", "arm_accel", "camera_latency", "camera_netd",
+    "camera_emissivity", "surface_h", "initial_temperature",
+)
+
+
+def _csv(path: Path, rows: list[dict]) -> None:
+    import csv
+
+    from lasertwin.common.files import atomic_write
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w", newline="", encoding="utf-8") as fh:
+            if rows:
+                keys = list(dict.fromkeys(k for r in rows for k in r))
+                w = csv.DictWriter(fh, fieldnames=keys, lineterminator="\n")
+                w.writeheader()
+                w.writerows({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()} for r in rows)
+
+    atomic_write(path, write)
+
+
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def _place_table(place: list[dict], calibrated: str | None) -> list[str]:
+    lines = ["| tissue | paper mean RMSE [K] | twin median [K] | 90 % interval [K] | paper's quantile | paper inside? "
+             "| paper SD [K] | twin SD median [K] (90 %) |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for p in place:
+        role = "" if calibrated is None else (" (calibrated)" if p["tissue"] == calibrated else " (held out)")
+        inside = "yes" if p["paper_rmse_mean_k_inside_pi90"] else f"**no** ({p['paper_rmse_mean_k_outside_by_k']:.2f} K out)"
+        lines.append(f"| {p['tissue']}{role} | {p['paper_rmse_mean_k']:.2f} | {p['rmse_mean_k_median']:.2f} | "
+                     f"{p['rmse_mean_k_q05']:.2f}–{p['rmse_mean_k_q95']:.2f} | {p['paper_rmse_mean_k_quantile']:.2f} | {inside} | "
+                     f"{p['paper_rmse_sd_k']:.2f} | {p['rmse_sd_k_median']:.2f} ({p['rmse_sd_k_q05']:.2f}–{p['rmse_sd_k_q95']:.2f}) |")
+    return lines
+
+
+def _structure_table(place: list[dict]) -> list[str]:
+    keys = (("rmse_ramp_k", "ramp RMSE [K]", 2), ("rmse_hold_k", "hold RMSE [K]", 2), ("hold_sd_k", "hold SD [K]", 3),
+            ("hold_frequency_hz", "hold f [Hz]", 2), ("d_f_chatter_m", "chatter [mm]", 2),
+            ("initial_overshoot_k", "overshoot [K]", 1), ("early_error_share", "first 5 s", 2))
+    lines = ["| tissue | " + " | ".join(k[1] for k in keys) + " |", "| --- |" + " --- |" * len(keys)]
+    for p in place:
+        cells = []
+        for key, _, nd in keys:
+            f = 1e3 if key == "d_f_chatter_m" else 1.0
+            cells.append(f"{p[key + '_median'] * f:.{nd}f} ({p[key + '_q05'] * f:.{nd}f}–{p[key + '_q95'] * f:.{nd}f})")
+        lines.append(f"| {p['tissue']} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default="results/reality")
+    ap.add_argument("--unknowns", nargs="+", default=list(SHARED))
+    ap.add_argument("--prior-draws", type=int, default=40)
+    ap.add_argument("--population", type=int, default=60)
+    ap.add_argument("--min-trials", type=int, default=2000)
+    ap.add_argument("--max-generations", type=int, default=12)
+    ap.add_argument("--predict-draws", type=int, default=40)
+    ap.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--base", nargs="*", default=[], metavar="PATH=VALUE", help="TrialConfig overrides (the rig's)")
+    ap.add_argument("--quick", action="store_true", help="a smoke run: tiny budgets")
+    ap.add_argument("--docs", action="store_true", help="copy the pictures to docs/img and report.md to docs/calibration.md")
+    ap.add_argument("--no-progress", action="store_true")
+    a = ap.parse_args()
+    if a.quick:
+        a.prior_draws, a.population, a.min_trials, a.max_generations, a.predict_draws = 4, 8, 40, 3, 4
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    progress = not a.no_progress
+    base = []
+    for item in a.base:
+        k, _, v = item.partition("=")
+        base.append((k, json.loads(v)))
+    spec = CalibrationSpec(name="gelatin", unknowns=tuple(a.unknowns), target="summary", tissues=("gelatin",), trials=5,
+                           population=a.population, generations=a.max_generations, seed=a.seed, fidelity="fast",
+                           workers=a.workers, base=tuple(base))
+    unknowns = get_unknowns(spec.unknowns)
+    backend = "process" if a.workers > 1 else "serial"
+    t_start = time.perf_counter()
+    timing: dict[str, float] = {}
+    trials_used: dict[str, int] = {}
+
+    def make(tissue, values, seq):
+        return draw_trials(spec, tissue, values, seq, spec.trials)
+
+    # 1. the prior predictive check
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(np.random.SeedSequence(a.seed, spawn_key=(11,)))
+    draws = prior_draws(unknowns, a.prior_draws, rng)
+    prior = predictive_rows(draws, TISSUE_NAMES, make, a.seed, a.workers, backend, progress, desc="prior predictive")
+    _csv(out / "prior.csv", prior)
+    prior_place = placement(prior)
+    plot_predictive(prior, out / "prior.png", f"prior predictive: {a.prior_draws} draws of {len(unknowns)} shared unknowns, "
+                    "5 specimens per tissue each (paper: red)")
+    timing["prior_s"] = time.perf_counter() - t0
+    trials_used["prior"] = a.prior_draws * 4 * spec.trials
+
+    # 2. the calibration on gelatin alone
+    t0 = time.perf_counter()
+    model = TwinModel(spec)
+    observed = {"gelatin_rmse_mean": PAPER_RMSE_K["gelatin"][0], "gelatin_rmse_sd": PAPER_RMSE_K["gelatin"][1]}
+    conv = Convergence(min_trials=a.min_trials, max_generations=a.max_generations)
+    post, history, converged, why = run_until_converged(model, spec.bounds(), observed, out / "abc.db", a.population,
+                                                        spec.trials, conv, a.seed, a.workers, progress, "gelatin")
+    _csv(out / "generations.csv", [g.as_dict(post.names) for g in history])
+    natural = np.array([[u.from_unit(x) for u, x in zip(unknowns, row)] for row in post.samples])
+    _csv(out / "posterior.csv", [dict(zip(spec.unknowns, map(float, row)), weight=float(w)) for row, w in zip(natural, post.weights)])
+    bounds = spec.bounds()
+    plot_marginals(post, [u.name + (" (log10)" if u.log else "") + f" [{u.unit}]" for u in unknowns],
+                   [bounds[u.name] for u in unknowns], out / "posterior.png", title="calibrated on gelatin alone")
+    med_unit = post.quantile(0.5)
+    post_rows = []
+    for j, u in enumerate(unknowns):
+        lo, hi = bounds[u.name]
+        q05, q95 = post.quantile(0.05)[j], post.quantile(0.95)[j]
+        post_rows.append({"unknown": u.name, "unit": u.unit, "prior_low": u.from_unit(lo), "prior_high": u.from_unit(hi),
+                          "median": u.from_unit(med_unit[j]), "q05": u.from_unit(q05), "q95": u.from_unit(q95),
+                          "width_vs_prior": float((q95 - q05) / (0.9 * (hi - lo)))})
+    timing["calibration_s"] = time.perf_counter() - t0
+    trials_used["calibration"] = history[-1].trials if history else 0
+
+    # 3. the held-out prediction
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(np.random.SeedSequence(a.seed, spawn_key=(12,)))
+    pdraws = [model.values(dict(zip(post.names, row))) for row in post.resample(a.predict_draws, rng)]
+    pred = predictive_rows(pdraws, TISSUE_NAMES, make, a.seed + 1, a.workers, backend, progress, desc="posterior predictive")
+    _csv(out / "predictive.csv", pred)
+    pred_place = placement(pred)
+    plot_predictive(pred, out / "predictive.png", f"calibrated on gelatin alone: {a.predict_draws} posterior draws, "
+                    "5 specimens per tissue each (paper: red)")
+    timing["predictive_s"] = time.perf_counter() - t0
+    trials_used["predictive"] = a.predict_draws * 4 * spec.trials
+
+    # 4. the ablation at the posterior median
+    t0 = time.perf_counter()
+    try:
+        from lasertwin.bench.mechanisms import MECHANISMS
+    except ImportError:  # a tree without the mechanisms' registry
+        MECHANISMS = {}
+    median_values = {u.name: u.from_unit(med_unit[j]) for j, u in enumerate(unknowns)}
+
+    def make_median(tissue, values, seq):
+        return draw_trials(spec, tissue, median_values, seq, spec.trials)
+
+    abl = ablation_rows(MECHANISMS, TISSUE_NAMES, make_median, a.seed + 2, a.workers, backend, progress)
+    _csv(out / "ablation.csv", abl)
+    timing["ablation_s"] = time.perf_counter() - t0
+    trials_used["ablation"] = (len(MECHANISMS) + 1) * 4 * spec.trials
+    wall = time.perf_counter() - t_start
+
+    # the report
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+    lines = [f"Made by `python experiments/gelatin_to_all.py{' --quick' if a.quick else ''}` on {_cpu()}, "
+             f"{os.cpu_count()} cores, {a.workers} workers, load average {load:.1f} at the end; fast level; "
+             f"{sum(trials_used.values())} simulated 90 s trials in {wall / 60:.1f} min wall "
+             f"(prior {timing['prior_s'] / 60:.1f}, calibration {timing['calibration_s'] / 60:.1f}, "
+             f"prediction {timing['predictive_s'] / 60:.1f}, ablation {timing['ablation_s'] / 60:.1f} min).", "",
+             "### The prior predictive check", "",
+             f"{a.prior_draws} draws of the shared unknowns from their priors; each draw a study of 5 specimens per tissue.", "",
+             *_place_table(prior_place, None), "", "Error structure (median and 90 % interval over the draws):", "",
+             *_structure_table(prior_place), "", "![prior predictive](img/reality_prior.png)", "",
+             "### The calibration on gelatin alone", "",
+             f"ABC-SMC, population {a.population}, plain Euclidean distance on (mean, SD) of gelatin's RMSE against "
+             f"(2.46, 0.20) K. {'Converged' if converged else 'Did not converge'}: {why}.", "",
+             "| generation | epsilon [K] | model trials so far | acceptance rate |", "| --- | --- | --- | --- |",
+             *[f"| {g.index} | {g.epsilon:.3f} | {g.trials} | {100 * g.acceptance_rate:.0f} % |" for g in history], "",
+             "| unknown | prior | posterior median | 90 % credible interval | width / prior's |", "| --- | --- | --- | --- | --- |",
+             *[f"| {r['unknown']} | {r['prior_low']:.4g}–{r['prior_high']:.4g} {r['unit']} | {r['median']:.4g} | "
+               f"{r['q05']:.4g}–{r['q95']:.4g} | {r['width_vs_prior']:.2f} |" for r in post_rows], "",
+             "![posterior](img/reality_posterior.png)", "",
+             "### The held-out prediction", "",
+             f"{a.predict_draws} posterior draws; each a study of 5 specimens per tissue drawn from the tissue's own ranges.", "",
+             *_place_table(pred_place, "gelatin"), "", "Error structure (median and 90 % interval over the draws):", "",
+             *_structure_table(pred_place), "", "![posterior predictive](img/reality_predictive.png)", "",
+             "### The ablation", "",
+             "At the posterior median, each mechanism off in turn, on the same specimens (change of the mean RMSE [K]):", "",
+             "| variant | " + " | ".join(TISSUE_NAMES) + " |", "| --- |" + " --- |" * len(TISSUE_NAMES)]
+    by = {}
+    for r in abl:
+        by.setdefault(r["variant"], {})[r["tissue"]] = r
+    for variant, per in by.items():
+        if variant == "all on":
+            lines.append("| all on (mean RMSE) | " + " | ".join(f"{per[t]['rmse_mean_k']:.2f}" for t in TISSUE_NAMES) + " |")
+        else:
+            lines.append(f"| {variant} | " + " | ".join(f"{per[t]['delta_rmse_mean_k']:+.2f}" for t in TISSUE_NAMES) + " |")
+    report = "\n".join(lines) + "\n"
+    (out / "report.md").write_text(report)
+    write_json(out / "result.json", {"prior": prior_place, "posterior": post_rows, "converged": converged, "why": why,
+                                     "generations": [g.as_dict(post.names) for g in history], "predictive": pred_place,
+                                     "ablation": abl, "posterior_median": median_values, "trials": trials_used,
+                                     "timing_s": timing, "wall_time_s": wall})
+    if a.docs:
+        root = Path(__file__).resolve().parents[1] / "docs"
+        for src, dst in (("prior.png", "reality_prior.png"), ("posterior.png", "reality_posterior.png"),
+                         ("predictive.png", "reality_predictive.png")):
+            shutil.copyfile(out / src, root / "img" / dst)
+        head = (root / "calibration.md").read_text().split("<!-- generated -->")[0] if (root / "calibration.md").exists() else ""
+        (root / "calibration.md").write_text(head + "<!-- generated -->\n" + report)
+    print(report)
+
+
+if __name__ == "__main__":
+    main()
