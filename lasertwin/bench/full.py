@@ -40,9 +40,9 @@ from lasertwin.physics.camera import SurfaceProbe, ThermalCamera, peak_temperatu
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FaultInjector
 from lasertwin.physics.optics.focus import FocusMap
-from lasertwin.physics.laser import LaserSource
+from lasertwin.physics.laser import LaserSource, PowerNoise
 from lasertwin.physics.optics import CellEdges, footprint
-from lasertwin.physics.robot import PandaTwin
+from lasertwin.physics.robot import CommandPath, PandaTwin
 from lasertwin.physics.safety import Interlock
 from .config import BenchConfig
 from .gate import gate_command
@@ -159,6 +159,10 @@ class Bench:
         self._prev_scale = 1.0
         self._q_prev = self._fp.cell_average_on(self._edges)
         self.laser = LaserSource(cfg.laser, cfg.beam.power_w)
+        rc = cfg.robot
+        self.command_path = (CommandPath(rc.command_latency_s, rc.command_jitter_s, self.frame_period_s,
+                                         np.random.default_rng([cfg.seed, 5])) if rc.command_delayed else None)
+        self.laser_noise = PowerNoise(cfg.laser, self.frame_period_s, np.random.default_rng([cfg.seed, 3])) if cfg.laser.noisy else None
         self._k = 0
         self._laser_on = True
         self._queue = FrameQueue()
@@ -269,8 +273,12 @@ class Bench:
         t_meas = self._t_meas if self._fresh else None
         on_accept = functools.partial(self._accept_lateral, command) if lateral else None
         self._laser_on, self._d_cmd = gate_command(t, d_cmd, self._laser_on, self._fresh, t_meas, offset, interlock,
-                                                   faults, robot, on_accept)
+                                                   faults, robot, on_accept, self.command_path)
         d_cmd = self._d_cmd
+        if self.command_path is not None:
+            d = self.command_path.deliver(t)
+            if not math.isnan(d):
+                robot.command_focus_distance(d)
         push = faults.push_force_n(t)
         robot.data.xfrc_applied[self._hand, :3] = 0.0 if push is None else push
         robot.step(dt)
@@ -279,6 +287,8 @@ class Bench:
         self._tip_pos, rot = robot.fibre_tip_pose()
         fp_end = footprint(self.config.beam, self._tip_pos, rot, self.plane)
         scale = faults.power_scale(t + dt) if self._laser_on else 0.0
+        if self.laser_noise is not None:  # the tube fluctuates whether the shutter is open or not
+            scale *= self.laser_noise.step()
         if command.power_w is not None and self._laser_on:
             scale *= self.laser.slew(command.power_w, dt) / self.config.beam.power_w
         if self.config.moving_beam:
@@ -343,7 +353,7 @@ class Bench:
             c = self.camera
             size = min(PICTURE_SIZE_PX, c.mode.height_px)
             self._snapshot_camera = ThermalCamera(
-                replace(c.config, roi_size_px=size), c.position_m, c.rotation, self.plane, g.x_centres_m,
+                replace(c.config, detector_time_constant_s=0.0, roi_size_px=size), c.position_m, c.rotation, self.plane, g.x_centres_m,
                 g.y_centres_m, np.random.default_rng([self.config.seed, 1]), emissivity_true=c.emissivity_true,
             )
         frame = self._snapshot_camera.expose(time_s, surface_c, spot_xy_m=self.aim_xy_m)

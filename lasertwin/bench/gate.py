@@ -52,7 +52,7 @@ def gate_law(laser_on: bool, passes: bool, tripped: bool, trips_enabled: bool, d
 
 def gate_command(time_s: float, d_f_m: float, laser_on: bool, fresh: bool, t_measured_c: float | None,
                  offset_m: float, interlock: Interlock, faults: FaultInjector, robot: Any,
-                 on_accept: Callable[[], None] | None = None) -> tuple[bool, float]:
+                 on_accept: Callable[[], None] | None = None, path: Any = None) -> tuple[bool, float]:
     """:func:`gate_law` on a bench's parts: the interlock checks the tick first (while the laser
     is on); ``on_accept`` sends the rest of an accepted command (the lateral aim).
 
@@ -63,6 +63,9 @@ def gate_command(time_s: float, d_f_m: float, laser_on: bool, fresh: bool, t_mea
         fresh, t_measured_c, offset_m: what the interlock checks (a fresh frame, its T_peak
             [degC] or None, the spot's offset from its target [m]).
         interlock, faults, robot: the bench's (``robot`` takes ``command_focus_distance``).
+        path: the bench's :class:`lasertwin.physics.robot.CommandPath` when its commands are
+            delayed (None: they reach the arm at once): an accepted command is sent into it;
+            the retract is not (the safety path), and it drops what is in flight.
 
     Returns:
         (laser_on, the d_f command in force [m]).
@@ -73,11 +76,16 @@ def gate_command(time_s: float, d_f_m: float, laser_on: bool, fresh: bool, t_mea
     send_m, outside, laser_on, d_f_m = gate_law(laser_on, passes, interlock.tripped, interlock.config.enabled, d_f_m,
                                                 math.nan if override is None else override, lo, hi)
     if passes:
-        robot.command_focus_distance(send_m)
+        if path is None:
+            robot.command_focus_distance(send_m)
+        else:
+            path.send(time_s, send_m)
         if outside:
             interlock.trip(time_s, WORKSPACE_REASON, send_m)
         if on_accept is not None:
             on_accept()
     if not laser_on:
+        if path is not None:
+            path.clear()
         robot.command_focus_distance(d_f_m)
     return laser_on, d_f_m

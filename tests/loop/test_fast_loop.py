@@ -11,6 +11,9 @@ import pytest
 
 from lasertwin.bench.config import BenchConfig
 from lasertwin.physics.camera import CameraConfig
+from lasertwin.physics.laser import LaserConfig
+from lasertwin.physics.optics import GaussianBeam
+from lasertwin.physics.robot import RobotConfig
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FaultConfig
 from lasertwin.bench.fidelity import make_bench
@@ -200,3 +203,36 @@ def test_snapshots_and_live_series_match_the_python_loop():
     assert [k for k, _ in streamed[True]] == [k for k, _ in streamed[False]] == [70 * j for j in range(6)]
     for (_, a), (_, b) in zip(streamed[False], streamed[True]):
         np.testing.assert_array_equal(a, b)
+
+
+# -- the signal path's mechanisms (laser noise, M^2, the detector's lag, the command path's delay) --
+
+SIGNAL_MECHANISMS = {
+    "laser_noise": dict(laser=LaserConfig(power_noise_fraction=0.05, power_noise_time_s=0.2, power_wander_fraction=0.03,
+                                          power_wander_time_s=5.0)),
+    "m_squared": dict(beam=GaussianBeam(m_squared=1.5)),
+    "detector_lag": dict(camera=CameraConfig(detector_time_constant_s=0.010, drop_probability=0.1)),
+    "command_delay": dict(robot=RobotConfig(command_latency_s=0.02, command_jitter_s=0.015)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SIGNAL_MECHANISMS))
+def test_a_mechanism_on_runs_compiled_and_bit_identical(name):
+    bench = BenchConfig(fidelity="fast", seed=5, **SIGNAL_MECHANISMS[name])
+    cfg = TrialConfig(bench=bench, task=SpotTaskConfig(SHORT))
+    _assert_same(*_both(cfg))  # which requires the second run to have gone through the compiled loop
+
+
+def test_all_mechanisms_together_on_bone_are_bit_identical():
+    kwargs = {k: v for m in SIGNAL_MECHANISMS.values() for k, v in m.items()}
+    cfg = TrialConfig(bench=BenchConfig(fidelity="fast", seed=9, specimen=get_tissue("bone"), **kwargs),
+                      task=SpotTaskConfig(SHORT))
+    _assert_same(*_both(cfg))
+
+
+def test_the_mechanisms_change_the_run():
+    """Each mechanism on moves the measured series (it is wired in, not ignored)."""
+    base = _both(TrialConfig(bench=BenchConfig(fidelity="fast", seed=5), task=SpotTaskConfig(SHORT)))[1][1]
+    for name, kwargs in SIGNAL_MECHANISMS.items():
+        on = _both(TrialConfig(bench=BenchConfig(fidelity="fast", seed=5, **kwargs), task=SpotTaskConfig(SHORT)))[1][1]
+        assert not np.array_equal(on.series["t_true_c"], base.series["t_true_c"]), name

@@ -68,7 +68,8 @@ def servo_lag_s(config: RobotConfig = RobotConfig()) -> float:
 def focus_range_m(config: RobotConfig = RobotConfig()) -> tuple[float, float]:
     """The reachable d_f range [m] of the MuJoCo arm for ``config`` (the default's is a constant;
     any other builds a PandaTwin once per process)."""
-    if replace(config, on_unreachable="saturate", control_period_s=0.01) == RobotConfig():
+    if replace(config, on_unreachable="saturate", control_period_s=0.01, command_latency_s=0.0,
+               command_jitter_s=0.0) == RobotConfig():
         return DEFAULT_FOCUS_RANGE_M
     from lasertwin.physics.robot import PandaTwin
 

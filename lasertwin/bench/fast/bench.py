@@ -45,10 +45,11 @@ from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FaultInjector
 from lasertwin.physics.optics.focus import FocusMap
 from .arm import KinematicArm
-from lasertwin.physics.laser import LaserSource
+from lasertwin.physics.laser import LaserSource, PowerNoise
 from lasertwin.physics.layout import SPECIMEN_CENTRE_M
 from lasertwin.physics.optics import footprint
 from .camera import ReducedCamera
+from lasertwin.physics.robot import CommandPath
 from lasertwin.physics.safety import Interlock
 from lasertwin.bench.signals import Command, FrameQueue, Observation, TickTruth
 
@@ -147,6 +148,10 @@ class FastBench:
         self._q_prev = self._ring_power(self._spot[1], self._p_t)
         self._q_mean = np.zeros_like(self._q_prev)
         self.laser = LaserSource(cfg.laser, cfg.beam.power_w)
+        rc = cfg.robot
+        self.command_path = (CommandPath(rc.command_latency_s, rc.command_jitter_s, self.frame_period_s,
+                                         np.random.default_rng([cfg.seed, 5])) if rc.command_delayed else None)
+        self.laser_noise = PowerNoise(cfg.laser, self.frame_period_s, np.random.default_rng([cfg.seed, 3])) if cfg.laser.noisy else None
         self._k = 0
         self._laser_on = True
         self._queue = FrameQueue()
@@ -241,8 +246,11 @@ class FastBench:
         interlock = self.interlock
         d_cmd = command.d_f_m if self._laser_on else self._d_cmd
         t_meas = self._t_meas if self._fresh else None
-        self._laser_on, d_cmd = gate_command(t, d_cmd, self._laser_on, self._fresh, t_meas, 0.0, interlock, faults, robot)
+        self._laser_on, d_cmd = gate_command(t, d_cmd, self._laser_on, self._fresh, t_meas, 0.0, interlock, faults, robot,
+                                             path=self.command_path)
         self._d_cmd = d_cmd
+        if self.command_path is not None:
+            self._deliver(t)
         robot.step(dt)
         c2 = time.perf_counter()
         self.timings_s["robot"] += c2 - c1
@@ -250,6 +258,8 @@ class FastBench:
         d_end, w_end = self._spot_at(tip_d)
         self._tip_pos = self._tip_at(tip_d)
         scale = faults.power_scale(t + dt) if self._laser_on else 0.0
+        if self.laser_noise is not None:  # the tube fluctuates whether the shutter is open or not
+            scale *= self.laser_noise.step()
         if command.power_w is not None and self._laser_on:
             scale *= self.laser.slew(command.power_w, dt) / self.config.beam.power_w
         p_t = self._p_t * scale
@@ -267,6 +277,12 @@ class FastBench:
         self._spot = (d_end, w_end)
         self._k = k + 1
         return self._observe()
+
+    def _deliver(self, t: float) -> None:
+        """Hand the arm the newest command that has come through the command path by ``t`` [s]."""
+        d = self.command_path.deliver(t)
+        if not math.isnan(d):
+            self.robot.command_focus_distance(d)
 
     def release(self) -> None:
         """Nothing to release (no push on a kinematic arm)."""
@@ -346,7 +362,7 @@ class FastBench:
             g = self.grid3d
             c = self.camera
             self._snapshot_camera = ThermalCamera(
-                replace(c.config, roi_size_px=min(PICTURE_SIZE_PX, c.mode.height_px)), c.position_m, c.rotation,
+                replace(c.config, detector_time_constant_s=0.0, roi_size_px=min(PICTURE_SIZE_PX, c.mode.height_px)), c.position_m, c.rotation,
                 self.plane, g.x_centres_m, g.y_centres_m, np.random.default_rng([self.config.seed, 1]),
                 emissivity_true=c.emissivity_true,
             )

@@ -234,6 +234,8 @@ class ReducedCamera(ThermalCamera):
         if type(surface_c) is not np.ndarray or surface_c.ndim != 1 or not self._cols <= surface_c.size <= self.n_rings:
             raise ParameterError("surface_c", f"array of shape {np.shape(surface_c)}",
                                  f"an ndarray of the first n top rings, {self._cols} <= n <= {self.n_rings}")
+        if self.lag is not None:  # the pixels' lag, on the rings' scene (it commutes with the sampling)
+            surface_c = self.lag(surface_c)
         cfg = self.config
         rng = self.rng
         # the drop is drawn first, as the full camera does (its render draws nothing)

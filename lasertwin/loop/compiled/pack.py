@@ -44,6 +44,9 @@ PARAMS = np.dtype([
     ("initial_c", "f8"), ("target_c", "f8"), ("ramp_s", "f8"), ("validity_limit_c", "f8"),
     ("law", "i8"), ("gains", *_VEC3), ("lower", *_VEC3), ("upper", *_VEC3), ("dead_zone_k", "f8"),
     ("time_constant_s", "f8"), ("kp_w_per_m2_k", "f8"), ("ki_w_per_m2_k_s", "f8"), ("intensity_w_per_m2", "f8"),
+    # the signal path: the laser's noise, the detector's lag, the command path's delay
+    ("power_noisy", "?"), ("lag_on", "?"), ("lag_a", "f8"), ("lag_b0", "f8"), ("lag_b1", "f8"),
+    ("cmd_delayed", "?"), ("cmd_latency_s", "f8"), ("cmd_jitter_s", "f8"),
 ])
 #: What a tick carries to the next: the observation, the task's command, the arm, the interlock,
 #: the solver's clock and ledger, the queue, the spot, the controller's memory.
@@ -58,6 +61,7 @@ STATE = np.dtype([
     ("spot_d_m", "f8"), ("spot_w_m", "f8"), ("last_surface_max_c", "f8"), ("last_power_w", "f8"),
     ("coefficients", *_VEC3), ("last_time_s", "f8"), ("last_saturation", "i8"), ("model_c", "f8"),
     ("error_k", "f8"), ("integral_w_per_m2", "f8"),
+    ("cmd_head", "i8"), ("cmd_count", "i8"),
 ])
 
 
@@ -112,8 +116,33 @@ def _pack_interlock(p: np.void, s: np.void, interlock: Interlock, shape: tuple[i
     return interlock.history.copy(), last
 
 
-def pack(bench: Any, task: SpotTask, controller: Any) -> Packed:
-    """``bench`` (a freshly reset FastBench), ``task`` and ``controller`` as the loop's arguments."""
+def _pack_signals(bench: Any, p: np.void, s: np.void, n_ticks: int) -> tuple:
+    """The laser's noise (its next ``n_ticks`` scales, drawn now from the bench's stream), the
+    detector's lag and the command path, as the loop's ``signals`` argument and its parameters."""
+    noise = bench.laser_noise
+    p["power_noisy"] = noise is not None
+    scales = noise.series(n_ticks) if noise is not None else np.ones(1)
+    lag = bench.camera.lag
+    p["lag_on"] = lag is not None
+    if lag is not None:
+        p["lag_a"], p["lag_b0"], p["lag_b1"] = lag.coefficients
+        reading, scene = lag.reading.copy(), lag.scene.copy()
+    else:
+        reading, scene = np.zeros(1), np.zeros(1)
+    path = bench.command_path
+    p["cmd_delayed"] = path is not None
+    if path is not None:
+        p["cmd_latency_s"], p["cmd_jitter_s"] = path.latency_s, path.jitter_s
+        s["cmd_head"], s["cmd_count"] = path.head, path.count
+        d_f, arrival, rng = path.d_f_m, path.arrival_s, path.rng
+    else:
+        d_f, arrival, rng = np.zeros(1), np.zeros(1), np.random.default_rng(0)
+    return (scales, reading, scene, d_f, arrival), rng
+
+
+def pack(bench: Any, task: SpotTask, controller: Any, n_ticks: int = 1) -> Packed:
+    """``bench`` (a freshly reset FastBench), ``task`` and ``controller`` as the loop's arguments,
+    for a run of at most ``n_ticks`` ticks (the laser noise's draws are made for that many)."""
     tick = bench.tick_state()
     cfg, cam, arm, solver = bench.config, bench.camera, bench.robot, bench.solver
     dt = bench.frame_period_s
@@ -164,7 +193,9 @@ def pack(bench: Any, task: SpotTask, controller: Any) -> Packed:
     kernel = (*solver.kernel_arrays(dt), tick["centre_weights"])
     optics = (tick["ring_r2_edges_m2"], tick["ring_power_prev_w"], tick["ring_power_mean_w"])
     cols = np.array([task.columns.index(c) for c in KERNEL_COLUMNS], dtype=np.int64)
-    arrays = (kernel, optics, cam.kernel_args(), fits, (q_img, q_exp, q_arr), fresh_img, last_img, hist, cam.rng)
+    signals, cmd_rng = _pack_signals(bench, p, s, n_ticks)
+    arrays = (kernel, optics, cam.kernel_args(), fits, (q_img, q_exp, q_arr), fresh_img, last_img, hist, cam.rng, signals,
+              cmd_rng)
     return Packed(params, state, cols, arrays)
 
 
@@ -177,6 +208,18 @@ def sync(bench: Any, packed: Packed, ticks: int, last_tick: dict[str, float] | N
                                                                    "steps", "saturations")))
     bench.continue_from(ticks, bool(s["laser_on"]), float(s["d_command_m"]), (float(s["spot_d_m"]), float(s["spot_w_m"])),
                         last_tick, steppable)
+
+
+def _unpack_signals(bench: Any, packed: Packed) -> None:
+    """The detector's lag and the command path's end state back into the bench's camera and path."""
+    s = packed.state[0]
+    _, reading, scene, _, _ = packed.arrays[9]
+    lag = bench.camera.lag
+    if lag is not None:
+        lag.reading, lag.scene = reading.copy(), scene.copy()
+    path = bench.command_path
+    if path is not None:
+        path.head, path.count = int(s["cmd_head"]), int(s["cmd_count"])
 
 
 def unpack(bench: Any, task: SpotTask, controller: Any, packed: Packed, out: np.ndarray, ticks: int) -> None:
@@ -192,5 +235,6 @@ def unpack(bench: Any, task: SpotTask, controller: Any, packed: Packed, out: np.
                      "laser_on": row["laser_on"]}
     sync(bench, packed, ticks, last_tick, steppable=False)
     _unpack_controller(s, controller)
+    _unpack_signals(bench, packed)
     if s["il_event"] != 0:
         bench.interlock.trip(float(s["il_event_t"]), REASONS[int(s["il_event"]) - 1], float(s["il_event_value"]))

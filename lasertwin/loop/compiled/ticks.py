@@ -35,7 +35,9 @@ from lasertwin.bench.fast.rings import gaussian_peak_w_per_m2, normal_spot, ring
 from lasertwin.bench.gate import WORKSPACE_REASON, gate_law
 from lasertwin.bench.signals import has_arrived, runaway
 from lasertwin.control.builtin import adaptive_law, fixed_law, pi_law
+from lasertwin.physics.camera.lag import lag_step
 from lasertwin.physics.faults import power_drift_scale
+from lasertwin.physics.robot.delay import command_arrival_s, newest_arrived
 from lasertwin.physics.optics.focus import distance_for_intensity, saturation_side
 from lasertwin.physics.robot import clip_focus
 from lasertwin.physics.safety import REASONS, interlock_check, repeats_image
@@ -140,7 +142,7 @@ def _hottest(surface):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue, fresh_img, last_img, hist,
-              rng):  # pragma: no cover - compiled
+              rng, signals, cmd_rng):  # pragma: no cover - compiled
     """Ticks k0 .. k1 - 1 of a FastBench trial under the spot task (runner, SpotTask.act,
     FastBench.step and its observation, in their order), on the one-record arrays ``params`` and
     ``state`` (:data:`lasertwin.loop.compiled.pack.PARAMS`, :data:`~lasertwin.loop.compiled.pack.STATE`).
@@ -152,6 +154,9 @@ def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue
     scene, bg, br, bc, to_tab, from_tab, prm, noise_origin = cam
     flat_t, w_t, flat_l, w_l, buf_t, buf_l = fits
     q_img, q_exp, q_arr = queue
+    noise_scales, lag_y, lag_prev, cmd_d, cmd_arr = signals
+    n_lag = lag_y.size
+    seen = np.empty(top.size)
     dt = p.dt_s
     roi = p.roi_px
     cap = q_exp.size
@@ -184,12 +189,27 @@ def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue
         send, outside, laser_on, d_cmd = gate_law(laser_on, passes, s.il_event != 0, p.il_enabled, d_cmd, math.nan,
                                                   p.reach_low_m, p.reach_high_m)
         if passes:
-            if not _command(p, s, send):
-                return _UNREACHABLE, k
+            if not p.cmd_delayed:
+                if not _command(p, s, send):
+                    return _UNREACHABLE, k
+            else:  # CommandPath.send
+                u = cmd_rng.random() if p.cmd_jitter_s > 0.0 else 0.0
+                n_cmd = s.cmd_count
+                cmd_d[n_cmd % cmd_d.size] = send
+                cmd_arr[n_cmd % cmd_d.size] = command_arrival_s(t, p.cmd_latency_s, p.cmd_jitter_s, u)
+                s.cmd_count = n_cmd + 1
             if outside:
                 _trip(p, s, t, WORKSPACE_CODE, send)
-        if not laser_on and not _command(p, s, d_cmd):
-            return _UNREACHABLE, k
+        if not laser_on:
+            s.cmd_head = s.cmd_count  # the retract is not delayed, and overrides what is in flight
+            if not _command(p, s, d_cmd):
+                return _UNREACHABLE, k
+        if p.cmd_delayed:  # CommandPath.deliver
+            best = newest_arrived(cmd_arr, s.cmd_head, s.cmd_count, t)
+            if best >= 0:
+                s.cmd_head = best + 1
+                if not _command(p, s, cmd_d[best % cmd_d.size]):
+                    return _UNREACHABLE, k
         s.laser_on = laser_on
         s.d_command_m = d_cmd
         s.arm_reference_m, s.arm_speed_m_per_s, s.arm_measured_m = arm_step(
@@ -198,6 +218,8 @@ def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue
         s.arm_steps += p.arm_steps_per_tick
         d_end, w_end = normal_spot(s.arm_measured_m, p.focal_distance_m, p.waist_m, p.rayleigh_range_m)
         scale = power_drift_scale(p.power_drift_per_s, t + dt) if laser_on else 0.0
+        if p.power_noisy:
+            scale *= noise_scales[k]
         p_t = p.transmitted_power_w * scale
         ring_mean(r2_edges, w_end, p_t, q_prev, q_mean)
         total = step_top_kernel(c, decay, gain_gz, gain_b, prT, pr, pz_top, q_mean, qint, dt, top)
@@ -220,12 +242,20 @@ def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue
         t1 = (k + 1) * dt
         for i in range(top.size):
             surface[i] = top[i] + p.t_ref_c
+        scene_c = surface
+        if p.lag_on:  # DetectorLag on the rings the camera reads, before the drop
+            new = lag_step(lag_y, lag_prev, surface[:n_lag], p.lag_a, p.lag_b0, p.lag_b1)
+            for i in range(n_lag):
+                lag_y[i] = new[i]
+                lag_prev[i] = surface[i]
+                seen[i] = new[i]
+            scene_c = seen
         if not (p.drop_probability > 0.0 and rng.random() < p.drop_probability):
             if p.netd_k > 0.0:
                 noise = rng.standard_normal((roi, roi))
             else:
                 noise = np.zeros((1, 1))
-            image, total_img = frame_kernel(scene, surface, bg, br, bc, to_tab, from_tab, prm, noise, noise_origin[0],
+            image, total_img = frame_kernel(scene, scene_c, bg, br, bc, to_tab, from_tab, prm, noise, noise_origin[0],
                                             noise_origin[1])
             if not math.isfinite(total_img):
                 return _NONFINITE, k

@@ -13,6 +13,7 @@ One concept per module:
 * :mod:`lasertwin.physics.camera.blur`       - the optics' PSF integrated over the pixel aperture;
 * :mod:`lasertwin.physics.camera.model`      - :class:`ThermalCamera`: pose, rendering, noise,
   quantisation, latency, dropped frames;
+* :mod:`lasertwin.physics.camera.lag`        - the microbolometer pixels' thermal lag (:class:`DetectorLag`);
 * :mod:`lasertwin.physics.camera.measure`    - T_peak and the surface Laplacian of Eq. 3 from a frame.
 
 Every name of the former single module is re-exported here (``from lasertwin.physics.camera import X``).
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 from .config import DETECTOR_SHAPE_PX, LENS_FOCAL_LENGTHS_M, WINDOW_MODES, CameraConfig, Frame, WindowMode
 from .measure import LAPLACIAN_RADIUS_M, PEAK_RADIUS_M, measure_eq3, peak_temperature, surface_laplacian
+from .lag import DetectorLag, lag_coefficients, lag_step
 from .model import ThermalCamera
 from .radiometry import BAND_M, band_radiance, radiance_to_temperature
 from .sampling import INTERPOLATIONS, SurfaceProbe, sample_surface
@@ -38,6 +40,9 @@ __all__ = [
     "CameraConfig",
     "Frame",
     "ThermalCamera",
+    "DetectorLag",
+    "lag_coefficients",
+    "lag_step",
     "band_radiance",
     "radiance_to_temperature",
     "sample_surface",

@@ -23,6 +23,9 @@ Where the values come from
 * Latency 15 ms = 1.5 frame periods at 100 Hz: the frame is read out during the next period,
   then crosses GigE Vision and the driver (a few ms).  An assumption for a GigE camera.
 * Drop probability 1e-3: an assumption (an occasional lost GigE frame).
+* Detector time constant: 0 (off) by default; a microbolometer's is 8-12 ms (ien.eu, "high-speed
+  thermal cameras"; :mod:`lasertwin.physics.camera.lag`).  Off by default so that today's numbers
+  stay as they are; 10 ms is the typical value.
 * Readings saturate at the ends of the radiance table (-60 and 800 degC).
 """
 
@@ -113,6 +116,8 @@ class CameraConfig:
     #: axis; the solver's 0.2 mm core cells make bilinear read a 4 mm spot ~0.06 K low) or
     #: "linear" (bilinear).
     interpolation: str = "cubic"
+    #: Thermal time constant of the microbolometer pixels [s] (0: the reading is the scene now).
+    detector_time_constant_s: float = 0.0
 
     def __post_init__(self) -> None:
         check.choice("window", self.window, tuple(WINDOW_MODES))
@@ -129,6 +134,7 @@ class CameraConfig:
         check.in_range("calibration_bias_k", self.calibration_bias_k, -10.0, 10.0, "K")
         check.in_range("calibration_bias_sd_k", self.calibration_bias_sd_k, 0.0, 10.0, "K")
         check.in_range("background_c", self.background_c, -60.0, 800.0, "degC")
+        check.in_range("detector_time_constant_s", self.detector_time_constant_s, 0.0, 0.1, "s")
         for name in ("roi_size_px", "footprint_subsamples"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
@@ -144,7 +150,8 @@ class CameraConfig:
         """A camera with every imperfection off (emissivity still radiometric: pass
         ``emissivity_true`` equal to ``emissivity_setting`` for a perfect reading)."""
         base: dict[str, Any] = dict(
-            netd_k=0.0, blur_sigma_px=0.0, quantisation_k=0.0, latency_s=0.0, drop_probability=0.0
+            netd_k=0.0, blur_sigma_px=0.0, quantisation_k=0.0, latency_s=0.0, drop_probability=0.0,
+            detector_time_constant_s=0.0,
         )
         base.update(overrides)
         return cls(**base)

@@ -56,6 +56,7 @@ from lasertwin.common import validate as check
 from lasertwin.exceptions import CameraError, ParameterError
 from lasertwin.physics.layout import TissuePlane
 from .config import DETECTOR_SHAPE_PX, WINDOW_MODES, CameraConfig, Frame
+from .lag import DetectorLag
 from .blur import blur_kernel, blur_matrix, convolve_separable
 from .pixelmap import PRINCIPAL_POINT_PX, shared_pixel_map
 from .radiometry import UniformTable, band_radiance, radiance_table
@@ -126,6 +127,9 @@ class ThermalCamera:
         self.reflected_true_c = float(refl_true)
         self.mode = WINDOW_MODES[config.window]
         self.window_rows = (self.mode.first_row, self.mode.first_row + self.mode.height_px)
+        tau = config.detector_time_constant_s
+        #: the pixels' thermal lag (None when off), applied to the surface map each exposure
+        self.lag = DetectorLag(tau, 1.0 / self.mode.frame_rate_hz) if tau > 0.0 else None
         self.bias_k = config.calibration_bias_k + (
             float(rng.normal(0.0, config.calibration_bias_sd_k)) if config.calibration_bias_sd_k > 0 else 0.0
         )
@@ -340,6 +344,8 @@ class ThermalCamera:
             _, u, v = self._spot_pixel(spot_xy_m)
             row0, col0 = self._roi_origin_px(u, v)
             n_rows = n_cols = self.config.roi_size_px
+        if self.lag is not None:
+            surface_c = self.lag(surface_c)
         surf_flat = np.ascontiguousarray(surface_c, dtype=np.float64).reshape(-1)
         image = self._render(surf_flat, row0, col0, n_rows, n_cols)  # validates the values it reads
 

@@ -114,12 +114,21 @@ class GaussianBeam:
 
     Every distance method takes ``axial_distance_m``: the signed distance along the axis from the
     waist (positive: beyond the waist, away from the source).
+
+    ``m_squared`` is the beam quality factor M^2 >= 1 of the delivered beam (1: TEM00).  An M^2
+    beam of second-moment waist w0 is treated as its embedded Gaussian (ISO 11146): w(d) =
+    w0 sqrt(1 + (M^2 lambda d / (pi w0^2))^2), i.e. a Gaussian profile whose Rayleigh range is
+    z_R = pi w0^2 / (M^2 lambda) and whose far-field divergence is M^2 lambda / (pi w0); every
+    method (Eq. 2 and its inverse, the footprint, the fast level's spot) reads z_R and the
+    divergence from here, so M^2 reaches all of them.  The profile stays Gaussian: the higher-
+    order modes that raise M^2 also flatten the profile, which this does not model.
     """
 
     power_w: float = DEFAULT_POWER_W
     waist_m: float = DEFAULT_WAIST_M
     wavelength_m: float = WAVELENGTH_M
     focal_distance_m: float = DEFAULT_FOCAL_DISTANCE_M
+    m_squared: float = 1.0
 
     def __post_init__(self) -> None:
         power = check.positive("power_w", self.power_w, "W")
@@ -135,6 +144,7 @@ class GaussianBeam:
         object.__setattr__(self, "waist_m", waist)
         object.__setattr__(self, "wavelength_m", wavelength)
         object.__setattr__(self, "focal_distance_m", focal)
+        object.__setattr__(self, "m_squared", check.in_range("m_squared", self.m_squared, 1.0, 10.0))
 
     # ------------------------------------------------------------------ closed forms
     @property
@@ -144,13 +154,13 @@ class GaussianBeam:
 
     @property
     def rayleigh_range_m(self) -> float:
-        """z_R = pi w0^2 / lambda [m] (8.4 mm at the defaults)."""
-        return math.pi * self.waist_m**2 / self.wavelength_m
+        """z_R = pi w0^2 / (M^2 lambda) [m] (8.4 mm at the defaults)."""
+        return math.pi * self.waist_m**2 / (self.m_squared * self.wavelength_m)
 
     @property
     def divergence_rad(self) -> float:
-        """Far-field half-angle of the 1/e^2 cone, lambda / (pi w0) [rad] (0.020 at the defaults)."""
-        return self.wavelength_m / (math.pi * self.waist_m)
+        """Far-field half-angle of the 1/e^2 cone, M^2 lambda / (pi w0) [rad] (0.020 at the defaults)."""
+        return self.m_squared * self.wavelength_m / (math.pi * self.waist_m)
 
     @property
     def focus_peak_intensity_w_per_m2(self) -> float:

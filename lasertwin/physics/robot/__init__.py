@@ -55,9 +55,13 @@ from .model import ARM_JOINTS, FINGER_JOINTS, HOLDER_PATH, MODELS_DIR, SCENE_PAT
 from .profile import clip_focus, trapezoid_advance
 from .scene import build_spec, load_model, scene_paths
 from .panda import FocusCommand, LateralCommand, PandaTwin
+from .delay import CommandPath, command_arrival_s, newest_arrived
 
 __all__ = [
     "RobotConfig",
+    "CommandPath",
+    "command_arrival_s",
+    "newest_arrived",
     "FocusCommand",
     "LateralCommand",
     "PandaTwin",

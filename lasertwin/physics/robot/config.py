@@ -50,6 +50,10 @@ class RobotConfig:
     on_unreachable: str = "saturate"
     #: gain of the nullspace pull toward the home posture [1/s]
     nullspace_gain_per_s: float = 2.0
+    #: delay of the d_f command path from the bench to the arm [s] (0: the same tick)
+    command_latency_s: float = 0.0
+    #: spread of that delay: a uniform draw on [0, command_jitter_s] is added per command [s]
+    command_jitter_s: float = 0.0
 
     def __post_init__(self) -> None:
         dt = check.positive("timestep_s", self.timestep_s, "s")
@@ -81,6 +85,8 @@ class RobotConfig:
         check.in_range("joint_damping_n_m_s_per_rad", self.joint_damping_n_m_s_per_rad, 0.0, 100.0, "N m s/rad")
         check.choice("on_unreachable", self.on_unreachable, ("saturate", "raise"))
         check.in_range("nullspace_gain_per_s", self.nullspace_gain_per_s, 0.0, 50.0, "1/s")
+        check.in_range("command_latency_s", self.command_latency_s, 0.0, 0.5, "s")
+        check.in_range("command_jitter_s", self.command_jitter_s, 0.0, 0.5, "s")
         for name in _FLOAT_FIELDS:  # store plain floats (validated above)
             object.__setattr__(self, name, float(getattr(self, name)))
 
@@ -91,10 +97,16 @@ class RobotConfig:
             return np.array(layout.SPECIMEN_CENTRE_M[:2], dtype=np.float64)
         return np.array(self.target_xy_m, dtype=np.float64)
 
+    @property
+    def command_delayed(self) -> bool:
+        """Whether d_f commands take time to reach the arm."""
+        return self.command_latency_s > 0.0 or self.command_jitter_s > 0.0
+
 
 _FLOAT_FIELDS = (
     "timestep_s", "control_period_s", "ik_period_s", "max_speed_m_per_s", "max_accel_m_per_s2",
     "home_focus_distance_m", "min_clearance_m", "joint_limit_margin_rad", "servo_bandwidth_hz",
     "servo_damping_ratio", "armature_kg_m2", "joint_damping_n_m_s_per_rad", "nullspace_gain_per_s",
+    "command_latency_s", "command_jitter_s",
 )
 
