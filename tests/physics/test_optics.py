@@ -573,3 +573,62 @@ def test_the_focus_map_inverts_eq2_and_saturates_at_the_reach():
     d, side = distance_for_intensity(i0 / 5.0, i0, zr, 0.0, 10.0, 0.0, i0)
     assert side == 0 and d == pytest.approx(2.0 * zr, rel=1e-12)
     assert distance_for_intensity(i0 / 5.0, i0, zr, 0.0, zr, 0.0, i0) == (zr, 0)
+
+
+# -- beam quality M^2 (the embedded-Gaussian convention) --
+
+from lasertwin.physics.optics.focus import FocusMap  # noqa: E402
+
+
+def test_m_squared_one_is_the_tem00_beam_exactly():
+    beam = GaussianBeam(m_squared=1.0)
+    assert beam == GaussianBeam()
+    assert beam.rayleigh_range_m == math.pi * DEFAULT_WAIST_M**2 / WAVELENGTH_M
+    assert beam.divergence_rad == WAVELENGTH_M / (math.pi * DEFAULT_WAIST_M)
+
+
+@pytest.mark.parametrize("m2", [1.0, 1.3, 2.0])
+def test_the_far_field_divergence_is_m2_lambda_over_pi_w0(m2):
+    beam = GaussianBeam(m_squared=m2)
+    theta = m2 * WAVELENGTH_M / (math.pi * DEFAULT_WAIST_M)  # ISO 11146's embedded-Gaussian divergence
+    d = 1e4 * beam.rayleigh_range_m
+    assert float(beam.radius_m(d)) / d == pytest.approx(theta, rel=1e-7)
+    assert beam.divergence_rad == pytest.approx(theta, rel=1e-15)
+    # w(z_R) = sqrt(2) w0 at z_R = pi w0^2 / (M^2 lambda): the waist is kept, the beam spreads faster
+    z_r = math.pi * DEFAULT_WAIST_M**2 / (m2 * WAVELENGTH_M)
+    assert float(beam.radius_m(z_r)) == pytest.approx(math.sqrt(2.0) * DEFAULT_WAIST_M, rel=1e-12)
+
+
+def test_eq2_round_trips_with_m_squared():
+    beam = GaussianBeam(m_squared=1.6)
+    for d in (0.01, 0.05, 0.2, 0.4):
+        i = float(beam.peak_intensity_w_per_m2(d))
+        assert beam.distance_for_peak_intensity(i).distance_m == pytest.approx(d, rel=1e-10)
+    focus = FocusMap(beam, (0.01, 0.548))
+    d, side = focus.distance_m(float(beam.peak_intensity_w_per_m2(0.25)))
+    assert side == 0 and d == pytest.approx(0.25, rel=1e-10)
+    # the same request needs a shorter distance than with a TEM00 beam (a worse beam spreads faster)
+    i = float(GaussianBeam().peak_intensity_w_per_m2(0.25))
+    assert focus.distance_m(i)[0] == pytest.approx(0.25 / 1.6, rel=1e-3)
+
+
+def test_the_footprint_and_the_fast_spot_follow_m_squared():
+    from lasertwin.bench.config import BenchConfig
+    from lasertwin.bench.fidelity import make_bench
+    from lasertwin.bench.signals import Command
+
+    beam = GaussianBeam(m_squared=1.8)
+    plane = default_tissue_plane()
+    tip = plane.origin_m + np.array([0.0, 0.0, 0.2])
+    fp = footprint(beam, tip, np.diag([1.0, -1.0, -1.0]), plane)  # pointing straight down
+    assert fp.spot_radius_m == pytest.approx(float(beam.radius_m(0.2)), rel=1e-9)
+    fast = make_bench(BenchConfig(fidelity="fast", beam=beam))
+    fast.reset(Command(d_f_m=0.2))
+    d, w = fast.tick_state()["spot"]
+    assert w == pytest.approx(float(beam.radius_m(d)), rel=1e-12)
+    assert d == pytest.approx(0.2, abs=1e-4)
+
+
+def test_m_squared_is_checked():
+    with pytest.raises(ParameterError, match="m_squared"):
+        GaussianBeam(m_squared=0.9)
