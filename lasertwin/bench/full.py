@@ -20,6 +20,13 @@ Timing (one tick = one camera frame period, 10 ms at the paper's 100 fps):
    trapezoidal mean of the footprints at the tick's start and end (or, for a moving beam,
    :meth:`lasertwin.physics.bioheat.BioheatSolver.step_moving` between them).
 
+The signal path's optional mechanisms (each off by default; ``lasertwin.bench.mechanisms``): the
+camera's pixels lag the surface (``camera.detector_time_constant_s``); an accepted d_f command goes
+through the robot's command path (``robot.command_latency_s``, ``robot.command_jitter_s``; stream
+``[seed, 5]``) and reaches the arm at the first tick at or after its arrival, while the
+interlock's retract goes at once; the laser's output fluctuates (``laser.power_noise_fraction``,
+``laser.power_wander_fraction``; stream ``[seed, 3]``), one step a tick, shutter open or not.
+
 Pre-positioning: :meth:`Bench.reset` moves the fibre, laser off, to the first command's d_f (as an
 operator positions the fibre before firing), so that t = 0 is the moment the shutter opens.
 """

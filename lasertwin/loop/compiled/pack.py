@@ -140,7 +140,7 @@ def _pack_signals(bench: Any, p: np.void, s: np.void, n_ticks: int) -> tuple:
     return (scales, reading, scene, d_f, arrival), rng
 
 
-def pack(bench: Any, task: SpotTask, controller: Any, n_ticks: int = 1) -> Packed:
+def pack(bench: Any, task: SpotTask, controller: Any, n_ticks: int) -> Packed:
     """``bench`` (a freshly reset FastBench), ``task`` and ``controller`` as the loop's arguments,
     for a run of at most ``n_ticks`` ticks (the laser noise's draws are made for that many)."""
     tick = bench.tick_state()

@@ -13,8 +13,8 @@ the camera exposes, before rendering:
 * it filters the temperature map, not the detector radiance: the map's sampling onto the pixels
   is linear, so the lag commutes with it and both fidelity levels (a 3-D map, a ring profile) lag
   the same scene; radiance is convex in temperature, so filtering radiance would read a rising
-  spot slightly higher, by a term of second order in the change within tau (a few mK for a
-  1 K change in 10 ms at 50 degC);
+  spot slightly higher, by a term of second order in the scene's change within a frame
+  (docs/physics.md gives its size);
 * the detector starts in equilibrium with the first scene it sees (the laser is off until t = 0),
   and it keeps following the scene through a dropped frame (the pixel heats whether its frame is
   read out or not).
