@@ -89,3 +89,16 @@ def test_the_time_constant_is_checked():
     with pytest.raises(ParameterError, match="detector_time_constant_s"):
         CameraConfig(detector_time_constant_s=0.5)
     assert CameraConfig().detector_time_constant_s == 0.0
+
+
+def test_the_pixels_keep_following_the_scene_through_a_dropped_frame():
+    x = np.linspace(-0.04, 0.04, 81)
+    pos, rot = camera_pose()
+    cfg = CameraConfig.ideal(detector_time_constant_s=TAU_S, drop_probability=0.99)
+    cam = ThermalCamera(cfg, pos, rot, default_tissue_plane(), x, x, np.random.default_rng(0), emissivity_true=0.95)
+    lag = DetectorLag(TAU_S, 0.01)  # the same lag, never dropped
+    for k, level in enumerate((30.0, 50.0, 50.0, 40.0)):
+        scene = np.full((81, 81), level)
+        cam.expose(k * 0.01, scene, np.zeros(2))
+        expected = lag(scene)
+        np.testing.assert_array_equal(cam.lag.reading, expected)
