@@ -215,3 +215,25 @@ def test_the_observed_d_f_is_the_mujoco_pose_lagging_the_reference_during_a_move
     behind = np.median([ref - t.d_f_actual_m for _, t, ref in cruise])
     # the MuJoCo servos trail by about the lag the kinematic arm was identified with
     assert behind == pytest.approx(SERVO_LAG_S * 0.3, rel=0.3)
+
+
+def test_the_full_bench_hands_the_arm_a_d_f_step_its_command_latency_later():
+    """The MuJoCo arm's target moves 3 ticks after the command for a 30 ms command path, and the
+    laser's noise scales the delivered power by its own stream's draws."""
+    from lasertwin.physics.laser import LaserConfig, PowerNoise
+    from lasertwin.physics.robot import RobotConfig
+
+    cfg = BenchConfig(robot=RobotConfig(command_latency_s=0.03), laser=LaserConfig(power_noise_fraction=0.05),
+                      safety=SafetyConfig(enabled=False))
+    bench = Bench(cfg)
+    bench.reset(Command(d_f_m=0.30))
+    noise = PowerNoise(cfg.laser, bench.frame_period_s, np.random.default_rng([cfg.seed, 3]))
+    targets, scales = [], []
+    p0 = None
+    for k in range(8):
+        bench.step(Command(d_f_m=0.30 if k < 2 else 0.31))
+        targets.append(bench.robot.focus_target_m)
+        scales.append(noise.step())
+        p0 = bench.last_truth.delivered_power_w / scales[-1] if p0 is None else p0
+        assert bench.last_truth.delivered_power_w == pytest.approx(p0 * scales[-1], rel=1e-3)  # d_f barely moves
+    assert targets.index(0.31) == 2 + 3
