@@ -45,7 +45,8 @@ class BenchConfig:
         safety: the interlock's limits.
         laser: the source's power limits (used when a command sets ``power_w``).
         seed: seeds the camera's noise, bias and drops; the faults use ``[seed, 2]`` and the
-            pictures' camera ``[seed, 1]``, so neither changes what the controller sees.
+            pictures' camera ``[seed, 1]``, so neither changes what the controller sees; the
+            laser's output noise uses ``[seed, 3]`` and the command path's jitter ``[seed, 5]``.
         aim_xy_m: the point the camera's window and the interlock's reading centre on, specimen
             frame [m] (None: where the task heats: the robot's lateral target for the spot task,
             the region's centroid for the region task).
