@@ -20,7 +20,8 @@ Timing (one tick = one camera frame period, 10 ms at the paper's 100 fps):
    trapezoidal mean of the footprints at the tick's start and end (or, for a moving beam,
    :meth:`lasertwin.physics.bioheat.BioheatSolver.step_moving` between them).
 
-Pre-positioning: :meth:`Bench.reset` moves the fibre, laser off, to the first command's d_f (as an
+Pre-positioning: :meth:`Bench.reset` moves the fibre, laser off, to the first command's d_f, or to the
+robot's ``start_focus_distance_m`` when set (as an
 operator positions the fibre before firing), so that t = 0 is the moment the shutter opens.
 """
 
@@ -36,7 +37,7 @@ import numpy as np
 from threadpoolctl import ThreadpoolController
 
 from lasertwin.physics.bioheat import BioheatSolver
-from lasertwin.physics.camera import SurfaceProbe, ThermalCamera, peak_temperature
+from lasertwin.physics.camera import SurfaceProbe, ThermalCamera, hottest_pixel, peak_temperature
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FaultInjector
 from lasertwin.physics.optics.focus import FocusMap
@@ -166,11 +167,20 @@ class Bench:
         self._ready = True
         return self._observe()
 
+    def _start_distance_m(self, first: Command) -> float:
+        """Where the fibre waits for the laser [m]: the task's first command, or the robot's
+        ``start_focus_distance_m`` when set (clipped into the reach)."""
+        start = self.config.robot.start_focus_distance_m
+        if start is None:
+            return first.d_f_m
+        lo, hi = self.robot.focus_range_m
+        return min(max(start, lo), hi)
+
     def _preposition(self, first: Command, tolerance_m: float = 1e-4, max_time_s: float = 10.0) -> float:
-        """Move the fibre, laser off, to ``first`` (d_f within ``tolerance_m`` and the reference
+        """Move the fibre, laser off, to ``first`` or the robot's start pose (d_f within ``tolerance_m`` and the reference
         at rest there; laterally within 20 um of the target), at most ``max_time_s``."""
-        d0 = first.d_f_m
         robot = self.robot
+        d0 = self._start_distance_m(first)
         target = None
         if first.tip_xy_m is not None:
             target = self._world_xy(first.tip_xy_m)
@@ -216,6 +226,12 @@ class Bench:
         metrics and pictures, never for control)."""
         return self._surface.copy()
 
+    def _read_peak(self, frame: Any) -> float:
+        """T_peak [degC] of a fresh frame by the camera's ``peak_estimator``."""
+        if self.config.camera.peak_estimator == "hottest":
+            return hottest_pixel(frame)
+        return peak_temperature(frame, self.aim_xy_m, self.camera)
+
     def _observe(self) -> Observation:
         """Expose the camera at the current tick and return what has arrived."""
         c0 = time.perf_counter()
@@ -230,7 +246,7 @@ class Bench:
         self._t_true = self._probe(surface, self._fp.centre_m)
         is_fresh = self.interlock.is_fresh(fresh)
         self._fresh = is_fresh
-        self._t_meas = peak_temperature(fresh, self.aim_xy_m, self.camera) if is_fresh else math.nan
+        self._t_meas = self._read_peak(fresh) if is_fresh else math.nan
         self.timings_s["camera"] += time.perf_counter() - c0
         fp = self._fp
         return Observation(t, fresh, is_fresh, self._t_meas, self._tip_pos, fp.axial_distance_m, self._laser_on)

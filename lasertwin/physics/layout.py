@@ -23,6 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lasertwin.common import validate as check
+from lasertwin.exceptions import ParameterError
+
 __all__ = [
     "SPECIMEN_CENTRE_M",
     "SPECIMEN_SIZE_M",
@@ -30,6 +33,7 @@ __all__ = [
     "CAMERA_DISTANCE_M",
     "CAMERA_TILT_RAD",
     "TissuePlane",
+    "Layout",
     "default_tissue_plane",
     "camera_pose",
     "look_at",
@@ -103,13 +107,50 @@ def look_at(eye_m: np.ndarray, target_m: np.ndarray, up: np.ndarray = np.array([
 
 
 def camera_pose(
-    distance_m: float = CAMERA_DISTANCE_M, tilt_rad: float = CAMERA_TILT_RAD
+    distance_m: float = CAMERA_DISTANCE_M, tilt_rad: float = CAMERA_TILT_RAD, target_m: tuple[float, float, float] = SPECIMEN_CENTRE_M,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Default thermal-camera pose: (position [m], rotation) in the world, MuJoCo convention.
+    """Thermal-camera pose: (position [m], rotation) in the world, MuJoCo convention.
 
     The camera sits in the y < 0 half-space (beside the fibre, off the arm's plane x-z) and looks
-    at the specimen centre.
+    at ``target_m`` (default: the default specimen's centre).
     """
-    target = np.array(SPECIMEN_CENTRE_M)
+    target = np.array(target_m, dtype=np.float64)
     eye = target + distance_m * np.array([0.0, -np.sin(tilt_rad), np.cos(tilt_rad)])
     return eye, look_at(eye, target)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where the specimen and the camera stand relative to the arm's base (one rig's layout).
+
+    The defaults are the module's constants.  A specimen placed lower (a lower table) or further
+    from the base changes the range of d_f the arm can reach: the arm's reach is found from the
+    layout (:func:`lasertwin.physics.robot.ik.home_and_range`), so it follows.  The specimen's
+    size stays :data:`SPECIMEN_SIZE_M`; its top face stays horizontal.
+
+    Attributes:
+        specimen_centre_m: centre of the specimen's top face, world frame (x, y, z) [m].
+        camera_distance_m: camera's optical centre to the specimen centre [m].
+        camera_tilt_rad: angle of the camera's optical axis from the vertical [rad].
+    """
+
+    specimen_centre_m: tuple[float, float, float] = SPECIMEN_CENTRE_M
+    camera_distance_m: float = CAMERA_DISTANCE_M
+    camera_tilt_rad: float = CAMERA_TILT_RAD
+
+    def __post_init__(self) -> None:
+        c = check.array("specimen_centre_m", self.specimen_centre_m, (3,), unit="m")
+        if not (0.2 <= float(np.hypot(c[0], c[1])) <= 0.85 and -0.6 <= c[2] <= 0.5):
+            raise ParameterError("specimen_centre_m", c.tolist(),
+                                 "0.2 <= hypot(x, y) <= 0.85 m from the arm's base and -0.6 <= z <= 0.5 m")
+        object.__setattr__(self, "specimen_centre_m", (float(c[0]), float(c[1]), float(c[2])))
+        object.__setattr__(self, "camera_distance_m", check.in_range("camera_distance_m", self.camera_distance_m, 0.05, 2.0, "m"))
+        object.__setattr__(self, "camera_tilt_rad", check.in_range("camera_tilt_rad", self.camera_tilt_rad, 0.0, 1.4, "rad"))
+
+    def tissue_plane(self) -> TissuePlane:
+        """The specimen's top face (horizontal, through :attr:`specimen_centre_m`)."""
+        return TissuePlane(np.array(self.specimen_centre_m), np.eye(3))
+
+    def camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The camera's pose (:func:`camera_pose` at this layout's distance, tilt and specimen)."""
+        return camera_pose(self.camera_distance_m, self.camera_tilt_rad, self.specimen_centre_m)

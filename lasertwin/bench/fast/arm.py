@@ -68,7 +68,7 @@ def servo_lag_s(config: RobotConfig = RobotConfig()) -> float:
 def focus_range_m(config: RobotConfig = RobotConfig()) -> tuple[float, float]:
     """The reachable d_f range [m] of the MuJoCo arm for ``config`` (the default's is a constant;
     any other builds a PandaTwin once per process)."""
-    if replace(config, on_unreachable="saturate", control_period_s=0.01) == RobotConfig():
+    if replace(config, on_unreachable="saturate", control_period_s=0.01, start_focus_distance_m=None) == RobotConfig():
         return DEFAULT_FOCUS_RANGE_M
     from lasertwin.physics.robot import PandaTwin
 
@@ -137,7 +137,7 @@ class KinematicArm:
         lag = _servo_lag(config) if servo_lag_s is None else servo_lag_s
         self.servo_lag_s = check.in_range("servo_lag_s", lag, 0.0, 1.0, "s")
         self.focus_range_m: tuple[float, float] = focus_range_m(config)
-        self.tissue_plane = layout.default_tissue_plane()
+        self.tissue_plane = config.layout.tissue_plane()
         self._xy = config.target_xy
         self._period = config.ik_period_s
         self._seg_steps = int(round(config.ik_period_s / config.timestep_s))
@@ -259,8 +259,8 @@ class KinematicArm:
         return np.array([self._xy[0], self._xy[1], self.tissue_plane.origin_m[2]])
 
     def camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """The thermal camera's pose (position [m], rotation), MuJoCo convention (layout's)."""
-        return layout.camera_pose()
+        """The thermal camera's pose (position [m], rotation), MuJoCo convention (the config's layout)."""
+        return self.config.layout.camera_pose()
 
 
 def identify_servo_lag(config: RobotConfig = RobotConfig(), moves_m: tuple[float, ...] = (0.08, 0.30, 0.31, 0.25),

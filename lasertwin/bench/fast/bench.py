@@ -40,13 +40,12 @@ from lasertwin.bench.config import BenchConfig
 from lasertwin.bench.full import PICTURE_SIZE_PX, Snapshot, one_blas_thread
 from lasertwin.bench.gate import gate_command
 from lasertwin.physics.bioheat import Grid
-from lasertwin.physics.camera import WINDOW_MODES, ThermalCamera, peak_temperature
+from lasertwin.physics.camera import WINDOW_MODES, ThermalCamera, hottest_pixel, peak_temperature
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FaultInjector
 from lasertwin.physics.optics.focus import FocusMap
 from .arm import KinematicArm
 from lasertwin.physics.laser import LaserSource
-from lasertwin.physics.layout import SPECIMEN_CENTRE_M
 from lasertwin.physics.optics import footprint
 from .camera import ReducedCamera
 from lasertwin.physics.safety import Interlock
@@ -60,7 +59,7 @@ __all__ = ["FastBench"]
 def _refuse_unrepresentable(config: BenchConfig) -> None:
     if config.moving_beam:
         raise ParameterError("moving_beam", True, "False for fidelity 'fast' (a scanning beam needs 'full')")
-    centre = SPECIMEN_CENTRE_M[:2]
+    centre = config.robot.layout.specimen_centre_m[:2]
     if tuple(config.robot.target_xy.tolist()) != tuple(centre):
         raise ParameterError("robot.target_xy_m", config.robot.target_xy_m,
                              f"None or the specimen's centre {list(centre)} for fidelity 'fast' (the beam on the axis)")
@@ -155,9 +154,18 @@ class FastBench:
         self._ready = True
         return self._observe()
 
+    def _start_distance_m(self, first: Command) -> float:
+        """Where the fibre waits for the laser [m]: the task's first command, or the robot's
+        ``start_focus_distance_m`` when set (clipped into the reach)."""
+        start = self.config.robot.start_focus_distance_m
+        if start is None:
+            return first.d_f_m
+        lo, hi = self.robot.focus_range_m
+        return min(max(start, lo), hi)
+
     def _preposition(self, first: Command, tolerance_m: float = 1e-4, max_time_s: float = 10.0) -> float:
-        d0 = first.d_f_m
         robot = self.robot
+        d0 = self._start_distance_m(first)
         robot.command_focus_distance(d0)
         dt = self.frame_period_s
         for _ in range(int(max_time_s / dt)):
@@ -197,6 +205,12 @@ class FastBench:
             self._map_sampler = RadialSampler(self.rings, np.hypot(xx, yy).ravel()).matrix
         return (self._map_sampler @ self.solver.surface_temperature_c()).reshape(self.grid3d.shape[:2])
 
+    def _read_peak(self, frame: Any) -> float:
+        """T_peak [degC] of a fresh frame by the camera's ``peak_estimator``."""
+        if self.config.camera.peak_estimator == "hottest":
+            return hottest_pixel(frame)
+        return peak_temperature(frame, self.aim_xy_m, self.camera)
+
     def _observe(self) -> Observation:
         c0 = time.perf_counter()
         t = self._k * self.frame_period_s
@@ -211,7 +225,7 @@ class FastBench:
         self._t_true = float(self._centre @ surface[:self._centre.size])
         is_fresh = self.interlock.is_fresh(fresh)
         self._fresh = is_fresh
-        self._t_meas = peak_temperature(fresh, self.aim_xy_m, self.camera) if is_fresh else math.nan
+        self._t_meas = self._read_peak(fresh) if is_fresh else math.nan
         self.timings_s["camera"] += time.perf_counter() - c0
         return Observation(t, fresh, is_fresh, self._t_meas, self._tip_pos, self._spot[0], self._laser_on)
 

@@ -44,6 +44,7 @@ PARAMS = np.dtype([
     ("initial_c", "f8"), ("target_c", "f8"), ("ramp_s", "f8"), ("validity_limit_c", "f8"),
     ("law", "i8"), ("gains", *_VEC3), ("lower", *_VEC3), ("upper", *_VEC3), ("dead_zone_k", "f8"),
     ("time_constant_s", "f8"), ("kp_w_per_m2_k", "f8"), ("ki_w_per_m2_k_s", "f8"), ("intensity_w_per_m2", "f8"),
+    ("waist_low_m", "f8"), ("waist_high_m", "f8"), ("peak_hottest", "?"),
 ])
 #: What a tick carries to the next: the observation, the task's command, the arm, the interlock,
 #: the solver's clock and ledger, the queue, the spot, the controller's memory.
@@ -134,6 +135,8 @@ def pack(bench: Any, task: SpotTask, controller: Any) -> Packed:
     focus = bench.focus
     p["i_low_w_per_m2"], p["i_high_w_per_m2"] = focus.limits.low_w_per_m2, focus.limits.high_w_per_m2
     p["i_max_w_per_m2"] = focus.beam.focus_peak_intensity_w_per_m2
+    p["waist_low_m"], p["waist_high_m"] = focus.waist_range_m
+    p["peak_hottest"] = cc.peak_estimator == "hottest"
     p["initial_c"], p["target_c"], p["ramp_s"] = task.initial_c, task.profile.target_c, task.profile.ramp_s
     p["validity_limit_c"] = cfg.validity_limit_c
     s["laser_on"], s["d_command_m"], s["d_task_m"] = tick["laser_on"], tick["d_f_command_m"], task.command_m

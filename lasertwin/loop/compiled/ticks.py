@@ -169,9 +169,9 @@ def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue
             r_frame = reference_c(t_exp, p.initial_c, p.target_c, p.ramp_s)
             if laser_on:
                 s.request_w_per_m2 = _controller(p, s, t_exp, s.t_measured_c, lap, r_frame)
-                s.d_task_m, sat = distance_for_intensity(s.request_w_per_m2, p.i_max_w_per_m2, p.rayleigh_range_m,
-                                                         p.reach_low_m, p.reach_high_m, p.i_low_w_per_m2,
-                                                         p.i_high_w_per_m2)
+                d_waist, sat = distance_for_intensity(s.request_w_per_m2, p.i_max_w_per_m2, p.rayleigh_range_m,
+                                                      p.waist_low_m, p.waist_high_m, p.i_low_w_per_m2, p.i_high_w_per_m2)
+                s.d_task_m = d_waist + p.focal_distance_m  # FocusMap.distance_m: the tip's distance
             out[cols[2], k] = s.t_measured_c
             out[cols[1], k] = r_frame
             out[cols[4], k] = lap
@@ -253,7 +253,12 @@ def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue
                 _copy(fresh_img, img)
                 s.t_exposure_s = q_exp[arrived % cap]
         s.fresh = is_fresh
-        s.t_measured_c = _fit(fresh_img, flat_t, w_t, buf_t) if is_fresh else math.nan
+        if not is_fresh:
+            s.t_measured_c = math.nan
+        elif p.peak_hottest:
+            s.t_measured_c = _hottest(fresh_img.ravel())
+        else:
+            s.t_measured_c = _fit(fresh_img, flat_t, w_t, buf_t)
         if runaway(t_true, surf_max, p.validity_limit_c):
             return _RUNAWAY, k
     return 0, k1

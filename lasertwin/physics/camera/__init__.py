@@ -20,8 +20,8 @@ Every name of the former single module is re-exported here (``from lasertwin.phy
 
 from __future__ import annotations
 
-from .config import DETECTOR_SHAPE_PX, LENS_FOCAL_LENGTHS_M, WINDOW_MODES, CameraConfig, Frame, WindowMode
-from .measure import LAPLACIAN_RADIUS_M, PEAK_RADIUS_M, measure_eq3, peak_temperature, surface_laplacian
+from .config import DETECTOR_SHAPE_PX, LENS_FOCAL_LENGTHS_M, PEAK_ESTIMATORS, WINDOW_MODES, CameraConfig, Frame, WindowMode
+from .measure import LAPLACIAN_RADIUS_M, PEAK_RADIUS_M, hottest_pixel, measure_eq3, peak_temperature, surface_laplacian
 from .model import ThermalCamera
 from .radiometry import BAND_M, band_radiance, radiance_to_temperature
 from .sampling import INTERPOLATIONS, SurfaceProbe, sample_surface
@@ -43,6 +43,8 @@ __all__ = [
     "sample_surface",
     "SurfaceProbe",
     "peak_temperature",
+    "hottest_pixel",
+    "PEAK_ESTIMATORS",
     "surface_laplacian",
     "measure_eq3",
 ]

@@ -42,10 +42,13 @@ __all__ = [
     "LENS_FOCAL_LENGTHS_M",
     "WindowMode",
     "WINDOW_MODES",
+    "PEAK_ESTIMATORS",
     "CameraConfig",
     "Frame",
 ]
 
+#: The bench's T_peak estimators (:attr:`CameraConfig.peak_estimator`).
+PEAK_ESTIMATORS = ("fit", "hottest")
 #: Detector (rows, columns).
 DETECTOR_SHAPE_PX = (480, 640)
 #: FLIR A655sc lenses: name -> focal length [m].
@@ -113,10 +116,15 @@ class CameraConfig:
     #: axis; the solver's 0.2 mm core cells make bilinear read a 4 mm spot ~0.06 K low) or
     #: "linear" (bilinear).
     interpolation: str = "cubic"
+    #: How the bench reads T_peak from a fresh frame: "fit" (the local polynomial fit at the spot,
+    #: :func:`lasertwin.physics.camera.peak_temperature`) or "hottest" (the hottest pixel of the
+    #: window rendered for the controller, :func:`lasertwin.physics.camera.hottest_pixel`).
+    peak_estimator: str = "fit"
 
     def __post_init__(self) -> None:
         check.choice("window", self.window, tuple(WINDOW_MODES))
         check.choice("interpolation", self.interpolation, INTERPOLATIONS)
+        check.choice("peak_estimator", self.peak_estimator, PEAK_ESTIMATORS)
         check.positive("focal_length_m", self.focal_length_m, "m")
         check.positive("pixel_pitch_m", self.pixel_pitch_m, "m")
         check.non_negative("netd_k", self.netd_k, "K")

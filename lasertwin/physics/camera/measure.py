@@ -45,7 +45,8 @@ from lasertwin.exceptions import ParameterError
 from .config import Frame
 from .model import ThermalCamera
 
-__all__ = ["PEAK_RADIUS_M", "LAPLACIAN_RADIUS_M", "peak_temperature", "surface_laplacian", "measure_eq3"]
+__all__ = ["PEAK_RADIUS_M", "LAPLACIAN_RADIUS_M", "peak_temperature", "hottest_pixel", "surface_laplacian",
+           "measure_eq3"]
 
 #: Default fit radii [m] (see the module docstring for the bias/noise trade).
 PEAK_RADIUS_M = 0.9e-3
@@ -71,6 +72,16 @@ def peak_temperature(
     _check_frame(frame, camera)
     flat, w_t, _ = camera.fit_weights(frame, spot_xy_m, radius_m, degree)
     return float(w_t @ frame.image_c.ravel()[flat])
+
+
+def hottest_pixel(frame: Frame) -> float:
+    """T_peak [degC] as the hottest pixel of the frame (the window rendered for the controller):
+    the estimator of a camera's own "max" spot meter.  It needs no spot position, but it is the
+    largest of many noisy pixels, so it reads high by a few NETD, and it jumps between pixels
+    (module docstring); it reads the background too where the window leaves the specimen."""
+    if not isinstance(frame, Frame):
+        raise ParameterError("frame", frame, "a camera Frame (not None: a dropped frame has no reading)")
+    return float(frame.image_c.max())
 
 
 def surface_laplacian(

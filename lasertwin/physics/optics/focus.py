@@ -76,30 +76,44 @@ class FocusMap:
     """I_peak -> d_f through Eq. 2 with the twin's beam, saturated to the robot's reach.
 
     The beam is fibre-delivered by default (waist at the tip), so d_f is the tip-to-tissue distance.
+    For a free beam from a focusing handpiece (``beam.focal_distance_m`` f > 0) Eq. 2 gives d_f
+    from the focal point, on the branch beyond it (the tissue at or past the focus), and the
+    command the robot receives is the tip distance d_f + f: the reachable d_f are
+    :attr:`waist_range_m` = (max(lo - f, 0), hi - f).
 
     Args:
-        beam: the beam (power, waist, wavelength).
-        focus_range_m: the robot's reachable d_f range (lo, hi) [m].
+        beam: the beam (power, waist, wavelength, focal distance).
+        focus_range_m: the robot's reachable tip-to-tissue range (lo, hi) [m].
     """
 
     def __init__(self, beam: GaussianBeam, focus_range_m: tuple[float, float]) -> None:
         lo, hi = focus_range_m
         self.beam = beam
         self.range_m = (float(lo), float(hi))
+        f = beam.focal_distance_m
+        if not hi - f > 0.0:
+            raise ParameterError("beam.focal_distance_m", f, f"< the robot's reach {hi:g} m",
+                                 "the arm cannot put the tissue beyond the focal point")
+        self.focal_distance_m = f
+        #: [m] the reachable distances from the waist (the fibre's: the tip range itself)
+        self.waist_range_m = (max(self.range_m[0] - f, 0.0), self.range_m[1] - f)
         self._i_max = beam.focus_peak_intensity_w_per_m2
         self._z_r = beam.rayleigh_range_m
         self.limits = IntensityLimits(
-            beam.peak_intensity_w_per_m2(self.range_m[1]), beam.peak_intensity_w_per_m2(self.range_m[0])
+            beam.peak_intensity_w_per_m2(self.waist_range_m[1]), beam.peak_intensity_w_per_m2(self.waist_range_m[0])
         )
 
     def distance_m(self, intensity_w_per_m2: float) -> tuple[float, int]:
-        """(d_f in [m] within range, saturation side: +1 wanted more light than the closest d_f
+        """(the robot's command: d_f within :attr:`waist_range_m` plus the focal distance, i.e. the
+        tip-to-tissue distance [m]; saturation side: +1 wanted more light than the closest d_f
         gives, -1 wanted less than the farthest gives, 0 none)."""
         lim = self.limits
-        lo, hi = self.range_m
+        lo, hi = self.waist_range_m
+        f = self.focal_distance_m
         value = float(intensity_w_per_m2)
         if saturation_side(value, lim.low_w_per_m2, lim.high_w_per_m2) == 0 and not 0.0 < value < self._i_max:
             # outside what the law inverts: the beam's method and its checks (it raises)
             d = self.beam.distance_for_peak_intensity(value).distance_m
-            return min(max(d, lo), hi), 0
-        return distance_for_intensity(value, self._i_max, self._z_r, lo, hi, lim.low_w_per_m2, lim.high_w_per_m2)
+            return min(max(d, lo), hi) + f, 0
+        d, side = distance_for_intensity(value, self._i_max, self._z_r, lo, hi, lim.low_w_per_m2, lim.high_w_per_m2)
+        return d + f, side

@@ -9,6 +9,7 @@ import numpy as np
 
 from lasertwin.common import validate as check
 from lasertwin.physics import layout
+from lasertwin.physics.layout import Layout
 from lasertwin.exceptions import ParameterError
 
 __all__ = ["RobotConfig", "FRANKA_MAX_SPEED_M_PER_S", "FRANKA_MAX_ACCEL_M_PER_S2"]
@@ -50,6 +51,11 @@ class RobotConfig:
     on_unreachable: str = "saturate"
     #: gain of the nullspace pull toward the home posture [1/s]
     nullspace_gain_per_s: float = 2.0
+    #: where the specimen and the camera stand relative to the arm's base (sets the d_f reach)
+    layout: Layout = Layout()
+    #: d_f the bench pre-positions the fibre to before the laser opens [m]; None: the task's
+    #: first command (the controller's first request)
+    start_focus_distance_m: float | None = None
 
     def __post_init__(self) -> None:
         dt = check.positive("timestep_s", self.timestep_s, "s")
@@ -63,9 +69,11 @@ class RobotConfig:
             raise ParameterError("ik_period_s", self.ik_period_s, f"<= control_period_s={self.control_period_s:g} [s]")
         check.in_range("max_speed_m_per_s", self.max_speed_m_per_s, 0.0, FRANKA_MAX_SPEED_M_PER_S, "m/s", lo_open=True)
         check.in_range("max_accel_m_per_s2", self.max_accel_m_per_s2, 0.0, FRANKA_MAX_ACCEL_M_PER_S2, "m/s^2", lo_open=True)
+        if not isinstance(self.layout, Layout):
+            raise ParameterError("layout", self.layout, "a lasertwin.physics.layout.Layout")
         if self.target_xy_m is not None:
             xy = check.array("target_xy_m", self.target_xy_m, (2,), unit="m")
-            centre = np.array(layout.SPECIMEN_CENTRE_M[:2])
+            centre = np.array(self.layout.specimen_centre_m[:2])
             half = np.array(layout.SPECIMEN_SIZE_M[:2]) / 2
             if np.any(np.abs(xy - centre) > half):
                 raise ParameterError(
@@ -81,6 +89,9 @@ class RobotConfig:
         check.in_range("joint_damping_n_m_s_per_rad", self.joint_damping_n_m_s_per_rad, 0.0, 100.0, "N m s/rad")
         check.choice("on_unreachable", self.on_unreachable, ("saturate", "raise"))
         check.in_range("nullspace_gain_per_s", self.nullspace_gain_per_s, 0.0, 50.0, "1/s")
+        if self.start_focus_distance_m is not None:
+            start = check.in_range("start_focus_distance_m", self.start_focus_distance_m, self.min_clearance_m, 1.5, "m")
+            object.__setattr__(self, "start_focus_distance_m", start)
         for name in _FLOAT_FIELDS:  # store plain floats (validated above)
             object.__setattr__(self, name, float(getattr(self, name)))
 
@@ -88,7 +99,7 @@ class RobotConfig:
     def target_xy(self) -> np.ndarray:
         """The target spot (world x, y) [m]."""
         if self.target_xy_m is None:
-            return np.array(layout.SPECIMEN_CENTRE_M[:2], dtype=np.float64)
+            return np.array(self.layout.specimen_centre_m[:2], dtype=np.float64)
         return np.array(self.target_xy_m, dtype=np.float64)
 
 

@@ -117,7 +117,7 @@ def tip_target(config: RobotConfig, d_f_m: float) -> np.ndarray:
     """Tip position [m] at distance d_f_m along the normal above the target spot (the tissue
     plane is horizontal in the layout, so the spot's world xy is the target's)."""
     xy = config.target_xy
-    plane = layout.default_tissue_plane()
+    plane = config.layout.tissue_plane()
     return np.array([xy[0], xy[1], plane.origin_m[2]]) + d_f_m * plane.normal
 
 

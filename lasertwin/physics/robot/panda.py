@@ -78,7 +78,7 @@ class PandaTwin:
         self._key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "home")
         self._seg_steps = int(round(config.ik_period_s / config.timestep_s))
         self._plane_z = float(tip_target(config, 0.0)[2])
-        self._normal = layout.default_tissue_plane().normal.copy()
+        self._normal = config.layout.tissue_plane().normal.copy()
         self._null_gain = config.nullspace_gain_per_s * config.ik_period_s
         self._kv = self.model.actuator_gainprm[7:14, 0].copy()
         self._damping = self.model.dof_damping[:7].copy()
@@ -164,7 +164,7 @@ class PandaTwin:
         if float(np.hypot(*vel)) > self.config.max_speed_m_per_s * (1.0 + 1e-9):
             raise ParameterError("velocity_m_per_s", vel.tolist(),
                                  f"|v| <= max_speed_m_per_s = {self.config.max_speed_m_per_s:g} [m/s]")
-        centre = np.array(layout.SPECIMEN_CENTRE_M[:2])
+        centre = np.array(self.config.layout.specimen_centre_m[:2])
         half = np.array(layout.SPECIMEN_SIZE_M[:2]) / 2
         accepted = np.clip(xy, centre - half, centre + half)
         saturated = bool(np.any(accepted != xy))

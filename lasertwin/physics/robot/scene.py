@@ -80,12 +80,20 @@ def build_spec(config: RobotConfig = RobotConfig(), scene_path: Path | str = SCE
 
     # Bench poses from the layout (single source).
     size = np.array(layout.SPECIMEN_SIZE_M)
-    centre = np.array(layout.SPECIMEN_CENTRE_M)
+    centre = np.array(config.layout.specimen_centre_m)
     spec_body = scene.body("specimen")
     spec_body.pos = centre - np.array([0.0, 0.0, size[2] / 2])
     scene.geom("specimen").size = size / 2
     scene.site("tissue_plane").pos = np.array([0.0, 0.0, size[2] / 2])
-    cam_pos, cam_rot = layout.camera_pose()
+    if centre[2] - size[2] < layout.TABLE_TOP_Z_M - 1e-9:
+        # a specimen below the arm's table stands on a lower one beyond it: the arm's table ends
+        # 10 mm short of the specimen's near edge
+        table = scene.geom("table")
+        lo_x = float(table.pos[0] - table.size[0])
+        hi_x = max(lo_x + 0.1, float(centre[0] - size[0] / 2 - 0.01))
+        table.size = [(hi_x - lo_x) / 2, table.size[1], table.size[2]]
+        table.pos = [(hi_x + lo_x) / 2, table.pos[1], table.pos[2]]
+    cam_pos, cam_rot = config.layout.camera_pose()
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, np.ascontiguousarray(cam_rot).ravel())
     mount = scene.body("thermal_camera_mount")
@@ -93,7 +101,7 @@ def build_spec(config: RobotConfig = RobotConfig(), scene_path: Path | str = SCE
     housing = cam_pos + cam_rot @ np.asarray(scene.geom("camera_housing").pos)
     post = scene.worldbody.add_geom()
     post.name, post.type, post.size = "camera_post", mujoco.mjtGeom.mjGEOM_CYLINDER, [0.008, 0.0, 0.0]
-    post.fromto = [housing[0], housing[1], layout.TABLE_TOP_Z_M, housing[0], housing[1], housing[2]]
+    post.fromto = [housing[0], housing[1], min(layout.TABLE_TOP_Z_M, float(centre[2] - size[2])), housing[0], housing[1], housing[2]]
     visual = scene.find_default("bench_visual").geom
     post.contype, post.conaffinity, post.group, post.rgba = visual.contype, visual.conaffinity, visual.group, [0.6, 0.6, 0.6, 1]
 
