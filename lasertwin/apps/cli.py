@@ -78,14 +78,18 @@ def _add_study(sub: Any) -> None:
 
     study = sub.add_parser("study", help="the paper's four-tissue study (the main job)")
     study.add_argument("--tissue", action="append", choices=TISSUE_NAMES, help="tissue (repeat for several; default all four)")
-    study.add_argument("--trials", type=int, default=5, help="specimens per tissue (default 5, as the paper)")
+    study.add_argument("--rig", default=None, metavar="FILE.toml",
+                       help="the rig the study runs on (default: the paper's, lasertwin/apps/study/rigs/paper.toml; "
+                            "docs/rigs.md); the options below override it where given")
+    study.add_argument("--trials", type=int, default=None, help="specimens per tissue (default the rig's: 5, as the paper)")
     _add_controller_args(study)
-    study.add_argument("--seed", type=int, default=0)
+    study.set_defaults(controller=None)  # the rig's law unless given
+    study.add_argument("--seed", type=int, default=None, help="the study's seed (default the rig's: 0)")
     study.add_argument("--out", default="results/study", help="output folder (default results/study)")
     study.add_argument("--workers", type=int, default=None, help="parallel processes (default: all cores)")
     study.add_argument("--no-progress", action="store_true", help="no progress bar")
-    study.add_argument("--fidelity", choices=("full", "fast"), default="full",
-                       help="full twin (default) or the fast reduced one (normal beam on the axis)")
+    study.add_argument("--fidelity", choices=("full", "fast"), default=None,
+                       help="full twin (default, unless the rig says) or the fast reduced one (normal beam on the axis)")
     study.add_argument("--fresh", action="store_true",
                        help="clean --out of an earlier study first (by default the same study resumes, another is refused)")
     study.add_argument("--record", choices=("none", "median", "all"), default="median",
@@ -177,7 +181,7 @@ def _check_workers(args: argparse.Namespace) -> None:
 
 def _check_study(args: argparse.Namespace) -> None:
     _at_least("--trials", args.trials, 1)
-    if args.trials > MAX_STUDY_TRIALS:
+    if args.trials is not None and args.trials > MAX_STUDY_TRIALS:
         raise ParameterError("--trials", args.trials, f"an integer in [1, {MAX_STUDY_TRIALS}]",
                              "specimens per tissue; for more, write a sweep")
     _check_workers(args)
@@ -211,19 +215,14 @@ def _check_region(args: argparse.Namespace) -> None:
 
 def _study(args: argparse.Namespace) -> int:
     _check_study(args)
-    from .study import StudyConfig, format_table, run_study
-    from lasertwin.physics.tissue import TISSUE_NAMES
-
-    tissues = tuple(args.tissue) if args.tissue else TISSUE_NAMES
-    from dataclasses import replace
+    from .study import PAPER_RIG, format_table, load_rig, run_study
 
     from lasertwin.control.plugins import parse_params
 
-    config = StudyConfig(tissues=tissues, trials=args.trials, controller=args.controller, seed=args.seed,
-                         controller_params=parse_params(args.controller_params))
-    # the fidelity on StudyConfig's own template (its other defaults kept)
-    template = config.template
-    config = replace(config, template=replace(template, bench=replace(template.bench, fidelity=args.fidelity)))
+    rig = load_rig(PAPER_RIG if args.rig is None else args.rig)
+    params = parse_params(args.controller_params) if args.controller_params else None
+    config = rig.study_config(tissues=tuple(args.tissue) if args.tissue else None, trials=args.trials, seed=args.seed,
+                              controller=args.controller, controller_params=params, fidelity=args.fidelity)
     t0 = time.perf_counter()
     outcome = run_study(config, args.out, workers=args.workers, progress=not args.no_progress, record=args.record,
                         fresh=args.fresh)

@@ -29,7 +29,8 @@ temperature at the spot, which no experiment can give.
 
 The package's modules, by concept: :mod:`.plan` (StudyConfig, the trials' configs), :mod:`.run`
 (the pool, the study), :mod:`.folder` (study.json, each trial's files, resume, rerun),
-:mod:`.record` (the Rerun recordings) and :mod:`.report` (summary, table, Fig. 3).
+:mod:`.record` (the Rerun recordings), :mod:`.report` (summary, table, Fig. 3) and :mod:`.rig` (a
+rig file, ``rigs/paper.toml`` the paper's, to a StudyConfig).
 """
 
 from __future__ import annotations
@@ -39,9 +40,10 @@ from .plan import StudyConfig, TrialSpec, plan_trials
 from .record import STUDY_SNAPSHOT_PERIOD_S, record_from_snapshots, run_recorded
 from .report import PAPER_RMSE_K, format_table, median_trial, plot_fig3, summarise
 from .run import RECORD_MODES, StudyOutcome, run_study, run_trials
+from .rig import PAPER_RIG, Rig, load_rig, parse_rig
 
 __all__ = [
-    "PAPER_RMSE_K", "RECORD_MODES", "STUDY_FILES", "STUDY_SNAPSHOT_PERIOD_S", "StudyConfig", "StudyOutcome",
+    "PAPER_RIG", "PAPER_RMSE_K", "RECORD_MODES", "Rig", "load_rig", "parse_rig", "STUDY_FILES", "STUDY_SNAPSHOT_PERIOD_S", "StudyConfig", "StudyOutcome",
     "TrialSpec", "format_table", "load_finished", "median_trial", "plan_trials", "plot_fig3", "prepare_folder",
     "record_from_snapshots", "rerun_trial", "run_recorded", "run_study", "run_trials", "summarise", "trial_metadata",
     "write_trial",

@@ -70,12 +70,19 @@ def summarise(study: StudyConfig, results: list[tuple[TrialSpec, TrialResult]], 
                 for s, r in rows
             ],
         }
+    extra: dict[str, Any] = {}  # the study's options that are set (a default study's summary keeps today's keys)
+    if study.specimen_fields:
+        extra["specimen_fields"] = dict(study.specimen_fields)
+    if study.initial_temperature_range_c is not None:
+        extra["initial_temperature_range_c"] = list(study.initial_temperature_range_c)
+    if study.rig is not None:
+        extra["rig"] = {"path": study.rig[0], "sha256": study.rig[1]}
     return {
         "lasertwin_version": __version__,
         "python": sys.version.split()[0],
         "study": {"tissues": list(study.tissues), "trials": study.trials, "controller": study.controller, "seed": study.seed,
                   "controller_params": plugins.params_dict(study.controller_params),
-                  "controller_sha256": results[0][0].config.controller.sha256 if results else None},
+                  "controller_sha256": results[0][0].config.controller.sha256 if results else None, **extra},
         "template": config_dict(study.template),
         "rmse_definition": "RMSE of the camera-measured spot temperature against r(t) over every frame the controller used, ramp and hold (as the paper); rmse_true_k uses the true surface temperature at the spot centre",
         "wall_time_s": wall_s,
