@@ -6,5 +6,5 @@ from setuptools import find_packages, setup
 setup(
     packages=find_packages(include=["lasertwin", "lasertwin.*"]) + ["lasertwin.models", "lasertwin.models.panda_laser"],
     package_dir={"lasertwin.models": "models"},
-    package_data={"lasertwin": ["py.typed"], "lasertwin.models": ["README.md", "panda_laser/*.xml", "panda_laser/*.md"]},
+    package_data={"lasertwin": ["py.typed"], "lasertwin.apps.study": ["rigs/*.toml"], "lasertwin.models": ["README.md", "panda_laser/*.xml", "panda_laser/*.md"]},
 )

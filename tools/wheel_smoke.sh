@@ -23,6 +23,10 @@ if ! grep -q 'lasertwin/models/panda_laser/fibre_holder.xml' <<<"$listing"; then
     echo "FAIL: the wheel does not contain models/panda_laser/fibre_holder.xml" >&2
     exit 1
 fi
+if ! grep -q 'lasertwin/apps/study/rigs/paper.toml' <<<"$listing"; then
+    echo "FAIL: the wheel does not contain the paper's rig, lasertwin/apps/study/rigs/paper.toml" >&2
+    exit 1
+fi
 
 echo "== wheel smoke: install into a fresh venv"
 "$python" -m venv "$work/venv"
@@ -43,6 +47,11 @@ print(f"short trial from the wheel: RMSE {result.metrics['rmse_measured_k']:.2f}
 fast = run_trial(TrialConfig(bench=BenchConfig(fidelity="fast"), task=short))
 assert fast.status == "ok" and "compiled" in fast.timings_s, (fast.status, fast.timings_s)
 print(f"short fast trial from the wheel (compiled loop): RMSE {fast.metrics['rmse_measured_k']:.2f} K")
+# the default rig (the study's default) from the installed package
+from dataclasses import replace
+from lasertwin.apps.study import StudyConfig, load_rig
+assert replace(load_rig().study, rig=None) == StudyConfig(), "the shipped paper rig is not the default study"
+print("the paper's rig from the wheel: the default study")
 PY
 # the CLI end to end from the wheel; the fast level keeps CI short (the full twin ran above)
 MPLBACKEND=Agg "$work/venv/bin/lasertwin" run --tissue gelatin --nominal --fidelity fast

@@ -93,7 +93,8 @@ class Observation:
             or None if none arrived this tick.
         fresh: a frame arrived and it is not a bit-for-bit repeat of the previous one (a frozen
             camera's frames are not fresh; only fresh frames are used for control).
-        peak_c: the camera's T_peak fit at the bench's aim point on a fresh frame [degC] (NaN
+        peak_c: the camera's T_peak (its ``peak_estimator``: the fit at the bench's aim point, or the
+            hottest pixel) on a fresh frame [degC] (NaN
             otherwise): the reading the interlock watches, given here so that a task need not
             fit the same frame twice.
         tip_position_m: measured fibre-tip position, world frame [m].

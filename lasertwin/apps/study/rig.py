@@ -21,8 +21,9 @@ section         its keys are the fields of                        and also
                                                                   or a [low, high] range drawn per
                                                                   specimen
 ``[profile]``   ``task.profile`` (lasertwin.tasks.spot.Profile)
-``[controller]`` ``controller`` (ControllerConfig)                ``law`` (the study's controller
-                                                                  spec), ``params`` (its parameters)
+``[controller]`` ``controller`` (ControllerConfig)                ``law`` (or ``spec``: the study's
+                                                                  controller), ``params`` (its
+                                                                  parameters)
 ``[bench]``     ``bench`` (BenchConfig): what the sections above
                 leave (safety, faults, grid, fidelity, ...)
 ==============  ================================================  ===================================
@@ -75,7 +76,7 @@ _DERIVED: dict[str, tuple[str, ...]] = {
     "laser": ("delivery",),
     "camera": ("distance_m", "tilt_rad", "footprint_px_per_cm", "frame_rate_hz"),
     "specimens": ("tissues", "trials", "seed", "initial_temperature_c"),
-    "controller": ("law", "params"),
+    "controller": ("law", "spec", "params"),
 }
 _DELIVERIES = ("fibre", "handpiece")
 _LAYOUT = "bench.robot.layout"
@@ -197,7 +198,7 @@ def parse_rig(data: dict[str, Any], path: str = "<rig>", sha256: str = "") -> Ri
                 study[key] = value
             elif section == "specimens" and key in _fields(Tissue):
                 specimen_fields.append((key, value))
-            elif section == "controller" and key == "law":
+            elif section == "controller" and key in ("law", "spec"):
                 study["controller"] = value
             elif section == "controller" and key == "params":
                 if not isinstance(value, dict):
