@@ -204,6 +204,9 @@ def parse_rig(data: dict[str, Any], path: str = "<rig>", sha256: str = "") -> Ri
                 if not isinstance(value, dict):
                     raise ParameterError(name, value, "a table of the controller's parameters")
                 study["controller_params"] = tuple(value.items())
+            elif section == "bench" and key.split(".")[0] in ("specimen", "seed"):
+                raise ParameterError(name, value, "a key of [specimens] (each trial draws its specimen and its "
+                                     "camera seed from the study's seed)")
             else:
                 target = _resolve(section, key)
                 if target is None:
