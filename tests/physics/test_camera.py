@@ -472,3 +472,15 @@ def test_gather_kernel_is_scipy_csr_product_bit_for_bit():
     assert np.array_equal(sampling.csr_gather(mat, v[::2].copy()[:250].repeat(2)), mat @ v[::2][:250].repeat(2))
     with pytest.raises(ValueError):
         sampling.csr_gather(mat, v[:499])  # wrong length: the public product's own error
+
+
+def test_hottest_pixel_is_the_frames_maximum_and_refuses_a_dropped_frame():
+    from lasertwin.physics.camera import Frame, hottest_pixel
+
+    image = np.full((24, 24), 30.0)
+    image[10, 12] = 31.5  # the spot
+    image[2, 20] = 44.0  # one planted hot pixel, far from it
+    frame = Frame(image, 0.0, 0.015, 0, 0, np.zeros((24, 24, 2)), np.ones((24, 24), dtype=bool))
+    assert hottest_pixel(frame) == 44.0
+    with pytest.raises(ParameterError):
+        hottest_pixel(None)

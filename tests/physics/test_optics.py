@@ -573,3 +573,30 @@ def test_the_focus_map_inverts_eq2_and_saturates_at_the_reach():
     d, side = distance_for_intensity(i0 / 5.0, i0, zr, 0.0, 10.0, 0.0, i0)
     assert side == 0 and d == pytest.approx(2.0 * zr, rel=1e-12)
     assert distance_for_intensity(i0 / 5.0, i0, zr, 0.0, zr, 0.0, i0) == (zr, 0)
+
+
+def test_focus_map_of_a_free_beam_measures_d_f_from_the_focus():
+    """A handpiece (waist f in front of the lens): Eq. 2 gives the distance from the focus, on
+    the branch beyond it, and the robot is sent to the tip distance d_f + f; a fibre's map is
+    the law itself, unchanged."""
+    from lasertwin.physics.optics.focus import FocusMap, distance_for_intensity
+
+    f, reach = 0.1, (0.01, 0.768)
+    beam = GaussianBeam(power_w=1.0, waist_m=0.2e-3, focal_distance_m=f)
+    fm = FocusMap(beam, reach)
+    assert fm.waist_range_m == (0.0, reach[1] - f)
+    assert fm.limits.high_w_per_m2 == beam.focus_peak_intensity_w_per_m2  # the focus is reachable
+    for request in (2e4, 1e5, 1e6):
+        tip, side = fm.distance_m(request)
+        assert side == 0 and tip > f
+        assert beam.peak_intensity_w_per_m2(tip - f) == pytest.approx(request, rel=1e-12)
+    assert fm.distance_m(10 * beam.focus_peak_intensity_w_per_m2) == (f, 1)  # too much: at the focus
+    assert fm.distance_m(1.0) == (reach[1], -1)  # too little: the farthest tip
+    with pytest.raises(ParameterError, match="focal_distance_m"):
+        FocusMap(GaussianBeam(focal_distance_m=0.9), reach)
+    fibre = FocusMap(GaussianBeam(), reach)
+    lim = fibre.limits
+    for request in (5e3, 3e4, 2e5):
+        assert fibre.distance_m(request) == distance_for_intensity(
+            request, GaussianBeam().focus_peak_intensity_w_per_m2, GaussianBeam().rayleigh_range_m, *reach,
+            lim.low_w_per_m2, lim.high_w_per_m2)

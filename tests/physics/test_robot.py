@@ -319,3 +319,29 @@ def test_lateral_commands_beyond_limits_are_rejected_or_clipped():
     np.testing.assert_allclose(twin.tip_xy_reference_m, before.accepted_m, atol=1e-12)
     sat = PandaTwin().command_tip_xy(c + [0.1, 0.0])
     assert sat.saturated and sat.accepted_m[0] == pytest.approx(layout.SPECIMEN_CENTRE_M[0] + layout.SPECIMEN_SIZE_M[0] / 2)
+
+
+def test_the_scene_the_plane_and_the_camera_follow_the_layout():
+    """A specimen moved (lower, to the side) and a camera closer: the MuJoCo scene, the tissue
+    plane and the camera pose of both levels are the layout's; the default layout is today's."""
+    from lasertwin.bench.fast.arm import KinematicArm
+    from lasertwin.physics import layout as lay
+
+    default = lay.Layout()
+    assert default.tissue_plane().origin_m.tolist() == list(lay.SPECIMEN_CENTRE_M)
+    assert all(np.array_equal(a, b) for a, b in zip(default.camera_pose(), lay.camera_pose()))
+    moved = lay.Layout(specimen_centre_m=(0.45, 0.05, -0.1), camera_distance_m=0.25)
+    cfg = RobotConfig(layout=moved)
+    twin = PandaTwin(cfg)
+    np.testing.assert_allclose(twin.tissue_plane.origin_m, moved.specimen_centre_m, atol=1e-12)
+    np.testing.assert_allclose(twin.spot_position_m(), moved.specimen_centre_m, atol=1e-4)  # over the new centre
+    pos, rot = twin.camera_pose()
+    want_pos, want_rot = moved.camera_pose()
+    np.testing.assert_allclose(pos, want_pos, atol=1e-9)
+    np.testing.assert_allclose(rot, want_rot, atol=1e-9)
+    assert np.linalg.norm(pos - np.array(moved.specimen_centre_m)) == pytest.approx(0.25)
+    arm = KinematicArm(cfg)
+    assert arm.tissue_plane.origin_m.tolist() == list(moved.specimen_centre_m)
+    np.testing.assert_allclose(arm.camera_pose()[0], want_pos, atol=0)
+    with pytest.raises(ParameterError, match="specimen_centre_m"):
+        lay.Layout(specimen_centre_m=(0.05, 0.0, 0.02))  # on the arm's base
