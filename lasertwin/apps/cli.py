@@ -1,6 +1,7 @@
 """Command line of lasertwin.
 
-    lasertwin study [--tissue T ...] [--trials N] [--controller SPEC [--controller-params FILE|K=V ...]] [--seed S] [--out DIR]
+    lasertwin study [--rig FILE.toml] [--tissue T ...] [--trials N] [--controller SPEC [--controller-params FILE|K=V ...]]
+                    [--seed S] [--out DIR]
     lasertwin run   [--tissue T] [--controller C] [--seed S] [--save F.rrd | --spawn | --connect [URL]]
     lasertwin sweep CONFIG.toml [--backend ray|process|serial] [--address ADDR] [--out DIR]
     lasertwin region   [--tissue T ...] [--power W] [--radius-mm R] [--out DIR]   (region-of-interest heating)

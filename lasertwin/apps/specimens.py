@@ -7,7 +7,8 @@ do not depend on which others are run), ``trials`` children of that, and two of 
 camera).  A study that sets its specimens' initial temperature to a range (refrigerated tissue,
 say 13-20 degC) draws it uniformly for each trial from a third child of the trial's sequence,
 after the two, so the specimen's other properties and the camera seed do not change with it;
-a study that sets specimen fields (``specimen_fields``) sets them on every drawn specimen.  The study (:mod:`lasertwin.apps.study`) runs these plans; the Gymnasium environments
+a study that sets specimen fields (``specimen_fields``) sets them on every drawn specimen.
+The study (:mod:`lasertwin.apps.study`) runs these plans; the Gymnasium environments
 (:mod:`lasertwin.apps.envs`) start their episodes on trial ``<tissue>_0`` of a study's plan, so an
 episode with seed ``s`` is that trial, specimen and noise alike.
 """

@@ -107,7 +107,8 @@ def look_at(eye_m: np.ndarray, target_m: np.ndarray, up: np.ndarray = np.array([
 
 
 def camera_pose(
-    distance_m: float = CAMERA_DISTANCE_M, tilt_rad: float = CAMERA_TILT_RAD, target_m: tuple[float, float, float] = SPECIMEN_CENTRE_M,
+    distance_m: float = CAMERA_DISTANCE_M, tilt_rad: float = CAMERA_TILT_RAD,
+    target_m: tuple[float, float, float] = SPECIMEN_CENTRE_M,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Thermal-camera pose: (position [m], rotation) in the world, MuJoCo convention.
 

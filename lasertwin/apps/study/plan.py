@@ -72,7 +72,8 @@ class StudyConfig:
             with_overrides(get_tissue(self.tissues[0]), dict(fields))  # names and values checked once, here
         object.__setattr__(self, "specimen_fields", fields)
         if self.initial_temperature_range_c is not None:
-            lo, hi = (float(v) for v in check.array("initial_temperature_range_c", self.initial_temperature_range_c, (2,), unit="degC"))
+            span = check.array("initial_temperature_range_c", self.initial_temperature_range_c, (2,), unit="degC")
+            lo, hi = float(span[0]), float(span[1])
             check.in_range("initial_temperature_range_c[0]", lo, -50.0, 100.0, "degC")
             check.in_range("initial_temperature_range_c[1]", hi, lo, 100.0, "degC")
             object.__setattr__(self, "initial_temperature_range_c", (lo, hi))
