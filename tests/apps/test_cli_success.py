@@ -2,12 +2,14 @@
 relies on), ``lasertwin run --nominal`` and every ``lasertwin bench`` target (quick form, or resolved and shrunk: see QUICK_IN_FULL).
 
 The study and run commands have no flag for the trial's length, so the tests give the study a
-short default profile (``StudyConfig``'s template) through monkeypatch; everything else (planning,
+short default profile (``StudyConfig``'s template, and the default rig's, which ``lasertwin study``
+starts from) through monkeypatch; everything else (planning,
 running, writing, the exit code) is the command's own.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import os
@@ -37,6 +39,15 @@ def short_studies(monkeypatch):
         return real(*args, **kwargs)
 
     monkeypatch.setattr(study, "StudyConfig", short)
+    real_load = study.load_rig
+
+    def short_rig(path=study.PAPER_RIG):
+        rig = real_load(path)
+        template = rig.study.template
+        return dataclasses.replace(rig, study=dataclasses.replace(
+            rig.study, template=dataclasses.replace(template, task=SpotTaskConfig(SHORT))))
+
+    monkeypatch.setattr(study, "load_rig", short_rig)
     return short
 
 
