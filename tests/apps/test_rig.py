@@ -62,6 +62,8 @@ def test_every_field_of_a_section_is_set_by_its_name(section):
 
     base = TrialConfig()
     seen = set(_DERIVED.get(section, ())) | {"sha256"}  # the study's own keys; a plug-in's hash is computed
+    if section == "bench":
+        seen |= {"specimen", "seed"}  # each trial draws them (refused: test_bad_values_...)
     for target in SECTIONS[section]:
         obj = _at(base, target)
         for f in dataclasses.fields(obj):
@@ -119,6 +121,8 @@ def test_unknown_keys_are_refused_naming_the_key_and_the_known_ones(data, name, 
     ({"specimens": {"conductivity_w_per_m_k": -1.0}}, "specimens.conductivity_w_per_m_k"),
     ({"specimens": {"tissues": ["skin"]}}, "specimens.tissues"),
     ({"specimens": {"trials": 0}}, "specimens.trials"),
+    ({"bench": {"seed": 3}}, "bench.seed"),  # each trial's camera seed comes from the study's
+    ({"bench": {"specimen": {"emissivity": 0.9}}}, "bench.specimen"),  # [specimens] sets these
     ({"profile": {"ramp_s": -3.0}}, "profile.ramp_s"),
     ({"controller": {"law": "nope"}}, "controller.law"),
     ({"controller": {"adaptive": {"gains": [1.0, 2.0]}}}, "controller.adaptive.gains"),
