@@ -268,6 +268,15 @@ def test_study_cli_takes_a_rig_and_its_options_override_it(tmp_path, capsys):
     assert summary["study"]["rig"] == {"path": str(rig), "sha256": hashlib.sha256(rig.read_bytes()).hexdigest()}
     assert summary["study"]["controller"] == "pi" and summary["study"]["trials"] == 1 and summary["study"]["seed"] == 1
     assert summary["study"]["initial_temperature_range_c"] == [13.0, 20.0]
+    # a trial of a rig reruns from its metadata alone (the layout, start pose and estimator are in it)
+    from lasertwin.apps.study import rerun_trial
+
+    again = rerun_trial(out / "trials" / "gelatin_0.json")
+    assert again.metrics["rmse_measured_k"] == summary["tissues"]["gelatin"]["trials"][0]["rmse_measured_k"]
+    # the same rig into the same folder resumes: study.json records the same study
+    assert cli.main(["study", "--rig", str(rig), "--fidelity", "fast", "--tissue", "gelatin", "--trials", "1",
+                     "--out", str(out), "--no-progress", "--record", "none"]) == 0
+    assert json.loads((out / "summary.json").read_text())["resumed_trials"] == 1
     with pytest.raises(ParameterError, match="laser.power"):
         rig.write_text("[laser]\npower = 1.0\n")
         cli._study(cli.build_parser().parse_args(["study", "--rig", str(rig), "--out", str(tmp_path / "o2")]))
