@@ -47,6 +47,7 @@ PARAMS = np.dtype([
     # the signal path: the laser's noise, the detector's lag, the command path's delay
     ("power_noisy", "?"), ("lag_on", "?"), ("lag_a", "f8"), ("lag_b0", "f8"), ("lag_b1", "f8"),
     ("cmd_delayed", "?"), ("cmd_latency_s", "f8"), ("cmd_jitter_s", "f8"),
+    ("waist_low_m", "f8"), ("waist_high_m", "f8"), ("peak_hottest", "?"),
 ])
 #: What a tick carries to the next: the observation, the task's command, the arm, the interlock,
 #: the solver's clock and ledger, the queue, the spot, the controller's memory.
@@ -163,6 +164,8 @@ def pack(bench: Any, task: SpotTask, controller: Any, n_ticks: int) -> Packed:
     focus = bench.focus
     p["i_low_w_per_m2"], p["i_high_w_per_m2"] = focus.limits.low_w_per_m2, focus.limits.high_w_per_m2
     p["i_max_w_per_m2"] = focus.beam.focus_peak_intensity_w_per_m2
+    p["waist_low_m"], p["waist_high_m"] = focus.waist_range_m
+    p["peak_hottest"] = cc.peak_estimator == "hottest"
     p["initial_c"], p["target_c"], p["ramp_s"] = task.initial_c, task.profile.target_c, task.profile.ramp_s
     p["validity_limit_c"] = cfg.validity_limit_c
     s["laser_on"], s["d_command_m"], s["d_task_m"] = tick["laser_on"], tick["d_f_command_m"], task.command_m
