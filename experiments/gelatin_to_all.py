@@ -119,6 +119,7 @@ def main() -> None:
     ap.add_argument("--predict-draws", type=int, default=40)
     ap.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1))
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rig", default=None, metavar="FILE.toml", help="the rig (default: the paper's rig file)")
     ap.add_argument("--base", nargs="*", default=[], metavar="PATH=VALUE", help="TrialConfig overrides (the rig's)")
     ap.add_argument("--quick", action="store_true", help="a smoke run: tiny budgets")
     ap.add_argument("--docs", action="store_true", help="copy the pictures to docs/img and report.md to docs/calibration.md")
@@ -133,7 +134,10 @@ def main() -> None:
     for item in a.base:
         k, _, v = item.partition("=")
         base.append((k, json.loads(v)))
-    spec = CalibrationSpec(name="gelatin", unknowns=tuple(a.unknowns), target="summary", tissues=("gelatin",), trials=5,
+    from lasertwin.apps.study import load_rig
+
+    rig = load_rig(a.rig) if a.rig else load_rig()
+    spec = CalibrationSpec(start=rig.template, name="gelatin", unknowns=tuple(a.unknowns), target="summary", tissues=("gelatin",), trials=5,
                            population=a.population, generations=a.max_generations, seed=a.seed, fidelity="fast",
                            workers=a.workers, base=tuple(base))
     unknowns = get_unknowns(spec.unknowns)

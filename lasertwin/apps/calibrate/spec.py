@@ -61,6 +61,9 @@ class CalibrationSpec:
     predict_tissues: tuple[str, ...] = ()
     predict_draws: int = 20
     base: tuple[tuple[str, Any], ...] = field(default=())
+    #: the rig's trial settings to start from (a rig's ``template``; None: the package defaults);
+    #: each trial replaces its specimen, seed and fidelity, then ``base`` applies
+    start: Any = None
 
     def __post_init__(self) -> None:
         from lasertwin.common import validate as check
@@ -87,6 +90,11 @@ class CalibrationSpec:
                 raise ParameterError(name, v, f"an integer >= {least}")
         check.non_negative("min_epsilon", self.min_epsilon)
         object.__setattr__(self, "seed", check.seed("[calibrate] seed", self.seed))
+        if self.start is not None:
+            from lasertwin.apps.trial import TrialConfig
+
+            if not isinstance(self.start, TrialConfig):
+                raise ParameterError("start", self.start, "None or a lasertwin.apps.trial.TrialConfig (a rig's template)")
         self.template(self.tissues[0], None, 0)  # [base] checked now
 
     @property
@@ -104,7 +112,13 @@ class CalibrationSpec:
         from lasertwin.apps.trial import TrialConfig
         from lasertwin.bench.config import BenchConfig
 
-        cfg = TrialConfig(bench=BenchConfig(specimen=specimen or get_tissue(tissue), seed=int(seed), fidelity=self.fidelity))
+        if self.start is None:
+            cfg = TrialConfig(bench=BenchConfig(specimen=specimen or get_tissue(tissue), seed=int(seed), fidelity=self.fidelity))
+        else:
+            from dataclasses import replace
+
+            cfg = replace(self.start, bench=replace(self.start.bench, specimen=specimen or get_tissue(tissue), seed=int(seed),
+                                                    fidelity=self.fidelity))
         try:
             return with_overrides(cfg, dict(self.base))
         except ParameterError as err:
