@@ -13,8 +13,10 @@ from dataclasses import dataclass, field
 
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError
+from lasertwin.physics.air import AirConfig
 from lasertwin.physics.bioheat import Boundary, Grid
 from lasertwin.physics.camera import CameraConfig
+from lasertwin.physics.evaporation import EvaporationConfig
 from lasertwin.physics.faults import FaultConfig
 from lasertwin.physics.laser import LaserConfig
 from lasertwin.physics.optics import GaussianBeam
@@ -53,6 +55,9 @@ class BenchConfig:
         validity_limit_c: [degC] end the trial when the true surface passes this.
         fidelity: "full" (:class:`lasertwin.bench.full.Bench`) or "fast" (the reduced bench);
             :func:`lasertwin.bench.fidelity.make_bench` builds the one it names.
+        evaporation: the evaporative sink on the top face (off by default).
+        air: the fluctuation of the top face's convective coefficient (off by default; its draws
+            use ``[seed, 4]``).
     """
 
     specimen: Tissue = field(default_factory=lambda: get_tissue("gelatin"))
@@ -69,6 +74,8 @@ class BenchConfig:
     moving_beam: bool = False
     validity_limit_c: float = VALIDITY_LIMIT_C
     fidelity: str = "full"
+    evaporation: EvaporationConfig = EvaporationConfig()
+    air: AirConfig = AirConfig()
 
     def __post_init__(self) -> None:
         if not isinstance(self.specimen, Tissue):
@@ -81,5 +88,9 @@ class BenchConfig:
             raise ParameterError("moving_beam", self.moving_beam, "True or False")
         check.in_range("validity_limit_c", self.validity_limit_c, 30.0, 1000.0, "degC")
         check.choice("fidelity", self.fidelity, FIDELITIES)
+        if not isinstance(self.evaporation, EvaporationConfig):
+            raise ParameterError("evaporation", self.evaporation, "a lasertwin.physics.evaporation.EvaporationConfig")
+        if not isinstance(self.air, AirConfig):
+            raise ParameterError("air", self.air, "a lasertwin.physics.air.AirConfig")
         if self.beam.power_w > self.laser.max_power_w:
             raise ParameterError("beam.power_w", self.beam.power_w, f"at most laser.max_power_w = {self.laser.max_power_w:g} W")

@@ -45,6 +45,7 @@ from lasertwin.physics.optics import CellEdges, footprint
 from lasertwin.physics.robot import PandaTwin
 from lasertwin.physics.safety import Interlock
 from .config import BenchConfig
+from .exchange import air_process, set_exchange
 from .gate import gate_command
 from .signals import Command, FrameQueue, Observation, TickTruth
 
@@ -129,6 +130,7 @@ class Bench:
         #: one tick [s]: the camera's frame period
         self.frame_period_s = 1.0 / WINDOW_MODES[config.camera.window].frame_rate_hz
         self._ready = False
+        self.air = None  # the air's fluctuation series (physics.air.AirProcess) after reset, None when off
 
     # -- episode -------------------------------------------------------------------------------
     def reset(self, first: Command) -> Observation:
@@ -140,6 +142,8 @@ class Bench:
         cfg = self.config
         self.robot.reset()
         self.solver = BioheatSolver(cfg.specimen, cfg.grid, cfg.boundary)
+        self.air = air_process(cfg, self.frame_period_s)
+        set_exchange(self.solver, cfg)
         g = self.solver.grid
         cam_pos, cam_rot = self.robot.camera_pose()
         self.camera = ThermalCamera(
@@ -281,6 +285,8 @@ class Bench:
         scale = faults.power_scale(t + dt) if self._laser_on else 0.0
         if command.power_w is not None and self._laser_on:
             scale *= self.laser.slew(command.power_w, dt) / self.config.beam.power_w
+        if self.air is not None:
+            self.solver.dh_w_per_m2_k = self.air.value(k)
         if self.config.moving_beam:
             c3 = time.perf_counter()
             self.timings_s["optics"] += c3 - c2

@@ -26,6 +26,7 @@ __all__ = [
     "PropertyRange",
     "TISSUE_NAMES",
     "TISSUE_RANGES",
+    "EXTRA_RANGES",
     "get_tissue",
     "sample_specimen",
 ]
@@ -43,6 +44,14 @@ class Tissue:
             absorption depth; scattering is negligible for CO2 light in water-rich tissue).
         emissivity: LWIR (7.5-14 um) emissivity of the surface, in (0, 1].
         initial_temperature_c: uniform temperature of the specimen at t = 0, in [degC].
+        conductivity_per_k: beta of kappa(T) = kappa (1 + beta (T - T0)), T0 the initial
+            temperature, in [1/K], within [-0.01, 0.01] (0: constant kappa, today's solvers).
+        wet_fraction: fraction of the top face that is wet and evaporates, in [0, 1] (acts only
+            with the bench's evaporation on).
+
+    The last two are not drawn by :func:`sample_specimen` (a specimen draw takes their tissue
+    defaults, so the draws of the other properties are unchanged); their prior ranges are in
+    :data:`EXTRA_RANGES`.
     """
 
     name: str
@@ -51,6 +60,8 @@ class Tissue:
     absorption_per_m: float
     emissivity: float
     initial_temperature_c: float = 21.0
+    conductivity_per_k: float = 0.0
+    wet_fraction: float = 1.0
 
     def __post_init__(self) -> None:
         for f in ("conductivity_w_per_m_k", "heat_capacity_j_per_m3_k", "absorption_per_m"):
@@ -65,6 +76,9 @@ class Tissue:
             "initial_temperature_c",
             check.in_range("initial_temperature_c", self.initial_temperature_c, -50.0, 100.0, "degC"),
         )
+        object.__setattr__(self, "conductivity_per_k",
+                           check.in_range("conductivity_per_k", self.conductivity_per_k, -0.01, 0.01, "1/K"))
+        object.__setattr__(self, "wet_fraction", check.in_range("wet_fraction", self.wet_fraction, 0.0, 1.0))
 
     @property
     def diffusivity_m2_per_s(self) -> float:
@@ -136,7 +150,36 @@ TISSUE_NAMES: tuple[str, ...] = ("gelatin", "liver", "bone", "muscle")
 TISSUE_RANGES: Mapping[str, Mapping[str, PropertyRange]] = MappingProxyType(
     {k: MappingProxyType(v) for k, v in _RANGES.items()}
 )
-_PROPERTY_NAMES = tuple(f.name for f in fields(Tissue) if f.name != "name")
+_EXTRA_NAMES = ("conductivity_per_k", "wet_fraction")
+_PROPERTY_NAMES = tuple(f.name for f in fields(Tissue) if f.name not in ("name", *_EXTRA_NAMES))
+
+# kappa(T) of water-rich tissue rises linearly, reversibly below denaturation: beta ~ +0.26 %/K
+# (Valvano, Cochran & Diller 1985, Int. J. Thermophys. 6:301; Bhattacharya & Mahajan 2003, Physiol.
+# Meas. 24:769, liver linear over 25-90 degC); muscle 0.476 + 6e-4 T (Sweat 1973) is 0.12 %/K.  The
+# default is 0 (off); the range is the prior.  Wet fraction: agar gel is water and stays wet; a cut
+# liver or muscle surface is wet when laid out (drying in minutes is not sourced for these
+# trials: assumed 0.8-1); a cut bone surface is mostly mineral with 10-20 % water: assumed 0.2-0.8.
+# Every default is the dataclass's (0 and 1), so a saved config without these fields loads the same.
+_BETA_SOFT = PropertyRange(0.0, 0.003, 0.0, "0.12-0.3 %/K (Sweat 1973; Valvano 1985; Bhattacharya & Mahajan 2003); 0 = off")
+_EXTRA: dict[str, dict[str, PropertyRange]] = {
+    "gelatin": {"conductivity_per_k": PropertyRange(0.0, 0.003, 0.0, "water: +0.25 %/K near 25 degC (IAPWS); 0 = off"),
+                "wet_fraction": PropertyRange(1.0, 1.0, 1.0, "agar gel: ~98 % water, stays wet")},
+    "liver": {"conductivity_per_k": _BETA_SOFT,
+              "wet_fraction": PropertyRange(0.8, 1.0, 1.0, "assumed: a fresh cut surface, wet")},
+    "bone": {"conductivity_per_k": PropertyRange(0.0, 0.003, 0.0, "assumed as soft tissue; unsourced for bone; 0 = off"),
+             "wet_fraction": PropertyRange(0.2, 1.0, 1.0, "assumed: 10-20 % water, a partly dry cut face 0.2-0.8; unsourced")},
+    "muscle": {"conductivity_per_k": _BETA_SOFT,
+               "wet_fraction": PropertyRange(0.8, 1.0, 1.0, "assumed: a fresh cut surface, wet")},
+}
+#: Read-only: tissue name -> {"conductivity_per_k", "wet_fraction"} -> PropertyRange (priors;
+#: not drawn by :func:`sample_specimen`, which takes their defaults).
+EXTRA_RANGES: Mapping[str, Mapping[str, PropertyRange]] = MappingProxyType(
+    {k: MappingProxyType(v) for k, v in _EXTRA.items()}
+)
+
+
+def _extra_defaults(name: str) -> dict[str, float]:
+    return {p: EXTRA_RANGES[name][p].default for p in _EXTRA_NAMES}
 
 
 def _ranges(name: str) -> Mapping[str, PropertyRange]:
@@ -147,7 +190,7 @@ def _ranges(name: str) -> Mapping[str, PropertyRange]:
 def get_tissue(name: str) -> Tissue:
     """The tissue ``name`` (one of TISSUE_NAMES) with every property at its default."""
     ranges = _ranges(name)
-    return Tissue(name=name, **{p: ranges[p].default for p in _PROPERTY_NAMES})
+    return Tissue(name=name, **{p: ranges[p].default for p in _PROPERTY_NAMES}, **_extra_defaults(name))
 
 
 def sample_specimen(name: str, rng: np.random.Generator) -> Tissue:
@@ -161,4 +204,4 @@ def sample_specimen(name: str, rng: np.random.Generator) -> Tissue:
         raise ParameterError("rng", rng, "a numpy.random.Generator (np.random.default_rng(seed))")
     ranges = _ranges(name)
     values = {p: float(rng.uniform(ranges[p].low, ranges[p].high)) for p in _PROPERTY_NAMES}
-    return Tissue(name=name, **values)
+    return Tissue(name=name, **values, **_extra_defaults(name))

@@ -33,6 +33,11 @@ Boundary: a :class:`lasertwin.physics.bioheat.Boundary`.  top and bottom as in b
 side takes the block's side condition, which must then be the same on its four sides (the
 default: free convection).  Energy ledger: as bioheat, in closed form (int c dt = (int s dt - (c -
 c0))/Lambda per mode), with the faces "top", "bottom" and "side".
+
+Corrections (off by default): the surface exchange of :meth:`AxisymSolver.set_exchange`
+(evaporation, fluctuating convection; ledger terms "evaporation" and "air") and kappa(T) when
+the tissue's ``conductivity_per_k`` is not 0, each tick an explicit source from
+:func:`lasertwin.bench.fast.extras.extra_source_kernel`.
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ from lasertwin.common import validate as check
 from lasertwin.physics.bioheat import STEFAN_BOLTZMANN_W_PER_M2_K4, Boundary, EnergyLedger, Face
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.tissue import Tissue
+from .extras import EXCHANGE_FIELDS, extra_source_kernel
 from .rings import AxisymGrid, RadialSampler, gaussian_ring_average
 
 try:  # numba fuses the per-step passes; numpy gives the same numbers up to summation order
@@ -226,6 +232,11 @@ class AxisymSolver:
         self._bm = bm / cv if np.any(bm != 0.0) else None
         self._coeff_cache: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray | None]] = {}
         self._wl: dict[str, np.ndarray] = {}
+        # the corrections' constants: conductances between cells, kappa(T)'s beta / 2
+        self._g_r, self._g_z = np.ascontiguousarray(g_r), np.ascontiguousarray(g_z)
+        self._pzT = np.ascontiguousarray(pz.T)
+        self._half_beta = 0.5 * tissue.conductivity_per_k
+        self._gain_cv: dict[float, np.ndarray] = {}
 
     @property
     def read_rings(self) -> int:
@@ -270,6 +281,38 @@ class AxisymSolver:
         self._absorbed_j = 0.0
         self._banked = {n: 0.0 for n in AXISYM_FACES}
         self._stored0 = 0.0
+        self._sint = np.zeros(self._lam.shape)  # int s dt of the corrections' modal source
+        self._exchange_j = np.zeros(2)  # energy taken out by evaporation, by the air's fluctuation [J]
+        self._forcing = np.zeros(self._lam.shape)  # the tick's gain_b with the corrections
+        if not hasattr(self, "_exchange"):
+            self._exchange = np.zeros(len(EXCHANGE_FIELDS))
+
+    def set_exchange(self, exchange: np.ndarray) -> None:
+        """The top face's explicit exchange from now on: a float64 array laid out as
+        :data:`lasertwin.bench.fast.extras.EXCHANGE_FIELDS` (zeros: none, today's solver)."""
+        arr = check.array("exchange", exchange, (len(EXCHANGE_FIELDS),))
+        self._exchange = np.ascontiguousarray(arr, dtype=np.float64)
+
+    @property
+    def corrected(self) -> bool:
+        """Whether a step adds the explicit corrections (an exchange set, or kappa(T))."""
+        return self._half_beta != 0.0 or self._exchange[0] != 0.0 or self._exchange[5] != 0.0
+
+    def correction_arrays(self, dt_s: float) -> tuple[Any, ...]:
+        """What a step hands :func:`lasertwin.bench.fast.extras.extra_source_kernel` after the
+        state ``c``, up to ``sint`` and from ``t_ref_c`` on without ``dh`` (the solver's own
+        arrays, stepped in place): ((pr, prT, pz, pzT, pz_top, area, dz, g_r, g_z, half_beta,
+        inv_cv, gain_cv, gain_b, out, sint), (t_ref_c, exchange, energy))."""
+        dt = check.positive("dt_s", dt_s, "s")
+        gain_b = self._coeffs(dt)[2]
+        gain_cv = self._gain_cv.get(dt)
+        if gain_cv is None:
+            x = self._lam * dt
+            gain = np.where(self._lam > 0.0, -np.expm1(-x) / np.where(self._lam > 0.0, self._lam, 1.0), dt)
+            gain_cv = self._gain_cv[dt] = np.ascontiguousarray(gain / self._cv)
+        return ((self._pr, self._prT, self._pz, self._pzT, self._pz_top, self._area, self.grid.dz_m, self._g_r, self._g_z,
+                 self._half_beta, 1.0 / self._cv, gain_cv, gain_b, self._forcing, self._sint),
+                (self.reference_temperature_c, self._exchange, self._exchange_j))
 
     def step(self, dt_s: float, irradiance_w_per_m2: Any) -> None:
         """Advance by ``dt_s`` [s] with the ring-averaged irradiance (nr,) [W/m^2] transmitted into
@@ -278,13 +321,18 @@ class AxisymSolver:
         irr = check.array("irradiance_w_per_m2", irradiance_w_per_m2, (self.grid.shape[0],), min_value=0.0, unit="W/m^2")
         self.step_power(dt, irr * self._area)
 
-    def step_power(self, dt_s: float, ring_power_w: np.ndarray) -> None:
+    def step_power(self, dt_s: float, ring_power_w: np.ndarray, dh_w_per_m2_k: float = 0.0) -> None:
         """:meth:`step` with the rings' transmitted powers (nr,) [W] (a float64 array the caller
-        built; only its shape is checked): one fused pass steps the modes and reads the top rings."""
+        built; only its shape is checked): one fused pass steps the modes and reads the top rings.
+        ``dh_w_per_m2_k``: this tick's fluctuation of the top face's h (with an exchange set)."""
         q = ring_power_w
         if type(q) is not np.ndarray or q.dtype != np.float64 or q.shape != self._qint.shape:
             raise ParameterError("ring_power_w", f"array of shape {np.shape(q)}", f"float64 of shape {self._qint.shape} [W]")
         decay, gain_gz, gain_b = self._coeffs(dt_s)
+        if self.corrected:
+            arrays, (t_ref, exchange, energy) = self.correction_arrays(dt_s)
+            extra_source_kernel(self._c, *arrays, dt_s, t_ref, exchange, float(dh_w_per_m2_k), energy)
+            gain_b = self._forcing
         total = _step_top(self._c, decay, gain_gz, gain_b, self._prT, self._pr, self._pz_top, q, self._qint, dt_s,
                           self._top)
         self._absorbed_j += dt_s * total * self.absorbed_fraction
@@ -337,6 +385,8 @@ class AxisymSolver:
         integ = np.outer(self._qint, self._gz) - (self._c - self._c0)
         if self._bm is not None:
             integ += dt_seg * self._bm
+        if self.corrected or self._sint.any():
+            integ += self._sint
         lost = {}
         for name, (wr, wz) in self._w_face.items():
             wl = self._wl.get(name)
@@ -344,6 +394,9 @@ class AxisymSolver:
                 w = np.outer(wr, wz)
                 wl = self._wl[name] = np.divide(w, self._lam, out=np.zeros_like(w), where=self._lam > 0.0)
             lost[name] = self._banked[name] + float(np.vdot(wl, integ)) + self._const[name] * dt_seg
+        for name, on, j in (("evaporation", 0, 0), ("air", 5, 1)):
+            if self._exchange[on] != 0.0 or self._exchange_j[j] != 0.0:
+                lost[name] = float(self._exchange_j[j])
         return EnergyLedger(self._absorbed_j, lost, self.stored_energy_j, self._stored0)
 
     def set_tissue(self, tissue: Tissue) -> None:
@@ -364,5 +417,7 @@ class AxisymSolver:
         self._top = (self._pr @ (self._c @ self._pz_top))[:self._top.size]
         self._qint = np.zeros(self._lam.shape[0])
         self._t_seg = self.time_s
-        self._banked = dict(ledger.lost_j)
+        self._banked = {n: ledger.lost_j[n] for n in AXISYM_FACES}
+        self._sint = np.zeros(self._lam.shape)
+        self._forcing = np.zeros(self._lam.shape)
         self._stored0 = ledger.initial_stored_j + (self.stored_energy_j - ledger.stored_j)

@@ -37,11 +37,13 @@ from lasertwin.common import validate as check
 from .axisym import AxisymSolver
 from .rings import AxisymGrid, RadialSampler, gaussian_peak_w_per_m2, normal_spot, ring_mean
 from lasertwin.bench.config import BenchConfig
+from lasertwin.bench.exchange import air_process, set_exchange
 from lasertwin.bench.full import PICTURE_SIZE_PX, Snapshot, one_blas_thread
 from lasertwin.bench.gate import gate_command
 from lasertwin.physics.bioheat import Grid
 from lasertwin.physics.camera import WINDOW_MODES, ThermalCamera, peak_temperature
 from lasertwin.exceptions import ParameterError
+from lasertwin.physics.air import AirProcess
 from lasertwin.physics.faults import FaultInjector
 from lasertwin.physics.optics.focus import FocusMap
 from .arm import KinematicArm
@@ -80,7 +82,8 @@ class FastBench:
 
     Attributes (after :meth:`reset`): ``robot`` (a KinematicArm), ``solver`` (an AxisymSolver),
     ``camera`` (a ReducedCamera), ``interlock``, ``faults``, ``focus``, ``plane``, ``aim_xy_m``,
-    ``last_truth``, ``timings_s``, ``frame_period_s``.
+    ``last_truth``, ``timings_s``, ``frame_period_s``, ``air`` (the air's fluctuation series,
+    None when off).
     """
 
     def __init__(self, config: BenchConfig, robot: Any = None) -> None:
@@ -112,6 +115,7 @@ class FastBench:
         self._centre = np.ascontiguousarray(centre.matrix[0, :centre.columns])
         self._ready = False
         self._k = 0
+        self.air: AirProcess | None = None
         self._x_sampler: np.ndarray | None = None
         self._map_sampler: np.ndarray | None = None
 
@@ -135,6 +139,8 @@ class FastBench:
         )
         # each step reads out only the inner rings the camera and the centre probe need
         self.solver.read_rings = max(self.camera.rings_read, self._centre.size)
+        self.air = air_process(cfg, self.frame_period_s)
+        set_exchange(self.solver, cfg)
         self.faults = FaultInjector(cfg.faults, np.random.default_rng([cfg.seed, 2]))
         self.interlock = Interlock(cfg.safety, check_stale=cfg.camera.netd_k > 0.0)
         self.timings_s = dict.fromkeys(("camera", "robot", "optics", "solver"), 0.0)
@@ -256,7 +262,10 @@ class FastBench:
         ring_mean(self._r2_edges, w_end, p_t, self._q_prev, self._q_mean)
         c3 = time.perf_counter()
         self.timings_s["optics"] += c3 - c2
-        self.solver.step_power(dt, self._q_mean)
+        if self.air is None:
+            self.solver.step_power(dt, self._q_mean)
+        else:
+            self.solver.step_power(dt, self._q_mean, self.air.value(k))
         self.timings_s["solver"] += time.perf_counter() - c3
         self.last_truth = TickTruth(
             time_s=t, t_true_c=self._t_true, surface_max_c=float(self._surface.max()),  # over the inner rings

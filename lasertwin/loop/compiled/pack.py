@@ -44,6 +44,7 @@ PARAMS = np.dtype([
     ("initial_c", "f8"), ("target_c", "f8"), ("ramp_s", "f8"), ("validity_limit_c", "f8"),
     ("law", "i8"), ("gains", *_VEC3), ("lower", *_VEC3), ("upper", *_VEC3), ("dead_zone_k", "f8"),
     ("time_constant_s", "f8"), ("kp_w_per_m2_k", "f8"), ("ki_w_per_m2_k_s", "f8"), ("intensity_w_per_m2", "f8"),
+    ("corrected", "?"), ("half_beta_per_k", "f8"), ("inv_cv_m3_k_per_j", "f8"),
 ])
 #: What a tick carries to the next: the observation, the task's command, the arm, the interlock,
 #: the solver's clock and ledger, the queue, the spot, the controller's memory.
@@ -112,8 +113,19 @@ def _pack_interlock(p: np.void, s: np.void, interlock: Interlock, shape: tuple[i
     return interlock.history.copy(), last
 
 
-def pack(bench: Any, task: SpotTask, controller: Any) -> Packed:
-    """``bench`` (a freshly reset FastBench), ``task`` and ``controller`` as the loop's arguments."""
+def _pack_corrections(p: np.void, solver: Any, air: Any, dt: float, n_ticks: int) -> tuple:
+    """The solver's explicit corrections (kappa(T), the top face's exchange) and the air's
+    fluctuation series (n_ticks values; zeros when off), as the loop's ``extras`` argument."""
+    arrays, (_, exchange, energy) = solver.correction_arrays(dt)
+    p["corrected"] = solver.corrected
+    p["half_beta_per_k"], p["inv_cv_m3_k_per_j"] = arrays[9], arrays[10]
+    dh = np.zeros(n_ticks) if air is None else air.series(n_ticks)
+    return (*arrays[:9], *arrays[11:], exchange, energy, dh)
+
+
+def pack(bench: Any, task: SpotTask, controller: Any, n_ticks: int = 0) -> Packed:
+    """``bench`` (a freshly reset FastBench), ``task`` and ``controller`` as the loop's arguments
+    (``n_ticks``: how many ticks the loop may run, for the air's pre-drawn series)."""
     tick = bench.tick_state()
     cfg, cam, arm, solver = bench.config, bench.camera, bench.robot, bench.solver
     dt = bench.frame_period_s
@@ -164,7 +176,8 @@ def pack(bench: Any, task: SpotTask, controller: Any) -> Packed:
     kernel = (*solver.kernel_arrays(dt), tick["centre_weights"])
     optics = (tick["ring_r2_edges_m2"], tick["ring_power_prev_w"], tick["ring_power_mean_w"])
     cols = np.array([task.columns.index(c) for c in KERNEL_COLUMNS], dtype=np.int64)
-    arrays = (kernel, optics, cam.kernel_args(), fits, (q_img, q_exp, q_arr), fresh_img, last_img, hist, cam.rng)
+    extras = _pack_corrections(p, solver, bench.air, dt, n_ticks)
+    arrays = (kernel, optics, cam.kernel_args(), fits, (q_img, q_exp, q_arr), fresh_img, last_img, hist, cam.rng, extras)
     return Packed(params, state, cols, arrays)
 
 

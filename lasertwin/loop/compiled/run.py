@@ -80,7 +80,7 @@ def run_compiled(bench: Any, task: SpotTask, controller: Any, n_ticks: int, prog
 def _run(bench: Any, task: SpotTask, controller: Any, n: int, progress: Any, every: int,
          at_tick: Any) -> tuple[dict[str, np.ndarray], str]:
     c0 = time.perf_counter()
-    packed = packing.pack(bench, task, controller)
+    packed = packing.pack(bench, task, controller, n)
     out = np.full((len(task.columns), n), np.nan)
     full = {c: out[i] for i, c in enumerate(task.columns)}
     dt = bench.frame_period_s

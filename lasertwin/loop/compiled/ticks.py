@@ -30,6 +30,7 @@ from numba import njit
 
 from lasertwin.bench.fast.axisym import step_top_kernel
 from lasertwin.bench.fast.camera import frame_kernel
+from lasertwin.bench.fast.extras import extra_source_kernel
 from lasertwin.bench.fast.arm import arm_step
 from lasertwin.bench.fast.rings import gaussian_peak_w_per_m2, normal_spot, ring_mean
 from lasertwin.bench.gate import WORKSPACE_REASON, gate_law
@@ -140,7 +141,7 @@ def _hottest(surface):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue, fresh_img, last_img, hist,
-              rng):  # pragma: no cover - compiled
+              rng, extras):  # pragma: no cover - compiled
     """Ticks k0 .. k1 - 1 of a FastBench trial under the spot task (runner, SpotTask.act,
     FastBench.step and its observation, in their order), on the one-record arrays ``params`` and
     ``state`` (:data:`lasertwin.loop.compiled.pack.PARAMS`, :data:`~lasertwin.loop.compiled.pack.STATE`).
@@ -152,6 +153,8 @@ def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue
     scene, bg, br, bc, to_tab, from_tab, prm, noise_origin = cam
     flat_t, w_t, flat_l, w_l, buf_t, buf_l = fits
     q_img, q_exp, q_arr = queue
+    x_pr, x_prT, x_pz, x_pzT, x_pz_top, x_area, x_dz, x_g_r, x_g_z, x_gain_cv, x_gain_b, x_forcing, x_sint, x_exchange, \
+        x_energy, x_dh = extras
     dt = p.dt_s
     roi = p.roi_px
     cap = q_exp.size
@@ -200,7 +203,13 @@ def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue
         scale = power_drift_scale(p.power_drift_per_s, t + dt) if laser_on else 0.0
         p_t = p.transmitted_power_w * scale
         ring_mean(r2_edges, w_end, p_t, q_prev, q_mean)
-        total = step_top_kernel(c, decay, gain_gz, gain_b, prT, pr, pz_top, q_mean, qint, dt, top)
+        forcing = gain_b
+        if p.corrected:  # the solver's explicit corrections, as AxisymSolver.step_power adds them
+            extra_source_kernel(c, x_pr, x_prT, x_pz, x_pzT, x_pz_top, x_area, x_dz, x_g_r, x_g_z, p.half_beta_per_k,
+                                p.inv_cv_m3_k_per_j, x_gain_cv, x_gain_b, x_forcing, x_sint, dt, p.t_ref_c, x_exchange,
+                                x_dh[k], x_energy)
+            forcing = x_forcing
+        total = step_top_kernel(c, decay, gain_gz, forcing, prT, pr, pz_top, q_mean, qint, dt, top)
         s.absorbed_j += dt * total * p.absorbed_fraction
         s.solver_time_s += dt
         # -- the runner logs the truth and the controller's state --

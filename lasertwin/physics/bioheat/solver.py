@@ -14,6 +14,7 @@ from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.tissue import Tissue
 from .grid import FACE_NAMES, Boundary, Grid
+from .corrections import modal_correction
 from .kernel import step_and_top
 from .modes import StepCoefficients, check_grid, modal_basis, step_coefficients
 
@@ -97,6 +98,7 @@ class BioheatSolver:
         self._cache: dict[float, StepCoefficients] = {}
         # Per-face loss weights divided by Lambda (evaluated lazily, when the ledger is read).
         self._face_w_over_lam: dict[str, np.ndarray] | None = None
+        self._half_beta = 0.5 * tissue.conductivity_per_k
 
     def _coeffs(self, dt: float) -> StepCoefficients:
         """Step coefficients for ``dt`` (the last few step sizes are cached)."""
@@ -128,6 +130,27 @@ class BioheatSolver:
         self._banked_lost = {n: 0.0 for n in FACE_NAMES}
         self._banked_stored0 = 0.0
         self._moving_n: int | None = None  # sub-steps of the last step_moving
+        # explicit corrections (set_exchange, kappa(T)): int s dt of their modal source, and the
+        # energy the exchange took out (evaporation, the air's fluctuation) [J]
+        self._sint: np.ndarray | None = None
+        self._exchange_j = np.zeros(2)
+        self.dh_w_per_m2_k = 0.0
+        if not hasattr(self, "_exchange"):
+            self._exchange = np.zeros(7)
+
+    def set_exchange(self, exchange: Any) -> None:
+        """The top face's exchange from now on, laid out as :data:`lasertwin.physics.exchange.EXCHANGE_FIELDS`
+        (zeros: none); :attr:`dh_w_per_m2_k` is the fluctuation of h in force over a step."""
+        self._exchange = np.array(check.array("exchange", exchange, (7,)), dtype=np.float64)
+
+    def _correction(self, dt: float) -> np.ndarray | None:
+        """The modal source of the corrections from the state now (None: none are on)."""
+        g = self._grid
+        s, energy_w = modal_correction(self._exchange, self.dh_w_per_m2_k, self._half_beta, self.surface_temperature_c,
+                                       lambda: self.temperature_c() - self._t_ref_c, self._cell_area,
+                                       (self._px, self._py, self._pz), (g.dx_m, g.dy_m, g.dz_m), self._tissue.conductivity_w_per_m_k)
+        self._exchange_j += dt * energy_w
+        return None if s is None else s / self._cv
 
     @property
     def grid(self) -> Grid:
@@ -194,6 +217,7 @@ class BioheatSolver:
 
     def _advance(self, dt: float, q: np.ndarray) -> None:
         """The state update of :meth:`step` with validated ``dt`` [s] and cell powers ``q`` [W]."""
+        extra = self._correction(dt)
         qm = self._pxT @ q @ self._py
         co = self._coeffs(dt)
         if self._u_dt != dt:
@@ -210,12 +234,15 @@ class BioheatSolver:
         step_and_top(self._u, co.decay_slow, qm, co.w_top_slow, top)
         self._top_slow = top
         self._qm_last = qm
-        if self._ch is not None or self._bm is not None:
+        if self._ch is not None or self._bm is not None or extra is not None:
             if self._ch is None:
                 self._ch = np.zeros(self._lam.shape)
             self._ch *= co.decay
             if co.gain_b is not None:
                 self._ch += co.gain_b
+            if extra is not None:
+                self._ch += co.gain * extra
+                self._sint = dt * extra if self._sint is None else self._sint + dt * extra
         self._qint += dt * qm
         self._absorbed_j += dt * float(q.sum()) * self._absorbed_fraction
         self._time_s += dt
@@ -362,6 +389,9 @@ class BioheatSolver:
         c = self._modal_state()
         lost = dict(self._banked_lost)
         lost.update({k: float(v + self._segment_loss(k, c)) for k, v in lost.items() if k in self._face_w})
+        for i, (name, flag) in enumerate((("evaporation", 0), ("air", 5))):
+            if self._exchange[flag] != 0.0 or self._exchange_j[i] != 0.0:
+                lost[name] = float(self._exchange_j[i])
         return EnergyLedger(self._absorbed_j, lost, self._stored(c), self._banked_stored0)
 
     def _segment_loss(self, name: str, c: np.ndarray) -> float:
@@ -381,6 +411,8 @@ class BioheatSolver:
             integ += self._c0
         if self._bm is not None:
             integ += dt_seg * self._bm
+        if self._sint is not None:
+            integ += self._sint
         return float(np.vdot(wl, integ)) + self._face_const[name] * dt_seg
 
     # ---------------------------------------------------------------- tissue change
@@ -411,7 +443,8 @@ class BioheatSolver:
         self._c0 = c.copy()
         self._seg_t0 = self._time_s
         self._qint = np.zeros(c.shape[:2])
-        self._banked_lost = dict(ledger.lost_j)
+        self._sint = None
+        self._banked_lost = {n: ledger.lost_j[n] for n in FACE_NAMES}
         # Stored energy can change at the switch (c_v changes with the same T): the ledger's
         # initial stored energy moves so that its balance still closes.
         self._banked_stored0 = ledger.initial_stored_j + (self._stored(c) - ledger.stored_j)

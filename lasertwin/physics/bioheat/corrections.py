@@ -1,0 +1,90 @@
+"""The 3-D solver's explicit corrections: the top face's exchange with the room (evaporation, the
+air's fluctuating h) and kappa(T) by Kirchhoff's transform, as cell powers [W] from the field at
+a step's start, which :class:`lasertwin.physics.bioheat.BioheatSolver` holds over the step.
+
+* Exchange: per top cell, q = q_evap(T_s, h + dh) + dh (T_s - T_air) [W/m^2] leaves the top layer
+  (:func:`lasertwin.physics.evaporation.evaporation_flux_w_per_m2`; parameters laid out as
+  :data:`lasertwin.physics.exchange.EXCHANGE_FIELDS`).
+* kappa(T) = kappa0 (1 + beta theta), theta = T - T0: div(kappa grad T) = kappa0 lap theta +
+  (kappa0 beta / 2) lap theta^2; the second term with the solver's two-point conductances between
+  cells, so each interior face carries kappa at the face's mean theta times the gradient exactly
+  and the correction sums to zero; the faces to the outside keep kappa0.  The modes integrate it
+  exactly over the step, so the stiff (thin-cell) modes see a fixed-point iteration of ratio
+  ~ |beta theta|: stable while |beta theta| < 1 (docs/physics.md).
+
+The same arithmetic as :mod:`lasertwin.bench.fast.extras` (the axisymmetric form), in numpy.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from lasertwin.physics.evaporation import evaporation_flux_w_per_m2
+
+__all__ = ["exchange_flux_w_per_m2", "kirchhoff_power_w", "modal_correction"]
+
+
+def exchange_flux_w_per_m2(surface_c: np.ndarray, exchange: np.ndarray, dh_w_per_m2_k: float) -> tuple[np.ndarray, np.ndarray]:
+    """(evaporation, fluctuating convection) fluxes [W/m^2] leaving the top cells at
+    ``surface_c`` [degC] (zeros for a mechanism that is off)."""
+    evap = np.zeros(surface_c.shape)
+    air = np.zeros(surface_c.shape)
+    if exchange[0] != 0.0:
+        h = max(exchange[1] + dh_w_per_m2_k, 0.0)
+        evap = evaporation_flux_w_per_m2(surface_c, h, exchange[2], exchange[3], exchange[4])
+    if exchange[5] != 0.0:
+        air = dh_w_per_m2_k * (surface_c - exchange[6])
+    return evap, air
+
+
+def kirchhoff_power_w(theta: np.ndarray, widths: tuple[np.ndarray, np.ndarray, np.ndarray], kappa: float,
+                      half_beta: float) -> np.ndarray:
+    """Cell powers [W] of (kappa beta / 2) lap theta^2 with two-point fluxes between the centres
+    of cells of ``widths`` (dx, dy, dz) [m]; ``theta`` (nx, ny, nz) [K] above T0."""
+    sq = theta * theta
+    power = np.zeros(theta.shape)
+    dx, dy, dz = widths
+    for axis, w in enumerate(widths):
+        g = half_beta * kappa / (0.5 * (w[1:] + w[:-1]))
+        others = [dx, dy, dz]
+        others[axis] = None
+        area = np.ones(1)
+        shape = [1, 1, 1]
+        for a, o in enumerate(others):
+            if o is not None:
+                s = [1, 1, 1]
+                s[a] = o.size
+                area = area * o.reshape(s)
+        shape[axis] = g.size
+        diff = np.diff(sq, axis=axis)
+        flux = g.reshape(shape) * area * diff
+        lo = [slice(None)] * 3
+        hi = [slice(None)] * 3
+        lo[axis] = slice(0, -1)
+        hi[axis] = slice(1, None)
+        power[tuple(lo)] += flux
+        power[tuple(hi)] -= flux
+    return power
+
+
+def modal_correction(exchange: np.ndarray, dh_w_per_m2_k: float, half_beta: float, surface_c: Callable[[], np.ndarray],
+                     theta: Callable[[], np.ndarray], cell_area_m2: np.ndarray, bases: tuple[np.ndarray, ...],
+                     widths: tuple[np.ndarray, np.ndarray, np.ndarray], kappa: float) -> tuple[np.ndarray | None, np.ndarray]:
+    """(the corrections' source in the modes (Phi_x, Phi_y, Phi_z = ``bases``) times c_v, or None
+    when none is on; the exchange's (evaporation, fluctuating convection) power out [W]);
+    ``surface_c`` and ``theta`` give the top map [degC] and the field above T0 [K] when called."""
+    if half_beta == 0.0 and exchange[0] == 0.0 and exchange[5] == 0.0:
+        return None, np.zeros(2)
+    px, py, pz = bases
+    s = np.zeros((px.shape[1], py.shape[1], pz.shape[1]))
+    energy_w = np.zeros(2)
+    if exchange[0] != 0.0 or exchange[5] != 0.0:
+        evap, air = exchange_flux_w_per_m2(surface_c(), exchange, dh_w_per_m2_k)
+        energy_w[:] = float((evap * cell_area_m2).sum()), float((air * cell_area_m2).sum())
+        s += (px.T @ (-(evap + air) * cell_area_m2) @ py)[:, :, None] * pz[0, :]
+    if half_beta != 0.0:
+        p = kirchhoff_power_w(theta(), widths, kappa, half_beta)
+        s += np.einsum("ia,jb,kc,ijk->abc", px, py, pz, p, optimize=True)
+    return s, energy_w
