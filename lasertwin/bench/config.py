@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from lasertwin.common import validate as check
+from lasertwin.common.serial import OMIT_DEFAULT
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.air import AirConfig
 from lasertwin.physics.bioheat import Boundary, Grid
@@ -74,8 +75,8 @@ class BenchConfig:
     moving_beam: bool = False
     validity_limit_c: float = VALIDITY_LIMIT_C
     fidelity: str = "full"
-    evaporation: EvaporationConfig = EvaporationConfig()
-    air: AirConfig = AirConfig()
+    evaporation: EvaporationConfig = field(default=EvaporationConfig(), metadata=OMIT_DEFAULT)
+    air: AirConfig = field(default=AirConfig(), metadata=OMIT_DEFAULT)
 
     def __post_init__(self) -> None:
         if not isinstance(self.specimen, Tissue):

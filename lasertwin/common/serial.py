@@ -35,15 +35,26 @@ from . import validate as check
 from lasertwin.exceptions import ParameterError
 
 __all__ = [
-    "to_dict", "from_dict", "with_overrides", "coerce", "replace_path", "type_hints", "strip_optional", "dataclass_of",
+    "OMIT_DEFAULT", "to_dict", "from_dict", "with_overrides", "coerce", "replace_path", "type_hints", "strip_optional", "dataclass_of",
     "legacy_paths", "canonical_path", "upgrade_layout",
 ]
 
 
+#: Field metadata that leaves a field out of :func:`to_dict` while it holds its default: a
+#: mechanism added later, off by default, keeps the plain data of every earlier config as it was
+#: (``field(default=..., metadata=OMIT_DEFAULT)``); :func:`from_dict` fills it back with the default.
+OMIT_DEFAULT = {"omit_default": True}
+
+
+def _shown(f: dataclasses.Field, value: Any) -> bool:
+    return f.init and not (f.metadata.get("omit_default") and value == f.default)
+
+
 def to_dict(obj: Any) -> Any:
-    """Plain-data form of a dataclass (recursively); arrays become lists."""
+    """Plain-data form of a dataclass (recursively); arrays become lists.  A field marked
+    :data:`OMIT_DEFAULT` is left out while it holds its default."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.init}
+        return {f.name: to_dict(v) for f in dataclasses.fields(obj) if _shown(f, v := getattr(obj, f.name))}
     if isinstance(obj, (tuple, list)):
         return [to_dict(v) for v in obj]
     if isinstance(obj, np.ndarray):

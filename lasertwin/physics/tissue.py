@@ -12,13 +12,14 @@ the five trials of a tissue in the study are five specimens.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
 
 from lasertwin.common import validate as check
+from lasertwin.common.serial import OMIT_DEFAULT
 from lasertwin.exceptions import ParameterError
 
 __all__ = [
@@ -60,8 +61,8 @@ class Tissue:
     absorption_per_m: float
     emissivity: float
     initial_temperature_c: float = 21.0
-    conductivity_per_k: float = 0.0
-    wet_fraction: float = 1.0
+    conductivity_per_k: float = field(default=0.0, metadata=OMIT_DEFAULT)
+    wet_fraction: float = field(default=1.0, metadata=OMIT_DEFAULT)
 
     def __post_init__(self) -> None:
         for f in ("conductivity_w_per_m_k", "heat_capacity_j_per_m3_k", "absorption_per_m"):
