@@ -70,6 +70,20 @@ def test_compiled_loop_is_bit_identical_on_liver_with_power_drift_and_frequent_d
     _assert_same(*_both(cfg))
 
 
+def test_compiled_loop_is_bit_identical_with_the_thermal_mechanisms_on():
+    """kappa(T), the evaporative sink and the fluctuating air all on: the compiled loop takes the
+    run, and gives the Python loop's numbers (and ledger, with its two new terms) to the bit."""
+    from lasertwin.physics.air import AirConfig
+    from lasertwin.physics.evaporation import EvaporationConfig
+
+    bench = BenchConfig(fidelity="fast", seed=5, specimen=get_tissue("liver").with_(conductivity_per_k=0.0026),
+                        evaporation=EvaporationConfig(enabled=True), air=AirConfig(h_rms_w_per_m2_k=2.0))
+    cfg = TrialConfig(bench=bench, task=SpotTaskConfig(SHORT))
+    a, b = _both(cfg)  # compiled=True raises when the compiled loop cannot take the run
+    _assert_same(a, b)
+    assert b[1].energy.lost_j["evaporation"] > 0.0 and "air" in b[1].energy.lost_j
+
+
 def test_compiled_loop_without_noise_or_latency_is_bit_identical():
     # no noise: the interlock's stale check is off; no latency: a frame arrives on its own tick
     cfg = TrialConfig(bench=BenchConfig(fidelity="fast", camera=CameraConfig(netd_k=0.0, latency_s=0.0, quantisation_k=0.0)),

@@ -1,0 +1,85 @@
+"""The thermal mechanisms at the bench: the ablation registry (lasertwin.bench.mechanisms), their
+configs' plain data, and what the fluctuating air does to a hold."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from lasertwin.apps.trial import SpotTaskConfig, TrialConfig, run_trial
+from lasertwin.bench.config import BenchConfig
+from lasertwin.bench.fidelity import make_bench
+from lasertwin.bench.mechanisms import MECHANISMS
+from lasertwin.bench.signals import Command
+from lasertwin.common.serial import from_dict, to_dict, with_overrides
+from lasertwin.exceptions import ParameterError
+from lasertwin.physics.air import AirConfig
+from lasertwin.physics.camera import CameraConfig
+from lasertwin.physics.evaporation import EvaporationConfig
+from lasertwin.physics.tissue import get_tissue
+from lasertwin.tasks.spot import Profile
+
+ALL_ON = BenchConfig(specimen=get_tissue("liver").with_(conductivity_per_k=0.0026), evaporation=EvaporationConfig(enabled=True),
+                     air=AirConfig(h_rms_w_per_m2_k=2.0))
+
+
+@pytest.mark.parametrize("name", sorted(MECHANISMS))
+def test_each_registry_entry_switches_its_mechanism_off_and_only_it(name):
+    off = with_overrides(ALL_ON, MECHANISMS[name])
+    assert off != ALL_ON
+    everything_off = ALL_ON
+    for overrides in MECHANISMS.values():
+        everything_off = with_overrides(everything_off, overrides)
+    assert everything_off == BenchConfig(specimen=get_tissue("liver"))
+    others = [n for n in MECHANISMS if n != name]
+    for other in others:  # switching the others off as well reaches "all off": each entry owns its own fields
+        off = with_overrides(off, MECHANISMS[other])
+    assert off == everything_off
+
+
+def test_mechanisms_off_leave_the_plain_data_as_before_and_on_round_trip():
+    d = to_dict(BenchConfig())
+    assert "evaporation" not in d and "air" not in d
+    assert "conductivity_per_k" not in d["specimen"] and "wet_fraction" not in d["specimen"]
+    assert from_dict(BenchConfig, to_dict(ALL_ON)) == ALL_ON
+    assert to_dict(ALL_ON)["evaporation"]["enabled"] is True
+
+
+def test_bench_config_refuses_a_wrong_type():
+    with pytest.raises(ParameterError, match="evaporation"):
+        BenchConfig(evaporation=True)
+    with pytest.raises(ParameterError, match="air"):
+        BenchConfig(air=2.0)
+
+
+@pytest.mark.parametrize("fidelity", ["full", "fast"])
+def test_both_levels_report_the_exchange_in_the_ledger(fidelity):
+    bench = make_bench(replace(ALL_ON, fidelity=fidelity))
+    bench.reset(Command(d_f_m=0.2))
+    for _ in range(20):
+        bench.step(Command(d_f_m=0.2))
+    e = bench.energy
+    assert e.lost_j["evaporation"] > 0.0 and "air" in e.lost_j
+    assert abs(e.residual_j) < 1e-9 * e.absorbed_j
+    assert bench.air is not None and bench.air.value(0) != 0.0
+
+
+def test_a_mean_zero_air_fluctuation_raises_the_holds_sd_not_its_mean():
+    """Fast level, adaptive control, a noiseless camera (so the hold's own SD is 0.02 K): a
+    draught of 10 W/(m^2 K) RMS (tau 1 s) raises the hold's SD about five-fold (0.02 -> 0.11 K)
+    and moves its mean by 0.08 K, less than 0.3 % of the 29 K rise (the sample mean of dh over
+    the 35 s hold is itself random, sigma sqrt(2 tau / T) = 2.4 W/(m^2 K))."""
+    stats = []
+    for rms in (0.0, 10.0):
+        b = BenchConfig(fidelity="fast", seed=1, air=AirConfig(h_rms_w_per_m2_k=rms),
+                        camera=CameraConfig(netd_k=0.0, quantisation_k=0.0))
+        r = run_trial(TrialConfig(bench=b, task=SpotTaskConfig(Profile(ramp_s=5.0, hold_s=40.0))))
+        hold = r.series["time_s"] > 10.0
+        t = r.series["t_true_c"][hold]
+        stats.append((float(t.mean()), float(t.std())))
+    (mean_off, sd_off), (mean_on, sd_on) = stats
+    assert sd_on > 3.0 * sd_off
+    assert abs(mean_on - mean_off) < 0.2
+    assert np.isfinite(mean_on)
