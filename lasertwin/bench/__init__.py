@@ -9,6 +9,8 @@
 * :mod:`.fast`: the fast level for the paper's set-up (axisymmetric solver, kinematic arm,
   reduced camera);
 * :mod:`.fidelity`: which bench a configuration gets (one config field, ``fidelity``);
+* :mod:`.exchange`: the top face's switchable exchange both levels set up at a reset;
+* :mod:`.mechanisms`: ``MECHANISMS``, the overrides that switch each switchable mechanism off;
 * :mod:`.protocol`: :class:`~lasertwin.bench.protocol.BenchProtocol`, what the loop and the tasks
   use of a bench (both levels satisfy it).
 

@@ -7,7 +7,9 @@
 * :mod:`.camera`: the synthetic FLIR A655sc and its measurements;
 * :mod:`.robot`: the MuJoCo Panda with a fibre tip, Pinocchio Cartesian focus control;
 * :mod:`.safety`: the interlock; :mod:`.faults`: the fault injector; :mod:`.dose`: thermal dose;
-* :mod:`.layout`: where robot, specimen and camera stand.
+* :mod:`.layout`: where robot, specimen and camera stand;
+* :mod:`.evaporation`, :mod:`.air`, :mod:`.exchange`: the switchable exchange of the top face with
+  the room (the evaporative sink, the fluctuating h, the array of both the solvers read).
 
 No module here imports the bench, tasks, control, the loop or the front-ends
 (tests/test_architecture.py).

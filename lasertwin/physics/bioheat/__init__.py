@@ -6,7 +6,9 @@ A homogeneous rectangular block (the specimen, by default layout.SPECIMEN_SIZE_M
 mm) whose top face z = 0 is irradiated; z is the depth (positive downward), x and y are the
 specimen frame's lateral coordinates, centred on the middle of the top face.  Light transmitted
 into the tissue is absorbed by Beer-Lambert's law; scattering is negligible at 10.6 um.  Perfusion
-is absent (ex-vivo specimens).  Properties do not depend on temperature.
+is absent (ex-vivo specimens).  Properties do not depend on temperature, except through the
+explicit corrections of :mod:`.corrections` (kappa(T) when the tissue's ``conductivity_per_k`` is
+set, and the top face's exchange of :meth:`BioheatSolver.set_exchange`), off by default.
 
 Discretisation (why it is exact in time and fast)
 -------------------------------------------------

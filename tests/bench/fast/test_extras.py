@@ -152,9 +152,10 @@ ON = exchange_parameters(EvaporationConfig(enabled=True), AirConfig(h_rms_w_per_
 
 @pytest.mark.parametrize("beta, exchange", [(0.003, None), (0.0, ON), (0.003, ON)])
 def test_halving_the_tick_changes_a_heated_spot_little(beta, exchange):
-    """A 0.3 W, 1 mm spot on liver for 4 s (the centre ~130 K above T0 with beta = 0.3 %/K, so
-    |beta theta| ~ 0.4): the centre at 10 ms and at 5 ms ticks differ by < 0.01 K (< 0.01 % of
-    the rise), and the explicit corrections are first order (5 ms vs 2.5 ms about half that)."""
+    """A 0.3 W, 1 mm spot on liver for 4 s (the centre 100-120 K above T0, so |beta theta| ~ 0.36
+    with beta = 0.3 %/K): the centre at 10 ms and at 5 ms ticks differs by 0.002-0.0034 K, tested
+    < 0.01 K (< 0.01 % of the rise), and the explicit corrections are first order (5 ms vs 2.5 ms
+    half that, tested < 0.7 of it)."""
     tissue = get_tissue("liver").with_(conductivity_per_k=beta)
     centre = [_spot_run(tissue, dt, 4.0, exchange, 1.0).surface_temperature_c()[0] for dt in (0.01, 0.005, 0.0025)]
     assert abs(centre[0] - centre[1]) < 0.01
