@@ -69,3 +69,28 @@ def test_bad_properties_raise_naming_field_value_and_range(field, value):
 def test_sample_needs_a_generator():
     with pytest.raises(ParameterError, match="rng"):
         sample_specimen("bone", 42)  # type: ignore[arg-type]
+
+
+def test_kappa_temperature_coefficient_and_wet_fraction_are_off_and_not_drawn():
+    """The two later properties default to off (beta 0, fully wet), are validated, have a prior
+    per tissue, and leave every specimen draw of the other properties as it was."""
+    import numpy as np
+
+    from lasertwin.physics.tissue import EXTRA_RANGES, TISSUE_NAMES, TISSUE_RANGES, Tissue, get_tissue, sample_specimen
+
+    for name in TISSUE_NAMES:
+        t = get_tissue(name)
+        assert t.conductivity_per_k == 0.0 and t.wet_fraction == 1.0
+        assert set(EXTRA_RANGES[name]) == {"conductivity_per_k", "wet_fraction"}
+        assert "conductivity_per_k" not in TISSUE_RANGES[name]
+        s = sample_specimen(name, np.random.default_rng(3))
+        rng = np.random.default_rng(3)
+        order = ("conductivity_w_per_m_k", "heat_capacity_j_per_m3_k", "absorption_per_m", "emissivity", "initial_temperature_c")
+        drawn = {p: float(rng.uniform(TISSUE_RANGES[name][p].low, TISSUE_RANGES[name][p].high)) for p in order}
+        assert {p: getattr(s, p) for p in drawn} == drawn  # the same draws, in the same order
+        assert s.conductivity_per_k == 0.0 and s.wet_fraction == 1.0
+    assert EXTRA_RANGES["gelatin"]["wet_fraction"].low == 1.0  # agar gel stays wet
+    with pytest.raises(ParameterError, match="conductivity_per_k"):
+        get_tissue("liver").with_(conductivity_per_k=0.05)
+    with pytest.raises(ParameterError, match="wet_fraction"):
+        Tissue("x", 0.5, 4e6, 1e4, 0.95, wet_fraction=1.5)
