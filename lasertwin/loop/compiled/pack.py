@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from lasertwin.common.jit import nan_if_none, none_if_nan
+from lasertwin.exceptions import ParameterError
 from lasertwin.control.builtin import AdaptiveController, FixedIntensityController, PIController
 from lasertwin.physics.camera import LAPLACIAN_RADIUS_M, PEAK_RADIUS_M
 from lasertwin.physics.safety import REASONS, Interlock
@@ -119,7 +120,9 @@ def _pack_corrections(p: np.void, solver: Any, air: Any, dt: float, n_ticks: int
     arrays, (_, exchange, energy) = solver.correction_arrays(dt)
     p["corrected"] = solver.corrected
     p["half_beta_per_k"], p["inv_cv_m3_k_per_j"] = arrays[9], arrays[10]
-    dh = np.zeros(n_ticks) if air is None else air.series(n_ticks)
+    if air is not None and n_ticks < 1:
+        raise ParameterError("n_ticks", n_ticks, "the ticks the loop may run (>= 1) when the air fluctuates")
+    dh = np.zeros(max(n_ticks, 1)) if air is None else air.series(n_ticks)
     return (*arrays[:9], *arrays[11:], exchange, energy, dh)
 
 
