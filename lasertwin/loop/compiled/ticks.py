@@ -207,7 +207,7 @@ def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue
         if p.corrected:  # the solver's explicit corrections, as AxisymSolver.step_power adds them
             extra_source_kernel(c, x_pr, x_prT, x_pz, x_pzT, x_pz_top, x_area, x_dz, x_g_r, x_g_z, p.half_beta_per_k,
                                 p.inv_cv_m3_k_per_j, x_gain_cv, x_gain_b, x_forcing, x_sint, dt, p.t_ref_c, x_exchange,
-                                x_dh[k], x_energy)
+                                x_dh[k] if x_exchange[5] != 0.0 else 0.0, x_energy)
             forcing = x_forcing
         total = step_top_kernel(c, decay, gain_gz, forcing, prT, pr, pz_top, q_mean, qint, dt, top)
         s.absorbed_j += dt * total * p.absorbed_fraction
