@@ -12,9 +12,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from lasertwin.common import validate as check
+from lasertwin.common.serial import OMIT_DEFAULT
 from lasertwin.exceptions import ParameterError
+from lasertwin.physics.air import AirConfig
 from lasertwin.physics.bioheat import Boundary, Grid
 from lasertwin.physics.camera import CameraConfig
+from lasertwin.physics.evaporation import EvaporationConfig
 from lasertwin.physics.faults import FaultConfig
 from lasertwin.physics.laser import LaserConfig
 from lasertwin.physics.optics import GaussianBeam
@@ -54,6 +57,9 @@ class BenchConfig:
         validity_limit_c: [degC] end the trial when the true surface passes this.
         fidelity: "full" (:class:`lasertwin.bench.full.Bench`) or "fast" (the reduced bench);
             :func:`lasertwin.bench.fidelity.make_bench` builds the one it names.
+        evaporation: the evaporative sink on the top face (off by default).
+        air: the fluctuation of the top face's convective coefficient (off by default; its draws
+            use ``[seed, 4]``).
     """
 
     specimen: Tissue = field(default_factory=lambda: get_tissue("gelatin"))
@@ -70,6 +76,8 @@ class BenchConfig:
     moving_beam: bool = False
     validity_limit_c: float = VALIDITY_LIMIT_C
     fidelity: str = "full"
+    evaporation: EvaporationConfig = field(default=EvaporationConfig(), metadata=OMIT_DEFAULT)
+    air: AirConfig = field(default=AirConfig(), metadata=OMIT_DEFAULT)
 
     def __post_init__(self) -> None:
         if not isinstance(self.specimen, Tissue):
@@ -82,5 +90,9 @@ class BenchConfig:
             raise ParameterError("moving_beam", self.moving_beam, "True or False")
         check.in_range("validity_limit_c", self.validity_limit_c, 30.0, 1000.0, "degC")
         check.choice("fidelity", self.fidelity, FIDELITIES)
+        if not isinstance(self.evaporation, EvaporationConfig):
+            raise ParameterError("evaporation", self.evaporation, "a lasertwin.physics.evaporation.EvaporationConfig")
+        if not isinstance(self.air, AirConfig):
+            raise ParameterError("air", self.air, "a lasertwin.physics.air.AirConfig")
         if self.beam.power_w > self.laser.max_power_w:
             raise ParameterError("beam.power_w", self.beam.power_w, f"at most laser.max_power_w = {self.laser.max_power_w:g} W")

@@ -16,4 +16,7 @@ MECHANISMS: dict[str, dict[str, object]] = {
     "detector_lag": {"camera.detector_time_constant_s": 0.0},
     # the robot command path's latency and jitter (physics/robot/delay.py)
     "command_delay": {"robot.command_latency_s": 0.0, "robot.command_jitter_s": 0.0},
+    "evaporation": {"evaporation.enabled": False},
+    "air_fluctuation": {"air.h_rms_w_per_m2_k": 0.0},
+    "conductivity_temperature": {"specimen.conductivity_per_k": 0.0},
 }

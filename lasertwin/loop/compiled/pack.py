@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from lasertwin.common.jit import nan_if_none, none_if_nan
+from lasertwin.exceptions import ParameterError
 from lasertwin.control.builtin import AdaptiveController, FixedIntensityController, PIController
 from lasertwin.physics.camera import LAPLACIAN_RADIUS_M, PEAK_RADIUS_M
 from lasertwin.physics.safety import REASONS, Interlock
@@ -48,6 +49,7 @@ PARAMS = np.dtype([
     ("power_noisy", "?"), ("lag_on", "?"), ("lag_a", "f8"), ("lag_b0", "f8"), ("lag_b1", "f8"),
     ("cmd_delayed", "?"), ("cmd_latency_s", "f8"), ("cmd_jitter_s", "f8"),
     ("waist_low_m", "f8"), ("waist_high_m", "f8"), ("peak_hottest", "?"),
+    ("corrected", "?"), ("half_beta_per_k", "f8"), ("inv_cv_m3_k_per_j", "f8"),
 ])
 #: What a tick carries to the next: the observation, the task's command, the arm, the interlock,
 #: the solver's clock and ledger, the queue, the spot, the controller's memory.
@@ -141,9 +143,22 @@ def _pack_signals(bench: Any, p: np.void, s: np.void, n_ticks: int) -> tuple:
     return (scales, reading, scene, d_f, arrival), rng
 
 
+def _pack_corrections(p: np.void, solver: Any, air: Any, dt: float, n_ticks: int) -> tuple:
+    """The solver's explicit corrections (kappa(T), the top face's exchange) and the air's
+    fluctuation series (n_ticks values; zeros when off), as the loop's ``extras`` argument."""
+    arrays, (_, exchange, energy) = solver.correction_arrays(dt)
+    p["corrected"] = solver.corrected
+    p["half_beta_per_k"], p["inv_cv_m3_k_per_j"] = arrays[9], arrays[10]
+    if air is not None and n_ticks < 1:
+        raise ParameterError("n_ticks", n_ticks, "the ticks the loop may run (>= 1) when the air fluctuates")
+    dh = np.zeros(max(n_ticks, 1)) if air is None else air.series(n_ticks)
+    return (*arrays[:9], *arrays[11:], exchange, energy, dh)
+
+
 def pack(bench: Any, task: SpotTask, controller: Any, n_ticks: int) -> Packed:
     """``bench`` (a freshly reset FastBench), ``task`` and ``controller`` as the loop's arguments,
-    for a run of at most ``n_ticks`` ticks (the laser noise's draws are made for that many)."""
+    for a run of at most ``n_ticks`` ticks (the laser noise's and the air's draws are made for
+    that many)."""
     tick = bench.tick_state()
     cfg, cam, arm, solver = bench.config, bench.camera, bench.robot, bench.solver
     dt = bench.frame_period_s
@@ -197,8 +212,9 @@ def pack(bench: Any, task: SpotTask, controller: Any, n_ticks: int) -> Packed:
     optics = (tick["ring_r2_edges_m2"], tick["ring_power_prev_w"], tick["ring_power_mean_w"])
     cols = np.array([task.columns.index(c) for c in KERNEL_COLUMNS], dtype=np.int64)
     signals, cmd_rng = _pack_signals(bench, p, s, n_ticks)
+    extras = _pack_corrections(p, solver, bench.air, dt, n_ticks)
     arrays = (kernel, optics, cam.kernel_args(), fits, (q_img, q_exp, q_arr), fresh_img, last_img, hist, cam.rng, signals,
-              cmd_rng)
+              cmd_rng, extras)
     return Packed(params, state, cols, arrays)
 
 

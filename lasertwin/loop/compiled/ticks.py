@@ -30,6 +30,7 @@ from numba import njit
 
 from lasertwin.bench.fast.axisym import step_top_kernel
 from lasertwin.bench.fast.camera import frame_kernel
+from lasertwin.bench.fast.extras import extra_source_kernel
 from lasertwin.bench.fast.arm import arm_step
 from lasertwin.bench.fast.rings import gaussian_peak_w_per_m2, normal_spot, ring_mean
 from lasertwin.bench.gate import WORKSPACE_REASON, gate_law
@@ -142,7 +143,7 @@ def _hottest(surface):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue, fresh_img, last_img, hist,
-              rng, signals, cmd_rng):  # pragma: no cover - compiled
+              rng, signals, cmd_rng, extras):  # pragma: no cover - compiled
     """Ticks k0 .. k1 - 1 of a FastBench trial under the spot task (runner, SpotTask.act,
     FastBench.step and its observation, in their order), on the one-record arrays ``params`` and
     ``state`` (:data:`lasertwin.loop.compiled.pack.PARAMS`, :data:`~lasertwin.loop.compiled.pack.STATE`).
@@ -157,6 +158,8 @@ def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue
     noise_scales, lag_y, lag_prev, cmd_d, cmd_arr = signals
     n_lag = lag_y.size
     seen = np.empty(top.size)
+    x_pr, x_prT, x_pz, x_pzT, x_pz_top, x_area, x_dz, x_g_r, x_g_z, x_gain_cv, x_gain_b, x_forcing, x_sint, x_exchange, \
+        x_energy, x_dh = extras
     dt = p.dt_s
     roi = p.roi_px
     cap = q_exp.size
@@ -222,7 +225,13 @@ def run_ticks(k0, k1, params, state, cols, out, solver, optics, cam, fits, queue
             scale *= noise_scales[k]
         p_t = p.transmitted_power_w * scale
         ring_mean(r2_edges, w_end, p_t, q_prev, q_mean)
-        total = step_top_kernel(c, decay, gain_gz, gain_b, prT, pr, pz_top, q_mean, qint, dt, top)
+        forcing = gain_b
+        if p.corrected:  # the solver's explicit corrections, as AxisymSolver.step_power adds them
+            extra_source_kernel(c, x_pr, x_prT, x_pz, x_pzT, x_pz_top, x_area, x_dz, x_g_r, x_g_z, p.half_beta_per_k,
+                                p.inv_cv_m3_k_per_j, x_gain_cv, x_gain_b, x_forcing, x_sint, dt, p.t_ref_c, x_exchange,
+                                x_dh[k] if x_exchange[5] != 0.0 else 0.0, x_energy)
+            forcing = x_forcing
+        total = step_top_kernel(c, decay, gain_gz, forcing, prT, pr, pz_top, q_mean, qint, dt, top)
         s.absorbed_j += dt * total * p.absorbed_fraction
         s.solver_time_s += dt
         # -- the runner logs the truth and the controller's state --
