@@ -73,7 +73,10 @@ def extra_source_kernel(c, pr, prT, pz, pzT, pz_top, area, dz, g_r, g_z, half_be
                 f = g * g_z[k] * (sq[i, k + 1] - sq[i, k])
                 power[i, k] += f
                 power[i, k + 1] -= f
-    s = np.dot(np.dot(prT, power), pz)
+    if half_beta != 0.0:
+        s = np.dot(np.dot(prT, power), pz)
+    else:  # the exchange alone loads the top layer only: s = (prT power[:, 0]) (x) pz[0, :]
+        s = np.outer(np.dot(prT, np.ascontiguousarray(power[:, 0])), pz_top)
     for a in range(nr):
         for b in range(nz):
             out[a, b] = gain_b[a, b] + gain_cv[a, b] * s[a, b]
