@@ -52,7 +52,8 @@ from lasertwin.common import validate as check
 from lasertwin.physics.bioheat import STEFAN_BOLTZMANN_W_PER_M2_K4, Boundary, EnergyLedger, Face
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.tissue import Tissue
-from .extras import EXCHANGE_FIELDS, extra_source_kernel
+from lasertwin.physics.exchange import EXCHANGE_FIELDS
+from .extras import extra_source_kernel
 from .rings import AxisymGrid, RadialSampler, gaussian_ring_average
 
 try:  # numba fuses the per-step passes; numpy gives the same numbers up to summation order
@@ -164,6 +165,7 @@ class AxisymSolver:
         self.reference_temperature_c = tissue.initial_temperature_c
         self.ambient_c = self.reference_temperature_c if boundary.ambient_c is None else boundary.ambient_c
         self._read_rings = grid.shape[0]
+        self._exchange = np.zeros(len(EXCHANGE_FIELDS))  # no exchange until set_exchange
         self._build(tissue)
         self.reset()
 
@@ -284,12 +286,10 @@ class AxisymSolver:
         self._sint = np.zeros(self._lam.shape)  # int s dt of the corrections' modal source
         self._exchange_j = np.zeros(2)  # energy taken out by evaporation, by the air's fluctuation [J]
         self._forcing = np.zeros(self._lam.shape)  # the tick's gain_b with the corrections
-        if not hasattr(self, "_exchange"):
-            self._exchange = np.zeros(len(EXCHANGE_FIELDS))
 
     def set_exchange(self, exchange: np.ndarray) -> None:
         """The top face's explicit exchange from now on: a float64 array laid out as
-        :data:`lasertwin.bench.fast.extras.EXCHANGE_FIELDS` (zeros: none, today's solver)."""
+        :data:`lasertwin.physics.exchange.EXCHANGE_FIELDS` (zeros: none, today's solver)."""
         arr = check.array("exchange", exchange, (len(EXCHANGE_FIELDS),))
         self._exchange = np.ascontiguousarray(arr, dtype=np.float64)
 

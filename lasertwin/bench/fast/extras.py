@@ -26,9 +26,8 @@ import numpy as np
 from numba import njit
 
 from lasertwin.physics.evaporation import evaporation_flux_w_per_m2
-from lasertwin.physics.exchange import EXCHANGE_FIELDS
 
-__all__ = ["EXCHANGE_FIELDS", "extra_source_kernel"]
+__all__ = ["extra_source_kernel"]
 
 
 

@@ -45,25 +45,19 @@ def kirchhoff_power_w(theta: np.ndarray, widths: tuple[np.ndarray, np.ndarray, n
     of cells of ``widths`` (dx, dy, dz) [m]; ``theta`` (nx, ny, nz) [K] above T0."""
     sq = theta * theta
     power = np.zeros(theta.shape)
-    dx, dy, dz = widths
     for axis, w in enumerate(widths):
-        g = half_beta * kappa / (0.5 * (w[1:] + w[:-1]))
-        others = [dx, dy, dz]
-        others[axis] = None
-        area = np.ones(1)
         shape = [1, 1, 1]
-        for a, o in enumerate(others):
-            if o is not None:
-                s = [1, 1, 1]
-                s[a] = o.size
-                area = area * o.reshape(s)
-        shape[axis] = g.size
-        diff = np.diff(sq, axis=axis)
-        flux = g.reshape(shape) * area * diff
+        shape[axis] = w.size - 1
+        # per-unit-area conductance between centres along the axis, times the face's area
+        g = (half_beta * kappa / (0.5 * (w[1:] + w[:-1]))).reshape(shape)
+        for other in {0, 1, 2} - {axis}:
+            across = [1, 1, 1]
+            across[other] = widths[other].size
+            g = g * widths[other].reshape(across)
+        flux = g * np.diff(sq, axis=axis)  # [W] into the lower cell from the upper one
         lo = [slice(None)] * 3
         hi = [slice(None)] * 3
-        lo[axis] = slice(0, -1)
-        hi[axis] = slice(1, None)
+        lo[axis], hi[axis] = slice(0, -1), slice(1, None)
         power[tuple(lo)] += flux
         power[tuple(hi)] -= flux
     return power

@@ -12,6 +12,7 @@ import numpy as np
 
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError
+from lasertwin.physics.exchange import EXCHANGE_FIELDS
 from lasertwin.physics.tissue import Tissue
 from .grid import FACE_NAMES, Boundary, Grid
 from .corrections import modal_correction
@@ -72,6 +73,7 @@ class BioheatSolver:
         self._boundary = boundary
         self._t_ref_c = tissue.initial_temperature_c
         self._ambient_c = self._t_ref_c if boundary.ambient_c is None else boundary.ambient_c
+        self._exchange = np.zeros(len(EXCHANGE_FIELDS))  # no exchange until set_exchange
         self._build(tissue)
         self.reset()
 
@@ -135,13 +137,11 @@ class BioheatSolver:
         self._sint: np.ndarray | None = None
         self._exchange_j = np.zeros(2)
         self.dh_w_per_m2_k = 0.0
-        if not hasattr(self, "_exchange"):
-            self._exchange = np.zeros(7)
 
     def set_exchange(self, exchange: Any) -> None:
         """The top face's exchange from now on, laid out as :data:`lasertwin.physics.exchange.EXCHANGE_FIELDS`
         (zeros: none); :attr:`dh_w_per_m2_k` is the fluctuation of h in force over a step."""
-        self._exchange = np.array(check.array("exchange", exchange, (7,)), dtype=np.float64)
+        self._exchange = np.array(check.array("exchange", exchange, (len(EXCHANGE_FIELDS),)), dtype=np.float64)
 
     def _correction(self, dt: float) -> np.ndarray | None:
         """The modal source of the corrections from the state now (None: none are on)."""

@@ -190,3 +190,25 @@ def test_off_is_todays_solver_bit_for_bit(kind):
     assert col.solver.energy == plain.solver.energy
     np.testing.assert_array_equal(off.solver.temperature_c(), plain.solver.temperature_c())
     assert "evaporation" not in off.solver.energy.lost_j
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_kirchhoff_power_is_the_discrete_laplacian_of_theta_squared(axis):
+    """On a uniform grid theta^2 = u^2 along one axis has lap theta^2 = 2 exactly for two-point
+    fluxes: every interior cell gets (kappa beta / 2) 2 V; the end cells lose what the interior
+    gains (the correction makes no energy: its sum is zero)."""
+    from lasertwin.physics.bioheat.corrections import kirchhoff_power_w
+
+    n, d = 6, 1e-4
+    widths = [np.full(4, 2e-4), np.full(5, 3e-4), np.full(3, 5e-4)]
+    widths[axis] = np.full(n, d)
+    centres = (np.arange(n) + 0.5) * d
+    shape = [1, 1, 1]
+    shape[axis] = n
+    theta = np.broadcast_to(centres.reshape(shape), tuple(w.size for w in widths)).copy()
+    p = kirchhoff_power_w(theta, tuple(widths), 0.5, 0.0013)
+    volume = np.prod([w[0] for w in widths])
+    inner = [slice(None)] * 3
+    inner[axis] = slice(1, -1)
+    np.testing.assert_allclose(p[tuple(inner)], 0.5 * 0.0013 * 2.0 * volume, rtol=1e-9)
+    assert abs(p.sum()) < 1e-12 * np.abs(p).sum()
