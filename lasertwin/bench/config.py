@@ -49,7 +49,8 @@ class BenchConfig:
         laser: the source's power limits (used when a command sets ``power_w``).
         seed: seeds the camera's noise, bias and drops; the faults use ``[seed, 2]`` and the
             pictures' camera ``[seed, 1]``, so neither changes what the controller sees; the
-            laser's output noise uses ``[seed, 3]`` and the command path's jitter ``[seed, 5]``.
+            laser's output noise uses ``[seed, 3]``, the air's fluctuation ``[seed, 4]`` and the command
+            path's jitter ``[seed, 5]``.
         aim_xy_m: the point the camera's window and the interlock's reading centre on, specimen
             frame [m] (None: where the task heats: the robot's lateral target for the spot task,
             the region's centroid for the region task).
@@ -58,8 +59,7 @@ class BenchConfig:
         fidelity: "full" (:class:`lasertwin.bench.full.Bench`) or "fast" (the reduced bench);
             :func:`lasertwin.bench.fidelity.make_bench` builds the one it names.
         evaporation: the evaporative sink on the top face (off by default).
-        air: the fluctuation of the top face's convective coefficient (off by default; its draws
-            use ``[seed, 4]``).
+        air: the fluctuation of the top face's convective coefficient (off by default).
     """
 
     specimen: Tissue = field(default_factory=lambda: get_tissue("gelatin"))

@@ -16,7 +16,10 @@ MECHANISMS: dict[str, dict[str, object]] = {
     "detector_lag": {"camera.detector_time_constant_s": 0.0},
     # the robot command path's latency and jitter (physics/robot/delay.py)
     "command_delay": {"robot.command_latency_s": 0.0, "robot.command_jitter_s": 0.0},
+    # the wet top face's evaporative sink (physics/evaporation.py)
     "evaporation": {"evaporation.enabled": False},
+    # the fluctuating air over the top face (physics/air.py)
     "air_fluctuation": {"air.h_rms_w_per_m2_k": 0.0},
+    # kappa(T) of water-rich tissue (physics/tissue.py, Tissue.conductivity_per_k)
     "conductivity_temperature": {"specimen.conductivity_per_k": 0.0},
 }

@@ -1,5 +1,6 @@
-"""The thermal mechanisms at the bench: the ablation registry (lasertwin.bench.mechanisms), their
-configs' plain data, and what the fluctuating air does to a hold."""
+"""The ablation registry (lasertwin.bench.mechanisms): every entry names fields that exist, switches
+its mechanism off (the defaults), and undoes a config that has it on; the thermal mechanisms'
+plain data, both levels' ledger with the exchange, and what the fluctuating air does to a hold."""
 
 from __future__ import annotations
 
@@ -21,32 +22,37 @@ from lasertwin.physics.evaporation import EvaporationConfig
 from lasertwin.physics.tissue import get_tissue
 from lasertwin.tasks.spot import Profile
 
-ALL_ON = with_overrides(
-    BenchConfig(specimen=get_tissue("liver").with_(conductivity_per_k=0.0026), evaporation=EvaporationConfig(enabled=True),
-                air=AirConfig(h_rms_w_per_m2_k=2.0)),
-    {"laser.power_noise_fraction": 0.03, "laser.power_wander_fraction": 0.03, "beam.m_squared": 1.5,
-     "camera.detector_time_constant_s": 0.010, "robot.command_latency_s": 0.020, "robot.command_jitter_s": 0.010})
+ON = {
+    "laser_noise": {"laser.power_noise_fraction": 0.03, "laser.power_wander_fraction": 0.03},
+    "beam_m_squared": {"beam.m_squared": 1.5},
+    "detector_lag": {"camera.detector_time_constant_s": 0.010},
+    "command_delay": {"robot.command_latency_s": 0.020, "robot.command_jitter_s": 0.010},
+    "evaporation": {"evaporation.enabled": True},
+    "air_fluctuation": {"air.h_rms_w_per_m2_k": 2.0},
+    "conductivity_temperature": {"specimen.conductivity_per_k": 0.0026},
+}
+
+
+def test_each_entry_is_the_default_and_switches_its_mechanism_off():
+    assert set(MECHANISMS) == set(ON)
+    default = BenchConfig()
+    for name, off in MECHANISMS.items():
+        assert with_overrides(default, off) == default, name  # off by default
+        on = with_overrides(default, ON[name])
+        assert on != default
+        assert with_overrides(on, off) == default, name
 
 
 def test_switching_one_off_leaves_the_others_on():
-    lag_off = with_overrides(ALL_ON, MECHANISMS["detector_lag"])
+    all_on = with_overrides(BenchConfig(), {k: v for d in ON.values() for k, v in d.items()})
+    lag_off = with_overrides(all_on, MECHANISMS["detector_lag"])
     assert lag_off.camera.detector_time_constant_s == 0.0
     assert lag_off.beam.m_squared == 1.5 and lag_off.robot.command_latency_s == 0.02
-    assert lag_off.laser.power_noise_fraction == 0.03 and lag_off.evaporation.enabled
+    assert lag_off.laser.power_noise_fraction == 0.03
 
 
-@pytest.mark.parametrize("name", sorted(MECHANISMS))
-def test_each_registry_entry_switches_its_mechanism_off_and_only_it(name):
-    off = with_overrides(ALL_ON, MECHANISMS[name])
-    assert off != ALL_ON
-    everything_off = ALL_ON
-    for overrides in MECHANISMS.values():
-        everything_off = with_overrides(everything_off, overrides)
-    assert everything_off == BenchConfig(specimen=get_tissue("liver"))
-    others = [n for n in MECHANISMS if n != name]
-    for other in others:  # switching the others off as well reaches "all off": each entry owns its own fields
-        off = with_overrides(off, MECHANISMS[other])
-    assert off == everything_off
+ALL_ON = BenchConfig(specimen=get_tissue("liver").with_(conductivity_per_k=0.0026), evaporation=EvaporationConfig(enabled=True),
+                     air=AirConfig(h_rms_w_per_m2_k=2.0))
 
 
 def test_mechanisms_off_leave_the_plain_data_as_before_and_on_round_trip():

@@ -119,6 +119,18 @@ def _pack_interlock(p: np.void, s: np.void, interlock: Interlock, shape: tuple[i
     return interlock.history.copy(), last
 
 
+def _pack_corrections(p: np.void, solver: Any, air: Any, dt: float, n_ticks: int) -> tuple:
+    """The solver's explicit corrections (kappa(T), the top face's exchange) and the air's
+    fluctuation series (n_ticks values; zeros when off), as the loop's ``extras`` argument."""
+    arrays, (_, exchange, energy) = solver.correction_arrays(dt)
+    p["corrected"] = solver.corrected
+    p["half_beta_per_k"], p["inv_cv_m3_k_per_j"] = arrays[9], arrays[10]
+    if air is not None and n_ticks < 1:
+        raise ParameterError("n_ticks", n_ticks, "the ticks the loop may run (>= 1) when the air fluctuates")
+    dh = np.zeros(max(n_ticks, 1)) if air is None else air.series(n_ticks)
+    return (*arrays[:9], *arrays[11:], exchange, energy, dh)
+
+
 def _pack_signals(bench: Any, p: np.void, s: np.void, n_ticks: int) -> tuple:
     """The laser's noise (its next ``n_ticks`` scales, drawn now from the bench's stream), the
     detector's lag and the command path, as the loop's ``signals`` argument and its parameters."""
@@ -143,22 +155,9 @@ def _pack_signals(bench: Any, p: np.void, s: np.void, n_ticks: int) -> tuple:
     return (scales, reading, scene, d_f, arrival), rng
 
 
-def _pack_corrections(p: np.void, solver: Any, air: Any, dt: float, n_ticks: int) -> tuple:
-    """The solver's explicit corrections (kappa(T), the top face's exchange) and the air's
-    fluctuation series (n_ticks values; zeros when off), as the loop's ``extras`` argument."""
-    arrays, (_, exchange, energy) = solver.correction_arrays(dt)
-    p["corrected"] = solver.corrected
-    p["half_beta_per_k"], p["inv_cv_m3_k_per_j"] = arrays[9], arrays[10]
-    if air is not None and n_ticks < 1:
-        raise ParameterError("n_ticks", n_ticks, "the ticks the loop may run (>= 1) when the air fluctuates")
-    dh = np.zeros(max(n_ticks, 1)) if air is None else air.series(n_ticks)
-    return (*arrays[:9], *arrays[11:], exchange, energy, dh)
-
-
 def pack(bench: Any, task: SpotTask, controller: Any, n_ticks: int) -> Packed:
     """``bench`` (a freshly reset FastBench), ``task`` and ``controller`` as the loop's arguments,
-    for a run of at most ``n_ticks`` ticks (the laser noise's and the air's draws are made for
-    that many)."""
+    for a run of at most ``n_ticks`` ticks (the laser noise's and the air's draws are made for that many)."""
     tick = bench.tick_state()
     cfg, cam, arm, solver = bench.config, bench.camera, bench.robot, bench.solver
     dt = bench.frame_period_s
