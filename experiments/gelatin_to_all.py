@@ -51,9 +51,17 @@ from lasertwin.physics.tissue import TISSUE_NAMES
 #: The unknowns one rig shares across tissues: the laser, the robot's path, the camera, the air,
 #: and the controller's adaptation gains (the paper tuned them on gelatin).
 SHARED = (
-    "laser_power", "beam_waist", "gain_scale", "arm_speed", "arm_accel", "camera_latency", "camera_netd",
-    "camera_emissivity", "surface_h", "initial_temperature",
+    "laser_power", "beam_waist", "m_squared", "laser_noise", "laser_noise_time", "laser_wander", "laser_wander_time",
+    "arm_speed", "arm_accel", "command_latency", "command_jitter", "start_distance",
+    "camera_latency", "camera_netd", "camera_emissivity", "detector_tau",
+    "convective_h", "humidity", "air_h_rms", "air_time", "gain_scale",
 )
+#: Each tissue's own priors beyond its specimen draw (a held-out tissue's, drawn per study).
+TISSUE_OWN = ("wet_fraction",)
+#: The mechanisms on in every run (their sizes are unknowns above): the wet surface's evaporation.
+#: kappa(T) stays off (its effect on a trial is below 0.01 K at several times the cost: docs/physics.md);
+#: the ablation switches it on.
+BASE = (("bench.evaporation.enabled", True),)
 
 
 def _csv(path: Path, rows: list[dict]) -> None:
@@ -139,7 +147,8 @@ def main() -> None:
     rig = load_rig(a.rig) if a.rig else load_rig()
     spec = CalibrationSpec(start=rig.template, name="gelatin", unknowns=tuple(a.unknowns), target="summary", tissues=("gelatin",), trials=5,
                            population=a.population, generations=a.max_generations, seed=a.seed, fidelity="fast",
-                           workers=a.workers, base=tuple(base))
+                           workers=a.workers, base=BASE + tuple(base))
+    own = get_unknowns(TISSUE_OWN)
     unknowns = get_unknowns(spec.unknowns)
     backend = "process" if a.workers > 1 else "serial"
     t_start = time.perf_counter()
@@ -149,11 +158,18 @@ def main() -> None:
     def make(tissue, values, seq):
         return draw_trials(spec, tissue, values, seq, spec.trials)
 
+    def with_own(draws_, key):
+        """The draws, each with the tissue's own priors drawn beside it."""
+        def per_tissue(tissue):
+            rng_t = np.random.default_rng(np.random.SeedSequence(a.seed, spawn_key=(key, TISSUE_NAMES.index(tissue))))
+            return [{**d, **prior_draws(own, 1, rng_t, tissue)[0]} for d in draws_]
+        return per_tissue
+
     # 1. the prior predictive check
     t0 = time.perf_counter()
     rng = np.random.default_rng(np.random.SeedSequence(a.seed, spawn_key=(11,)))
     draws = prior_draws(unknowns, a.prior_draws, rng)
-    prior = predictive_rows(draws, TISSUE_NAMES, make, a.seed, a.workers, backend, progress, desc="prior predictive")
+    prior = predictive_rows(with_own(draws, 13), TISSUE_NAMES, make, a.seed, a.workers, backend, progress, desc="prior predictive")
     _csv(out / "prior.csv", prior)
     prior_place = placement(prior)
     plot_predictive(prior, out / "prior.png", f"prior predictive: {a.prior_draws} draws of {len(unknowns)} shared unknowns, "
@@ -189,7 +205,7 @@ def main() -> None:
     t0 = time.perf_counter()
     rng = np.random.default_rng(np.random.SeedSequence(a.seed, spawn_key=(12,)))
     pdraws = [model.values(dict(zip(post.names, row))) for row in post.resample(a.predict_draws, rng)]
-    pred = predictive_rows(pdraws, TISSUE_NAMES, make, a.seed + 1, a.workers, backend, progress, desc="posterior predictive")
+    pred = predictive_rows(with_own(pdraws, 14), TISSUE_NAMES, make, a.seed + 1, a.workers, backend, progress, desc="posterior predictive")
     _csv(out / "predictive.csv", pred)
     pred_place = placement(pred)
     plot_predictive(pred, out / "predictive.png", f"calibrated on gelatin alone: {a.predict_draws} posterior draws, "
@@ -208,10 +224,17 @@ def main() -> None:
     def make_median(tissue, values, seq):
         return draw_trials(spec, tissue, median_values, seq, spec.trials)
 
-    abl = ablation_rows(MECHANISMS, TISSUE_NAMES, make_median, a.seed + 2, a.workers, backend, progress)
+    mechanisms = dict(MECHANISMS)
+    # kappa(T) is off in the runs above: its row switches it on instead (each tissue's typical beta)
+    mechanisms.pop("conductivity_temperature", None)
+
+    abl = ablation_rows(mechanisms, TISSUE_NAMES, make_median, a.seed + 2, a.workers, backend, progress)
     _csv(out / "ablation.csv", abl)
     timing["ablation_s"] = time.perf_counter() - t0
-    trials_used["ablation"] = (len(MECHANISMS) + 1) * 4 * spec.trials
+    kt_rows = ablation_rows({"k(T) on": {"specimen.conductivity_per_k": 0.0026}}, TISSUE_NAMES, make_median, a.seed + 2,
+                            a.workers, backend, progress)
+    abl += [dict(r, variant="k(T) on (beta 0.26 %/K)") for r in kt_rows if r["variant"] != "all on"]
+    trials_used["ablation"] = (len(mechanisms) + 2) * 4 * spec.trials
     wall = time.perf_counter() - t_start
 
     # the report

@@ -38,7 +38,7 @@ from typing import Any, Iterable, Mapping
 from lasertwin.common import validate as check
 from lasertwin.common.serial import canonical_path, dataclass_of, type_hints, with_overrides
 from lasertwin.exceptions import ParameterError
-from lasertwin.physics.tissue import TISSUE_NAMES, TISSUE_RANGES
+from lasertwin.physics.tissue import EXTRA_RANGES, TISSUE_NAMES, TISSUE_RANGES
 from .trial import TrialConfig
 
 __all__ = ["Unknown", "UNKNOWNS", "DEFAULT_UNKNOWNS", "get_unknowns", "apply_unknowns", "config_value"]
@@ -60,7 +60,11 @@ class Unknown:
         source: where the range comes from, in a few words (docs/parameters.md for the references).
         log: sample uniformly in log10 of the value.
         relative: the value is a factor on the base config's value (each element of a tuple).
-        per_tissue: ``low``/``high`` are factors on the ends of the tissue's property range.
+        per_tissue: ``low``/``high`` are factors on the ends of the tissue's property range
+            (:data:`lasertwin.physics.tissue.TISSUE_RANGES`, or ``EXTRA_RANGES`` for the properties
+            a specimen draw leaves at their defaults).
+        also: further paths set to the same value (one physical quantity in two places, e.g. the
+            convective coefficient of the evaporation analogy and of the top face).
     """
 
     name: str
@@ -72,11 +76,15 @@ class Unknown:
     log: bool = False
     relative: bool = False
     per_tissue: bool = False
+    also: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.path, str) or not self.path:
             raise ParameterError(f"{self.name}.path", self.path, "a dotted path into TrialConfig")
         object.__setattr__(self, "path", canonical_path(TrialConfig, self.path))
+        if isinstance(self.also, str) or not all(isinstance(p, str) and p for p in self.also):
+            raise ParameterError(f"{self.name}.also", self.also, "a tuple of dotted paths into TrialConfig")
+        object.__setattr__(self, "also", tuple(canonical_path(TrialConfig, p) for p in self.also))
         check.finite("low", self.low, self.unit)
         check.finite("high", self.high, self.unit)
         if not (self.low < self.high or (self.per_tissue and 0 < self.low <= self.high)):
@@ -95,7 +103,8 @@ class Unknown:
         if tissue is None:
             raise ParameterError("tissue", tissue, "one of " + ", ".join(TISSUE_NAMES) + f" (the range of {self.name} depends on it)")
         check.choice("tissue", tissue, TISSUE_NAMES)
-        rng = TISSUE_RANGES[tissue][self.path[len(_SPECIMEN):]]
+        prop = self.path[len(_SPECIMEN):]
+        rng = TISSUE_RANGES[tissue][prop] if prop in TISSUE_RANGES[tissue] else EXTRA_RANGES[tissue][prop]
         return self.low * rng.low, self.high * rng.high
 
     def to_unit(self, value: float, tissue: str | None = None) -> float:
@@ -183,6 +192,17 @@ _LIST = (
             "20 ms reported waiting for the robot's state [PZ]; up to 50 ms assumed"),
     Unknown("command_jitter", "bench.robot.command_jitter_s", 0.0, 0.02, "s",
             "assumed: the phase of an independent receiving loop; a pose filter's lag of the same order [CIC]"),
+    Unknown("convective_h", "bench.evaporation.convective_h_w_per_m2_k", 10.0, 25.0, "W/(m^2 K)",
+            "free and mixed convection over a bench top [In]; with the evaporative sink on, the top face's plain coefficient",
+            also=("bench.boundary.top.h_w_per_m2_k",)),
+    Unknown("humidity", "bench.evaporation.relative_humidity", 0.3, 0.6, "1", "indoor relative humidity 30-60 % [A55]"),
+    Unknown("air_h_rms", "bench.air.h_rms_w_per_m2_k", 0.5, 7.5, "W/(m^2 K)",
+            "indoor air 0.05-0.4 m/s at 10-60 % turbulence [Fa]; h ~ U^1/2 [In], so sigma_h/h = Tu/2 on h = 10-25"),
+    Unknown("air_time", "bench.air.time_scale_s", 0.3, 3.0, "s", "indoor turbulence's energy below ~1 Hz [Ha]", log=True),
+    Unknown("wet_fraction", "bench.specimen.wet_fraction", 1.0, 1.0, "1",
+            "the tissue's prior (lasertwin.physics.tissue.EXTRA_RANGES): agar stays wet; bone's cut face assumed", per_tissue=True),
+    Unknown("conductivity_per_k", "bench.specimen.conductivity_per_k", 1.0, 1.0, "1/K",
+            "the tissue's prior (EXTRA_RANGES): water +0.25 %/K, soft tissue +0.26 %/K [V]", per_tissue=True),
     Unknown("start_distance", "bench.robot.start_focus_distance_m", 0.10, 0.50, "m",
             "assumed: the paper does not say where the fibre waits before the laser opens; anywhere in the arm's reach"),
 )
@@ -228,4 +248,6 @@ def apply_unknowns(base: Any, values: Mapping[str, float], unknowns: Mapping[str
             current = config_value(base, u.path)
             v = tuple(float(c) * v for c in current) if isinstance(current, tuple) else float(current) * v
         overrides[u.path] = v
+        for path in u.also:
+            overrides[path] = v
     return with_overrides(base, overrides)
