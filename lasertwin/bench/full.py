@@ -43,7 +43,7 @@ from lasertwin.physics.optics.focus import FocusMap
 from lasertwin.physics.laser import LaserSource
 from lasertwin.physics.optics import CellEdges, footprint
 from lasertwin.physics.robot import PandaTwin
-from lasertwin.physics.safety import Interlock
+from lasertwin.physics.safety import Interlock, hottest_pixel_c
 from .config import BenchConfig
 from .gate import gate_command
 from .signals import Command, FrameQueue, Observation, TickTruth
@@ -231,6 +231,9 @@ class Bench:
         is_fresh = self.interlock.is_fresh(fresh)
         self._fresh = is_fresh
         self._t_meas = peak_temperature(fresh, self.aim_xy_m, self.camera) if is_fresh else math.nan
+        self._t_watch = self._t_meas  # what the interlock reads (SafetyConfig.watch)
+        if is_fresh and self.config.safety.watch == "hottest":
+            self._t_watch = hottest_pixel_c(fresh)
         self.timings_s["camera"] += time.perf_counter() - c0
         fp = self._fp
         return Observation(t, fresh, is_fresh, self._t_meas, self._tip_pos, fp.axial_distance_m, self._laser_on)
@@ -266,7 +269,7 @@ class Bench:
         target = self._target_xy  # where the spot should be now: the aim, or the last lateral command
         offset = float(np.hypot(*(fp.centre_m - target)))
         d_cmd = command.d_f_m if self._laser_on else self._d_cmd
-        t_meas = self._t_meas if self._fresh else None
+        t_meas = self._t_watch if self._fresh else None
         on_accept = functools.partial(self._accept_lateral, command) if lateral else None
         self._laser_on, self._d_cmd = gate_command(t, d_cmd, self._laser_on, self._fresh, t_meas, offset, interlock,
                                                    faults, robot, on_accept)

@@ -3,9 +3,13 @@
 It watches what the system itself can know (the camera and the robot's measured pose), never
 the twin's true temperature, and trips on the first of:
 
-* ``over temperature``: the measured T_peak, extrapolated ``prediction_horizon_s`` ahead at its
+* ``over temperature``: the watched reading, extrapolated ``prediction_horizon_s`` ahead at its
   rate of rise over the last three frames, passes ``max_temperature_c`` (default 60 degC: 10 K
   above the study's target, below the ~60-70 degC at which proteins coagulate within seconds).
+  The reading is chosen by ``watch``: ``"spot"`` (the default) is the task's T_peak, the fit at
+  the aim point, which is the hottest point only while the beam stands there (the spot task);
+  ``"hottest"`` is the hottest specimen pixel of the whole frame (:func:`hottest_pixel_c`), which
+  follows a beam that moves (the region task) or a hot spot away from the aim.
   The horizon (default 50 ms) covers what the camera's latency (15 ms), the frame period and the
   shutter add between a reading and the light going off; a reading 1 K under the limit trips
   only if it rises faster than 20 K/s, far above the study's 1.5 K/s ramp and its noise
@@ -36,12 +40,16 @@ import numpy as np
 from lasertwin.common import validate as check
 from lasertwin.common.jit import law
 
-__all__ = ["REASONS", "HISTORY_FRAMES", "SafetyConfig", "Interlock", "InterlockEvent", "interlock_check", "repeats_image"]
+__all__ = ["REASONS", "HISTORY_FRAMES", "WATCHES", "SafetyConfig", "Interlock", "InterlockEvent", "interlock_check",
+           "repeats_image", "hottest_pixel_c"]
 
 #: Why the interlock trips; a law reports reason ``REASONS[code - 1]`` as ``code`` (0: no trip).
 REASONS = ("over temperature", "no fresh frame", "spot off target", "command outside workspace")
 #: T_peak readings the over-temperature prediction spans (its rate over the last three frames).
 HISTORY_FRAMES = 4
+#: What the over-temperature rule reads (module docstring): the task's T_peak at the aim, or the
+#: hottest specimen pixel of the frame.
+WATCHES = ("spot", "hottest")
 
 
 @law
@@ -91,6 +99,15 @@ def repeats_image(check_stale: bool, have_last: bool, image_c: np.ndarray, last_
     return check_stale and have_last and np.array_equal(image_c, last_image_c)
 
 
+def hottest_pixel_c(frame: Any) -> float:
+    """The hottest reading [degC] among the frame's pixels that see the specimen
+    (``frame.on_specimen``; the table around it is not watched), NaN if any of them is NaN (a
+    NaN reading trips the interlock).  One pass over the rendered window: ~10 us for 96 x 96."""
+    image = frame.image_c
+    mask = frame.on_specimen
+    return float(image.max() if mask.all() else image[mask].max())
+
+
 @dataclass(frozen=True)
 class SafetyConfig:
     """Limits of the interlock (module docstring for the defaults' reasons)."""
@@ -101,6 +118,7 @@ class SafetyConfig:
     max_spot_offset_m: float = 1.0e-3
     stale_check: bool = True
     prediction_horizon_s: float = 0.05
+    watch: str = "spot"
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
@@ -111,6 +129,7 @@ class SafetyConfig:
         check.in_range("frame_timeout_s", self.frame_timeout_s, 0.0, 10.0, "s", lo_open=True)
         check.in_range("max_spot_offset_m", self.max_spot_offset_m, 0.0, 0.05, "m", lo_open=True)
         check.in_range("prediction_horizon_s", self.prediction_horizon_s, 0.0, 1.0, "s")
+        check.choice("watch", self.watch, WATCHES)
 
 
 @dataclass(frozen=True)

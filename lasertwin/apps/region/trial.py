@@ -32,6 +32,7 @@ from lasertwin.physics.dose import ARRHENIUS_SETS
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.optics import normal_reflectance
 from lasertwin.physics.robot import PandaTwin
+from lasertwin.physics.safety import SafetyConfig
 from lasertwin.loop.runner import run
 from lasertwin.physics.tissue import TISSUE_NAMES, Tissue, get_tissue
 from lasertwin.tasks.spot import Profile
@@ -59,12 +60,16 @@ def region_grid(region: Region, margin_m: float = 2e-3, cell_m: float = 3e-4) ->
 
 
 #: The region trials' physics unless told otherwise: the camera's window a 96 px square (the
-#: region and its margins), the laser's power limits and slew rate, the moving-beam solver step.
+#: region and its margins), the laser's power limits and slew rate, the moving-beam solver step,
+#: and an interlock that watches the hottest specimen pixel of that window (the beam scans the
+#: disc, so the fit at the centre the spot task's interlock reads misses the hottest point; the
+#: window reaches well beyond every point the beam can heat, docs/region.md).
 #: The laser: 30 W, the rating of the paper's Sharplan 30C (a 30 W class surgical CO2 laser);
 #: 300 W/s, an assumption (no datasheet gives how fast the 30C follows a remote power command; a
 #: DC-excited CO2 tube follows its current within milliseconds), chosen slow: 0 to 30 W in 100 ms,
 #: still 3 W per 10 ms tick, so the power can change between two rings within one transfer.
-REGION_BENCH = BenchConfig(camera=CameraConfig(roi_size_px=96), laser=LaserConfig(slew_w_per_s=300.0), moving_beam=True)
+REGION_BENCH = BenchConfig(camera=CameraConfig(roi_size_px=96), laser=LaserConfig(slew_w_per_s=300.0), moving_beam=True,
+                           safety=SafetyConfig(watch="hottest"))
 
 #: The fields of the old, flat RegionConfig -> their dotted paths today
 #: (lasertwin.common.serial.canonical_path; as lasertwin.apps.trial.LEGACY_PATHS).

@@ -49,7 +49,7 @@ from lasertwin.physics.laser import LaserSource
 from lasertwin.physics.layout import SPECIMEN_CENTRE_M
 from lasertwin.physics.optics import footprint
 from .camera import ReducedCamera
-from lasertwin.physics.safety import Interlock
+from lasertwin.physics.safety import Interlock, hottest_pixel_c
 from lasertwin.bench.signals import Command, FrameQueue, Observation, TickTruth
 
 __all__ = ["FastBench"]
@@ -212,6 +212,9 @@ class FastBench:
         is_fresh = self.interlock.is_fresh(fresh)
         self._fresh = is_fresh
         self._t_meas = peak_temperature(fresh, self.aim_xy_m, self.camera) if is_fresh else math.nan
+        self._t_watch = self._t_meas  # what the interlock reads (SafetyConfig.watch)
+        if is_fresh and self.config.safety.watch == "hottest":
+            self._t_watch = hottest_pixel_c(fresh)
         self.timings_s["camera"] += time.perf_counter() - c0
         return Observation(t, fresh, is_fresh, self._t_meas, self._tip_pos, self._spot[0], self._laser_on)
 
@@ -240,7 +243,7 @@ class FastBench:
         faults = self.faults
         interlock = self.interlock
         d_cmd = command.d_f_m if self._laser_on else self._d_cmd
-        t_meas = self._t_meas if self._fresh else None
+        t_meas = self._t_watch if self._fresh else None
         self._laser_on, d_cmd = gate_command(t, d_cmd, self._laser_on, self._fresh, t_meas, 0.0, interlock, faults, robot)
         self._d_cmd = d_cmd
         robot.step(dt)

@@ -44,6 +44,8 @@ def support(bench: Any, task: Any, controller: Any) -> str:
         return "the camera's frame period is not the arm's IK period"
     if bench.interlock.tripped:
         return "the interlock has tripped"
+    if bench.interlock.config.watch != "spot":
+        return f"the interlock watches {bench.interlock.config.watch!r}, not the spot's T_peak"
     lat = bench.camera.config.latency_s
     if any(f.arrival_time_s != f.exposure_time_s + lat for f in tick["pending"]):
         return "a queued frame is late"
