@@ -160,6 +160,22 @@ def test_a_plug_in_controller_runs_on_the_python_loop():
     np.testing.assert_array_equal(shadowed.series["t_measured_c"], reference.series["t_measured_c"])
 
 
+def test_an_interlock_on_the_hottest_pixel_runs_on_the_python_loop_and_changes_no_control():
+    from lasertwin.physics.safety import SafetyConfig
+
+    hottest = BenchConfig(fidelity="fast", safety=SafetyConfig(watch="hottest"))
+    trial = Trial(TrialConfig(bench=hottest, task=SpotTaskConfig(SHORT)))
+    trial.bench.reset(Command(0.3))
+    assert "hottest" in support(trial.bench, trial.task, trial.controller)
+    trial = Trial(TrialConfig(bench=hottest, task=SpotTaskConfig(SHORT)))
+    watched = run(trial.bench, trial.task, trial.controller)
+    spot = Trial(TrialConfig(bench=BenchConfig(fidelity="fast"), task=SpotTaskConfig(SHORT)))
+    reference = run(spot.bench, spot.task, spot.controller, compiled=True)
+    assert "compiled" not in watched.timings_s and watched.interlock is None
+    for name in ("t_measured_c", "t_true_c", "d_f_actual_m"):  # the interlock reads, it never steers
+        np.testing.assert_array_equal(watched.series[name], reference.series[name])
+
+
 def test_after_a_compiled_run_the_bench_needs_a_reset_and_snapshots_still_work():
     a, b = _both(TrialConfig(bench=BenchConfig(fidelity="fast"), task=SpotTaskConfig(SHORT)))
     bench = b[0].bench

@@ -8,7 +8,7 @@ import pytest
 
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FaultConfig
-from lasertwin.physics.safety import Interlock, SafetyConfig
+from lasertwin.physics.safety import Interlock, SafetyConfig, hottest_pixel_c
 from lasertwin.tasks.spot import Profile
 from lasertwin.bench.config import BenchConfig
 from lasertwin.apps.trial import SpotTaskConfig, TrialConfig, run_trial
@@ -69,11 +69,54 @@ def test_disabled_interlock_never_trips():
     "kwargs,name",
     [(dict(max_temperature_c=10.0), "max_temperature_c"), (dict(frame_timeout_s=0.0), "frame_timeout_s"),
      (dict(max_spot_offset_m=-1.0), "max_spot_offset_m"), (dict(enabled="yes"), "enabled"),
-     (dict(prediction_horizon_s=float("nan")), "prediction_horizon_s")],
+     (dict(prediction_horizon_s=float("nan")), "prediction_horizon_s"), (dict(watch="mean"), "watch")],
 )
 def test_bad_safety_config(kwargs, name):
     with pytest.raises(ParameterError, match=name):
         SafetyConfig(**kwargs)
+
+
+def _scene(hot_at, hot_c=70.0, table_c=90.0):
+    """A 12 x 12 frame at 40 degC, one pixel at ``hot_c`` and a table column at ``table_c``."""
+    image = np.full((12, 12), 40.0)
+    image[hot_at] = hot_c
+    image[:, -1] = table_c
+    on = np.ones((12, 12), bool)
+    on[:, -1] = False
+    return SimpleNamespace(image_c=image, on_specimen=on)
+
+
+def test_hottest_pixel_is_anywhere_on_the_specimen_and_never_the_table():
+    # a hot pixel in a corner, far from any fit stencil around the centre, is what it reads;
+    # the table's column (hotter still) is not the specimen
+    assert hottest_pixel_c(_scene((0, 0))) == 70.0
+    assert hottest_pixel_c(_scene((11, 10), hot_c=41.5)) == 41.5
+    cool = _scene((5, 5), hot_c=40.0)
+    cool.on_specimen[:] = True  # the whole frame on the specimen: the table's column counts
+    assert hottest_pixel_c(cool) == 90.0
+    nan = _scene((3, 7), hot_c=float("nan"))
+    assert math.isnan(hottest_pixel_c(nan))
+    assert Interlock(SafetyConfig(watch="hottest")).check(0.0, True, hottest_pixel_c(nan), 0.0).reason == "over temperature"
+
+
+def test_the_hottest_reading_has_the_spot_readings_horizon():
+    # the same rule on either reading: a 1 K/s rise 0.2 K under the limit passes, 20 K/s trips early
+    for watch in ("spot", "hottest"):
+        slow = Interlock(SafetyConfig(watch=watch))
+        fast = Interlock(SafetyConfig(watch=watch))
+        trips = []
+        for k in range(4):
+            t = 0.01 * k
+            assert slow.check(t, True, 59.77 + 1.0 * t, 0.0) is None
+            trips.append(fast.check(t, True, 58.5 + 20.0 * t, 0.0))
+        assert trips[:3] == [None] * 3 and trips[3].reason == "over temperature"  # 59.1 + 20 K/s x 50 ms
+
+
+def test_the_region_bench_watches_the_hottest_pixel_and_the_spot_bench_its_fit():
+    from lasertwin.apps.region.trial import REGION_BENCH
+
+    assert REGION_BENCH.safety.watch == "hottest" and BenchConfig().safety.watch == "spot"
+    assert REGION_BENCH.safety.prediction_horizon_s == BenchConfig().safety.prediction_horizon_s
 
 
 # --- in the closed loop -------------------------------------------------------------------------
