@@ -61,6 +61,20 @@ def test_check_env_passes_region():
     e.close()
 
 
+def test_the_region_env_interlock_watches_the_hottest_pixel_of_a_window_covering_its_reach():
+    e = envs.RegionHeatingEnv(**SMALL_REGION)
+    e.reset(seed=0)
+    assert e.bench.config.safety.watch == "hottest"
+    xy = e.bench.camera.plane_xy_m
+    r0, c0 = e.bench.camera.roi_origin(e.centre_m)
+    n = e.bench.config.camera.roi_size_px
+    window = xy[r0:r0 + n, c0:c0 + n] - e.centre_m
+    edge = np.concatenate([window[0], window[-1], window[:, 0], window[:, -1]])
+    # every point the beam can reach (the reach circle, plus the spot-off-target limit) is inside
+    assert np.hypot(*edge.T).min() > e.reach_m + e.bench.config.safety.max_spot_offset_m
+    e.close()
+
+
 def test_region_actions_stay_feasible():
     e = envs.RegionHeatingEnv(**SMALL_REGION)
     e.reset(seed=0)

@@ -77,7 +77,8 @@ class RegionHeatingEnv(gym.Env):
         max_power_w: the power at a[3] = 1 [W].
         laser: the source's limits (default 30 W, 300 W/s slew).
         template: a trial's bench (beam, robot, faults, safety; its specimen and seed are
-            replaced, its camera, laser, grid and aim are the environment's) and profile.
+            replaced, its camera, laser, grid and aim are the environment's, and its interlock
+            watches the hottest pixel) and profile.
         camera: the camera (default a 96 px window, to see the region).
         image: add the camera window to the observation.
         lateral_speed_m_per_s: the lateral speed at |a[1:3]| = 1 [m/s].
@@ -149,11 +150,12 @@ class RegionHeatingEnv(gym.Env):
         return plan_specimens((tissue,), 1, study_seed, self.template)[0].config
 
     def _bench_config(self, cfg: TrialConfig) -> BenchConfig:
-        """The trial's bench with the region's grid, aim point and the moving-beam step, and the
-        environment's laser."""
+        """The trial's bench with the region's grid, aim point and the moving-beam step, the
+        environment's laser, and an interlock on the hottest specimen pixel of the window (the
+        policy moves the beam over the region: the fit at its centre would miss the spot)."""
         c = self.centre_m
         return replace(cfg.bench, grid=self.grid, laser=self.laser, aim_xy_m=(float(c[0]), float(c[1])), moving_beam=True,
-                       fidelity="full")
+                       fidelity="full", safety=replace(cfg.bench.safety, watch="hottest"))
 
     @property
     def frame_period_s(self) -> float:

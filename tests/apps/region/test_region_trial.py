@@ -252,3 +252,24 @@ def test_cli_runs_a_tiny_study(tmp_path) -> None:
     assert data["trials"][0]["tissue"] == "bone"
     assert (tmp_path / "dose_ring_bone_0_0.88W.png").is_file()
     assert data["trials"][0]["method"] == "ring"
+
+
+def test_the_interlock_watches_a_window_covering_every_point_the_beam_can_heat():
+    # The hottest surface point lies within the beam's track (each tick's field falls off from
+    # its spot's centre); the track lies within the scan's largest allowed ring (1.5 R) plus the
+    # interlock's spot-off-target limit.  The region bench's interlock reads the hottest pixel of
+    # the camera's 96 px window, which must hold that whole circle.
+    from lasertwin.bench.signals import Command
+
+    trial = RegionTrial(RegionConfig())
+    bench = trial.bench
+    assert bench.config.safety.watch == "hottest"
+    obs = bench.reset(Command(0.1))
+    while obs.frame is None:
+        obs = bench.step(Command(0.1))
+    frame = obs.frame
+    assert frame.image_c.shape == (96, 96) and frame.on_specimen.all()
+    d = frame.plane_xy_m - np.asarray(bench.aim_xy_m)
+    edge = np.concatenate([d[0], d[-1], d[:, 0], d[:, -1]])
+    reach = 1.5 * trial.config.task.region.max_radius_m + bench.config.safety.max_spot_offset_m
+    assert np.hypot(*edge.T).min() > reach + 1e-3  # 11.5 mm against 8.5 mm and three 0.33 mm pixels
