@@ -9,6 +9,8 @@ status here; ``tests/apps/perf/test_fault_matrix.py`` makes it a test).
 
 The trial functions are top-level (a process pool runs them) and take the profile and the
 fault's start, so the same rows run as the full 90 s matrix here and as short trials in the test.
+Each runs with BLAS on one thread: the region planner's least-squares re-plans are small, and a
+threaded BLAS beside other trials only contends for the cores.
 """
 
 from __future__ import annotations
@@ -67,6 +69,7 @@ def spot_fault_trial(name: str, faults: FaultConfig, ramp_s: float, hold_s: floa
     """One spot trial of the matrix: (name, its TrialResult, the hottest true surface [degC])."""
     from lasertwin.apps.trial import SpotTaskConfig, Trial, TrialConfig
     from lasertwin.bench.config import BenchConfig
+    from lasertwin.bench.full import one_blas_thread
     from lasertwin.physics.tissue import get_tissue
     from lasertwin.tasks.spot import Profile
 
@@ -75,18 +78,22 @@ def spot_fault_trial(name: str, faults: FaultConfig, ramp_s: float, hold_s: floa
     trial = Trial(cfg)
     probe = HottestSurface(trial.task)
     trial.task = probe
-    return name, trial.run(), probe.hottest_c
+    with one_blas_thread():
+        res = trial.run()
+    return name, res, probe.hottest_c
 
 
 def region_fault_trial(name: str, faults: FaultConfig, ramp_s: float, hold_s: float) -> tuple[str, Any, float]:
     """One region trial of the matrix: (name, its RegionResult, the hottest true surface [degC])."""
     from lasertwin.apps.region.trial import REGION_BENCH, RegionConfig, RegionTaskConfig, run_region_trial
+    from lasertwin.bench.full import one_blas_thread
     from lasertwin.physics.tissue import get_tissue
     from lasertwin.tasks.spot import Profile
 
     cfg = RegionConfig(bench=replace(REGION_BENCH, specimen=get_tissue("gelatin"), faults=faults),
                        task=RegionTaskConfig(profile=Profile(ramp_s=ramp_s, hold_s=hold_s), snapshot_period_s=0.0))
-    res = run_region_trial(cfg)
+    with one_blas_thread():  # the planner's re-plans too, not only the bench's ticks
+        res = run_region_trial(cfg)
     return name, res, float(np.max(res.series["surface_max_c"]))
 
 
