@@ -100,13 +100,14 @@ def repeats_image(check_stale: bool, have_last: bool, image_c: np.ndarray, last_
 
 
 def hottest_pixel_c(frame: Any) -> float:
-    """The hottest reading [degC] among the frame's pixels that see the specimen
-    (``frame.on_specimen``; the table around it is not watched), NaN if any of them is NaN (a
-    NaN reading trips the interlock).  One pass over the window the camera already rendered, so
-    watching it costs a small fraction of the fit the controller reads (docs/physics.md)."""
-    image = frame.image_c
-    mask = frame.on_specimen
-    return float(image.max() if mask.all() else image[mask].max())
+    """The hottest reading [degC] among the frame's pixels that see the specimen, NaN if any of
+    them is NaN (a NaN reading trips the interlock): :func:`lasertwin.physics.camera.hottest_pixel`,
+    the same reading the rig's hottest-pixel T_peak estimator takes.  One pass over the window the
+    camera already rendered, so watching it costs a small fraction of the fit the controller reads
+    (docs/physics.md)."""
+    from lasertwin.physics.camera import hottest_pixel
+
+    return hottest_pixel(frame)
 
 
 @dataclass(frozen=True)

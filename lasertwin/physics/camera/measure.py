@@ -78,10 +78,13 @@ def hottest_pixel(frame: Frame) -> float:
     """T_peak [degC] as the hottest pixel of the frame (the window rendered for the controller):
     the estimator of a camera's own "max" spot meter.  It needs no spot position, but it is the
     largest of many noisy pixels, so it reads high by a few NETD, and it jumps between pixels
-    (module docstring); it reads the background too where the window leaves the specimen."""
-    if not isinstance(frame, Frame):
+    (module docstring).  Only the pixels that see the specimen count (``frame.on_specimen``: the
+    table around it is never the spot), and a NaN among them gives NaN (the interlock, which
+    reads this too, trips on it)."""
+    if not (hasattr(frame, "image_c") and hasattr(frame, "on_specimen")):
         raise ParameterError("frame", frame, "a camera Frame (not None: a dropped frame has no reading)")
-    return float(frame.image_c.max())
+    image, mask = frame.image_c, frame.on_specimen
+    return float(image.max() if mask.all() else image[mask].max())
 
 
 def surface_laplacian(
