@@ -7,7 +7,7 @@ parameter, the value it got and the range it allows.  Code that catches ``ValueE
 from __future__ import annotations
 
 __all__ = ["LaserTwinError", "ParameterError", "UnreachableError", "CameraError", "ControllerLoadError", "OutputError",
-           "Interrupted", "ViewerError"]
+           "Interrupted", "ViewerError", "ControllerFailure", "TrialTimeout"]
 
 
 class LaserTwinError(Exception):
@@ -63,6 +63,31 @@ class ViewerError(LaserTwinError, RuntimeError):
     """A Rerun viewer cannot be reached (nothing listens at the ``--connect`` URL, it stopped
     answering) or started (``--spawn`` without a display, or the viewer did not come up); the
     message names the URL or option and what to do instead."""
+
+
+class ControllerFailure(LaserTwinError, RuntimeError):
+    """A controller failed during a trial: it raised, or returned something that is not a finite
+    real number.  ``tick``, ``time_s`` and ``returned`` (a short text of what came back, or of the
+    exception) say where; the loop ends the trial with status "failed" and keeps the rows before."""
+
+    def __init__(self, tick: int, time_s: float, returned: str) -> None:
+        self.tick, self.time_s, self.returned = int(tick), float(time_s), str(returned)
+        super().__init__(f"the controller failed at tick {self.tick} (t = {self.time_s:.2f} s): {self.returned}")
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (self.tick, self.time_s, self.returned))
+
+
+class TrialTimeout(LaserTwinError, RuntimeError):
+    """A trial ran longer in wall-clock time than its watchdog allows (``limit_s``); the loop ends
+    it with status "timeout"."""
+
+    def __init__(self, limit_s: float) -> None:
+        self.limit_s = float(limit_s)
+        super().__init__(f"the trial ran past its wall-clock limit of {self.limit_s:g} s")
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (self.limit_s,))
 
 
 class Interrupted(KeyboardInterrupt):

@@ -157,11 +157,12 @@ class TrialResult:
     series: dict[str, np.ndarray]
     metrics: dict[str, float]
     wall_time_s: float
-    status: str  # "ok", "interlock" (the safety layer gated the laser off) or "runaway" (past validity)
+    status: str  # "ok", "interlock" (the laser gated off), "runaway" (past validity), "failed" or "timeout"
     timings_s: dict[str, float]
     snapshots: list[Snapshot] = field(default_factory=list)
     interlock: dict[str, Any] | None = None  # time_s, reason, value of the trip, if it tripped
     energy: Any = None  # the solver's energy ledger at the end (lasertwin.physics.bioheat.EnergyLedger)
+    failure: dict[str, Any] | None = None  # why a "failed" or "timeout" trial ended (reason, tick, time_s, detail)
 
 
 
@@ -202,13 +203,14 @@ class Trial:
         snapshot_frames: bool = True,
         on_series: Callable[[dict[str, np.ndarray], int], Any] | None = None,
         compiled: bool | None = None,
+        wall_limit_s: float | None = None,
     ) -> TrialResult:
         """Run to the end of the profile (keywords: see :func:`lasertwin.loop.runner.run`)."""
         out = run(self.bench, self.task, self.controller, progress=progress, snapshot_period_s=snapshot_period_s,
                   on_snapshot=on_snapshot, keep_snapshots=keep_snapshots, snapshot_frames=snapshot_frames,
-                  on_series=on_series, compiled=compiled)
+                  on_series=on_series, compiled=compiled, wall_limit_s=wall_limit_s)
         return TrialResult(self.config, out.series, out.metrics, out.wall_time_s, out.status, out.timings_s,
-                           out.snapshots, out.interlock, out.energy)
+                           out.snapshots, out.interlock, out.energy, out.failure)
 
 
 def warm_up(fidelity: str) -> None:

@@ -5,19 +5,40 @@ workers come from :func:`lasertwin.common.processes.worker_pool` (they die with 
 ignore Ctrl-C, which only the caller acts on), results come back in job order, ``on_done`` sees
 each as it finishes (so finished work can be written at once), and an interrupt or an error
 terminates the workers instead of waiting for them.
+
+A worker that dies (killed, crashed in C code, ``os._exit``) breaks a ``ProcessPoolExecutor``
+and every job in it.  :func:`run_pool` then rebuilds the pool and runs the jobs not yet done
+again.  Each job says when it starts (:func:`lasertwin.common.processes.tracked`), so the jobs
+in flight at the break are known: if one job alone was in flight it killed its worker; if
+several were, each is run again, and one that is in flight at a second break is run alone in a
+pool of its own, where a third break convicts it.  A convicted job's result is
+``on_died(index)`` (without ``on_died``: :class:`WorkerDied`), and the other jobs all run.
 """
 
 from __future__ import annotations
 
 from typing import Any, Callable
 
-__all__ = ["run_pool"]
+__all__ = ["run_pool", "WorkerDied"]
+
+
+class WorkerDied(RuntimeError):
+    """The worker process running job ``index`` died (and no ``on_died`` was given)."""
+
+    def __init__(self, index: int) -> None:
+        self.index = index
+        super().__init__(f"the worker process running job {index} died (killed, crashed or exited)")
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (self.index,))
 
 
 def run_pool(func: Callable[..., Any], jobs: list[tuple], workers: int,
-             on_done: Callable[[Any], None] | None = None) -> list[Any]:
+             on_done: Callable[[Any], None] | None = None,
+             on_died: Callable[[int], Any] | None = None) -> list[Any]:
     """``func(*job)`` for each job over ``workers`` processes (in this process for one worker or
-    one job), returned in job order; ``on_done(value)`` is called as each finishes."""
+    one job), returned in job order; ``on_done(value)`` is called as each finishes;
+    ``on_died(index)``: the value of a job whose worker died (module docstring)."""
     out: dict[int, Any] = {}
     if workers == 1 or len(jobs) <= 1:
         for i, job in enumerate(jobs):
@@ -25,19 +46,62 @@ def run_pool(func: Callable[..., Any], jobs: list[tuple], workers: int,
             if on_done is not None:
                 on_done(out[i])
         return [out[i] for i in range(len(jobs))]
+
+    def finish(i: int, value: Any) -> None:
+        out[i] = value
+        if on_done is not None:
+            on_done(value)
+
+    strikes: dict[int, int] = {}
+    while len(out) < len(jobs):
+        todo = [i for i in range(len(jobs)) if i not in out]
+        alone = [i for i in todo if strikes.get(i, 0) >= 2]
+        batch = alone[:1] or todo  # a suspect of two breaks runs alone in a pool of its own
+        suspects = _map(func, jobs, batch, min(workers, len(batch)), finish)
+        if len(suspects) == 1:  # it alone was in flight: it killed its worker
+            finish(suspects[0], _died(suspects[0], on_died))
+        for i in suspects if len(suspects) > 1 else ():
+            strikes[i] = strikes.get(i, 0) + 1
+    return [out[i] for i in range(len(jobs))]
+
+
+def _died(index: int, on_died: Callable[[int], Any] | None) -> Any:
+    if on_died is None:
+        raise WorkerDied(index)
+    return on_died(index)
+
+
+def _map(func: Callable[..., Any], jobs: list[tuple], indices: list[int], workers: int,
+         finish: Callable[[int, Any], None]) -> list[int]:
+    """Run ``jobs[indices]`` over a new pool of ``workers``; ``finish(i, value)`` as each ends.
+    Returns the jobs in flight when a worker died ([] if none died)."""
     from concurrent.futures import as_completed
+    from concurrent.futures.process import BrokenProcessPool
 
-    from .processes import stop_pool, worker_pool
+    from .processes import pool_context, stop_pool, tracked, worker_pool
 
-    pool = worker_pool(min(workers, len(jobs)))
-    finished = False
+    started = pool_context().SimpleQueue()  # type: ignore[attr-defined]
+    pool = worker_pool(workers, started)
+    finished = broken = False
+    done: set[int] = set()
     try:
-        futures = {pool.submit(func, *job): i for i, job in enumerate(jobs)}
+        futures = {pool.submit(tracked, i, func, jobs[i]): i for i in indices}
         for fut in as_completed(futures):
-            out[futures[fut]] = fut.result()
-            if on_done is not None:
-                on_done(out[futures[fut]])
-        finished = True
+            try:
+                value = fut.result()
+            except BrokenProcessPool:
+                broken = True
+                break
+            done.add(futures[fut])
+            finish(futures[fut], value)
+        finished = not broken
     finally:
         stop_pool(pool, finished)
-    return [out[i] for i in range(len(jobs))]
+    if not broken:
+        return []
+    begun = set()
+    while not started.empty():
+        begun.add(started.get())
+    started.close()
+    # a job that never said it started (its message lost with the worker) is a suspect too
+    return sorted(begun - done) or [i for i in indices if i not in done]

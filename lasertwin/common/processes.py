@@ -30,7 +30,7 @@ import signal
 import sys
 from concurrent.futures import ProcessPoolExecutor
 
-__all__ = ["die_with_parent", "worker_init", "worker_pool", "stop_pool"]
+__all__ = ["die_with_parent", "worker_init", "worker_pool", "pool_context", "tracked", "stop_pool"]
 
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
@@ -52,8 +52,15 @@ def die_with_parent(expected_parent: int | None = None, sig: int = signal.SIGKIL
     return ok
 
 
-def worker_init(parent_pid: int) -> None:
-    """Initializer of a pool worker: dies with ``parent_pid``, ignores SIGINT, default SIGTERM."""
+#: In a worker: the queue on which it says which job it starts (:func:`worker_pool`'s ``started``).
+_STARTED = None
+
+
+def worker_init(parent_pid: int, started: object = None) -> None:
+    """Initializer of a pool worker: dies with ``parent_pid``, ignores SIGINT, default SIGTERM;
+    ``started``: a queue on which :func:`tracked` jobs say they start."""
+    global _STARTED
+    _STARTED = started
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if hasattr(signal, "SIGHUP"):
@@ -61,11 +68,24 @@ def worker_init(parent_pid: int) -> None:
     die_with_parent(parent_pid)
 
 
-def worker_pool(workers: int) -> ProcessPoolExecutor:
-    """A process pool of ``workers`` processes set up by :func:`worker_init`."""
-    context = multiprocessing.get_context("fork") if sys.platform.startswith("linux") else None
-    return ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=worker_init,
-                               initargs=(os.getpid(),))
+def worker_pool(workers: int, started: object = None) -> ProcessPoolExecutor:
+    """A process pool of ``workers`` processes set up by :func:`worker_init`; ``started``: a
+    queue of the pool's context (:func:`pool_context`) on which :func:`tracked` jobs say they
+    start, so that the caller knows which jobs were in flight when a worker died."""
+    return ProcessPoolExecutor(max_workers=workers, mp_context=pool_context(), initializer=worker_init,
+                               initargs=(os.getpid(), started))
+
+
+def pool_context() -> object:
+    """The multiprocessing context of :func:`worker_pool` (fork on Linux, else the default)."""
+    return multiprocessing.get_context("fork") if sys.platform.startswith("linux") else multiprocessing.get_context()
+
+
+def tracked(index: int, func: object, job: tuple) -> object:
+    """Run ``func(*job)`` in a worker after putting ``index`` on the pool's ``started`` queue."""
+    if _STARTED is not None:
+        _STARTED.put(index)  # type: ignore[attr-defined]
+    return func(*job)  # type: ignore[operator]
 
 
 def stop_pool(pool: ProcessPoolExecutor, finished: bool) -> None:

@@ -10,7 +10,12 @@ Everything else — the study, sweeps, the fault matrix, the Gymnasium environme
 :func:`run` (or steps a bench by hand the same way).  A trial ends at the task's duration, or
 early when a true surface temperature passes the bench's ``validity_limit_c`` (status
 ``"runaway"``: the model has no boiling, ablation or charring, so its numbers would no longer
-describe tissue); ``"interlock"`` when the safety layer gated the laser off; else ``"ok"``.
+describe tissue); ``"interlock"`` when the safety layer gated the laser off; ``"failed"`` when
+the controller raised or returned something other than a finite real number at a tick (the task
+checks that, :func:`lasertwin.tasks.protocol.checked_request`); ``"timeout"`` when the trial ran
+past its wall-clock limit (``wall_limit_s``, :func:`lasertwin.common.watchdog.watchdog`); else
+``"ok"``.  A failed or timed-out trial keeps the rows of the ticks it finished, and
+:attr:`RunResult.failure` says why it ended.
 """
 
 from __future__ import annotations
@@ -23,13 +28,14 @@ import numpy as np
 
 from lasertwin.bench.signals import runaway
 from lasertwin.common import validate as check
-from lasertwin.exceptions import ParameterError
+from lasertwin.common.watchdog import watchdog
+from lasertwin.exceptions import ControllerFailure, ParameterError, TrialTimeout
 from .compiled import run as compiled_loop
 
 __all__ = ["STATUSES", "TRUTH_COLUMNS", "RunResult", "run"]
 
 #: How a trial ended.
-STATUSES = ("ok", "interlock", "runaway")
+STATUSES = ("ok", "interlock", "runaway", "failed", "timeout")
 
 #: Series columns the runner fills from :class:`lasertwin.bench.signals.TickTruth`, where a task has them.
 TRUTH_COLUMNS = {
@@ -57,6 +63,8 @@ class RunResult:
         wall_time_s: wall time of the loop [s].
         timings_s: CPU time per part of the loop [s].
         snapshots: the snapshots kept (``keep_snapshots``).
+        failure: why a "failed" or "timeout" trial ended (reason "controller" or "timeout",
+            tick, time_s, detail), else None.
     """
 
     series: dict[str, np.ndarray]
@@ -67,6 +75,7 @@ class RunResult:
     wall_time_s: float
     timings_s: dict[str, float]
     snapshots: list[Any] = field(default_factory=list)
+    failure: dict[str, Any] | None = None
 
 
 def run(
@@ -81,6 +90,7 @@ def run(
     snapshot_frames: bool = True,
     on_series: Callable[[dict[str, np.ndarray], int], Any] | None = None,
     compiled: bool | None = None,
+    wall_limit_s: float | None = None,
 ) -> RunResult:
     """Run ``task`` on ``bench`` with ``controller`` to the task's end (or to a runaway).
 
@@ -101,6 +111,8 @@ def run(
             None (default): when the bench has one and it can represent the run (a built-in
             controller, the spot task; :func:`lasertwin.loop.compiled.run.support` says why not); True:
             require it (ParameterError naming the reason if it cannot); False: the Python loop.
+        wall_limit_s: end the trial with status "timeout" once it has run this long in wall-clock
+            time [s] (None, the default: no limit).
     """
     dt = bench.frame_period_s
     snap_every = 0
@@ -118,6 +130,9 @@ def run(
     status = "ok"
     if compiled is not None and not isinstance(compiled, bool):
         raise ParameterError("compiled", compiled, "None, True or False")
+    if wall_limit_s is not None:
+        check.positive("wall_limit_s", wall_limit_s, "s")
+    failure: dict[str, Any] | None = None
     obs = bench.reset(task.start(bench, controller))
     why = "compiled=False" if compiled is False else compiled_loop.support(bench, task, controller)
     if compiled and why:
@@ -133,32 +148,42 @@ def run(
             on_series(series, k)
 
     wall0 = time.perf_counter()
+    k = 0
     try:
-        if not why:
-            s, status = compiled_loop.run_compiled(bench, task, controller, n, progress, snap_every, at_tick)
-        for k in range(n if why else 0):
-            if snap_every and k % snap_every == 0:
-                at_tick(k, s)
-            c0 = time.perf_counter()
-            command = task.act(k, obs, controller, s)
-            control_s += time.perf_counter() - c0
-            obs = bench.step(command)
-            truth = bench.last_truth
-            for col, attr in truth_cols:
-                col[k] = getattr(truth, attr)
-            for col, value in zip(q_cols, truth.qpos.tolist()):
-                col[k] = value
-            if state is not None:
-                for key, value in state().items():
-                    if key in s:
-                        s[key][k] = value
-            task.after_step(k, truth, bench, s)
-            if progress is not None and k % 100 == 0:
-                progress(k * dt / task.duration_s)
-            if runaway(truth.t_true_c, truth.surface_max_c, limit):
-                status = "runaway"
-                s = {c: v[: k + 1] for c, v in s.items()}
-                break
+        with watchdog(wall_limit_s) as dog:
+            if not why:
+                s, status = compiled_loop.run_compiled(bench, task, controller, n, progress, snap_every, at_tick)
+            for k in range(n if why else 0):
+                if snap_every and k % snap_every == 0:
+                    at_tick(k, s)
+                c0 = time.perf_counter()
+                command = task.act(k, obs, controller, s)
+                control_s += time.perf_counter() - c0
+                obs = bench.step(command)
+                truth = bench.last_truth
+                for col, attr in truth_cols:
+                    col[k] = getattr(truth, attr)
+                for col, value in zip(q_cols, truth.qpos.tolist()):
+                    col[k] = value
+                if state is not None:
+                    for key, value in state().items():
+                        if key in s:
+                            s[key][k] = value
+                task.after_step(k, truth, bench, s)
+                if progress is not None and k % 100 == 0:
+                    progress(k * dt / task.duration_s)
+                if runaway(truth.t_true_c, truth.surface_max_c, limit):
+                    status = "runaway"
+                    s = {c: v[: k + 1] for c, v in s.items()}
+                    break
+                dog.check()
+    except ControllerFailure as err:  # at tick k: the rows before it are kept
+        status, s = "failed", {c: v[:k] for c, v in s.items()}
+        failure = {"reason": "controller", "tick": err.tick, "time_s": err.time_s, "detail": str(err)}
+    except TrialTimeout as err:
+        kept = k if why else 0  # the compiled loop's rows are not known when it is stopped
+        status, s = "timeout", {c: v[:kept] for c, v in s.items()}
+        failure = {"reason": "timeout", "tick": kept, "time_s": kept * dt, "detail": str(err)}
     finally:
         bench.release()
     wall = time.perf_counter() - wall0
@@ -169,5 +194,5 @@ def run(
         status = "interlock"
     timings = dict(bench.timings_s)
     timings["control"] = control_s
-    return RunResult(s, metrics, status, event, bench.energy, wall, timings, snapshots)
+    return RunResult(s, metrics, status, event, bench.energy, wall, timings, snapshots, failure)
 

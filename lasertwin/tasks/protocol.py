@@ -15,14 +15,16 @@ The tasks here: :class:`lasertwin.tasks.spot.SpotTask` (controller:
 
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+import math
+import numbers
+from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
 from lasertwin.bench.signals import Command, Observation, TickTruth
-from lasertwin.exceptions import ParameterError
+from lasertwin.exceptions import ControllerFailure, ParameterError, TrialTimeout
 
-__all__ = ["Task", "check_controller", "protocol_methods"]
+__all__ = ["Task", "check_controller", "protocol_methods", "checked_request"]
 
 
 @runtime_checkable
@@ -82,3 +84,26 @@ def check_controller(controller: Any, protocol: type, name: str = "controller") 
                              f"a {protocol.__module__}.{protocol.__qualname__} ({wanted})",
                              "missing " + ", ".join(f"{m}()" for m in missing))
     return controller
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def checked_request(call: Callable[..., Any], tick: int, time_s: float, *args: Any) -> Any:
+    """``call(*args)``, a controller's request, if it is a finite real number (a bool, a string,
+    None, an array or NaN is not); else, or if the call raises, a
+    :class:`lasertwin.exceptions.ControllerFailure` naming the tick, the time [s] and what came
+    back.  The value itself is returned unchanged (a built-in's float stays the same float).  A
+    plug-in runs at every tick, so the check runs at every tick, not only on the first probe."""
+    try:
+        value = call(*args)
+    except TrialTimeout:  # the watchdog, not the controller's own error
+        raise
+    except Exception as err:  # noqa: BLE001 - a controller's bug ends its trial, not the study
+        raise ControllerFailure(tick, time_s, f"raised {type(err).__name__}: {err}") from err
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ControllerFailure(tick, time_s, f"returned {_short(value)} ({type(value).__name__}), "
+                                              "not a finite real number")
+    return value

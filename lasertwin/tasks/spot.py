@@ -25,7 +25,7 @@ from lasertwin.common.jit import law
 from lasertwin.physics.camera import surface_laplacian
 from lasertwin.physics.optics.focus import IntensityLimits
 from lasertwin.bench.signals import Command, Observation, TickTruth
-from .protocol import check_controller
+from .protocol import check_controller, checked_request
 
 __all__ = ["Profile", "ControllerInput", "Controller", "SpotTask", "SPOT_COLUMNS", "spot_metrics", "rmse", "reference_c"]
 
@@ -188,7 +188,8 @@ class SpotTask:
             lap = surface_laplacian(frame, bench.aim_xy_m, bench.camera)
             r_frame = self.profile.reference_c(t_exp, self.initial_c)
             if obs.laser_on:
-                self._request = controller.update(ControllerInput(t_exp, obs.peak_c, lap, r_frame), self._limits)
+                self._request = checked_request(controller.update, k, obs.time_s,
+                                                ControllerInput(t_exp, obs.peak_c, lap, r_frame), self._limits)
                 self._d_cmd, saturation = bench.focus.distance_m(self._request)
             series["t_measured_c"][k] = obs.peak_c
             series["reference_measured_c"][k] = r_frame

@@ -16,8 +16,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from lasertwin.common.files import atomic_write, write_json
-from lasertwin.exceptions import LaserTwinError
+from lasertwin.common.files import atomic_write, check_output_dir, write_json
+from lasertwin.exceptions import LaserTwinError, OutputError
 from lasertwin.physics.tissue import TISSUE_NAMES
 from lasertwin.apps.unknowns import Unknown, apply_unknowns, get_unknowns
 from .sobol import sobol_analyse, sobol_sample
@@ -57,10 +57,13 @@ def _run(trials: list[Any], out: Path, name: str, columns: list[str], backend: s
     from tqdm import tqdm
 
     from lasertwin.apps.sweep.backends import RUNNERS, choose_backend
-    from lasertwin.apps.sweep.table import Table, make_row
+    from lasertwin.apps.sweep.table import Table, make_row, read_table
 
-    table = Table(out / name, columns)
-    done = table.open()
+    table = Table(out / name, columns, trial_id_of=lambda i: trials[i].trial_id, n_trials=len(trials))
+    finished = table.open()  # every row checked against this plan; {index: status}
+    done: dict[str, dict[str, Any]] = {}
+    if finished:  # resume: the rows already written, by trial id (the last row of a trial wins)
+        done = {row["trial"]: row for row in read_table(out / name) if row["index"] in finished}
     todo = [t for t in trials if t.trial_id not in done]
     chosen = choose_backend(backend, address)
     bar = tqdm(total=len(trials), initial=len(trials) - len(todo), desc=name, unit="trial", disable=not progress,
@@ -104,7 +107,13 @@ class SensitivityOutcome:
 def _prepare(spec: SensitivitySpec, out: Path) -> None:
     manifest = out / "sensitivity.json"
     if manifest.exists():
-        old = json.loads(manifest.read_text())
+        try:
+            old = json.loads(manifest.read_text(encoding="utf-8"))
+            if not isinstance(old, dict):
+                raise ValueError("not a table")
+        except (OSError, ValueError, UnicodeDecodeError) as err:
+            raise OutputError(f"{manifest} is unreadable ({type(err).__name__}): the folder is corrupted; "
+                              "remove it or use another output folder") from None
         if old.get("fingerprint") != spec.fingerprint:
             raise LaserTwinError(f"{out} holds another sensitivity study (fingerprint {old.get('fingerprint')}, "
                                  f"this one {spec.fingerprint}): use another output folder")
@@ -114,10 +123,18 @@ def _prepare(spec: SensitivitySpec, out: Path) -> None:
 def run_sensitivity(spec: SensitivitySpec, out_dir: str | os.PathLike, backend: str = "auto", workers: int | None = None,
                     address: str | None = None, progress: bool = True) -> SensitivityOutcome:
     """Run (or resume) the study into ``out_dir`` and write the tables and the plot."""
+    from lasertwin.apps.sweep.lock import folder_lock
+
     t0 = time.perf_counter()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_dir(out_dir, "out")
     trials = plan_points(spec)
+    out.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out, "sensitivity study"):
+        return _run_locked(spec, trials, out, backend, workers, address, progress, t0)
+
+
+def _run_locked(spec: SensitivitySpec, trials: list[Any], out: Path, backend: str, workers: int | None,
+                address: str | None, progress: bool, t0: float) -> SensitivityOutcome:
     _prepare(spec, out)
     columns = _columns(spec)
     before = _count_rows(out / "points.csv")

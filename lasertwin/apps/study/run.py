@@ -22,37 +22,69 @@ from .plan import StudyConfig, TrialSpec, plan_trials
 from .record import STUDY_SNAPSHOT_PERIOD_S, record_worker, robot_for
 from .report import median_trial, plot_fig3, summarise
 
-__all__ = ["RECORD_MODES", "StudyOutcome", "run_trials", "run_study"]
+__all__ = ["RECORD_MODES", "TRIAL_TIMEOUT_S", "FAILED_STATUSES", "StudyOutcome", "run_trials", "run_study",
+           "failed_trials"]
 
 #: Which trials get a Rerun recording.
 RECORD_MODES = ("none", "median", "all")
+#: Default wall-clock limit of one trial [s] (the watchdog, ``--trial-timeout``): a 90 s trial
+#: takes well under a minute at the full level on one core, so an hour is only ever reached by
+#: a trial that is stuck (a controller that never returns).
+TRIAL_TIMEOUT_S = 3600.0
+#: Statuses of a trial that did not run to its end for a reason of its own (the study goes on
+#: without it, then exits 1 naming it): its controller failed, its watchdog fired, its worker died.
+FAILED_STATUSES = ("failed", "timeout", "died")
 
 
-def _trial_worker(spec: TrialSpec, light: bool, out_dir: str | None = None) -> tuple[TrialSpec, TrialResult]:
+def _trial_worker(spec: TrialSpec, light: bool, out_dir: str | None = None,
+                  timeout_s: float | None = None) -> tuple[TrialSpec, TrialResult]:
     """Run one trial; ``light``: keep light snapshots (no camera frames) for a later recording;
     ``out_dir``: write its CSV and JSON there (in the worker: formatting a CSV costs about as
-    much as a fast trial, so the workers share it)."""
+    much as a fast trial, so the workers share it); ``timeout_s``: its watchdog [s]."""
     trial = Trial(spec.config, robot_for(spec.config))
     period = STUDY_SNAPSHOT_PERIOD_S if light else None
-    result = trial.run(snapshot_period_s=period, snapshot_frames=False)
+    result = trial.run(snapshot_period_s=period, snapshot_frames=False, wall_limit_s=timeout_s)
     if out_dir is not None:
         write_trial(Path(out_dir), spec, result)
     return spec, result
 
 
+def _died(spec: TrialSpec) -> tuple[TrialSpec, TrialResult]:
+    """The result of a trial whose worker process died: no rows, NaN metrics, status "died"."""
+    from lasertwin.tasks.spot import SPOT_COLUMNS
+
+    task = spec.config.make_task()
+    metrics = task.finish({c: np.zeros(0) for c in SPOT_COLUMNS}, 0.01)
+    metrics = {k: float("nan") for k in metrics} | {"runaway": 0.0}
+    failure = {"reason": "died", "tick": 0, "time_s": 0.0,
+               "detail": "the worker process running it died (killed, crashed or exited); the other trials ran"}
+    return spec, TrialResult(spec.config, {c: np.zeros(0) for c in SPOT_COLUMNS}, metrics, 0.0, "died", {}, [], None,
+                             None, failure)
+
+
+def failed_trials(results: list[tuple[TrialSpec, TrialResult]]) -> list[tuple[str, str, str]]:
+    """(label, status, why) of each trial that failed (:data:`FAILED_STATUSES`), in plan order."""
+    return [(spec.label, res.status, (res.failure or {}).get("detail", res.status))
+            for spec, res in results if res.status in FAILED_STATUSES]
+
+
 def run_trials(
     specs: list[TrialSpec], workers: int | None = None, progress: bool = True, light_snapshots: bool = False,
-    on_done: Any = None, out_dir: str | os.PathLike | None = None,
+    on_done: Any = None, out_dir: str | os.PathLike | None = None, timeout_s: float | None = TRIAL_TIMEOUT_S,
 ) -> list[tuple[TrialSpec, TrialResult]]:
     """Run trials over ``workers`` processes (default: the machine's cores), in plan order;
     ``on_done((spec, result))`` as each finishes; ``out_dir``: each trial's files are written
-    there (:func:`write_trial`) by the worker that ran it, before ``on_done``."""
+    there (:func:`write_trial`) by the worker that ran it, before ``on_done``; ``timeout_s``:
+    each trial's wall-clock watchdog [s] (None: none).  A trial whose controller fails, whose
+    watchdog fires or whose worker dies is a result of its own (:data:`FAILED_STATUSES`); the
+    others run on."""
     workers = _workers(workers)
     bar = _progress(len(specs), progress)
 
     def done(item: tuple[TrialSpec, TrialResult]) -> None:
         spec, result = item
-        bar.set_postfix_str(f"{spec.label} RMSE {result.metrics['rmse_measured_k']:.2f} K")
+        bar.set_postfix_str(f"{spec.label} RMSE {result.metrics['rmse_measured_k']:.2f} K"
+                            if result.status not in FAILED_STATUSES else f"{spec.label} {result.status}")
         bar.update(1)
         if on_done is not None:
             on_done(item)
@@ -62,7 +94,15 @@ def run_trials(
             warm_up(level)  # before the workers fork, so that they share it
     try:
         out = None if out_dir is None else os.fspath(out_dir)
-        return run_pool(_trial_worker, [(spec, light_snapshots, out) for spec in specs], workers, done)
+
+        def died(i: int) -> tuple[TrialSpec, TrialResult]:
+            item = _died(specs[i])
+            if out is not None:
+                write_trial(Path(out), *item)
+            return item
+
+        return run_pool(_trial_worker, [(spec, light_snapshots, out, timeout_s) for spec in specs], workers, done,
+                        on_died=died)
     finally:
         bar.close()
 
@@ -90,7 +130,8 @@ class StudyOutcome:
 
 
 def run_study(study: StudyConfig, out_dir: str | os.PathLike | None = None, workers: int | None = None,
-              progress: bool = True, record: str = "median", fresh: bool = False) -> StudyOutcome:
+              progress: bool = True, record: str = "median", fresh: bool = False,
+              trial_timeout_s: float | None = TRIAL_TIMEOUT_S) -> StudyOutcome:
     """Run the study; write its outputs to ``out_dir`` when given (module docstring: trials are
     written as they finish, and the same study into the same folder resumes); return the summary.
 
@@ -99,8 +140,11 @@ def run_study(study: StudyConfig, out_dir: str | os.PathLike | None = None, work
             recordings are written only with an ``out_dir``.
         fresh: clean ``out_dir`` of an earlier study's files first (else another study's folder
             is refused with :class:`lasertwin.exceptions.OutputError`).
+        trial_timeout_s: each trial's wall-clock watchdog [s] (None: none).
     """
     check.choice("record", record, RECORD_MODES)
+    if trial_timeout_s is not None:
+        check.positive("trial_timeout_s", trial_timeout_s, "s")
     workers = _workers(workers)
     specs = plan_trials(study)
     out = Path(out_dir) if out_dir is not None else None
@@ -118,7 +162,8 @@ def run_study(study: StudyConfig, out_dir: str | os.PathLike | None = None, work
     # median trials would cost more than the snapshots); at the fast level the median trials run
     # again with them (20 trials' snapshots, ~36 MB each, cost more to send back than 4 reruns).
     light = out is not None and (record == "all" or (record == "median" and study.template.bench.fidelity == "full"))
-    for spec, res in run_trials(todo, workers=workers, progress=progress, light_snapshots=light, out_dir=out):
+    for spec, res in run_trials(todo, workers=workers, progress=progress, light_snapshots=light, out_dir=out,
+                                timeout_s=trial_timeout_s):
         done[spec.label] = res
     results = [(spec, done[spec.label]) for spec in specs]
     recordings: dict[str, Any] = {}
