@@ -56,7 +56,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="lasertwin", description="Digital twin of robotic laser tissue heating.",
                      epilog="exit codes: 0 ok, 1 trial/check failed, 2 usage, 3 input, 4 system, 5 internal, "
                             "130/143 interrupted (SIGINT/SIGTERM), 141 stdout closed (docs/cli.md)")
+    from lasertwin import __version__
+
+    parser.add_argument("--version", action="version", version=f"lasertwin {__version__}")
     parser.add_argument("--debug", action="store_true", help="print the traceback of any error (also LASERTWIN_DEBUG=1)")
+    parser.add_argument("--verbose", action="store_true",
+                        help="let third-party libraries log (pyabc, Ray, numba, ...); by default only their warnings show")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_study(sub)
     _add_run(sub)
@@ -90,6 +95,8 @@ def _add_study(sub: Any) -> None:
                        help="clean --out of an earlier study first (by default the same study resumes, another is refused)")
     study.add_argument("--record", choices=("none", "median", "all"), default="median",
                        help="Rerun recordings: each tissue's median trial (default), every trial, or none")
+    study.add_argument("--trial-timeout", type=float, default=None, metavar="S",
+                       help="wall-clock limit of one trial [s] (default 3600): a stuck trial ends as 'timeout'")
     study.add_argument("--max-rmse", type=float, default=None,
                        help="exit 1 if any tissue's mean RMSE [K] exceeds this, or a trial runs away or trips the interlock (CI)")
     study.set_defaults(handler=_study)
@@ -184,6 +191,8 @@ def _check_study(args: argparse.Namespace) -> None:
     _at_least("--seed", args.seed, 0)
     if args.max_rmse is not None:
         check.non_negative("--max-rmse", args.max_rmse, "K")
+    if args.trial_timeout is not None:
+        check.in_range("--trial-timeout", args.trial_timeout, 0.0, 7 * 86400.0, "s", lo_open=True)
     check_output_dir(args.out, "--out")
 
 
@@ -212,6 +221,7 @@ def _check_region(args: argparse.Namespace) -> None:
 def _study(args: argparse.Namespace) -> int:
     _check_study(args)
     from .study import StudyConfig, format_table, run_study
+    from .study.run import TRIAL_TIMEOUT_S, failed_trials
     from lasertwin.physics.tissue import TISSUE_NAMES
 
     tissues = tuple(args.tissue) if args.tissue else TISSUE_NAMES
@@ -226,7 +236,7 @@ def _study(args: argparse.Namespace) -> int:
     config = replace(config, template=replace(template, bench=replace(template.bench, fidelity=args.fidelity)))
     t0 = time.perf_counter()
     outcome = run_study(config, args.out, workers=args.workers, progress=not args.no_progress, record=args.record,
-                        fresh=args.fresh)
+                        fresh=args.fresh, trial_timeout_s=args.trial_timeout or TRIAL_TIMEOUT_S)
     summary = outcome.summary
     print(format_table(summary))
     cpu = summary["cpu_time_by_part_s"]
@@ -238,6 +248,11 @@ def _study(args: argparse.Namespace) -> int:
     rec = summary.get("recordings", {})
     extra = f", {len(rec)} Rerun recordings ({args.out}/<tissue>_median.rrd; view with `rerun FILE`)" if rec else ""
     print(f"wrote {args.out}/summary.json, {args.out}/fig3.png, {args.out}/trials/*.csv|json{extra}")
+    failed = failed_trials(outcome.results)
+    if failed:  # the others ran and are written; these are named, each with its reason in its JSON
+        report_error(f"error: {len(failed)} of {len(outcome.results)} trials failed: "
+                     + "; ".join(f"{label} ({status}: {why})" for label, status, why in failed))
+        return EXIT_FAILED
     if args.max_rmse is not None:
         bad = [k for k, t in summary["tissues"].items()
                if not t["rmse_measured_k"]["mean"] <= args.max_rmse or t["runaways"] or t["interlocks"]]
@@ -271,9 +286,11 @@ def _run(args: argparse.Namespace) -> int:
     def progress(fraction: float) -> None:
         bar.update(int(round(100 * fraction)) - bar.n)
 
-    result, path = run_recorded(config, options, progress=progress)
-    bar.update(100 - bar.n)
-    bar.close()
+    try:
+        result, path = run_recorded(config, options, progress=progress)
+        bar.update(100 - bar.n)
+    finally:
+        bar.close()  # also on an error: the bar's line ends before the error's line
     m = result.metrics
     print(f"{args.tissue} ({args.controller}): RMSE {m['rmse_measured_k']:.2f} K measured, {m['rmse_true_k']:.2f} K true; "
           f"max {m['max_true_c']:.1f} degC; d_f {100 * m['d_f_min_m']:.1f}-{100 * m['d_f_max_m']:.1f} cm; "
@@ -332,6 +349,21 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------- main
+#: Loggers of the libraries a command may load, kept to warnings unless ``--verbose``.
+LIBRARY_LOGGERS = ("ABC", "pyabc", "ray", "numba", "matplotlib", "PIL", "rerun", "urllib3", "jax", "absl", "gymnasium")
+
+
+def quiet_libraries(verbose: bool) -> None:
+    """Third-party logging at WARNING (or, with ``verbose``, INFO, with a handler on stderr)."""
+    import logging
+
+    level = logging.INFO if verbose else logging.WARNING
+    for name in LIBRARY_LOGGERS:
+        logging.getLogger(name).setLevel(level)
+    if verbose and not logging.getLogger().handlers:
+        logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(name)s %(levelname)s: %(message)s")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; return its exit code (see the module docstring and docs/cli.md)."""
     args_in = list(sys.argv[1:] if argv is None else argv)
@@ -343,6 +375,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with signals_as_interrupts():
             args = build_parser().parse_args(args_in)
+            quiet_libraries(args.verbose)
             code = args.handler(args)
             if sys.stdout is not None:
                 sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit

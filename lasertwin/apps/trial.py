@@ -38,7 +38,7 @@ from lasertwin.exceptions import ParameterError
 from lasertwin.physics.optics.focus import FocusMap
 from lasertwin.physics.robot import PandaTwin
 from lasertwin.loop.runner import run
-from lasertwin.tasks.spot import Profile, SpotTask, spot_metrics
+from lasertwin.tasks.spot import Profile, SpotTask, check_reachable, spot_metrics
 
 __all__ = [
     "CONTROLLERS",
@@ -131,6 +131,8 @@ class TrialConfig:
         if not isinstance(self.controller, ControllerConfig):
             raise ParameterError("controller", self.controller,
                                  "a lasertwin.control.config.ControllerConfig, a spec string or a controller class")
+        check_reachable(self.task.profile, self.bench.specimen.initial_temperature_c,
+                        self.bench.safety.max_temperature_c)
 
     def make_task(self) -> SpotTask:
         """The spot task of this trial."""

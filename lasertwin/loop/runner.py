@@ -20,7 +20,9 @@ past its wall-clock limit (``wall_limit_s``, :func:`lasertwin.common.watchdog.wa
 
 from __future__ import annotations
 
+import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -32,7 +34,7 @@ from lasertwin.common.watchdog import watchdog
 from lasertwin.exceptions import ControllerFailure, ParameterError, TrialTimeout
 from .compiled import run as compiled_loop
 
-__all__ = ["STATUSES", "TRUTH_COLUMNS", "RunResult", "run"]
+__all__ = ["STATUSES", "TRUTH_COLUMNS", "RunResult", "run", "finish_metrics"]
 
 #: How a trial ended.
 STATUSES = ("ok", "interlock", "runaway", "failed", "timeout")
@@ -187,7 +189,7 @@ def run(
     finally:
         bench.release()
     wall = time.perf_counter() - wall0
-    metrics = task.finish(s, dt)
+    metrics = finish_metrics(task, s, dt)
     metrics["runaway"] = float(status == "runaway")
     event = bench.interlock.event.as_dict() if bench.interlock.event is not None else None
     if event is not None and status == "ok":
@@ -196,3 +198,14 @@ def run(
     timings["control"] = control_s
     return RunResult(s, metrics, status, event, bench.energy, wall, timings, snapshots, failure)
 
+
+
+def finish_metrics(task: Any, series: dict[str, np.ndarray], dt: float) -> dict[str, float]:
+    """``task.finish(series, dt)``; for a trial that ended before its first row (its controller
+    failed at once, its worker died), the task's metrics all NaN."""
+    if len(next(iter(series.values()), ())) > 0:
+        return task.finish(series, dt)
+    with warnings.catch_warnings():  # the metrics of one row of NaN: only their names are wanted
+        warnings.simplefilter("ignore")
+        names = task.finish({c: np.full(1, np.nan) for c in series}, dt)
+    return {k: math.nan for k in names}

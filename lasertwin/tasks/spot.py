@@ -27,7 +27,7 @@ from lasertwin.physics.optics.focus import IntensityLimits
 from lasertwin.bench.signals import Command, Observation, TickTruth
 from .protocol import check_controller, checked_request
 
-__all__ = ["Profile", "ControllerInput", "Controller", "SpotTask", "SPOT_COLUMNS", "spot_metrics", "rmse", "reference_c"]
+__all__ = ["check_reachable", "Profile", "ControllerInput", "Controller", "SpotTask", "SPOT_COLUMNS", "spot_metrics", "rmse", "reference_c"]
 
 
 @law
@@ -101,6 +101,19 @@ class Profile:
 
 
 #: The spot task's series, in the order the study's CSVs hold them (all SI; see TrialResult).
+def check_reachable(profile: Profile, initial_c: float, limit_c: float, name: str = "task.profile.target_c") -> None:
+    """ParameterError unless heating can meet ``profile``'s target: above the specimen's initial
+    temperature ``initial_c`` (the rig has a laser, no cooling: a target below the start is
+    never reached, and such a trial would run to its end some kelvins off) and at most the
+    interlock's limit ``limit_c`` (a target the interlock forbids is never held)."""
+    from lasertwin.exceptions import ParameterError
+
+    if not initial_c < profile.target_c <= limit_c:
+        raise ParameterError(name, profile.target_c, f"({initial_c:g}, {limit_c:g}] degC",
+                             "above the specimen's initial temperature (the rig only heats) and at most the "
+                             "interlock's limit")
+
+
 SPOT_COLUMNS = tuple(
     "time_s reference_c reference_measured_c t_measured_c t_true_c laplacian_k_per_m2 i_request_w_per_m2 "
     "i_delivered_w_per_m2 d_f_command_m d_f_actual_m spot_radius_m spot_offset_m frame_age_s saturation "

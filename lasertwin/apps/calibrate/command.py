@@ -21,7 +21,9 @@ def add_calibrate_arguments(parser: Any) -> None:
     parser.add_argument("--workers", type=int, default=None, help="parallel model runs (pyabc multicore)")
     parser.add_argument("--fidelity", choices=FIDELITIES, default=None, help="override the file's level")
     parser.add_argument("--generations", type=int, default=None, help="override the file's generations (extend a run)")
-    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar and no per-generation lines")
+    parser.add_argument("--fresh", action="store_true",
+                        help="clean --out of an earlier calibration first (by default the same one resumes, another is refused)")
 
 
 def run_calibrate_from_args(args: Any) -> int:
@@ -29,11 +31,12 @@ def run_calibrate_from_args(args: Any) -> int:
     import tomllib
     from dataclasses import replace
 
+    from lasertwin.common.files import read_text_file
+
     p = Path(args.config)
+    text = read_text_file(p, "config", what="a calibration TOML file (UTF-8 text)")  # a regular file under the cap
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ParameterError("config", str(p), "an existing TOML file") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ParameterError("config", str(p), "a valid TOML file", str(err)) from None
     spec = parse_calibration(data, p.stem, p.parent)
@@ -45,7 +48,7 @@ def run_calibrate_from_args(args: Any) -> int:
             changes[k] = getattr(args, k)
     spec = replace(spec, **changes) if changes else spec
     out = Path(args.out) if args.out else Path("results") / "calibrate" / spec.name
-    res = run_calibration(spec, out, progress=not args.no_progress)
+    res = run_calibration(spec, out, progress=not args.no_progress, fresh=args.fresh)
     print(f"posterior of {', '.join(spec.unknowns)} after {res.posterior.generations} generations, "
           f"{res.posterior.simulations} model runs (epsilon {res.posterior.epsilon:.3g}):")
     for r in res.summary:

@@ -13,11 +13,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from lasertwin.exceptions import LaserTwinError
+from lasertwin.exceptions import LaserTwinError, OutputError
+from .triallog import check_log_file
 from .smc import Posterior, run_abc, weighted_quantile
 from .spec import PAPER_RMSE_K, CalibrationSpec, TwinModel, draw_trials, observed_statistics
 
-__all__ = ["CalibrationOutcome", "run_calibration", "plot_marginals", "predictive_summary"]
+__all__ = ["CALIBRATION_FILES", "CalibrationOutcome", "run_calibration", "plot_marginals", "predictive_summary"]
 
 
 @dataclass(frozen=True)
@@ -33,21 +34,50 @@ class CalibrationOutcome:
 
 
 def run_calibration(spec: CalibrationSpec, out_dir: str | os.PathLike, progress: bool = True,
-                    backend: str = "auto") -> CalibrationOutcome:
+                    backend: str = "auto", fresh: bool = False) -> CalibrationOutcome:
     """ABC-SMC of the spec's unknowns (resumed from ``out_dir/abc.db``), then the posterior-
-    predictive study; writes posterior.csv/json/png, predictive.csv and predictive_summary.csv."""
-    from lasertwin.common.files import write_json
+    predictive study; writes posterior.csv/json/png, predictive.csv and predictive_summary.csv.
+    The logs are checked before anything is written, the folder is locked for the run (one
+    writer), and ``fresh`` removes an earlier calibration's files first."""
+    from lasertwin.apps.sweep.lock import folder_lock
+    from lasertwin.common.files import check_output_dir
 
     t0 = time.perf_counter()
-    out = Path(out_dir)
+    for log in spec.logs:
+        check_log_file(log)  # before the fingerprint hashes them: a device or a 1 GB file is refused unread
+    observed, duration, with_r = observed_statistics(spec)  # every log checked before a byte is written
+    out = check_output_dir(out_dir, "out")
     out.mkdir(parents=True, exist_ok=True)
-    manifest = out / "calibration.json"
-    if manifest.exists() and json.loads(manifest.read_text()).get("fingerprint") != spec.fingerprint:
-        raise LaserTwinError(f"{out} holds another calibration (different config or logs): use another output folder")
+    with folder_lock(out, "calibration"):
+        return _run_locked(spec, out, progress, backend, fresh, t0, observed, duration, with_r)
+
+
+#: What a calibration writes into its folder (all that ``fresh`` removes).
+CALIBRATION_FILES = ("calibration.json", "abc.db", "posterior.csv", "posterior.json", "posterior.png",
+                     "posterior_summary.csv", "predictive.csv", "predictive_summary.csv", "result.json")
+
+
+def _run_locked(spec: CalibrationSpec, out: Path, progress: bool, backend: str, fresh: bool, t0: float,
+                observed: dict[str, float], duration: float | None, with_r: bool) -> CalibrationOutcome:
+    from lasertwin.common.files import write_json
     from lasertwin.common.serial import to_dict
 
+    manifest = out / "calibration.json"
+    if fresh:
+        for name in CALIBRATION_FILES:
+            if (out / name).is_file():
+                (out / name).unlink()
+    if manifest.exists():
+        try:
+            old = json.loads(manifest.read_text(encoding="utf-8"))
+            theirs = old.get("fingerprint") if isinstance(old, dict) else None
+        except (OSError, ValueError, UnicodeDecodeError):
+            raise OutputError(f"{manifest} is unreadable: the folder is corrupted; use --fresh to start it again, "
+                              "or another output folder") from None
+        if theirs != spec.fingerprint:
+            raise OutputError(f"{out} holds another calibration (different config or logs): use another output "
+                              "folder, or --fresh to clean it first")
     write_json(manifest, {"fingerprint": spec.fingerprint, "spec": to_dict(spec)})
-    observed, duration, with_r = observed_statistics(spec)
     model = TwinModel(spec, duration, with_r)
     post = run_abc(model, spec.bounds(), observed, out / "abc.db", spec.population, spec.generations, spec.seed,
                    spec.workers, spec.min_epsilon, progress=progress, label=spec.name)

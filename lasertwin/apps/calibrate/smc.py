@@ -10,7 +10,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -107,19 +107,8 @@ def run_abc(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mappi
     db.parent.mkdir(parents=True, exist_ok=True)
     url = f"sqlite:///{db}"
     done = 0
-    if db.exists():
-        try:
-            finished = pyabc.History(url).max_t + 1  # generations of run 1 that completed
-        except Exception:  # noqa: BLE001 - an empty or foreign file: start afresh
-            finished = 0
-        if finished > 0:
-            abc.load(url, 1)
-            done = finished
-    if done == 0:
-        if db.exists():
-            db.unlink()
-        abc.new(url, dict(observed))
-    # pyabc logs to its own stream handlers; for the run, ours replaces them (one line per event)
+    # pyabc logs to its own stream handlers; for the run, ours replaces them (one line per event),
+    # from before the history is opened (pyabc logs as it opens or starts one)
     loggers = [logging.getLogger(n) for n in ("ABC", "ABC.History", "ABC.Distance", "ABC.Epsilon", "ABC.Sampler")]
     saved = [(lg, lg.level, list(lg.handlers), lg.propagate) for lg in loggers]
     for lg in loggers:
@@ -129,6 +118,15 @@ def run_abc(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mappi
         loggers[0].handlers = [_ProgressHandler(label)]
         loggers[0].setLevel(logging.INFO)
     try:
+        if db.exists() and db.stat().st_size > 0:
+            finished = _finished_generations(pyabc, db, url)
+            if finished > 0:
+                abc.load(url, 1)
+                done = finished
+        if done == 0:
+            if db.exists():
+                db.unlink()  # empty, or a history with no finished generation: nothing to keep
+            abc.new(url, dict(observed))
         if done < generations:
             np.random.seed(np.random.SeedSequence(seed, spawn_key=(done,)).generate_state(1)[0])
             abc.run(minimum_epsilon=min_epsilon, max_nr_populations=generations - done)
@@ -143,3 +141,21 @@ def run_abc(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mappi
     eps = float(pops["epsilon"].iloc[-1]) if len(pops) else math.nan
     return Posterior(names, frame[list(names)].to_numpy(dtype=float), np.asarray(w, dtype=float) / np.sum(w),
                      int(h.max_t + 1), int(h.total_nr_simulations), eps)
+
+
+def _finished_generations(pyabc: Any, db: Path, url: str) -> int:
+    """Generations of run 1 that completed in the sqlite history ``db``; OutputError if the file
+    is not a pyabc history (corrupt, truncated, another program's): a resume must not silently
+    start again from generation 0 over what it holds."""
+    from lasertwin.exceptions import OutputError
+
+    try:
+        with open(db, "rb") as fh:
+            head = fh.read(16)
+        if head != b"SQLite format 3\x00":
+            raise ValueError("not an SQLite file")
+        max_t = pyabc.History(url).max_t
+        return 0 if max_t is None else int(max_t) + 1
+    except Exception as err:  # noqa: BLE001 - whatever pyabc or sqlite make of a damaged file
+        raise OutputError(f"{db} is not a readable pyabc history ({type(err).__name__}: {str(err)[:120]}); "
+                          "remove it (the calibration starts again) or use --fresh") from None

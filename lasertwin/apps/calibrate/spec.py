@@ -134,10 +134,14 @@ class CalibrationSpec:
 def _file_digest(path: str) -> str:
     import hashlib
 
+    digest = hashlib.sha256()
     try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+        with open(path, "rb") as fh:  # in blocks: a log is never held whole for its hash
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                digest.update(block)
     except OSError:
         return f"missing:{path}"
+    return digest.hexdigest()[:16]
 
 
 def draw_trials(spec: CalibrationSpec, tissue: str, values: Mapping[str, float], seq: np.random.SeedSequence,

@@ -35,13 +35,17 @@ import numpy as np
 from lasertwin.common.files import atomic_write
 from lasertwin.exceptions import LaserTwinError
 
-__all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "TrialLog", "TrialLogError", "read_trial_log", "write_trial_log", "log_from_series"]
+__all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "MAX_LOG_BYTES", "TrialLog", "TrialLogError", "check_log_file",
+           "read_trial_log", "write_trial_log", "log_from_series"]
 
 #: Required columns.
 COLUMNS = ("time_s", "t_peak_c", "d_f_m")
 #: Optional columns.
 OPTIONAL_COLUMNS = ("r_c",)
 _MAY_BE_MISSING = ("t_peak_c", "r_c")
+#: Size cap of one trial log [bytes]: a 90 s trial logged at the camera's 100 Hz is 9000 rows of
+#: four numbers, about 0.4 MB; a rig logging at 1 kHz for ten minutes stays under 30 MB.
+MAX_LOG_BYTES = 64 << 20
 _LIMITS = {"t_peak_c": (-50.0, 300.0, "degC"), "r_c": (-50.0, 300.0, "degC"), "d_f_m": (0.0, 5.0, "m"),
            "time_s": (-math.inf, math.inf, "s")}
 
@@ -97,9 +101,29 @@ def _number(text: str, path: str, line: int, column: str) -> float:
     return v
 
 
-def read_trial_log(path: str | os.PathLike) -> TrialLog:
-    """Read one trial log (module docstring for the format); TrialLogError on a bad file."""
+def check_log_file(path: str | os.PathLike) -> None:
+    """TrialLogError unless ``path`` is a regular file (not a directory, device, FIFO or socket)
+    of at most :data:`MAX_LOG_BYTES`; reads nothing."""
+    import stat
+
     p = str(path)
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise TrialLogError(p, None, None, "no such file") from None
+    except OSError as err:
+        raise TrialLogError(p, None, None, err.strerror or str(err)) from None
+    if not stat.S_ISREG(st.st_mode):
+        raise TrialLogError(p, None, None, "not a regular file (a directory, device, pipe or socket)")
+    if st.st_size > MAX_LOG_BYTES:
+        raise TrialLogError(p, None, None, f"it has {st.st_size} bytes; a trial log has at most {MAX_LOG_BYTES}")
+
+
+def read_trial_log(path: str | os.PathLike) -> TrialLog:
+    """Read one trial log (module docstring for the format); TrialLogError on a bad file (one
+    that :func:`check_log_file` refuses included, before a byte is read)."""
+    p = str(path)
+    check_log_file(p)
     try:
         text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:

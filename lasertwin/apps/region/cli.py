@@ -59,8 +59,8 @@ def run_region_study(
     "ring": one run per power), tissue and specimen (``n_specimens`` drawn ones, or the nominal
     one).  Writes, into ``out_dir``: ``summary.json`` (rewritten after every trial), one dose PNG
     and one ``.npz`` (final surface, cycle-averaged surface, the disc histogram over time) per
-    trial, and a .rrd per trial with ``rerun``."""
-    from lasertwin.common.files import atomic_write, write_json
+    trial, and a .rrd per trial with ``rerun``.  The folder is locked for the run (one writer)."""
+    from lasertwin.common.files import write_json
 
     from tqdm import tqdm
 
@@ -75,13 +75,36 @@ def run_region_study(
             for i in range(max(len(v) for v in drawn.values())):
                 for name in tissues:
                     plan.append((method, p, name, i, drawn[name][i]))
-    rows: list[dict[str, Any]] = []
-    bar = tqdm(total=100 * len(plan), desc="roi trials", unit="%", disable=progress is None, file=sys.stderr,
-               bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}]")
-    goal = ("goal: 10 mm disc, ramp and hold to 50 degC; hold: cycle-averaged disc mean within +-0.5 K, "
-            "cycle-averaged SD <= 1 K, >= 90 % of the disc within +-2 K for >= 90 % of the hold; always: no "
-            "surface point above 55 degC, nothing > 2 mm outside above 45 degC, arm within 0.3 m/s and 2.4 m/s^2, "
-            "power within the laser's limits")
+    from lasertwin.apps.sweep.lock import folder_lock
+    from lasertwin.common.files import check_output_dir
+
+    check_output_dir(out, "out")
+    out.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out, "region study"):  # one writer per folder, before anything in it is touched
+        rows: list[dict[str, Any]] = []
+        bar = tqdm(total=100 * len(plan), desc="roi trials", unit="%", disable=progress is None, file=sys.stderr,
+                   bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}]")
+        try:
+            _trials(plan, base, robot, out, seed, rerun, progress, bar, rows)
+        finally:
+            bar.close()  # also on an error, so that its line ends before the error's
+        data = {"trials": rows, "goal": _GOAL}
+        write_json(out / "summary.json", data)
+    return data
+
+
+_GOAL = ("goal: 10 mm disc, ramp and hold to 50 degC; hold: cycle-averaged disc mean within +-0.5 K, "
+         "cycle-averaged SD <= 1 K, >= 90 % of the disc within +-2 K for >= 90 % of the hold; always: no "
+         "surface point above 55 degC, nothing > 2 mm outside above 45 degC, arm within 0.3 m/s and 2.4 m/s^2, "
+         "power within the laser's limits")
+
+
+def _trials(plan: list[Any], base: RegionConfig, robot: Any, out: Path, seed: int, rerun: bool,
+            progress: Callable[[str], None] | None, bar: Any, rows: list[dict[str, Any]]) -> None:
+    """Run the planned region trials, writing each one's files and the summary as it finishes."""
+    from lasertwin.common.files import atomic_write, write_json
+
+    goal = _GOAL
     for j, (method, p, name, i, sp) in enumerate(plan):
         beam = base.bench.beam if p is None else replace(base.bench.beam, power_w=float(p))
         # the camera's seed: the same per specimen for every method, so both see the same noise
@@ -121,10 +144,6 @@ def run_region_study(
                      f"SD cycle max {m['hold_sd_cycle_max_k']:.2f} K, area90 {m.get('hold_fraction_area90_within_2k', float('nan')):.2f}, "
                      f"peak {m.get('surface_peak_c', float('nan')):.1f} degC, margin peak {m['margin_peak_c']:.1f} degC, "
                      f"{res.wall_time_s:.0f} s")
-    bar.close()
-    data = {"trials": rows, "goal": goal}
-    write_json(out / "summary.json", data)
-    return data
 
 
 # ---------------------------------------------------------------------------------------- CLI

@@ -34,7 +34,7 @@ from lasertwin.physics.optics import normal_reflectance
 from lasertwin.physics.robot import PandaTwin
 from lasertwin.loop.runner import run
 from lasertwin.physics.tissue import TISSUE_NAMES, Tissue, get_tissue
-from lasertwin.tasks.spot import Profile
+from lasertwin.tasks.spot import Profile, check_reachable
 from lasertwin.control.region.controller import DefocusController, PlannedController
 from lasertwin.control.region.meanlaw import RegionMeanConfig, RegionMeanLaw
 from lasertwin.tasks.region.geometry import Region
@@ -166,6 +166,8 @@ class RegionConfig:
             raise ParameterError("task", self.task, "a lasertwin.apps.region.trial.RegionTaskConfig")
         if not isinstance(self.controller, RegionControllerConfig):
             raise ParameterError("controller", self.controller, "a lasertwin.apps.region.trial.RegionControllerConfig")
+        check_reachable(self.task.profile, self.bench.specimen.initial_temperature_c,
+                        self.bench.safety.max_temperature_c)
 
     def bench_config(self) -> BenchConfig:
         """The bench this trial runs on: ``bench`` with the task's grid and aim point filled in

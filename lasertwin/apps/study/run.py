@@ -14,7 +14,7 @@ import numpy as np
 
 from lasertwin.common import validate as check
 from lasertwin.common.pool import run_pool
-from lasertwin.common.files import write_json
+from lasertwin.common.files import check_output_dir, write_json
 from lasertwin.exceptions import ParameterError
 from ..trial import Trial, TrialResult, warm_up
 from .folder import load_finished, prepare_folder, write_trial
@@ -51,13 +51,12 @@ def _trial_worker(spec: TrialSpec, light: bool, out_dir: str | None = None,
 
 def _died(spec: TrialSpec) -> tuple[TrialSpec, TrialResult]:
     """The result of a trial whose worker process died: no rows, NaN metrics, status "died"."""
+    from lasertwin.loop.runner import finish_metrics
     from lasertwin.tasks.spot import SPOT_COLUMNS
 
-    task = spec.config.make_task()
-    metrics = task.finish({c: np.zeros(0) for c in SPOT_COLUMNS}, 0.01)
-    metrics = {k: float("nan") for k in metrics} | {"runaway": 0.0}
+    metrics = finish_metrics(spec.config.make_task(), {c: np.zeros(0) for c in SPOT_COLUMNS}, 0.01) | {"runaway": 0.0}
     failure = {"reason": "died", "tick": 0, "time_s": 0.0,
-               "detail": "the worker process running it died (killed, crashed or exited); the other trials ran"}
+               "detail": "the worker process running it died (killed, crashed or exited)"}
     return spec, TrialResult(spec.config, {c: np.zeros(0) for c in SPOT_COLUMNS}, metrics, 0.0, "died", {}, [], None,
                              None, failure)
 
@@ -147,7 +146,18 @@ def run_study(study: StudyConfig, out_dir: str | os.PathLike | None = None, work
         check.positive("trial_timeout_s", trial_timeout_s, "s")
     workers = _workers(workers)
     specs = plan_trials(study)
-    out = Path(out_dir) if out_dir is not None else None
+    if out_dir is None:
+        return _run_study(study, specs, None, workers, progress, record, fresh, trial_timeout_s)
+    from lasertwin.apps.sweep.lock import folder_lock
+
+    out = check_output_dir(out_dir, "out")
+    out.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out, "study"):  # one writer per folder, before anything in it is touched
+        return _run_study(study, specs, out, workers, progress, record, fresh, trial_timeout_s)
+
+
+def _run_study(study: StudyConfig, specs: list[TrialSpec], out: Path | None, workers: int, progress: bool,
+               record: str, fresh: bool, trial_timeout_s: float | None) -> StudyOutcome:
     wall0 = time.perf_counter()
     done: dict[str, TrialResult] = {}
     if out is not None:
@@ -168,11 +178,13 @@ def run_study(study: StudyConfig, out_dir: str | os.PathLike | None = None, work
     results = [(spec, done[spec.label]) for spec in specs]
     recordings: dict[str, Any] = {}
     if out is not None and record != "none":
+        recordable = [(s, r) for s, r in results if r.status not in FAILED_STATUSES]
         if record == "median":
-            chosen = [median_trial([(s, r) for s, r in results if s.tissue == t]) for t in study.tissues]
+            chosen = [median_trial([(s, r) for s, r in recordable if s.tissue == t]) for t in study.tissues
+                      if any(s.tissue == t for s, _ in recordable)]
             paths = [out / f"{spec.tissue}_median.rrd" for spec, _ in chosen]
         else:
-            chosen, paths = results, [out / "trials" / f"{spec.label}.rrd" for spec, _ in results]
+            chosen, paths = recordable, [out / "trials" / f"{spec.label}.rrd" for spec, _ in recordable]
         # a resumed trial has no snapshots: run it again for them (deterministic)
         again = [spec for spec, res in chosen if not res.snapshots]
         if again:
