@@ -55,12 +55,17 @@ __all__ = [
     "trial_metrics",
     "warm_up",
     "RUNAWAY_C",
+    "TRIAL_TIMEOUT_S",
 ]
 
 CONTROLLERS = ("adaptive", "pi", "fixed")
 #: A trial whose true surface temperature passes this [degC] is ended as "runaway": beyond it the
 #: model (no boiling, ablation or charring) no longer describes tissue.
 RUNAWAY_C = VALIDITY_LIMIT_C
+#: Default wall-clock limit of one trial [s], the watchdog of the study and the sweep
+#: (``--trial-timeout``): a 90 s trial takes well under a minute at the full level on one core,
+#: so an hour is only ever reached by a trial that is stuck (a controller that never returns).
+TRIAL_TIMEOUT_S = 3600.0
 #: The spot task's metrics (see :func:`lasertwin.tasks.spot.spot_metrics`).
 trial_metrics = spot_metrics
 

@@ -210,3 +210,55 @@ def test_bad_snapshot_period_and_a_failing_task_release_the_bench():
     with pytest.raises(RuntimeError, match="task failed"):
         run(bench, Failing(5 * DT), Controller())
     assert bench.released
+
+
+class FailingTask(RecordingTask):
+    """Its controller fails (ControllerFailure, what the task's check raises) at tick ``at``, or
+    the tick hangs (sleeps ``hang_s``)."""
+
+    def __init__(self, duration_s, at, hang_s=0.0):
+        super().__init__(duration_s)
+        self.at, self.hang_s = at, hang_s
+
+    def act(self, k, obs, controller, series):
+        from lasertwin.exceptions import ControllerFailure
+
+        if k == self.at:
+            if self.hang_s:
+                time.sleep(self.hang_s)
+            else:
+                raise ControllerFailure(k, k * DT, "returned nan (float), not a finite real number")
+        return super().act(k, obs, controller, series)
+
+
+def test_a_controller_failure_ends_the_trial_as_failed_keeping_the_rows_before():
+    n, at = 40, 7
+    bench = ScriptedBench([30.0] * n)
+    out = run(bench, FailingTask(n * DT, at), Controller())
+    assert out.status == "failed" and bench.released
+    assert all(len(v) == at for v in out.series.values())  # ticks 0..6 finished; tick 7 did not
+    np.testing.assert_array_equal(out.series["act_k"], np.arange(at))
+    assert out.metrics["rows"] == at  # the metrics of the rows kept
+    assert out.failure == {"reason": "controller", "tick": at, "time_s": at * DT,
+                           "detail": "the controller failed at tick 7 (t = 0.07 s): returned nan (float), not a finite real number"}
+
+
+def test_a_stuck_tick_ends_the_trial_as_timeout_at_its_wall_limit():
+    n, at = 40, 3
+    bench = ScriptedBench([30.0] * n)
+    t0 = time.perf_counter()
+    out = run(bench, FailingTask(n * DT, at, hang_s=60.0), Controller(), wall_limit_s=0.5)
+    assert time.perf_counter() - t0 < 10.0  # cut at the limit, not at the sleep's end
+    assert out.status == "timeout" and bench.released and all(len(v) == at for v in out.series.values())
+    assert out.failure["reason"] == "timeout" and "0.5 s" in out.failure["detail"]
+
+
+def test_a_trial_under_its_wall_limit_is_unchanged():
+    n = 40
+    plain = run(ScriptedBench([30.0] * n), RecordingTask(n * DT), Controller())
+    limited = run(ScriptedBench([30.0] * n), RecordingTask(n * DT), Controller(), wall_limit_s=600.0)
+    assert limited.status == plain.status == "ok" and limited.failure is None
+    for c in plain.series:
+        np.testing.assert_array_equal(limited.series[c], plain.series[c])
+    with pytest.raises(ParameterError, match="wall_limit_s"):
+        run(ScriptedBench([30.0] * n), RecordingTask(n * DT), Controller(), wall_limit_s=0.0)

@@ -107,3 +107,37 @@ def test_the_plugin_loader_asks_for_the_spot_tasks_methods():
     from lasertwin.control import plugins
 
     assert set(plugins.REQUIRED_METHODS) == set(protocol_methods(SpotTask.controller_type))
+
+
+@pytest.mark.parametrize("returned,shown", [
+    (float("nan"), "returned nan (float)"), (float("inf"), "returned inf (float)"), ("hot", "returned 'hot' (str)"),
+    (None, "returned None (NoneType)"), (np.array([1.0, 2.0]), "(ndarray)"), (True, "returned True (bool)"),
+])
+def test_a_request_that_is_not_a_finite_real_number_is_a_failure_naming_tick_time_and_value(returned, shown):
+    from lasertwin.exceptions import ControllerFailure
+    from lasertwin.tasks.protocol import checked_request
+
+    with pytest.raises(ControllerFailure) as info:
+        checked_request(lambda *a: returned, 301, 3.01)
+    err = info.value
+    assert (err.tick, err.time_s) == (301, 3.01) and shown in err.returned and "at tick 301 (t = 3.01 s)" in str(err)
+
+
+def test_a_controller_that_raises_is_a_failure_and_a_good_request_passes_unchanged():
+    from lasertwin.exceptions import ControllerFailure, TrialTimeout
+    from lasertwin.tasks.protocol import checked_request
+
+    def boom(*a):
+        raise RuntimeError("boom")
+
+    with pytest.raises(ControllerFailure, match="raised RuntimeError: boom"):
+        checked_request(boom, 5, 0.05)
+    value = np.float64(1.5e5)
+    assert checked_request(lambda m, lim: value, 0, 0.0, "m", "lim") is value  # the same object back
+    assert checked_request(lambda: 3, 0, 0.0) == 3  # an int is a real number
+
+    def stuck(*a):
+        raise TrialTimeout(1.0)
+
+    with pytest.raises(TrialTimeout):  # the watchdog's exception is not the controller's failure
+        checked_request(stuck, 0, 0.0)

@@ -16,7 +16,7 @@ from lasertwin.common import validate as check
 from lasertwin.common.pool import run_pool
 from lasertwin.common.files import check_output_dir, write_json
 from lasertwin.exceptions import ParameterError
-from ..trial import Trial, TrialResult, warm_up
+from ..trial import TRIAL_TIMEOUT_S, Trial, TrialResult, warm_up
 from .folder import load_finished, prepare_folder, write_trial
 from .plan import StudyConfig, TrialSpec, plan_trials
 from .record import STUDY_SNAPSHOT_PERIOD_S, record_worker, robot_for
@@ -27,10 +27,6 @@ __all__ = ["RECORD_MODES", "TRIAL_TIMEOUT_S", "FAILED_STATUSES", "StudyOutcome",
 
 #: Which trials get a Rerun recording.
 RECORD_MODES = ("none", "median", "all")
-#: Default wall-clock limit of one trial [s] (the watchdog, ``--trial-timeout``): a 90 s trial
-#: takes well under a minute at the full level on one core, so an hour is only ever reached by
-#: a trial that is stuck (a controller that never returns).
-TRIAL_TIMEOUT_S = 3600.0
 #: Statuses of a trial that did not run to its end for a reason of its own (the study goes on
 #: without it, then exits 1 naming it): its controller failed, its watchdog fired, its worker died.
 FAILED_STATUSES = ("failed", "timeout", "died")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from concurrent.futures.process import BrokenProcessPool
 import socket
 import time
 from typing import Any, Callable, Iterable, Iterator
@@ -41,16 +42,18 @@ def _robot_for(config: Any) -> Any:
 
 def execute(trial: SweepTrial) -> dict[str, Any]:
     """Run one trial in a worker; never raises (an exception becomes status "error")."""
-    from lasertwin.apps.trial import run_trial
+    from lasertwin.apps.trial import TRIAL_TIMEOUT_S, run_trial
 
     t0 = time.perf_counter()
     out: dict[str, Any] = {m: math.nan for m in METRIC_COLUMNS}
     try:
-        result = run_trial(trial.config, _robot_for(trial.config))
+        result = run_trial(trial.config, _robot_for(trial.config), wall_limit_s=TRIAL_TIMEOUT_S)
         out.update({m: float(result.metrics.get(m, math.nan)) for m in METRIC_COLUMNS})
         event = getattr(result, "interlock", None)
         out.update(status=result.status, error="", loop_time_s=float(result.wall_time_s),
                    interlock=f"{event['reason']} at {event['time_s']:.2f} s" if event else "")
+        if result.failure is not None:  # its controller failed or its watchdog fired: an error row
+            out.update(status="error", error=f"{result.status}: {result.failure['detail']}")
     except Exception as err:  # noqa: BLE001 - a failing trial is a result, the sweep goes on
         out.update(status="error", error=f"{type(err).__name__}: {err}", loop_time_s=math.nan, interlock="")
     out["wall_time_s"] = time.perf_counter() - t0
@@ -93,20 +96,51 @@ def _run_process(trials: Iterable[SweepTrial], workers: int, address: str | None
             running[pool.submit(execute, trial)] = trial
         while running:
             done, _ = wait(running, return_when=FIRST_COMPLETED)
+            broken = [running.pop(fut) for fut in done if isinstance(fut.exception(), BrokenProcessPool)]
             for fut in done:
+                if fut not in running:
+                    continue
                 trial = running.pop(fut)
                 try:
                     outcome = fut.result()
-                except Exception as err:  # noqa: BLE001 - a dead worker process
+                except Exception as err:  # noqa: BLE001 - an exception that execute() let through
                     outcome = _error_outcome(err)
-                for nxt in itertools.islice(pending, 1):
+                for nxt in itertools.islice(pending, 0 if broken else 1):  # a broken pool takes no more
                     running[pool.submit(execute, nxt)] = nxt
                 yield trial, outcome
+            if broken:
+                # A worker died and took the pool with it: each trial in flight runs again alone,
+                # so the one that kills its worker is named and the others keep their results;
+                # then a new pool takes the rest.
+                suspects = broken + list(running.values())
+                running.clear()
+                stop_pool(pool, False)
+                for trial in suspects:
+                    yield trial, _alone(trial)
+                pool = worker_pool(max(1, workers))
+                for trial in itertools.islice(pending, 2 * workers):
+                    running[pool.submit(execute, trial)] = trial
         finished = True
     finally:
         # Interrupted, failed or stopped early: the trials in flight are lost anyway (they rerun
         # next time), so the workers are terminated, not waited for.
         stop_pool(pool, finished)
+
+
+def _alone(trial: SweepTrial) -> dict[str, Any]:
+    """Run ``trial`` in a pool of one worker of its own; an error outcome naming the death if
+    its worker dies."""
+    pool = worker_pool(1)
+    finished = False
+    try:
+        outcome = pool.submit(execute, trial).result()
+        finished = True
+    except BrokenProcessPool:
+        outcome = _error_outcome(RuntimeError("the worker process running it died (killed, crashed or exited)"))
+        outcome["error"] = "died: the worker process running it died (killed, crashed or exited)"
+    finally:
+        stop_pool(pool, finished)
+    return outcome
 
 
 def import_ray():

@@ -51,7 +51,8 @@ def check_sweep_args(args: argparse.Namespace) -> None:
 
 
 def run_sweep_from_args(args: argparse.Namespace) -> int:
-    """``lasertwin sweep``: 0 when done (failed trials are recorded, not fatal), 128 + the
+    """``lasertwin sweep``: 0 when done; 1 if trials failed (each recorded as an error row, the
+    others run; the failed ones are named on stderr), 128 + the
     signal's number if interrupted (130 SIGINT, 143 SIGTERM).  Bad input raises ParameterError
     (a LaserTwinError) before any trial starts; an unusable output folder OutputError."""
     check_sweep_args(args)
@@ -85,4 +86,11 @@ def run_sweep_from_args(args: argparse.Namespace) -> int:
         print(f"lasertwin: interrupted ({name}): run the same command again to finish (done trials are kept)",
               file=sys.stderr)
         return 128 + outcome.interrupted
+    if outcome.failed_trials:  # recorded in the table (--retry-errors runs them again); named here
+        from ..exits import EXIT_FAILED, report_error
+
+        report_error(f"error: {len(outcome.failed_trials)} of {outcome.ran} trials failed: "
+                     + "; ".join(f"{trial} ({why[:200]})" for trial, why in outcome.failed_trials[:20])
+                     + (f"; and {len(outcome.failed_trials) - 20} more" if len(outcome.failed_trials) > 20 else ""))
+        return EXIT_FAILED
     return 0

@@ -50,6 +50,7 @@ class SweepOutcome:
     summary: dict[str, Any]
     table_path: Path
     interrupted: int = 0
+    failed_trials: tuple[tuple[str, str], ...] = ()  # (trial id, error) of each trial that failed now
 
 
 def _read_manifest(manifest: Path) -> dict[str, Any]:
@@ -169,6 +170,7 @@ def _run_locked(spec: SweepSpec, trials: list[SweepTrial] | None, out: Path, cho
         todo = iter_plan(spec, skip=finished)
     todo = itertools.islice(todo, n_todo)
     ran = failed = runaway = 0
+    failures: list[tuple[str, str]] = []
     interrupted = 0
     bar = _progress_bar(spec, spec.n_trials, skipped, progress)
     wall0 = time.perf_counter()
@@ -178,6 +180,8 @@ def _run_locked(spec: SweepSpec, trials: list[SweepTrial] | None, out: Path, cho
             table.append(make_row(trial, outcome, columns))
             ran += 1
             failed += outcome["status"] == "error"
+            if outcome["status"] == "error":
+                failures.append((trial.trial_id, str(outcome.get("error", ""))))
             runaway += outcome["status"] == "runaway"
             bar.set_postfix(failed=failed, runaway=runaway, refresh=False)
             bar.update(1)
@@ -201,7 +205,7 @@ def _run_locked(spec: SweepSpec, trials: list[SweepTrial] | None, out: Path, cho
         plot_sweep(spec, rows, out / "rmse.png")
     if summary["complete"]:
         write_parquet(rows, columns, out / "trials.parquet")
-    return SweepOutcome(ran, skipped, failed, chosen, wall, summary, table.path, int(interrupted))
+    return SweepOutcome(ran, skipped, failed, chosen, wall, summary, table.path, int(interrupted), tuple(failures))
 
 
 def _progress_bar(spec: SweepSpec, total: int, initial: int, enabled: bool):

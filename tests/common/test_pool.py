@@ -1,0 +1,43 @@
+"""The pool's handling of a worker that dies: the pool is rebuilt, the job that killed its worker
+is convicted (its ``on_died`` value), and every other job keeps its own result."""
+
+import multiprocessing
+import os
+
+import pytest
+
+from lasertwin.common.pool import WorkerDied, run_pool
+
+
+def _square_or_die(x, killer):
+    if x == killer:
+        os._exit(9)  # what a segfault in C code or the OOM killer looks like to the pool
+    return x * x
+
+
+def test_a_job_that_kills_its_worker_is_named_and_the_others_run():
+    died = []
+    done = []
+    out = run_pool(_square_or_die, [(x, 3) for x in range(6)], 2, on_done=done.append,
+                   on_died=lambda i: died.append(i) or "died")
+    assert out == [0, 1, 4, "died", 16, 25]  # every other job's own result, in job order
+    assert died == [3]  # convicted exactly once
+    assert sorted(done, key=str) == sorted([0, 1, 4, 16, 25, "died"], key=str)  # on_done saw each once
+    assert multiprocessing.active_children() == []  # no worker left behind
+
+
+def test_without_on_died_the_death_is_an_error_naming_the_job():
+    with pytest.raises(WorkerDied, match="job 1 died"):
+        run_pool(_square_or_die, [(x, 1) for x in range(3)], 2)
+    assert multiprocessing.active_children() == []
+
+
+def _always_die(x):
+    os._exit(9)
+
+
+def test_every_job_killing_its_worker_ends_with_every_job_convicted():
+    # two jobs in flight at each break: neither can be blamed until it runs alone
+    out = run_pool(_always_die, [(0,), (1,), (2,)], 2, on_died=lambda i: f"died {i}")
+    assert out == ["died 0", "died 1", "died 2"]
+    assert multiprocessing.active_children() == []
