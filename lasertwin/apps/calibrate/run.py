@@ -15,7 +15,7 @@ import numpy as np
 
 from lasertwin.exceptions import LaserTwinError, OutputError
 from .triallog import check_log_file
-from .smc import Posterior, run_abc, weighted_quantile
+from .smc import Posterior, check_history, run_abc, weighted_quantile
 from .spec import PAPER_RMSE_K, CalibrationSpec, TwinModel, draw_trials, observed_statistics
 
 __all__ = ["CALIBRATION_FILES", "CalibrationOutcome", "run_calibration", "plot_marginals", "predictive_summary"]
@@ -77,6 +77,7 @@ def _run_locked(spec: CalibrationSpec, out: Path, progress: bool, backend: str, 
         if theirs != spec.fingerprint:
             raise OutputError(f"{out} holds another calibration (different config or logs): use another output "
                               "folder, or --fresh to clean it first")
+    check_history(out / "abc.db")  # a corrupt history is refused before the folder is touched
     write_json(manifest, {"fingerprint": spec.fingerprint, "spec": to_dict(spec)})
     model = TwinModel(spec, duration, with_r)
     post = run_abc(model, spec.bounds(), observed, out / "abc.db", spec.population, spec.generations, spec.seed,

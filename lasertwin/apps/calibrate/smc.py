@@ -16,7 +16,7 @@ import numpy as np
 
 from lasertwin.exceptions import ParameterError
 
-__all__ = ["Posterior", "run_abc", "weighted_quantile"]
+__all__ = ["Posterior", "run_abc", "check_history", "weighted_quantile"]
 
 
 @dataclass(frozen=True)
@@ -99,10 +99,14 @@ def run_abc(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mappi
     for name, value in (("population", population), ("generations", generations), ("workers", workers)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
             raise ParameterError(name, value, "an integer >= 1")
-    prior = pyabc.Distribution(**{n: pyabc.RV("uniform", lo, hi - lo) for n, (lo, hi) in bounds.items()})
-    distance = pyabc.AdaptivePNormDistance(p=2) if adaptive_distance else pyabc.PNormDistance(p=2)
-    sampler = pyabc.SingleCoreSampler() if workers == 1 else pyabc.MulticoreEvalParallelSampler(n_procs=int(workers))
-    abc = pyabc.ABCSMC(model, prior, distance, population_size=int(population), sampler=sampler)
+
+    def make_abc() -> Any:
+        prior = pyabc.Distribution(**{n: pyabc.RV("uniform", lo, hi - lo) for n, (lo, hi) in bounds.items()})
+        distance = pyabc.AdaptivePNormDistance(p=2) if adaptive_distance else pyabc.PNormDistance(p=2)
+        sampler = (pyabc.SingleCoreSampler() if workers == 1
+                   else pyabc.MulticoreEvalParallelSampler(n_procs=int(workers)))
+        return pyabc.ABCSMC(model, prior, distance, population_size=int(population), sampler=sampler)
+
     db = Path(db_path).resolve()
     db.parent.mkdir(parents=True, exist_ok=True)
     url = f"sqlite:///{db}"
@@ -119,17 +123,29 @@ def run_abc(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mappi
         loggers[0].setLevel(logging.INFO)
     try:
         if db.exists() and db.stat().st_size > 0:
-            finished = _finished_generations(pyabc, db, url)
-            if finished > 0:
-                abc.load(url, 1)
-                done = finished
+            done = _finished_generations(pyabc, db, url)
+        if done == 0 and db.exists():
+            db.unlink()  # empty, or a history with no finished generation: nothing to keep
+        # One generation at a time, each from the history on disk (generation 0 from nothing):
+        # a fresh ABCSMC loads the history, numpy's global generator (the only one pyabc draws
+        # from: it takes no generator of its own) is seeded from (seed, t), and generation t
+        # runs.  A run resumed from its history so takes the very path an uninterrupted one
+        # takes, and draws the same numbers.
+        abc = make_abc()
         if done == 0:
-            if db.exists():
-                db.unlink()  # empty, or a history with no finished generation: nothing to keep
             abc.new(url, dict(observed))
-        if done < generations:
+        while done < generations:
+            if done > 0:
+                abc = make_abc()
+                abc.load(url, 1)
             np.random.seed(np.random.SeedSequence(seed, spawn_key=(done,)).generate_state(1)[0])
-            abc.run(minimum_epsilon=min_epsilon, max_nr_populations=generations - done)
+            abc.run(minimum_epsilon=min_epsilon, max_nr_populations=1)
+            now = abc.history.max_t + 1
+            if now <= done or _stopped(abc, min_epsilon):
+                break  # pyabc stopped on its own criterion (epsilon reached)
+            done = now
+        if getattr(abc, "history", None) is None:  # nothing to run: the history as it is
+            abc.load(url, 1)
     finally:
         for lg, level, handlers, propagate in saved:
             lg.setLevel(level)
@@ -141,6 +157,27 @@ def run_abc(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mappi
     eps = float(pops["epsilon"].iloc[-1]) if len(pops) else math.nan
     return Posterior(names, frame[list(names)].to_numpy(dtype=float), np.asarray(w, dtype=float) / np.sum(w),
                      int(h.max_t + 1), int(h.total_nr_simulations), eps)
+
+
+def _stopped(abc: Any, min_epsilon: float) -> bool:
+    """Whether the last generation's epsilon is at or below ``min_epsilon`` (pyabc's own stop)."""
+    pops = abc.history.get_all_populations()
+    return bool(len(pops)) and min_epsilon > 0 and float(pops["epsilon"].iloc[-1]) <= min_epsilon
+
+
+def check_history(db_path: str | os.PathLike) -> int:
+    """Generations finished in the pyabc history ``db_path`` (0 if it is missing or empty);
+    OutputError if it is there and not a readable history (checked before a run writes)."""
+    db = Path(db_path).resolve()
+    if not db.exists() or (db.is_file() and db.stat().st_size == 0):
+        return 0
+    if not db.is_file():
+        from lasertwin.exceptions import OutputError
+
+        raise OutputError(f"{db} is not a regular file: remove it or use another output folder")
+    import pyabc
+
+    return _finished_generations(pyabc, db, f"sqlite:///{db}")
 
 
 def _finished_generations(pyabc: Any, db: Path, url: str) -> int:

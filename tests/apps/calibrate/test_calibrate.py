@@ -94,3 +94,31 @@ def test_twin_model_maps_prior_coordinates_to_values():
     model = TwinModel(spec)
     assert spec.bounds()["surface_h"] == pytest.approx((1.0, math.log10(500.0)))
     assert model.values({"laser_power": 0.9, "surface_h": 2.0}) == pytest.approx({"laser_power": 0.9, "surface_h": 100.0})
+
+
+def test_a_resumed_run_reproduces_the_uninterrupted_one_exactly(tmp_path):
+    """One worker: 3 generations in one go, and 2 then a resume to 3, give the same particles,
+    weights, epsilon and number of model runs (each generation seeded from (seed, t) and run
+    from the history on disk)."""
+    kw = dict(population=30, adaptive_distance=True, progress=False, seed=5)
+    whole = run_abc(gaussian_mean, {"mu": (-3.0, 3.0)}, {"ybar": YBAR}, tmp_path / "a.db", generations=3, **kw)
+    run_abc(gaussian_mean, {"mu": (-3.0, 3.0)}, {"ybar": YBAR}, tmp_path / "b.db", generations=2, **kw)
+    resumed = run_abc(gaussian_mean, {"mu": (-3.0, 3.0)}, {"ybar": YBAR}, tmp_path / "b.db", generations=3, **kw)
+    assert resumed.generations == whole.generations == 3
+    np.testing.assert_array_equal(resumed.samples, whole.samples)
+    np.testing.assert_array_equal(resumed.weights, whole.weights)
+    assert (resumed.epsilon, resumed.simulations) == (whole.epsilon, whole.simulations)
+    other = run_abc(gaussian_mean, {"mu": (-3.0, 3.0)}, {"ybar": YBAR}, tmp_path / "c.db", generations=3,
+                    **{**kw, "seed": 6})
+    assert not np.array_equal(other.samples, whole.samples)  # the seed matters: the equality above is not vacuous
+
+
+@pytest.mark.parametrize("content", [b"not a database at all\n" * 50, b"SQLite format 3\x00" + b"\xff" * 4000])
+def test_a_corrupt_history_is_refused_not_restarted(tmp_path, content):
+    from lasertwin.exceptions import OutputError
+
+    db = tmp_path / "abc.db"
+    db.write_bytes(content)
+    with pytest.raises(OutputError, match="not a readable pyabc history"):
+        run_abc(gaussian_mean, {"mu": (-3.0, 3.0)}, {"ybar": YBAR}, db, population=10, generations=1, progress=False)
+    assert db.read_bytes() == content  # left as it was
