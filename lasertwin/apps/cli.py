@@ -288,7 +288,8 @@ def _run(args: argparse.Namespace) -> int:
 
     try:
         result, path = run_recorded(config, options, progress=progress)
-        bar.update(100 - bar.n)
+        if result.failure is None:
+            bar.update(100 - bar.n)
     finally:
         bar.close()  # also on an error: the bar's line ends before the error's line
     m = result.metrics
@@ -298,6 +299,9 @@ def _run(args: argparse.Namespace) -> int:
           f"{result.wall_time_s:.1f} s wall")
     if path is not None:
         print(f"wrote {path} (view with `rerun {path}`)")
+    if result.failure is not None:  # its controller failed or its watchdog fired
+        report_error(f"error: the trial {result.status}: {result.failure['detail']}")
+        return EXIT_FAILED
     return 0
 
 

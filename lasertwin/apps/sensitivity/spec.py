@@ -127,11 +127,12 @@ def _flatten(table: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
 
 def load_sensitivity(path: str | os.PathLike) -> SensitivitySpec:
     """Read and validate a sensitivity TOML file (its name defaults to the file's stem)."""
+    from lasertwin.common.files import read_text_file
+
     p = Path(path)
+    text = read_text_file(p, "config", what="a sensitivity TOML file (UTF-8 text)")  # a regular file under the cap
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ParameterError("config", str(p), "an existing TOML file") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ParameterError("config", str(p), "a valid TOML file", str(err)) from None
     return parse_sensitivity(data, default_name=p.stem)
