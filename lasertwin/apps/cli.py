@@ -201,10 +201,12 @@ def _check_run(args: argparse.Namespace) -> None:
     if getattr(args, "save", None):
         from pathlib import Path
 
+        from lasertwin.common.files import check_output_file
+
         save = Path(args.save)
         if save.is_dir():
             raise ParameterError("--save", args.save, "a .rrd file path", "it is a directory")
-        check_output_dir(save.parent if str(save.parent) else ".", "--save")
+        check_output_file(save, "--save")  # never a device, FIFO or socket
 
 
 def _check_region(args: argparse.Namespace) -> None:
@@ -325,7 +327,9 @@ def _check_bench(args: argparse.Namespace) -> None:
         raise ParameterError("out", args.out, "only with `lasertwin bench report`")
     if not str(args.out) or os.path.isdir(args.out):
         raise ParameterError("out", args.out, "a file path (FILE.md), not a folder")
-    check_output_dir(os.path.dirname(os.path.abspath(args.out)), "out")
+    from lasertwin.common.files import check_output_file
+
+    check_output_file(args.out, "out")  # never a device, FIFO or socket
 
 
 def _bench(args: argparse.Namespace) -> int:

@@ -22,7 +22,8 @@ import numpy as np
 
 from lasertwin.exceptions import ParameterError
 
-__all__ = ["atomic_write", "write_json", "write_csv", "read_text_file", "check_output_dir", "MAX_INPUT_BYTES"]
+__all__ = ["atomic_write", "write_json", "write_csv", "read_text_file", "check_output_dir", "check_output_file",
+           "MAX_INPUT_BYTES"]
 
 #: Size cap of an input (config) file [bytes]: a sweep or controller file is a few kB.
 MAX_INPUT_BYTES = 1 << 20
@@ -168,6 +169,32 @@ def check_output_dir(path: str | os.PathLike, name: str = "out") -> Path:
     except (OSError, AttributeError):  # pragma: no cover - no statvfs: the write itself will tell
         pass
     return target
+
+
+def check_output_file(path: str | os.PathLike, name: str = "out") -> Path:
+    """Check, without writing anything, that ``path`` can take an output file: absent, or a
+    regular file (never a directory, a device node such as ``/dev/null``, a FIFO or a socket,
+    which a write would block on or lose), in a folder :func:`check_output_dir` accepts;
+    ParameterError naming ``name`` if not.  Returns ``path`` as a Path."""
+    text_path = os.fspath(path)
+    allowed = "a regular file (or a path where one can be created)"
+    if not isinstance(text_path, str) or not text_path or "\0" in text_path:
+        raise ParameterError(name, text_path, allowed, "an empty path or one with a NUL byte")
+    try:
+        st = os.stat(text_path)
+    except FileNotFoundError:
+        st = None
+    except OSError as err:
+        if err.errno not in (errno.ENOTDIR, errno.ENAMETOOLONG):
+            raise ParameterError(name, _clip(text_path), allowed, err.strerror or str(err)) from None
+        st = None
+    if st is not None and stat.S_ISDIR(st.st_mode):
+        raise ParameterError(name, _clip(text_path), allowed, "it is a directory")
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        raise ParameterError(name, _clip(text_path), allowed, "not a regular file (a device, FIFO or socket)")
+    parent = os.path.dirname(os.path.abspath(text_path))
+    check_output_dir(parent, name)
+    return Path(text_path)
 
 
 def _pathconf(path: str | os.PathLike, key: str, default: int) -> int:

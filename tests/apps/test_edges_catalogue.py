@@ -113,7 +113,7 @@ def one_error_line(err: str) -> str:
     """The one line of ``err`` that mentions ``lasertwin:``; it must start its own line."""
     lines = [line for line in err.split("\n") if "lasertwin:" in line]
     assert len(lines) == 1, err
-    assert lines[0].startswith("lasertwin: error"), repr(lines[0][-200:])
+    assert lines[0].startswith(("lasertwin: error", "lasertwin: internal error")), repr(lines[0][-200:])
     return lines[0]
 
 
@@ -401,6 +401,22 @@ def test_a_target_heating_cannot_meet_is_refused_with_the_range_that_can(tmp_pat
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("case", ["run save a FIFO", "run save /dev/null", "bench report out /dev/null",
+                                  "study trial-timeout 0", "study trial-timeout nan", "study trial-timeout a year"])
+def test_an_output_that_is_not_a_regular_file_or_a_bad_watchdog_is_refused_before_work(tmp_path, fifo, case):
+    args = {"run save a FIFO": ["run", "--fidelity", "fast", "--save", str(fifo)],
+            "run save /dev/null": ["run", "--fidelity", "fast", "--save", "/dev/null"],
+            "bench report out /dev/null": ["bench", "report", "--out", "/dev/null"],
+            "study trial-timeout 0": study(None, tmp_path / "o", "--trial-timeout", "0"),
+            "study trial-timeout nan": study(None, tmp_path / "o", "--trial-timeout", "nan"),
+            "study trial-timeout a year": study(None, tmp_path / "o", "--trial-timeout", "31536000")}[case]
+    t0 = time.monotonic()
+    code, _, err = cli(args, tmp_path, timeout_s=60)
+    line = one_error_line(err)
+    assert code == INPUT and ("--save" in line or "out" in line or "--trial-timeout" in line)
+    assert time.monotonic() - t0 < 30.0 and not (tmp_path / "o").exists()
+
+
 # ---------------------------------------------------------------------------------- messages
 def test_version_prints_the_version(tmp_path):
     from lasertwin import __version__
@@ -419,3 +435,19 @@ def test_calibrate_without_progress_prints_no_pyabc_lines(tmp_path):
     code, _, err = cli(args, tmp_path)  # its own folder: resumed, not refused
     assert code == 0 and err == "", err
     assert tree(tmp_path / "o")["posterior.csv"] == first["posterior.csv"]
+
+
+def test_region_ends_its_progress_bar_before_the_error_line(tmp_path, monkeypatch, capsys):
+    # in this process: the region trial is replaced by one that draws half the bar and fails
+    import lasertwin.apps.region.cli as region_cli
+    from lasertwin.apps.cli import main
+
+    def failing_trial(cfg, robot, progress=None):
+        progress(0.5)
+        raise RuntimeError("the solver broke")
+
+    monkeypatch.setattr(region_cli, "run_region_trial", failing_trial)
+    code = main(["region", "--tissue", "gelatin", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 5 and "50/" in err  # the bar was drawn halfway
+    assert "internal error: RuntimeError: the solver broke" in one_error_line(err)
