@@ -136,8 +136,7 @@ class TrialConfig:
         if not isinstance(self.controller, ControllerConfig):
             raise ParameterError("controller", self.controller,
                                  "a lasertwin.control.config.ControllerConfig, a spec string or a controller class")
-        check_reachable(self.task.profile, self.bench.specimen.initial_temperature_c,
-                        self.bench.safety.max_temperature_c)
+        check_reachable(self.task.profile, self.bench.specimen.initial_temperature_c)
 
     def make_task(self) -> SpotTask:
         """The spot task of this trial."""

@@ -46,10 +46,12 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from .builtin import AdaptiveConfig, AdaptiveController, Controller, ControllerInput, FixedIntensityController, IntensityLimits, PIConfig, PIController
+from lasertwin.common.files import read_text_file
 from lasertwin.exceptions import ControllerLoadError, ParameterError
 
 __all__ = [
     "BUILTIN_CONTROLLERS",
+    "MAX_SOURCE_BYTES",
     "REQUIRED_METHODS",
     "ControllerSpec",
     "parse_spec",
@@ -66,6 +68,9 @@ __all__ = [
 ]
 
 BUILTIN_CONTROLLERS = ("adaptive", "pi", "fixed")
+#: Size cap of a plug-in's source file [bytes]: a controller is a few kB of Python; a file past
+#: 16 MiB is data, not code, and would be hashed and compiled whole before any check.
+MAX_SOURCE_BYTES = 16 << 20
 #: Methods a plug-in class must have (the spot task's lasertwin.tasks.spot.Controller).
 REQUIRED_METHODS = ("update", "reset", "state")
 _SPEC_HELP = "'adaptive', 'pi', 'fixed', 'path/to/file.py:ClassName' or 'package.module:ClassName'"
@@ -191,7 +196,11 @@ def parse_params(values: str | os.PathLike | Iterable[str] | Mapping[str, Any] |
         if not path.is_file():
             raise ControllerLoadError(f"controller parameters {item!r}: neither key=value nor an existing TOML file", "params")
         try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
+            text = read_text_file(path, "--controller-params", what="a TOML file")  # under the config cap
+        except ParameterError as err:
+            raise ControllerLoadError(str(err), "params") from None
+        try:
+            data = tomllib.loads(text)
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
             raise ControllerLoadError(f"controller parameters file {path}: not valid TOML ({err})", "params") from None
         nested = [k for k, v in data.items() if isinstance(v, dict)]
@@ -216,6 +225,10 @@ def _file_module(path_text: str) -> tuple[Any, str]:
     full = path if path.is_absolute() else Path.cwd() / path
     if not full.is_file():
         raise ControllerLoadError(f"controller file {path_text!r} not found (looked at {full})", "file-missing")
+    if full.stat().st_size > MAX_SOURCE_BYTES:
+        raise ControllerLoadError(f"controller file {path_text!r} has {full.stat().st_size} bytes; a controller's "
+                                  f"source has at most {MAX_SOURCE_BYTES} (load large data from a file of its own)",
+                                  "import")
     digest = source_sha256(full)
     key = (str(full.resolve()), digest)
     if key not in _LOADED:

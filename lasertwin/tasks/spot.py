@@ -101,17 +101,16 @@ class Profile:
 
 
 #: The spot task's series, in the order the study's CSVs hold them (all SI; see TrialResult).
-def check_reachable(profile: Profile, initial_c: float, limit_c: float, name: str = "task.profile.target_c") -> None:
+def check_reachable(profile: Profile, initial_c: float, name: str = "task.profile.target_c") -> None:
     """ParameterError unless heating can meet ``profile``'s target: above the specimen's initial
-    temperature ``initial_c`` (the rig has a laser, no cooling: a target below the start is
-    never reached, and such a trial would run to its end some kelvins off) and at most the
-    interlock's limit ``limit_c`` (a target the interlock forbids is never held)."""
+    temperature ``initial_c`` (the rig has a laser and no cooling: a target at or below the start
+    is never reached, and such a trial would run to its end kelvins off).  A target above the
+    interlock's limit stays allowed: the interlock stops that trial, which is how it is tested."""
     from lasertwin.exceptions import ParameterError
 
-    if not initial_c < profile.target_c <= limit_c:
-        raise ParameterError(name, profile.target_c, f"({initial_c:g}, {limit_c:g}] degC",
-                             "above the specimen's initial temperature (the rig only heats) and at most the "
-                             "interlock's limit")
+    if not initial_c < profile.target_c:
+        raise ParameterError(name, profile.target_c, f"({initial_c:g}, 100] degC",
+                             "above the specimen's initial temperature: the rig only heats")
 
 
 SPOT_COLUMNS = tuple(

@@ -387,17 +387,19 @@ def test_calibrate_refuses_a_corrupt_history_and_touches_nothing(tmp_path):
     assert tree(tmp_path / "o") == before
 
 
-@pytest.mark.parametrize("target", ["15", "70"])
+@pytest.mark.parametrize("target", ["15", "21"])
 def test_a_target_heating_cannot_meet_is_refused_with_the_range_that_can(tmp_path, target):
-    # the region's nominal gelatin starts at 21 degC; the interlock's limit is 60 degC
+    # the region's nominal gelatin starts at 21 degC: a target at or below it is never reached
     code, _, err = cli(["region", "--tissue", "gelatin", "--target", target, "--out", str(tmp_path / "o")], tmp_path)
     line = one_error_line(err)
-    assert code == INPUT and f"task.profile.target_c={target}.0" in line and "(21, 60] degC" in line
+    assert code == INPUT and f"task.profile.target_c={target}.0" in line and "(21, 100] degC" in line
+    if target == "21":
+        return  # a sweep's drawn gelatin starts at 20.7 degC: 21 is a target it can reach
     # a sweep's drawn specimen starts near room temperature: the range names its own start
     (tmp_path / "w.toml").write_text(SWEEP.replace('[grid]', f'"profile.target_c" = {target}.0\n[grid]'))
     code, _, err = cli(["sweep", str(tmp_path / "w.toml"), "--out", str(tmp_path / "o")], tmp_path)
     line = one_error_line(err)
-    assert code == INPUT and f"profile.target_c={target}.0" in line and "60] degC" in line
+    assert code == INPUT and f"profile.target_c={target}.0" in line and "the rig only heats" in line
     assert not (tmp_path / "o").exists()
 
 
@@ -414,6 +416,29 @@ def test_an_output_that_is_not_a_regular_file_or_a_bad_watchdog_is_refused_befor
     code, _, err = cli(args, tmp_path, timeout_s=60)
     line = one_error_line(err)
     assert code == INPUT and ("--save" in line or "out" in line or "--trial-timeout" in line)
+    assert time.monotonic() - t0 < 30.0 and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("case,shown", [
+    ("params /dev/zero", "neither key=value nor an existing TOML file"),
+    ("params a FIFO", "neither key=value nor an existing TOML file"),
+    ("params 2 MB", "of at most 1048576 bytes"),
+    ("controller source 20 MB", "a controller's source has at most"),
+])
+def test_controller_files_that_are_not_small_regular_files_are_refused_before_any_trial(tmp_path, fifo, case, shown):
+    big = tmp_path / "big.toml"
+    with open(big, "wb") as fh:
+        fh.truncate(2 << 20)
+    huge = tmp_path / "huge.py"
+    with open(huge, "wb") as fh:
+        fh.truncate(20 << 20)
+    extra = {"params /dev/zero": ["--controller-params", "/dev/zero"],
+             "params a FIFO": ["--controller-params", str(fifo)],
+             "params 2 MB": ["--controller-params", str(big)],
+             "controller source 20 MB": ["--controller", f"{huge}:Bad"]}[case]
+    t0 = time.monotonic()
+    code, _, err = cli(study(None, tmp_path / "o", *extra), tmp_path, timeout_s=60)
+    assert code == INPUT and shown in one_error_line(err)
     assert time.monotonic() - t0 < 30.0 and not (tmp_path / "o").exists()
 
 
@@ -451,3 +476,11 @@ def test_region_ends_its_progress_bar_before_the_error_line(tmp_path, monkeypatc
     err = capsys.readouterr().err
     assert code == 5 and "50/" in err  # the bar was drawn halfway
     assert "internal error: RuntimeError: the solver broke" in one_error_line(err)
+
+
+def test_a_sweep_on_ray_without_progress_prints_nothing_on_stderr(tmp_path):
+    pytest.importorskip("ray")
+    (tmp_path / "w.toml").write_text(SWEEP)
+    code, _, err = cli(["sweep", str(tmp_path / "w.toml"), "--out", str(tmp_path / "o"), "--backend", "ray",
+                        "--workers", "1", "--no-progress", "--no-plot"], tmp_path)
+    assert code == 0 and err == "", err  # Ray's "Started a local Ray instance" INFO line included

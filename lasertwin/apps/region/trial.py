@@ -166,8 +166,7 @@ class RegionConfig:
             raise ParameterError("task", self.task, "a lasertwin.apps.region.trial.RegionTaskConfig")
         if not isinstance(self.controller, RegionControllerConfig):
             raise ParameterError("controller", self.controller, "a lasertwin.apps.region.trial.RegionControllerConfig")
-        check_reachable(self.task.profile, self.bench.specimen.initial_temperature_c,
-                        self.bench.safety.max_temperature_c)
+        check_reachable(self.task.profile, self.bench.specimen.initial_temperature_c)
 
     def bench_config(self) -> BenchConfig:
         """The bench this trial runs on: ``bench`` with the task's grid and aim point filled in

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import logging
 import math
 from concurrent.futures.process import BrokenProcessPool
 import socket
@@ -152,16 +153,18 @@ def import_ray():
 
 
 def _run_ray(trials: Iterable[SweepTrial], workers: int, address: str | None) -> Outcomes:
+    # the level the command line set on Ray's logger (WARNING unless --verbose); Ray's own INFO else
+    level = logging.getLogger("ray").level or logging.INFO
     ray = import_ray()
     started = False
     if not ray.is_initialized():
         try:
             if address:
-                ray.init(address=address)
+                ray.init(address=address, logging_level=level)
             else:
                 # "local": a new instance on this machine, even if a cluster started with
                 # `ray start` is running here (address=None would join that one).
-                ray.init(address="local", num_cpus=workers, include_dashboard=False)
+                ray.init(address="local", num_cpus=workers, include_dashboard=False, logging_level=level)
         except (ConnectionError, RuntimeError, ValueError, ImportError, TimeoutError) as err:
             raise LaserTwinError(f"cannot start or reach Ray (address {address or 'local'}): {err}") from err
         started = True
