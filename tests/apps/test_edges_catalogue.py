@@ -218,6 +218,20 @@ def test_a_sweep_goes_on_past_a_failing_trial_and_names_it(tmp_path, bad):
     assert "ran 2 trial(s)" in out
 
 
+def test_a_sweep_whose_workers_die_records_each_trial_as_died_and_runs_them_all(tmp_path, bad):
+    (tmp_path / "d.toml").write_text(f'[sweep]\nname = "d"\n[base]\n"fidelity" = "fast"\n"profile.ramp_s" = 0.5\n'
+                                     f'"profile.hold_s" = 2.0\n"controller.spec" = "{bad}"\n'
+                                     '"controller.params" = [["mode", "die"], ["at_s", 0.5]]\n'
+                                     '[grid]\n"beam.power_w" = [0.6, 0.7, 0.8]\n')
+    code, out, err = cli(["sweep", str(tmp_path / "d.toml"), "--out", str(tmp_path / "r"), "--backend", "process",
+                          "--workers", "2", "--no-progress", "--no-plot"], tmp_path)
+    assert code == FAILED and "ran 3 trial(s)" in out
+    line = one_error_line(err)
+    assert "3 of 3 trials failed" in line and line.count("(died: the worker process running it died") == 3
+    rows = (tmp_path / "r" / "trials.csv").read_text().splitlines()
+    assert len(rows) == 1 + 3 and all(",error," in r and "died:" in r for r in rows[1:])  # each once
+
+
 def test_run_ends_its_progress_bar_before_the_error_line(tmp_path, bad):
     code, _, err = cli(["run", "--fidelity", "fast", "--controller", bad], tmp_path)
     assert code == FAILED and "%|" in err  # a bar was drawn
