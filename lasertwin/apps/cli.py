@@ -57,7 +57,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="lasertwin", description="Digital twin of robotic laser tissue heating.",
                      epilog="exit codes: 0 ok, 1 trial/check failed, 2 usage, 3 input, 4 system, 5 internal, "
                             "130/143 interrupted (SIGINT/SIGTERM), 141 stdout closed (docs/cli.md)")
+    from lasertwin import __version__
+
+    parser.add_argument("--version", action="version", version=f"lasertwin {__version__}")
     parser.add_argument("--debug", action="store_true", help="print the traceback of any error (also LASERTWIN_DEBUG=1)")
+    parser.add_argument("--verbose", action="store_true",
+                        help="let third-party libraries log (pyabc, Ray, numba, ...); by default only their warnings show")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_study(sub)
     _add_run(sub)
@@ -95,6 +100,8 @@ def _add_study(sub: Any) -> None:
                        help="clean --out of an earlier study first (by default the same study resumes, another is refused)")
     study.add_argument("--record", choices=("none", "median", "all"), default="median",
                        help="Rerun recordings: each tissue's median trial (default), every trial, or none")
+    study.add_argument("--trial-timeout", type=float, default=None, metavar="S",
+                       help="wall-clock limit of one trial [s] (default 3600): a stuck trial ends as 'timeout'")
     study.add_argument("--max-rmse", type=float, default=None,
                        help="exit 1 if any tissue's mean RMSE [K] exceeds this, or a trial runs away or trips the interlock (CI)")
     study.set_defaults(handler=_study)
@@ -189,6 +196,8 @@ def _check_study(args: argparse.Namespace) -> None:
     _at_least("--seed", args.seed, 0)
     if args.max_rmse is not None:
         check.non_negative("--max-rmse", args.max_rmse, "K")
+    if args.trial_timeout is not None:
+        check.in_range("--trial-timeout", args.trial_timeout, 0.0, 7 * 86400.0, "s", lo_open=True)
     check_output_dir(args.out, "--out")
 
 
@@ -197,10 +206,12 @@ def _check_run(args: argparse.Namespace) -> None:
     if getattr(args, "save", None):
         from pathlib import Path
 
+        from lasertwin.common.files import check_output_file
+
         save = Path(args.save)
         if save.is_dir():
             raise ParameterError("--save", args.save, "a .rrd file path", "it is a directory")
-        check_output_dir(save.parent if str(save.parent) else ".", "--save")
+        check_output_file(save, "--save")  # never a device, FIFO or socket
 
 
 def _check_region(args: argparse.Namespace) -> None:
@@ -217,6 +228,7 @@ def _check_region(args: argparse.Namespace) -> None:
 def _study(args: argparse.Namespace) -> int:
     _check_study(args)
     from .study import PAPER_RIG, format_table, load_rig, run_study
+    from .study.run import TRIAL_TIMEOUT_S, failed_trials
 
     from lasertwin.control.plugins import parse_params
 
@@ -226,7 +238,7 @@ def _study(args: argparse.Namespace) -> int:
                               controller=args.controller, controller_params=params, fidelity=args.fidelity)
     t0 = time.perf_counter()
     outcome = run_study(config, args.out, workers=args.workers, progress=not args.no_progress, record=args.record,
-                        fresh=args.fresh)
+                        fresh=args.fresh, trial_timeout_s=args.trial_timeout or TRIAL_TIMEOUT_S)
     summary = outcome.summary
     print(format_table(summary))
     cpu = summary["cpu_time_by_part_s"]
@@ -238,6 +250,11 @@ def _study(args: argparse.Namespace) -> int:
     rec = summary.get("recordings", {})
     extra = f", {len(rec)} Rerun recordings ({args.out}/<tissue>_median.rrd; view with `rerun FILE`)" if rec else ""
     print(f"wrote {args.out}/summary.json, {args.out}/fig3.png, {args.out}/trials/*.csv|json{extra}")
+    failed = failed_trials(outcome.results)
+    if failed:  # the others ran and are written; these are named, each with its reason in its JSON
+        report_error(f"error: {len(failed)} of {len(outcome.results)} trials failed: "
+                     + "; ".join(f"{label} ({status}: {why})" for label, status, why in failed))
+        return EXIT_FAILED
     if args.max_rmse is not None:
         bad = [k for k, t in summary["tissues"].items()
                if not t["rmse_measured_k"]["mean"] <= args.max_rmse or t["runaways"] or t["interlocks"]]
@@ -271,9 +288,12 @@ def _run(args: argparse.Namespace) -> int:
     def progress(fraction: float) -> None:
         bar.update(int(round(100 * fraction)) - bar.n)
 
-    result, path = run_recorded(config, options, progress=progress)
-    bar.update(100 - bar.n)
-    bar.close()
+    try:
+        result, path = run_recorded(config, options, progress=progress)
+        if result.failure is None:
+            bar.update(100 - bar.n)
+    finally:
+        bar.close()  # also on an error: the bar's line ends before the error's line
     m = result.metrics
     print(f"{args.tissue} ({args.controller}): RMSE {m['rmse_measured_k']:.2f} K measured, {m['rmse_true_k']:.2f} K true; "
           f"max {m['max_true_c']:.1f} degC; d_f {100 * m['d_f_min_m']:.1f}-{100 * m['d_f_max_m']:.1f} cm; "
@@ -281,6 +301,9 @@ def _run(args: argparse.Namespace) -> int:
           f"{result.wall_time_s:.1f} s wall")
     if path is not None:
         print(f"wrote {path} (view with `rerun {path}`)")
+    if result.failure is not None:  # its controller failed or its watchdog fired
+        report_error(f"error: the trial {result.status}: {result.failure['detail']}")
+        return EXIT_FAILED
     return 0
 
 
@@ -304,7 +327,9 @@ def _check_bench(args: argparse.Namespace) -> None:
         raise ParameterError("out", args.out, "only with `lasertwin bench report`")
     if not str(args.out) or os.path.isdir(args.out):
         raise ParameterError("out", args.out, "a file path (FILE.md), not a folder")
-    check_output_dir(os.path.dirname(os.path.abspath(args.out)), "out")
+    from lasertwin.common.files import check_output_file
+
+    check_output_file(args.out, "out")  # never a device, FIFO or socket
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -332,6 +357,21 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------- main
+#: Loggers of the libraries a command may load, kept to warnings unless ``--verbose``.
+LIBRARY_LOGGERS = ("ABC", "pyabc", "ray", "numba", "matplotlib", "PIL", "rerun", "urllib3", "jax", "absl", "gymnasium")
+
+
+def quiet_libraries(verbose: bool) -> None:
+    """Third-party logging at WARNING (or, with ``verbose``, INFO, with a handler on stderr)."""
+    import logging
+
+    level = logging.INFO if verbose else logging.WARNING
+    for name in LIBRARY_LOGGERS:
+        logging.getLogger(name).setLevel(level)
+    if verbose and not logging.getLogger().handlers:
+        logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(name)s %(levelname)s: %(message)s")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; return its exit code (see the module docstring and docs/cli.md)."""
     args_in = list(sys.argv[1:] if argv is None else argv)
@@ -343,6 +383,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with signals_as_interrupts():
             args = build_parser().parse_args(args_in)
+            quiet_libraries(args.verbose)
             code = args.handler(args)
             if sys.stdout is not None:
                 sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit

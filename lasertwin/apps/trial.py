@@ -38,7 +38,7 @@ from lasertwin.exceptions import ParameterError
 from lasertwin.physics.optics.focus import FocusMap
 from lasertwin.physics.robot import PandaTwin
 from lasertwin.loop.runner import run
-from lasertwin.tasks.spot import Profile, SpotTask, spot_metrics
+from lasertwin.tasks.spot import Profile, SpotTask, check_reachable, spot_metrics
 
 __all__ = [
     "CONTROLLERS",
@@ -55,12 +55,17 @@ __all__ = [
     "trial_metrics",
     "warm_up",
     "RUNAWAY_C",
+    "TRIAL_TIMEOUT_S",
 ]
 
 CONTROLLERS = ("adaptive", "pi", "fixed")
 #: A trial whose true surface temperature passes this [degC] is ended as "runaway": beyond it the
 #: model (no boiling, ablation or charring) no longer describes tissue.
 RUNAWAY_C = VALIDITY_LIMIT_C
+#: Default wall-clock limit of one trial [s], the watchdog of the study and the sweep
+#: (``--trial-timeout``): a 90 s trial takes well under a minute at the full level on one core,
+#: so an hour is only ever reached by a trial that is stuck (a controller that never returns).
+TRIAL_TIMEOUT_S = 3600.0
 #: The spot task's metrics (see :func:`lasertwin.tasks.spot.spot_metrics`).
 trial_metrics = spot_metrics
 
@@ -131,6 +136,7 @@ class TrialConfig:
         if not isinstance(self.controller, ControllerConfig):
             raise ParameterError("controller", self.controller,
                                  "a lasertwin.control.config.ControllerConfig, a spec string or a controller class")
+        check_reachable(self.task.profile, self.bench.specimen.initial_temperature_c)
 
     def make_task(self) -> SpotTask:
         """The spot task of this trial."""
@@ -157,11 +163,12 @@ class TrialResult:
     series: dict[str, np.ndarray]
     metrics: dict[str, float]
     wall_time_s: float
-    status: str  # "ok", "interlock" (the safety layer gated the laser off) or "runaway" (past validity)
+    status: str  # "ok", "interlock" (the laser gated off), "runaway" (past validity), "failed" or "timeout"
     timings_s: dict[str, float]
     snapshots: list[Snapshot] = field(default_factory=list)
     interlock: dict[str, Any] | None = None  # time_s, reason, value of the trip, if it tripped
     energy: Any = None  # the solver's energy ledger at the end (lasertwin.physics.bioheat.EnergyLedger)
+    failure: dict[str, Any] | None = None  # why a "failed" or "timeout" trial ended (reason, tick, time_s, detail)
 
 
 
@@ -202,13 +209,14 @@ class Trial:
         snapshot_frames: bool = True,
         on_series: Callable[[dict[str, np.ndarray], int], Any] | None = None,
         compiled: bool | None = None,
+        wall_limit_s: float | None = None,
     ) -> TrialResult:
         """Run to the end of the profile (keywords: see :func:`lasertwin.loop.runner.run`)."""
         out = run(self.bench, self.task, self.controller, progress=progress, snapshot_period_s=snapshot_period_s,
                   on_snapshot=on_snapshot, keep_snapshots=keep_snapshots, snapshot_frames=snapshot_frames,
-                  on_series=on_series, compiled=compiled)
+                  on_series=on_series, compiled=compiled, wall_limit_s=wall_limit_s)
         return TrialResult(self.config, out.series, out.metrics, out.wall_time_s, out.status, out.timings_s,
-                           out.snapshots, out.interlock, out.energy)
+                           out.snapshots, out.interlock, out.energy, out.failure)
 
 
 def warm_up(fidelity: str) -> None:

@@ -25,10 +25,10 @@ from lasertwin.common.jit import law
 from lasertwin.physics.camera import surface_laplacian
 from lasertwin.physics.optics.focus import IntensityLimits
 from lasertwin.bench.signals import Command, Observation, TickTruth
-from .protocol import check_controller
+from .protocol import check_controller, checked_request
 from .errors import error_structure
 
-__all__ = ["Profile", "ControllerInput", "Controller", "SpotTask", "SPOT_COLUMNS", "spot_metrics", "rmse", "reference_c"]
+__all__ = ["check_reachable", "Profile", "ControllerInput", "Controller", "SpotTask", "SPOT_COLUMNS", "spot_metrics", "rmse", "reference_c"]
 
 
 @law
@@ -102,6 +102,18 @@ class Profile:
 
 
 #: The spot task's series, in the order the study's CSVs hold them (all SI; see TrialResult).
+def check_reachable(profile: Profile, initial_c: float, name: str = "task.profile.target_c") -> None:
+    """ParameterError unless heating can meet ``profile``'s target: above the specimen's initial
+    temperature ``initial_c`` (the rig has a laser and no cooling: a target at or below the start
+    is never reached, and such a trial would run to its end kelvins off).  A target above the
+    interlock's limit stays allowed: the interlock stops that trial, which is how it is tested."""
+    from lasertwin.exceptions import ParameterError
+
+    if not initial_c < profile.target_c:
+        raise ParameterError(name, profile.target_c, f"({initial_c:g}, 100] degC",
+                             "above the specimen's initial temperature: the rig only heats")
+
+
 SPOT_COLUMNS = tuple(
     "time_s reference_c reference_measured_c t_measured_c t_true_c laplacian_k_per_m2 i_request_w_per_m2 "
     "i_delivered_w_per_m2 d_f_command_m d_f_actual_m spot_radius_m spot_offset_m frame_age_s saturation "
@@ -191,7 +203,8 @@ class SpotTask:
             lap = surface_laplacian(frame, bench.aim_xy_m, bench.camera)
             r_frame = self.profile.reference_c(t_exp, self.initial_c)
             if obs.laser_on:
-                self._request = controller.update(ControllerInput(t_exp, obs.peak_c, lap, r_frame), self._limits)
+                self._request = checked_request(controller.update, k, obs.time_s,
+                                                ControllerInput(t_exp, obs.peak_c, lap, r_frame), self._limits)
                 self._d_cmd, saturation = bench.focus.distance_m(self._request)
             series["t_measured_c"][k] = obs.peak_c
             series["reference_measured_c"][k] = r_frame

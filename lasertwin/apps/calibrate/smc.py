@@ -10,13 +10,13 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from lasertwin.exceptions import ParameterError
 
-__all__ = ["Posterior", "run_abc", "weighted_quantile"]
+__all__ = ["Posterior", "run_abc", "check_history", "weighted_quantile"]
 
 
 @dataclass(frozen=True)
@@ -99,27 +99,20 @@ def run_abc(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mappi
     for name, value in (("population", population), ("generations", generations), ("workers", workers)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
             raise ParameterError(name, value, "an integer >= 1")
-    prior = pyabc.Distribution(**{n: pyabc.RV("uniform", lo, hi - lo) for n, (lo, hi) in bounds.items()})
-    distance = pyabc.AdaptivePNormDistance(p=2) if adaptive_distance else pyabc.PNormDistance(p=2)
-    sampler = pyabc.SingleCoreSampler() if workers == 1 else pyabc.MulticoreEvalParallelSampler(n_procs=int(workers))
-    abc = pyabc.ABCSMC(model, prior, distance, population_size=int(population), sampler=sampler)
+
+    def make_abc() -> Any:
+        prior = pyabc.Distribution(**{n: pyabc.RV("uniform", lo, hi - lo) for n, (lo, hi) in bounds.items()})
+        distance = pyabc.AdaptivePNormDistance(p=2) if adaptive_distance else pyabc.PNormDistance(p=2)
+        sampler = (pyabc.SingleCoreSampler() if workers == 1
+                   else pyabc.MulticoreEvalParallelSampler(n_procs=int(workers)))
+        return pyabc.ABCSMC(model, prior, distance, population_size=int(population), sampler=sampler)
+
     db = Path(db_path).resolve()
     db.parent.mkdir(parents=True, exist_ok=True)
     url = f"sqlite:///{db}"
     done = 0
-    if db.exists():
-        try:
-            finished = pyabc.History(url).max_t + 1  # generations of run 1 that completed
-        except Exception:  # noqa: BLE001 - an empty or foreign file: start afresh
-            finished = 0
-        if finished > 0:
-            abc.load(url, 1)
-            done = finished
-    if done == 0:
-        if db.exists():
-            db.unlink()
-        abc.new(url, dict(observed))
-    # pyabc logs to its own stream handlers; for the run, ours replaces them (one line per event)
+    # pyabc logs to its own stream handlers; for the run, ours replaces them (one line per event),
+    # from before the history is opened (pyabc logs as it opens or starts one)
     loggers = [logging.getLogger(n) for n in ("ABC", "ABC.History", "ABC.Distance", "ABC.Epsilon", "ABC.Sampler")]
     saved = [(lg, lg.level, list(lg.handlers), lg.propagate) for lg in loggers]
     for lg in loggers:
@@ -129,9 +122,30 @@ def run_abc(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mappi
         loggers[0].handlers = [_ProgressHandler(label)]
         loggers[0].setLevel(logging.INFO)
     try:
-        if done < generations:
+        if db.exists() and db.stat().st_size > 0:
+            done = _finished_generations(pyabc, db, url)
+        if done == 0 and db.exists():
+            db.unlink()  # empty, or a history with no finished generation: nothing to keep
+        # One generation at a time, each from the history on disk (generation 0 from nothing):
+        # a fresh ABCSMC loads the history, numpy's global generator (the only one pyabc draws
+        # from: it takes no generator of its own) is seeded from (seed, t), and generation t
+        # runs.  A run resumed from its history so takes the very path an uninterrupted one
+        # takes, and draws the same numbers.
+        abc = make_abc()
+        if done == 0:
+            abc.new(url, dict(observed))
+        while done < generations:
+            if done > 0:
+                abc = make_abc()
+                abc.load(url, 1)
             np.random.seed(np.random.SeedSequence(seed, spawn_key=(done,)).generate_state(1)[0])
-            abc.run(minimum_epsilon=min_epsilon, max_nr_populations=generations - done)
+            abc.run(minimum_epsilon=min_epsilon, max_nr_populations=1)
+            now = abc.history.max_t + 1
+            if now <= done or _stopped(abc, min_epsilon):
+                break  # pyabc stopped on its own criterion (epsilon reached)
+            done = now
+        if getattr(abc, "history", None) is None:  # nothing to run: the history as it is
+            abc.load(url, 1)
     finally:
         for lg, level, handlers, propagate in saved:
             lg.setLevel(level)
@@ -143,3 +157,42 @@ def run_abc(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mappi
     eps = float(pops["epsilon"].iloc[-1]) if len(pops) else math.nan
     return Posterior(names, frame[list(names)].to_numpy(dtype=float), np.asarray(w, dtype=float) / np.sum(w),
                      int(h.max_t + 1), int(h.total_nr_simulations), eps)
+
+
+def _stopped(abc: Any, min_epsilon: float) -> bool:
+    """Whether the last generation's epsilon is at or below ``min_epsilon`` (pyabc's own stop)."""
+    pops = abc.history.get_all_populations()
+    return bool(len(pops)) and min_epsilon > 0 and float(pops["epsilon"].iloc[-1]) <= min_epsilon
+
+
+def check_history(db_path: str | os.PathLike) -> int:
+    """Generations finished in the pyabc history ``db_path`` (0 if it is missing or empty);
+    OutputError if it is there and not a readable history (checked before a run writes)."""
+    db = Path(db_path).resolve()
+    if not db.exists() or (db.is_file() and db.stat().st_size == 0):
+        return 0
+    if not db.is_file():
+        from lasertwin.exceptions import OutputError
+
+        raise OutputError(f"{db} is not a regular file: remove it or use another output folder")
+    import pyabc
+
+    return _finished_generations(pyabc, db, f"sqlite:///{db}")
+
+
+def _finished_generations(pyabc: Any, db: Path, url: str) -> int:
+    """Generations of run 1 that completed in the sqlite history ``db``; OutputError if the file
+    is not a pyabc history (corrupt, truncated, another program's): a resume must not silently
+    start again from generation 0 over what it holds."""
+    from lasertwin.exceptions import OutputError
+
+    try:
+        with open(db, "rb") as fh:
+            head = fh.read(16)
+        if head != b"SQLite format 3\x00":
+            raise ValueError("not an SQLite file")
+        max_t = pyabc.History(url).max_t
+        return 0 if max_t is None else int(max_t) + 1
+    except Exception as err:  # noqa: BLE001 - whatever pyabc or sqlite make of a damaged file
+        raise OutputError(f"{db} is not a readable pyabc history ({type(err).__name__}: {str(err)[:120]}); "
+                          "remove it (the calibration starts again) or use --fresh") from None
