@@ -209,14 +209,17 @@ _LIST = (
 
 #: Every known unknown by name (read-only).
 UNKNOWNS: Mapping[str, Unknown] = MappingProxyType({u.name: u for u in _LIST})
-#: The unknowns a sensitivity study uses unless told otherwise (all of them).
-DEFAULT_UNKNOWNS: tuple[str, ...] = tuple(UNKNOWNS)
+#: The unknowns a sensitivity study uses unless told otherwise: all but ``convective_h``, which
+#: sets the top face's coefficient as ``surface_h`` does (the plain convection of a run with the
+#: evaporative sink on, against the effective coefficient of one without).
+DEFAULT_UNKNOWNS: tuple[str, ...] = tuple(n for n in UNKNOWNS if n != "convective_h")
 
 
 def get_unknowns(names: Iterable[str] | None = None) -> tuple[Unknown, ...]:
-    """The unknowns named (default all), in the order given; ParameterError on a name not known."""
+    """The unknowns named (default :data:`DEFAULT_UNKNOWNS`), in the order given; ParameterError on
+    a name not known, or on two that set the same field."""
     if names is None:
-        return tuple(UNKNOWNS.values())
+        names = DEFAULT_UNKNOWNS
     if isinstance(names, str):
         names = (names,)
     out = []
@@ -228,6 +231,13 @@ def get_unknowns(names: Iterable[str] | None = None) -> tuple[Unknown, ...]:
         raise ParameterError("unknowns", list(names), "distinct names")
     if not out:
         raise ParameterError("unknowns", list(names), "at least one name")
+    owner: dict[str, str] = {}
+    for u in out:
+        for path in (u.path, *u.also):
+            if path in owner:
+                raise ParameterError("unknowns", list(names), "unknowns that set different fields",
+                                     f"{owner[path]} and {u.name} both set {path}")
+            owner[path] = u.name
     return tuple(out)
 
 

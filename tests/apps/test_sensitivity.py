@@ -9,7 +9,7 @@ import pytest
 
 from lasertwin.exceptions import ParameterError
 from lasertwin.apps.sensitivity import SensitivitySpec, parse_sensitivity, plan_points, plot_indices, sobol_of_function
-from lasertwin.apps.unknowns import UNKNOWNS, apply_unknowns, get_unknowns
+from lasertwin.apps.unknowns import DEFAULT_UNKNOWNS, UNKNOWNS, apply_unknowns, get_unknowns
 
 A, B = 7.0, 0.1
 
@@ -50,7 +50,7 @@ def test_plan_maps_every_unknown_onto_the_config():
     spec = parse_sensitivity({"sensitivity": {"tissues": ["bone"], "samples": 2, "fidelity": "full"},
                               "base": {"profile": {"hold_s": 1.0}}})
     trials = plan_points(spec)
-    assert len(trials) == 2 * (len(UNKNOWNS) + 2)
+    assert len(trials) == 2 * (len(DEFAULT_UNKNOWNS) + 2)
     for t in trials:
         values = dict(t.values)
         cfg = t.config
@@ -62,6 +62,12 @@ def test_plan_maps_every_unknown_onto_the_config():
         for u in get_unknowns():
             lo, hi = u.bounds("bone")
             assert lo * (1 - 1e-9) <= values[u.name] <= hi * (1 + 1e-9) or lo == hi
+
+
+def test_two_unknowns_that_set_one_field_are_refused():
+    with pytest.raises(ParameterError, match="surface_h and convective_h both set bench.boundary.top.h_w_per_m2_k"):
+        get_unknowns(["surface_h", "convective_h"])
+    assert "convective_h" in UNKNOWNS and "convective_h" not in DEFAULT_UNKNOWNS
 
 
 def test_bad_study_names_the_key():
