@@ -80,6 +80,29 @@ def _csv(path: Path, rows: list[dict]) -> None:
     atomic_write(path, write)
 
 
+def _read_rows(path: Path, n: int) -> list[dict] | None:
+    """The rows of a step's CSV written by an earlier run of the same command (None: absent or
+    not the expected ``n`` rows)."""
+    import csv
+
+    if not path.is_file():
+        return None
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    if len(rows) != n:
+        return None
+    out = []
+    for r in rows:
+        row = {}
+        for k, v in r.items():
+            try:
+                row[k] = int(v) if k in ("draw", "failed", "interlocks", "runaways") else float(v)
+            except ValueError:
+                row[k] = v
+        out.append(row)
+    return out
+
+
 def _cpu() -> str:
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -169,8 +192,11 @@ def main() -> None:
     t0 = time.perf_counter()
     rng = np.random.default_rng(np.random.SeedSequence(a.seed, spawn_key=(11,)))
     draws = prior_draws(unknowns, a.prior_draws, rng)
-    prior = predictive_rows(with_own(draws, 13), TISSUE_NAMES, make, a.seed, a.workers, backend, progress, desc="prior predictive")
-    _csv(out / "prior.csv", prior)
+    prior = _read_rows(out / "prior.csv", a.prior_draws * len(TISSUE_NAMES))  # a finished step of an interrupted run
+    if prior is None:
+        prior = predictive_rows(with_own(draws, 13), TISSUE_NAMES, make, a.seed, a.workers, backend, progress,
+                                desc="prior predictive")
+        _csv(out / "prior.csv", prior)
     prior_place = placement(prior)
     plot_predictive(prior, out / "prior.png", f"prior predictive: {a.prior_draws} draws of {len(unknowns)} shared unknowns, "
                     "5 specimens per tissue each (paper: red)")

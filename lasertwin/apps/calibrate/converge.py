@@ -20,6 +20,12 @@ says so:
 
 or at ``max_generations`` (then ``converged`` is False and the reason says which test failed).
 
+pyabc runs on every unknown scaled to [0, 1] (:class:`Scaled`): its transition kernel is a
+multivariate normal fitted to the population, and scipy treats a covariance whose eigenvalues span
+more than ~1e10 as singular (a density of 0 off its subspace), which unknowns in their own units
+(a waist of 1e-4 m beside an acceleration of 1 m/s^2) easily reach.  Posteriors and generations
+are given back in the unknowns' own coordinates.
+
 The distance is the plain Euclidean one on the statistics (an adaptive distance rescales them each
 generation, and its epsilons could not be compared from one generation to the next); the summary
 target's statistics (a tissue's RMSE mean and SD) share one unit, K.
@@ -28,7 +34,7 @@ target's statistics (a tissue's RMSE mean and SD) share one unit, K.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -36,7 +42,7 @@ import numpy as np
 from lasertwin.common import validate as check
 from .smc import Posterior, run_abc
 
-__all__ = ["Convergence", "Generation", "convergence_test", "read_generations", "run_until_converged"]
+__all__ = ["Convergence", "Generation", "Scaled", "convergence_test", "read_generations", "run_until_converged"]
 
 
 @dataclass(frozen=True)
@@ -114,8 +120,29 @@ def convergence_test(history: list[Generation], conv: Convergence) -> tuple[bool
                   + f", after {last.trials} model trials")
 
 
-def read_generations(db_path: str | os.PathLike, names: tuple[str, ...], trials_per_run: int) -> list[Generation]:
-    """The finished generations of the pyabc history at ``db_path`` (oldest first; [] if none)."""
+class Scaled:
+    """``model`` on the unit cube: parameter u in [0, 1] is ``low + u (high - low)`` of its bounds."""
+
+    def __init__(self, model: Callable[[dict[str, float]], dict[str, float]], bounds: Mapping[str, tuple[float, float]]) -> None:
+        self.model, self.bounds = model, dict(bounds)
+
+    def to_model(self, params: Mapping[str, float]) -> dict[str, float]:
+        return {k: lo + float(params[k]) * (hi - lo) for k, (lo, hi) in self.bounds.items()}
+
+    def __call__(self, params: Mapping[str, float]) -> dict[str, float]:
+        return self.model(self.to_model(params))
+
+    def unscale(self, x: np.ndarray) -> np.ndarray:
+        """(n, D) or (D,) unit coordinates -> the bounds' coordinates."""
+        lo = np.array([b[0] for b in self.bounds.values()])
+        hi = np.array([b[1] for b in self.bounds.values()])
+        return lo + np.asarray(x, dtype=float) * (hi - lo)
+
+
+def read_generations(db_path: str | os.PathLike, names: tuple[str, ...], trials_per_run: int,
+                     scaled: Scaled | None = None) -> list[Generation]:
+    """The finished generations of the pyabc history at ``db_path`` (oldest first; [] if none),
+    in the bounds' coordinates when the run was ``scaled``."""
     import pyabc
 
     from .smc import weighted_quantile
@@ -131,6 +158,8 @@ def read_generations(db_path: str | os.PathLike, names: tuple[str, ...], trials_
         t = int(row["t"])
         frame, w = h.get_distribution(m=0, t=t)
         x = frame[list(names)].to_numpy(dtype=float)
+        if scaled is not None:
+            x = scaled.unscale(x)
         w = np.asarray(w, dtype=float) / np.sum(w)
         sims = int(row["samples"])
         spent += sims
@@ -153,15 +182,21 @@ def run_until_converged(model: Callable[[dict[str, float]], dict[str, float]], b
     it finished count, and the test is applied to them first."""
     trials_per_run = check.integer("trials_per_run", trials_per_run, 1)
     names = tuple(bounds)
-    history = read_generations(db_path, names, trials_per_run)
+    scaled = Scaled(model, bounds)
+    unit = {n: (0.0, 1.0) for n in names}
+    history = read_generations(db_path, names, trials_per_run, scaled)
     post: Posterior | None = None
+
+    def step(generations: int) -> Posterior:
+        return run_abc(scaled, unit, observed, db_path, population=population, generations=generations, seed=seed,
+                       workers=workers, adaptive_distance=False, progress=progress, label=label)
+
     while True:
         done, why = convergence_test(history, conv)
         if done or len(history) >= conv.max_generations:
             break
-        post = run_abc(model, bounds, observed, db_path, population=population, generations=len(history) + 1,
-                       seed=seed, workers=workers, adaptive_distance=False, progress=progress, label=label)
-        new = read_generations(db_path, names, trials_per_run)
+        post = step(len(history) + 1)
+        new = read_generations(db_path, names, trials_per_run, scaled)
         if len(new) <= len(history):  # pyabc could not finish a generation
             why = "pyabc finished no further generation"
             break
@@ -169,8 +204,8 @@ def run_until_converged(model: Callable[[dict[str, float]], dict[str, float]], b
         if on_generation is not None:
             on_generation(history[-1])
     if post is None:
-        post = run_abc(model, bounds, observed, db_path, population=population, generations=max(1, len(history)),
-                       seed=seed, workers=workers, adaptive_distance=False, progress=progress, label=label)
+        post = step(max(1, len(history)))
+    post = replace(post, samples=scaled.unscale(post.samples))
     converged, why = convergence_test(history, conv)
     if not converged:
         why = f"stopped at {len(history)} generations without converging: {why}"

@@ -72,3 +72,18 @@ def test_a_noisy_model_converges_on_its_noise_floor_and_a_resumed_run_keeps_its_
     assert hist[-1].q05[0] < 2.0 < hist[-1].q95[0]
     eps = [g.epsilon for g in hist]
     assert eps[0] > eps[-1]
+
+
+def test_unknowns_of_very_different_scales_run_on_the_unit_cube_and_come_back_in_their_units(tmp_path):
+    """A waist of 1e-4 m beside an acceleration of a few m/s^2: scipy's normal kernel would call
+    such a covariance singular; scaled to [0, 1] the run goes on, and the posterior is in units."""
+    def model(p):
+        return {"m": p["w"] * 1e4 + p["a"] + 0.05 * np.random.standard_normal()}
+
+    bounds = {"w": (1.4e-4, 2.0e-4), "a": (1.0, 5.0), "c": (0.0, 1e-3)}
+    post, hist, _, _ = run_until_converged(model, bounds, {"m": 4.0}, tmp_path / "abc.db", population=20, trials_per_run=1,
+                                           conv=Convergence(min_trials=10, max_generations=3), progress=False)
+    assert len(hist) == 3
+    for j, (lo, hi) in enumerate(bounds.values()):
+        assert lo <= post.samples[:, j].min() and post.samples[:, j].max() <= hi
+        assert lo <= hist[-1].median[j] <= hi
