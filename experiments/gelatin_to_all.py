@@ -41,7 +41,7 @@ import numpy as np
 
 from lasertwin.apps.calibrate.ablation import ablation_rows
 from lasertwin.apps.calibrate.converge import Convergence, run_until_converged
-from lasertwin.apps.calibrate.predictive import placement, plot_predictive, predictive_rows, prior_draws
+from lasertwin.apps.calibrate.predictive import placement, plot_predictive, plot_ranking, predictive_rows, prior_draws
 from lasertwin.apps.calibrate.run import plot_marginals
 from lasertwin.apps.calibrate.spec import PAPER_RMSE_K, CalibrationSpec, TwinModel, draw_trials
 from lasertwin.apps.unknowns import get_unknowns
@@ -236,6 +236,7 @@ def main() -> None:
     pred_place = placement(pred)
     plot_predictive(pred, out / "predictive.png", f"calibrated on gelatin alone: {a.predict_draws} posterior draws, "
                     "5 specimens per tissue each (paper: red)")
+    plot_ranking({"prior": prior, "posterior": pred}, out / "ranking.png")
     timing["predictive_s"] = time.perf_counter() - t0
     trials_used["predictive"] = a.predict_draws * 4 * spec.trials
 
@@ -287,6 +288,8 @@ def main() -> None:
              f"{a.predict_draws} posterior draws; each a study of 5 specimens per tissue drawn from the tissue's own ranges.", "",
              *_place_table(pred_place, "gelatin"), "", "Error structure (median and 90 % interval over the draws):", "",
              *_structure_table(pred_place), "", "![posterior predictive](img/reality_predictive.png)", "",
+             "Gelatin against bone, draw by draw (the paper has gelatin worst and bone best):", "",
+             "![ranking](img/reality_ranking.png)", "",
              "### The ablation", "",
              "At the posterior median, each mechanism off in turn, on the same specimens (change of the mean RMSE [K]):", "",
              "| variant | " + " | ".join(TISSUE_NAMES) + " |", "| --- |" + " --- |" * len(TISSUE_NAMES)]
@@ -307,7 +310,7 @@ def main() -> None:
     if a.docs:
         root = Path(__file__).resolve().parents[1] / "docs"
         for src, dst in (("prior.png", "reality_prior.png"), ("posterior.png", "reality_posterior.png"),
-                         ("predictive.png", "reality_predictive.png")):
+                         ("predictive.png", "reality_predictive.png"), ("ranking.png", "reality_ranking.png")):
             shutil.copyfile(out / src, root / "img" / dst)
         head = (root / "calibration.md").read_text().split("<!-- generated -->")[0] if (root / "calibration.md").exists() else ""
         (root / "calibration.md").write_text(head + "<!-- generated -->\n" + report)

@@ -26,7 +26,7 @@ import numpy as np
 from lasertwin.tasks.errors import ERROR_KEYS
 from .spec import PAPER_RMSE_K
 
-__all__ = ["prior_draws", "predictive_rows", "placement", "plot_predictive"]
+__all__ = ["prior_draws", "predictive_rows", "placement", "plot_predictive", "plot_ranking"]
 
 
 def prior_draws(unknowns: Sequence[Any], n: int, rng: np.random.Generator, tissue: str | None = None) -> list[dict[str, float]]:
@@ -136,23 +136,64 @@ def plot_predictive(rows: Sequence[Mapping[str, Any]], path: Any, title: str,
     fig, axes = plt.subplots(1, len(tissues), figsize=(3.4 * len(tissues), 2.9), squeeze=False, layout="constrained")
     every = np.array([r["rmse_mean_k"] for r in rows], dtype=float)
     every = every[np.isfinite(every)]
-    top = max(float(np.quantile(every, 0.99)) if every.size else 3.0, max(m + s for m, s in paper.values())) * 1.1
+    # a window around the bulk and the paper (a few unstable draws run to tens of K: counted, not drawn)
+    top = max(2.0 * float(np.median(every)) if every.size else 3.0, 2.0 * max(m + s for m, s in paper.values()))
     for ax, tissue in zip(axes[0], tissues):
         v = np.array([r["rmse_mean_k"] for r in rows if r["tissue"] == tissue], dtype=float)
         v = v[np.isfinite(v)]
-        ax.hist(v, bins=30, range=(0.0, top), color="tab:blue", alpha=0.75)
+        ax.hist(np.minimum(v, top), bins=30, range=(0.0, top), color="tab:blue", alpha=0.75)
         if v.size:
             for q in np.quantile(v, [0.05, 0.95]):
-                ax.axvline(q, color="tab:blue", ls=":", lw=1.2)
+                if q <= top:
+                    ax.axvline(q, color="tab:blue", ls=":", lw=1.2)
         if tissue in paper:
             m, s = paper[tissue]
             ax.axvspan(m - s, m + s, color="tab:red", alpha=0.25, lw=0)
             ax.axvline(m, color="tab:red", lw=1.5, label="paper mean ± SD")
-        ax.set_title(f"{tissue} ({v.size} draws)", fontsize=9)
+        beyond = int(np.sum(v > top))
+        ax.set_title(f"{tissue} ({v.size} draws" + (f"; {beyond} beyond {top:.1f} K)" if beyond else ")"), fontsize=9)
         ax.set_xlabel("study mean RMSE [K]", fontsize=8)
         ax.set_yticks([])
     axes[0][0].legend(fontsize=7, loc="upper right")
     fig.suptitle(title, fontsize=9)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))
+    plt.close(fig)
+    return path
+
+
+def plot_ranking(sets: Mapping[str, Sequence[Mapping[str, Any]]], path: Any, against: str = "bone", tissue: str = "gelatin",
+                 paper: Mapping[str, tuple[float, float]] = PAPER_RMSE_K) -> Any:
+    """Each draw's study mean RMSE of ``tissue`` against ``against`` (one colour per set of draws,
+    e.g. prior and posterior), the diagonal (equal RMSE) and the paper's point with its SDs: where
+    the twin puts the two tissues' order, beside where the paper found it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lasertwin.common.files import atomic_write
+
+    fig, ax = plt.subplots(figsize=(4.6, 4.2), layout="constrained")
+    top = max(m + s for m, s in paper.values()) * 1.6
+    for (label, rows), colour in zip(sets.items(), ("tab:grey", "tab:blue", "tab:green")):
+        by: dict[int, dict[str, float]] = {}
+        for r in rows:
+            by.setdefault(int(r["draw"]), {})[r["tissue"]] = float(r["rmse_mean_k"])
+        pts = np.array([(d[against], d[tissue]) for d in by.values() if against in d and tissue in d])
+        if pts.size:
+            inside = np.all(pts <= top, axis=1)
+            ax.scatter(pts[inside, 0], pts[inside, 1], s=14, color=colour, alpha=0.7,
+                       label=f"{label} ({inside.sum()} of {len(pts)} draws in view)")
+    ax.plot([0, top], [0, top], "k:", lw=1, label="equal RMSE")
+    if tissue in paper and against in paper:
+        (mt, st), (ma, sa) = paper[tissue], paper[against]
+        ax.errorbar([ma], [mt], xerr=[sa], yerr=[st], fmt="o", color="tab:red", label="paper (mean ± SD)")
+    ax.set_xlim(0, top)
+    ax.set_ylim(0, top)
+    ax.set_xlabel(f"{against}: study mean RMSE [K]")
+    ax.set_ylabel(f"{tissue}: study mean RMSE [K]")
+    ax.legend(fontsize=7, loc="upper left")
+    ax.set_title(f"{tissue} above the diagonal: {tissue} worse than {against}", fontsize=8)
     atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))
     plt.close(fig)
     return path
