@@ -24,7 +24,9 @@ pyabc runs on every unknown scaled to [0, 1] (:class:`Scaled`): its transition k
 multivariate normal fitted to the population, and scipy treats a covariance whose eigenvalues span
 more than ~1e10 as singular (a density of 0 off its subspace), which unknowns in their own units
 (a waist of 1e-4 m beside an acceleration of 1 m/s^2) easily reach.  Posteriors and generations
-are given back in the unknowns' own coordinates.
+are given back in the unknowns' own coordinates.  The kernel also has a floor on its spread
+(:data:`KERNEL_FLOOR`, 2 % of each prior's width): with more unknowns than effective particles the
+population's weighted covariance is singular, and pyabc's importance weights would be NaN.
 
 The distance is the plain Euclidean one on the statistics (an adaptive distance rescales them each
 generation, and its epsilons could not be compared from one generation to the next); the summary
@@ -42,7 +44,13 @@ import numpy as np
 from lasertwin.common import validate as check
 from .smc import Posterior, run_abc
 
-__all__ = ["Convergence", "Generation", "Scaled", "convergence_test", "read_generations", "run_until_converged"]
+#: The transition kernel's least spread in every direction, as a share of each prior's width (the
+#: unit cube's): 2 % keeps it a density over the whole prior when the population's weighted
+#: covariance is singular (more unknowns than effective particles), and is far below the
+#: posteriors' own widths.
+KERNEL_FLOOR = 0.02
+
+__all__ = ["KERNEL_FLOOR", "Convergence", "Generation", "Scaled", "convergence_test", "read_generations", "run_until_converged"]
 
 
 @dataclass(frozen=True)
@@ -189,7 +197,8 @@ def run_until_converged(model: Callable[[dict[str, float]], dict[str, float]], b
 
     def step(generations: int) -> Posterior:
         return run_abc(scaled, unit, observed, db_path, population=population, generations=generations, seed=seed,
-                       workers=workers, adaptive_distance=False, progress=progress, label=label)
+                       workers=workers, adaptive_distance=False, progress=progress, label=label,
+                       kernel_floor=KERNEL_FLOOR)
 
     while True:
         done, why = convergence_test(history, conv)

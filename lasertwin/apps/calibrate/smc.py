@@ -76,10 +76,30 @@ class _ProgressHandler(logging.Handler):
             print(f"[{self.label} {time.perf_counter() - self.t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
 
 
+def _FlooredTransition(floor: float):  # noqa: N802 - a class made on first use (pyabc is imported lazily)
+    """pyabc's multivariate normal kernel with ``floor**2`` added to its covariance's diagonal.
+
+    With many unknowns and unequal weights the population's effective size can fall below the
+    number of unknowns; its weighted covariance is then singular, scipy's density is 0 off its
+    subspace, and pyabc's importance weights (prior / kernel density) become NaN.  A floor on the
+    kernel's spread in every direction (in the units of the parameters; on the unit cube, a
+    share of each prior's width) keeps the kernel a density over the whole prior."""
+    import pyabc
+    import scipy.stats as st
+
+    class Floored(pyabc.MultivariateNormalTransition):
+        def fit(self, X, w):  # noqa: N803 - pyabc's signature
+            super().fit(X, w)
+            self.cov = self.cov + floor**2 * np.eye(self.cov.shape[0])
+            self.normal = st.multivariate_normal(cov=self.cov, allow_singular=True)
+
+    return Floored()
+
+
 def run_abc(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mapping[str, tuple[float, float]],
             observed: Mapping[str, float], db_path: str | os.PathLike, population: int = 100, generations: int = 6,
             seed: int = 0, workers: int = 1, min_epsilon: float = 0.0, adaptive_distance: bool = True,
-            progress: bool = True, label: str = "abc") -> Posterior:
+            progress: bool = True, label: str = "abc", kernel_floor: float = 0.0) -> Posterior:
     """ABC-SMC of ``model`` (parameters -> summary statistics) against ``observed``.
 
     Args:
@@ -88,6 +108,8 @@ def run_abc(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mappi
             ``generations`` finished generations in all.
         population: particles per generation.
         workers: 1 runs in this process (reproducible); more use pyabc's forked multicore sampler.
+        kernel_floor: > 0 adds kernel_floor**2 to the diagonal of the transition kernel's covariance
+            (:func:`_FlooredTransition`); 0: pyabc's kernel as it is.
         adaptive_distance: pyabc's AdaptivePNormDistance (statistics scaled by their spread),
             else the plain Euclidean distance.
     """
@@ -105,7 +127,9 @@ def run_abc(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mappi
         distance = pyabc.AdaptivePNormDistance(p=2) if adaptive_distance else pyabc.PNormDistance(p=2)
         sampler = (pyabc.SingleCoreSampler() if workers == 1
                    else pyabc.MulticoreEvalParallelSampler(n_procs=int(workers)))
-        return pyabc.ABCSMC(model, prior, distance, population_size=int(population), sampler=sampler)
+        transition = _FlooredTransition(kernel_floor) if kernel_floor > 0.0 else None
+        return pyabc.ABCSMC(model, prior, distance, population_size=int(population), sampler=sampler,
+                            transitions=transition)
 
     db = Path(db_path).resolve()
     db.parent.mkdir(parents=True, exist_ok=True)
