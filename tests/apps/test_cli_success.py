@@ -42,10 +42,10 @@ def short_studies(monkeypatch):
     real_load = study.load_rig
 
     def short_rig(path=study.PAPER_RIG):
+        # the package's default trial on the short profile (the calibrated rig's aggressive start
+        # trips the interlock on a 1 s ramp to 50 degC; these tests are of the command, not of it)
         rig = real_load(path)
-        template = rig.study.template
-        return dataclasses.replace(rig, study=dataclasses.replace(
-            rig.study, template=dataclasses.replace(template, task=SpotTaskConfig(SHORT))))
+        return dataclasses.replace(rig, study=dataclasses.replace(rig.study, template=TrialConfig(task=SpotTaskConfig(SHORT))))
 
     monkeypatch.setattr(study, "load_rig", short_rig)
     return short

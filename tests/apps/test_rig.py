@@ -35,10 +35,32 @@ def _at(obj, path):
     return obj
 
 
-def test_paper_rig_is_todays_default_study():
+#: What the calibration on gelatin set in the paper's rig (docs/calibration.md): every other value
+#: of the file is the package's default.
+CALIBRATED = (
+    "bench.beam.power_w", "bench.beam.waist_m", "bench.beam.m_squared", "bench.laser.power_noise_fraction",
+    "bench.laser.power_noise_time_s", "bench.laser.power_wander_fraction", "bench.laser.power_wander_time_s",
+    "bench.robot.max_speed_m_per_s", "bench.robot.max_accel_m_per_s2", "bench.robot.command_latency_s",
+    "bench.robot.command_jitter_s", "bench.robot.start_focus_distance_m", "bench.camera.latency_s", "bench.camera.netd_k",
+    "bench.camera.emissivity_setting", "bench.camera.detector_time_constant_s", "bench.evaporation.enabled",
+    "bench.evaporation.convective_h_w_per_m2_k", "bench.evaporation.relative_humidity", "bench.boundary",
+    "bench.air.h_rms_w_per_m2_k", "bench.air.time_scale_s", "controller.adaptive.gains",
+)
+
+
+def test_paper_rig_is_the_default_study_with_the_calibrated_values():
+    from lasertwin.apps.unknowns import config_value
+    from lasertwin.common.serial import with_overrides
+
     rig = load_rig()
-    assert replace(rig.study, rig=None) == StudyConfig()
-    assert rig.template == TrialConfig()
+    default = TrialConfig()
+    assert replace(rig.study, rig=None, template=default) == StudyConfig()
+    assert rig.template != default and rig.template.bench.evaporation.enabled
+    # the calibrated fields put back to the package's defaults give the package's default trial
+    restored = with_overrides(rig.template, {p: config_value(default, p) for p in CALIBRATED if p != "bench.boundary"})
+    assert replace(restored, bench=replace(restored.bench, boundary=None)) == default
+    # evaporation on means the top face's plain convection, as the analogy's
+    assert rig.template.bench.boundary.top.h_w_per_m2_k == rig.template.bench.evaporation.convective_h_w_per_m2_k
     assert rig.sha256 == hashlib.sha256(PAPER_RIG.read_bytes()).hexdigest()
     assert rig.path == "lasertwin/apps/study/rigs/paper.toml" and rig.study.rig == (rig.path, rig.sha256)
 
@@ -46,10 +68,11 @@ def test_paper_rig_is_todays_default_study():
 def test_paper_rig_keys_carry_their_unit_and_a_source():
     for line in PAPER_RIG.read_text().splitlines():
         if "=" in line and not line.lstrip().startswith("#"):
-            key = line.split("=")[0].strip()
+            key = line.split("=")[0].strip().strip('"').split(".")[-1]
             assert "#" in line, f"{key}: no comment citing its source"
             if key not in ("delivery", "window", "peak_estimator", "tissues", "trials", "seed", "law", "initial",
-                           "gains", "lower", "upper"):
+                           "gains", "lower", "upper", "enabled", "m_squared", "relative_humidity", "emissivity_setting",
+                           "power_noise_fraction", "power_wander_fraction"):
                 assert key.split("_")[-1] in ("w", "m", "s", "k", "c", "hz", "rad", "m2", "s2") or key.endswith(
                     ("_per_s", "_per_m2", "_per_m2_k", "_per_m2_k_s", "_probability")), key
 
