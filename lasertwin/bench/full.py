@@ -54,7 +54,7 @@ from lasertwin.physics.robot import CommandPath, PandaTwin
 from lasertwin.physics.safety import Interlock, hottest_pixel_c
 from .config import BenchConfig
 from .exchange import air_process, set_exchange
-from .gate import gate_command
+from .gate import gate_command, start_distance_m
 from .signals import Command, FrameQueue, Observation, TickTruth
 
 __all__ = ["PICTURE_SIZE_PX", "Bench", "Snapshot", "gate_command", "one_blas_thread"]
@@ -183,13 +183,8 @@ class Bench:
         return self._observe()
 
     def _start_distance_m(self, first: Command) -> float:
-        """Where the fibre waits for the laser [m]: the task's first command, or the robot's
-        ``start_focus_distance_m`` when set (clipped into the reach)."""
-        start = self.config.robot.start_focus_distance_m
-        if start is None:
-            return first.d_f_m
-        lo, hi = self.robot.focus_range_m
-        return min(max(start, lo), hi)
+        """Where the fibre waits for the laser [m] (:func:`lasertwin.bench.gate.start_distance_m`)."""
+        return start_distance_m(self.config.robot.start_focus_distance_m, self.robot.focus_range_m, first.d_f_m)
 
     def _preposition(self, first: Command, tolerance_m: float = 1e-4, max_time_s: float = 10.0) -> float:
         """Move the fibre, laser off, to ``first`` or the robot's start pose (d_f within ``tolerance_m`` and the reference

@@ -16,7 +16,7 @@ from lasertwin.physics.faults import FaultInjector
 from lasertwin.physics.robot import clip_focus
 from lasertwin.physics.safety import REASONS, Interlock
 
-__all__ = ["WORKSPACE_REASON", "gate_law", "gate_command"]
+__all__ = ["WORKSPACE_REASON", "gate_law", "gate_command", "start_distance_m"]
 
 #: The interlock's reason when the arm had to clip a command the gate let through.
 WORKSPACE_REASON = REASONS[3]
@@ -89,3 +89,13 @@ def gate_command(time_s: float, d_f_m: float, laser_on: bool, fresh: bool, t_mea
             path.clear()
         robot.command_focus_distance(d_f_m)
     return laser_on, d_f_m
+
+
+def start_distance_m(start_m: float | None, reach_m: tuple[float, float], first_d_f_m: float) -> float:
+    """Where the fibre waits for the laser to open [m]: the robot's ``start_focus_distance_m``
+    (``start_m``) clipped into the arm's ``reach_m``, or, when that is None, the task's first
+    command (as an operator positions the fibre where the law will first ask)."""
+    if start_m is None:
+        return first_d_f_m
+    lo, hi = reach_m
+    return min(max(start_m, lo), hi)

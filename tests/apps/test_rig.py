@@ -204,8 +204,11 @@ def test_the_handpiece_rig_runs_on_the_fast_level_and_its_loops_agree():
     cfg = _short(load_rig(HANDPIECE), "fast")
     compiled, python = run_trial(cfg, compiled=True), run_trial(cfg, compiled=False)
     assert compiled.status == python.status == "ok"
+    # with the evaporation and the air's exchange on, the compiled loop's inlined correction kernel
+    # may round its last bit differently from the Python level's call of it (a few 1e-15 K):
+    # the same numbers to round-off, not bit for bit (tests/loop holds bit identity per mechanism)
     for key in compiled.series:
-        assert np.array_equal(compiled.series[key], python.series[key], equal_nan=True), key
+        np.testing.assert_allclose(compiled.series[key], python.series[key], rtol=1e-12, atol=1e-12, err_msg=key)
     # d_f is measured from the focal point: the tip waits at 0.4 m, i.e. 0.3 m beyond the focus
     assert compiled.series["d_f_actual_m"][0] == pytest.approx(0.3, abs=2e-4)
     assert 13.0 <= cfg.bench.specimen.initial_temperature_c <= 20.0

@@ -63,3 +63,12 @@ def test_a_command_the_interlock_stops_is_neither_sent_nor_outside_the_workspace
     assert laser_on is False and d_f_m == 0.5  # the trip retracts the fibre to the far end
     send_m, outside, laser_on, d_f_m = gate_law(False, False, False, True, 0.3, math.nan, 0.1, 0.5)
     assert math.isnan(send_m) and outside is False and laser_on is False and d_f_m == 0.3  # shutter closed: held
+
+
+def test_the_fibre_waits_at_the_start_pose_clipped_into_the_reach_or_at_the_first_command():
+    from lasertwin.bench.gate import start_distance_m
+
+    assert start_distance_m(None, (0.01, 0.548), 0.23) == 0.23  # no start pose: the law's first request
+    assert start_distance_m(0.3, (0.01, 0.548), 0.23) == 0.3
+    assert start_distance_m(0.9, (0.01, 0.548), 0.23) == 0.548  # beyond the reach: its end
+    assert start_distance_m(0.001, (0.01, 0.548), 0.23) == 0.01

@@ -39,7 +39,7 @@ from .rings import AxisymGrid, RadialSampler, gaussian_peak_w_per_m2, normal_spo
 from lasertwin.bench.config import BenchConfig
 from lasertwin.bench.exchange import air_process, set_exchange
 from lasertwin.bench.full import PICTURE_SIZE_PX, Snapshot, one_blas_thread
-from lasertwin.bench.gate import gate_command
+from lasertwin.bench.gate import gate_command, start_distance_m
 from lasertwin.physics.bioheat import Grid
 from lasertwin.physics.camera import WINDOW_MODES, ThermalCamera, hottest_pixel, peak_temperature
 from lasertwin.exceptions import ParameterError
@@ -166,13 +166,8 @@ class FastBench:
         return self._observe()
 
     def _start_distance_m(self, first: Command) -> float:
-        """Where the fibre waits for the laser [m]: the task's first command, or the robot's
-        ``start_focus_distance_m`` when set (clipped into the reach)."""
-        start = self.config.robot.start_focus_distance_m
-        if start is None:
-            return first.d_f_m
-        lo, hi = self.robot.focus_range_m
-        return min(max(start, lo), hi)
+        """Where the fibre waits for the laser [m] (:func:`lasertwin.bench.gate.start_distance_m`)."""
+        return start_distance_m(self.config.robot.start_focus_distance_m, self.robot.focus_range_m, first.d_f_m)
 
     def _preposition(self, first: Command, tolerance_m: float = 1e-4, max_time_s: float = 10.0) -> float:
         robot = self.robot
