@@ -50,8 +50,11 @@ print(f"short fast trial from the wheel (compiled loop): RMSE {fast.metrics['rms
 # the default rig (the study's default) from the installed package
 from dataclasses import replace
 from lasertwin.apps.study import StudyConfig, load_rig
-assert replace(load_rig().study, rig=None) == StudyConfig(), "the shipped paper rig is not the default study"
-print("the paper's rig from the wheel: the default study")
+rig = load_rig()
+default = replace(rig.study, rig=None, template=TrialConfig())
+assert default == StudyConfig(), "the shipped paper rig's study is not the default study's"
+assert rig.template.bench.evaporation.enabled and rig.path.endswith("paper.toml"), "the shipped rig is not the calibrated one"
+print("the paper's rig from the wheel: the default study, calibrated")
 PY
 # the CLI end to end from the wheel; the fast level keeps CI short (the full twin ran above)
 MPLBACKEND=Agg "$work/venv/bin/lasertwin" run --tissue gelatin --nominal --fidelity fast
