@@ -149,6 +149,17 @@ def meta(out: Path, label: str) -> dict:
 THREE = ("gelatin", "liver", "bone")
 
 
+def _failing_tick() -> int:
+    """The tick at which the plug-in first sees a frame exposed at or after 3 s: the frame
+    arrives the study rig's camera latency later, at the first 10 ms tick at or after it."""
+    import math
+
+    from lasertwin.apps.study import load_rig
+
+    latency_s = load_rig().template.bench.camera.latency_s
+    return math.ceil(round((3.0 + latency_s) / 0.01, 9))
+
+
 def test_a_controller_that_raises_in_one_trial_of_three_fails_that_trial_only(tmp_path, bad):
     out = tmp_path / "s"
     code, _, err = cli(study(bad, out, "--workers", "2", tissues=THREE,
@@ -160,9 +171,10 @@ def test_a_controller_that_raises_in_one_trial_of_three_fails_that_trial_only(tm
     assert len(failed) == 1 and sorted(statuses.values()) == ["failed", "ok", "ok"]  # the healthy two kept
     assert f"1 of 3 trials failed: {failed[0]}_0" in line and "raised RuntimeError: boom" in line
     failure = meta(out, f"{failed[0]}_0")["failure"]
-    assert failure["reason"] == "controller" and failure["time_s"] == pytest.approx(3.02) and failure["tick"] == 302
+    tick = _failing_tick()
+    assert failure["reason"] == "controller" and failure["time_s"] == pytest.approx(tick / 100) and failure["tick"] == tick
     rows = (out / "trials" / f"{failed[0]}_0.csv").read_text().splitlines()
-    assert len(rows) == 1 + 302  # the rows before the failing tick
+    assert len(rows) == 1 + tick  # the rows before the failing tick
 
 
 @pytest.mark.parametrize("mode,shown", [("nan", "returned nan (float)"), ("str", "returned 'hot' (str)"),
@@ -172,7 +184,8 @@ def test_a_request_that_is_not_a_finite_number_fails_the_trial_at_its_tick(tmp_p
     code, _, err = cli(study(bad, out, params=(f'mode="{mode}"',)), tmp_path)
     assert code == FAILED
     line = one_error_line(err)
-    assert "gelatin_0 (failed: the controller failed at tick 302 (t = 3.02 s)" in line and shown in line
+    tick = _failing_tick()
+    assert f"gelatin_0 (failed: the controller failed at tick {tick} (t = {tick / 100:.2f} s)" in line and shown in line
     assert meta(out, "gelatin_0")["status"] == "failed"
 
 
