@@ -45,7 +45,8 @@ def prior_draws(unknowns: Sequence[Any], n: int, rng: np.random.Generator, tissu
 def predictive_rows(draws: Sequence[Mapping[str, float]] | Callable[[str], Sequence[Mapping[str, float]]],
                     tissues: Sequence[str], make_trials: Callable[[str, Mapping[str, float], np.random.SeedSequence], list[Any]],
                     seed: int, workers: int = 1, backend: str = "serial", progress: bool = True,
-                    desc: str = "predictive") -> list[dict[str, Any]]:
+                    desc: str = "predictive",
+                    seeds: Callable[[int, int], np.random.SeedSequence] | None = None) -> list[dict[str, Any]]:
     """One row per (draw, tissue): the draw's values, the study's mean and SD of the measured RMSE
     and the mean of each error-structure figure over its trials, and how many trials failed.
 
@@ -53,8 +54,11 @@ def predictive_rows(draws: Sequence[Mapping[str, float]] | Callable[[str], Seque
         draws: the draws (the same for every tissue), or a function tissue -> its draws (for
             per-tissue priors).
         make_trials: (tissue, values, seed sequence) -> the trial configs of one draw's study.
-        seed: the study seeds: draw i of a tissue uses SeedSequence(seed, spawn_key=(8, i)).
-        workers, backend: the sweep's backends (lasertwin.apps.sweep.backends).
+        seed: the study seeds: draw i of a tissue uses SeedSequence(seed, spawn_key=(8, i, k)),
+            k the tissue's place in the paper's table, unless ``seeds`` is given.
+        workers, backend: the sweep's backends (lasertwin.apps.sweep.backends); "auto" with one
+            worker runs in this process, "serial" always does.
+        seeds: (draw index, the tissue's place in ``tissues``) -> the draw's seed sequence.
     """
     from tqdm import tqdm
 
@@ -62,14 +66,18 @@ def predictive_rows(draws: Sequence[Mapping[str, float]] | Callable[[str], Seque
     from lasertwin.apps.sweep.backends import RUNNERS, choose_backend
 
     trials, meta = [], {}
-    for tissue in tissues:
+    for j, tissue in enumerate(tissues):
         tissue_draws = draws(tissue) if callable(draws) else draws
         for i, values in enumerate(tissue_draws):
-            seq = np.random.SeedSequence(seed, spawn_key=(8, i, list(PAPER_RMSE_K).index(tissue) if tissue in PAPER_RMSE_K else 9))
+            if seeds is not None:
+                seq = seeds(i, j)
+            else:
+                seq = np.random.SeedSequence(seed, spawn_key=(8, i, list(PAPER_RMSE_K).index(tissue) if tissue in PAPER_RMSE_K else 9))
             for k, cfg in enumerate(make_trials(tissue, values, seq)):
                 trials.append(SweepTrial(len(trials), tissue, i, 0, k, tuple(values.items()), cfg))
             meta[(i, tissue)] = dict(values)
-    chosen = choose_backend(backend, None) if workers > 1 else "serial"
+    workers = workers if backend != "serial" else 1
+    chosen = choose_backend(backend if workers > 1 or backend != "auto" else "serial", None)
     res: dict[tuple[int, str], list[dict[str, Any]]] = {}
     bar = tqdm(total=len(trials), desc=desc, unit="trial", disable=not progress, file=sys.stderr)
     for trial, outcome in RUNNERS[chosen](trials, workers, None):

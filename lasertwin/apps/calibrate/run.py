@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -166,42 +165,32 @@ def plot_marginals(post: Posterior, labels: Sequence[str], bounds: Sequence[tupl
 def _predictive(spec: CalibrationSpec, post: Posterior, model: TwinModel, out: Path, progress: bool,
                 backend: str) -> list[dict[str, Any]]:
     """Posterior-predictive study: ``predict_draws`` particles, each a study of ``trials``
-    specimens per tissue, on the sweep's backends; one row per (draw, tissue)."""
-    from tqdm import tqdm
-
-    from lasertwin.apps.sweep import SweepTrial
-    from lasertwin.apps.sweep.backends import RUNNERS, choose_backend
+    specimens per tissue (:func:`lasertwin.apps.calibrate.predictive.predictive_rows`, on the
+    sweep's backends); one row per (draw, tissue).  A per-tissue unknown is calibrated for the
+    target tissue only: the other tissues keep their own ranges."""
+    from .predictive import predictive_rows
 
     tissues = spec.predict_tissues or spec.tissues
     if spec.predict_draws == 0:
         return []
     rng = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(7,)))
-    draws = post.resample(spec.predict_draws, rng)
-    trials, meta = [], {}
-    for i, row in enumerate(draws):
-        values = model.values(dict(zip(post.names, row)))
-        seq = np.random.SeedSequence(spec.seed, spawn_key=(8, i))
-        for tissue, tseq in zip(tissues, seq.spawn(len(tissues))):
-            if any(u.per_tissue for u in model.unknowns) and tissue != spec.tissues[0]:
-                values_t = {k: v for k, v in values.items() if not dict((u.name, u) for u in model.unknowns)[k].per_tissue}
-            else:
-                values_t = values
-            for k, cfg in enumerate(draw_trials(spec, tissue, values_t, tseq, spec.trials)):
-                trials.append(SweepTrial(len(trials), tissue, i, 0, k, tuple(values.items()), cfg))
-            meta[(i, tissue)] = values
-    workers = spec.workers if backend != "serial" else 1
-    chosen = choose_backend(backend if spec.workers > 1 or backend != "auto" else "serial", None)
-    res: dict[tuple[int, str], list[float]] = {}
-    bar = tqdm(total=len(trials), desc="posterior predictive", unit="trial", disable=not progress, file=sys.stderr)
-    for trial, outcome in RUNNERS[chosen](trials, workers, None):
-        res.setdefault((trial.grid_index, trial.tissue), []).append(float(outcome["rmse_measured_k"]))
-        bar.update(1)
-    bar.close()
-    rows = []
-    for (i, tissue), values in meta.items():
-        r = np.array(res[(i, tissue)])
-        rows.append({"draw": i, "tissue": tissue, **values, "rmse_mean_k": float(np.nanmean(r)),
-                     "rmse_sd_k": float(np.nanstd(r, ddof=1)), "failed": int(np.isnan(r).sum())})
+    draws = [model.values(dict(zip(post.names, row))) for row in post.resample(spec.predict_draws, rng)]
+    per_tissue = {u.name for u in model.unknowns if u.per_tissue}
+
+    def make_trials(tissue: str, values: dict[str, float], seq: np.random.SeedSequence) -> list[Any]:
+        if per_tissue and tissue != spec.tissues[0]:
+            values = {k: v for k, v in values.items() if k not in per_tissue}
+        return draw_trials(spec, tissue, values, seq, spec.trials)
+
+    def seeds(i: int, j: int) -> np.random.SeedSequence:
+        return np.random.SeedSequence(spec.seed, spawn_key=(8, i)).spawn(len(tissues))[j]
+
+    found = predictive_rows(draws, tissues, make_trials, spec.seed, spec.workers, backend, progress,
+                            desc="posterior predictive", seeds=seeds)
+    by = {(r["draw"], r["tissue"]): r for r in found}
+    keys = ("rmse_mean_k", "rmse_sd_k", "failed")
+    rows = [{"draw": i, "tissue": t, **draws[i], **{k: by[(i, t)][k] for k in keys}}
+            for i in range(len(draws)) for t in tissues]
     _rows_csv(out / "predictive.csv", rows)
     _rows_csv(out / "predictive_summary.csv", predictive_summary(spec, rows))
     return rows
