@@ -20,7 +20,7 @@ Run (resumable: the same command continues an interrupted calibration from its s
     python experiments/gelatin_to_all.py --out results/reality --workers 2
     python experiments/gelatin_to_all.py --out /tmp/r --quick      # a smoke run, minutes
 
-Writes into --out: prior.csv, prior.png, generations.csv, posterior.csv, posterior.png,
+Writes into --out: prior.csv, prior.png, generations.csv, posterior.csv, posterior_summary.csv, posterior.png,
 predictive.csv, predictive.png, ablation.csv, result.json and report.md (the tables of
 docs/calibration.md).  ``--docs`` also copies the pictures into docs/img/ and report.md into
 docs/calibration.md.
@@ -32,7 +32,6 @@ import argparse
 import json
 import math
 import os
-import platform
 import shutil
 import time
 from pathlib import Path
@@ -42,8 +41,9 @@ import numpy as np
 from lasertwin.apps.calibrate.ablation import ablation_rows
 from lasertwin.apps.calibrate.converge import Convergence, run_until_converged
 from lasertwin.apps.calibrate.predictive import placement, plot_predictive, plot_ranking, predictive_rows, prior_draws
-from lasertwin.apps.calibrate.run import plot_marginals
+from lasertwin.apps.calibrate.run import write_posterior, write_rows_csv
 from lasertwin.apps.calibrate.spec import PAPER_RMSE_K, CalibrationSpec, TwinModel, draw_trials
+from lasertwin.apps.perf.report import cpu_model
 from lasertwin.apps.unknowns import get_unknowns
 from lasertwin.common.files import write_json
 from lasertwin.physics.tissue import TISSUE_NAMES
@@ -62,22 +62,6 @@ TISSUE_OWN = ("wet_fraction",)
 #: kappa(T) stays off (its effect on a trial is below 0.01 K at several times the cost: docs/physics.md);
 #: the ablation switches it on.
 BASE = (("bench.evaporation.enabled", True),)
-
-
-def _csv(path: Path, rows: list[dict]) -> None:
-    import csv
-
-    from lasertwin.common.files import atomic_write
-
-    def write(tmp: str) -> None:
-        with open(tmp, "w", newline="", encoding="utf-8") as fh:
-            if rows:
-                keys = list(dict.fromkeys(k for r in rows for k in r))
-                w = csv.DictWriter(fh, fieldnames=keys, lineterminator="\n")
-                w.writeheader()
-                w.writerows({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()} for r in rows)
-
-    atomic_write(path, write)
 
 
 def _read_rows(path: Path, n: int) -> list[dict] | None:
@@ -101,16 +85,6 @@ def _read_rows(path: Path, n: int) -> list[dict] | None:
                 row[k] = v
         out.append(row)
     return out
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def _place_table(place: list[dict], calibrated: str | None) -> list[str]:
@@ -196,7 +170,7 @@ def main() -> None:
     if prior is None:
         prior = predictive_rows(with_own(draws, 13), TISSUE_NAMES, make, a.seed, a.workers, backend, progress,
                                 desc="prior predictive")
-        _csv(out / "prior.csv", prior)
+        write_rows_csv(out / "prior.csv", prior)
     prior_place = placement(prior)
     plot_predictive(prior, out / "prior.png", f"prior predictive: {a.prior_draws} draws of {len(unknowns)} shared unknowns, "
                     "5 specimens per tissue each (paper: red)")
@@ -210,20 +184,9 @@ def main() -> None:
     conv = Convergence(min_trials=a.min_trials, max_generations=a.max_generations)
     post, history, converged, why = run_until_converged(model, spec.bounds(), observed, out / "abc.db", a.population,
                                                         spec.trials, conv, a.seed, a.workers, progress, "gelatin")
-    _csv(out / "generations.csv", [g.as_dict(post.names) for g in history])
-    natural = np.array([[u.from_unit(x) for u, x in zip(unknowns, row)] for row in post.samples])
-    _csv(out / "posterior.csv", [dict(zip(spec.unknowns, map(float, row)), weight=float(w)) for row, w in zip(natural, post.weights)])
-    bounds = spec.bounds()
-    plot_marginals(post, [u.name + (" (log10)" if u.log else "") + f" [{u.unit}]" for u in unknowns],
-                   [bounds[u.name] for u in unknowns], out / "posterior.png", title="calibrated on gelatin alone")
+    write_rows_csv(out / "generations.csv", [g.as_dict(post.names) for g in history])
+    post_rows = write_posterior(spec, post, model, out)  # posterior.csv, posterior_summary.csv, posterior.png
     med_unit = post.quantile(0.5)
-    post_rows = []
-    for j, u in enumerate(unknowns):
-        lo, hi = bounds[u.name]
-        q05, q95 = post.quantile(0.05)[j], post.quantile(0.95)[j]
-        post_rows.append({"unknown": u.name, "unit": u.unit, "prior_low": u.from_unit(lo), "prior_high": u.from_unit(hi),
-                          "median": u.from_unit(med_unit[j]), "q05": u.from_unit(q05), "q95": u.from_unit(q95),
-                          "width_vs_prior": float((q95 - q05) / (0.9 * (hi - lo)))})
     timing["calibration_s"] = time.perf_counter() - t0
     trials_used["calibration"] = history[-1].trials if history else 0
 
@@ -232,7 +195,7 @@ def main() -> None:
     rng = np.random.default_rng(np.random.SeedSequence(a.seed, spawn_key=(12,)))
     pdraws = [model.values(dict(zip(post.names, row))) for row in post.resample(a.predict_draws, rng)]
     pred = predictive_rows(with_own(pdraws, 14), TISSUE_NAMES, make, a.seed + 1, a.workers, backend, progress, desc="posterior predictive")
-    _csv(out / "predictive.csv", pred)
+    write_rows_csv(out / "predictive.csv", pred)
     pred_place = placement(pred)
     plot_predictive(pred, out / "predictive.png", f"calibrated on gelatin alone: {a.predict_draws} posterior draws, "
                     "5 specimens per tissue each (paper: red)")
@@ -256,7 +219,7 @@ def main() -> None:
     mechanisms.pop("conductivity_temperature", None)
 
     abl = ablation_rows(mechanisms, TISSUE_NAMES, make_median, a.seed + 2, a.workers, backend, progress)
-    _csv(out / "ablation.csv", abl)
+    write_rows_csv(out / "ablation.csv", abl)
     timing["ablation_s"] = time.perf_counter() - t0
     kt_rows = ablation_rows({"k(T) on": {"specimen.conductivity_per_k": 0.0026}}, TISSUE_NAMES, make_median, a.seed + 2,
                             a.workers, backend, progress)
@@ -266,7 +229,7 @@ def main() -> None:
 
     # the report
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
-    lines = [f"Made by `python experiments/gelatin_to_all.py{' --quick' if a.quick else ''}` on {_cpu()}, "
+    lines = [f"Made by `python experiments/gelatin_to_all.py{' --quick' if a.quick else ''}` on {cpu_model()}, "
              f"{os.cpu_count()} cores, {a.workers} workers, load average {load:.1f} at the end; fast level; "
              f"{sum(trials_used.values())} simulated 90 s trials in {wall / 60:.1f} min wall "
              f"(prior {timing['prior_s'] / 60:.1f}, calibration {timing['calibration_s'] / 60:.1f}, "

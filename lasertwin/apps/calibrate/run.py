@@ -17,7 +17,8 @@ from .triallog import check_log_file
 from .smc import Posterior, check_history, run_abc, weighted_quantile
 from .spec import PAPER_RMSE_K, CalibrationSpec, TwinModel, draw_trials, observed_statistics
 
-__all__ = ["CALIBRATION_FILES", "CalibrationOutcome", "run_calibration", "plot_marginals", "predictive_summary"]
+__all__ = ["CALIBRATION_FILES", "CalibrationOutcome", "run_calibration", "plot_marginals", "predictive_summary",
+           "write_posterior", "write_rows_csv"]
 
 
 @dataclass(frozen=True)
@@ -82,7 +83,7 @@ def _run_locked(spec: CalibrationSpec, out: Path, progress: bool, backend: str, 
     post = run_abc(model, spec.bounds(), observed, out / "abc.db", spec.population, spec.generations, spec.seed,
                    spec.workers, spec.min_epsilon, progress=progress, label=spec.name)
     per_run = spec.trials * len(spec.tissues) if spec.target == "summary" else len(spec.logs)
-    summary = _write_posterior(spec, post, model, out)
+    summary = write_posterior(spec, post, model, out)
     predictive = _predictive(spec, post, model, out, progress, backend)
     n_pred = len(predictive) * spec.trials
     write_json(out / "result.json", {"posterior": summary, "predictive": predictive_summary(spec, predictive),
@@ -92,7 +93,8 @@ def _run_locked(spec: CalibrationSpec, out: Path, progress: bool, backend: str, 
     return CalibrationOutcome(post, summary, predictive, post.simulations * per_run + n_pred, time.perf_counter() - t0, out)
 
 
-def _rows_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+def write_rows_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    """``rows`` (dicts with the same keys) as a CSV at ``path``, written atomically; floats to 6 digits."""
     import csv
 
     from lasertwin.common.files import atomic_write
@@ -107,10 +109,10 @@ def _rows_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     atomic_write(path, write)
 
 
-def _write_posterior(spec: CalibrationSpec, post: Posterior, model: TwinModel, out: Path) -> list[dict[str, Any]]:
+def write_posterior(spec: CalibrationSpec, post: Posterior, model: TwinModel, out: Path) -> list[dict[str, Any]]:
     """posterior.csv (particles in natural units, weights), posterior.png; the per-unknown rows."""
     natural = np.array([[u.from_unit(x) for u, x in zip(model.unknowns, row)] for row in post.samples])
-    _rows_csv(out / "posterior.csv", [dict(zip(spec.unknowns, map(float, row)), weight=float(w))
+    write_rows_csv(out / "posterior.csv", [dict(zip(spec.unknowns, map(float, row)), weight=float(w))
                                       for row, w in zip(natural, post.weights)])
     rows = []
     bounds = spec.bounds()
@@ -120,7 +122,7 @@ def _write_posterior(spec: CalibrationSpec, post: Posterior, model: TwinModel, o
         rows.append({"unknown": u.name, "unit": u.unit, "prior_low": u.from_unit(lo), "prior_high": u.from_unit(hi),
                      "mean": float(post.weights @ natural[:, j]), "q05": u.from_unit(q05), "median": u.from_unit(q50),
                      "q95": u.from_unit(q95), "width_vs_prior": float((q95 - q05) / (0.9 * (hi - lo))), "log_scale": u.log})
-    _rows_csv(out / "posterior_summary.csv", rows)
+    write_rows_csv(out / "posterior_summary.csv", rows)
     plot_marginals(post, [u.name + (" (log10)" if u.log else "") + f" [{u.unit}]" for u in model.unknowns],
                    [bounds[u.name] for u in model.unknowns], out / "posterior.png", title=f"{spec.name}: ABC-SMC posterior")
     return rows
@@ -191,8 +193,8 @@ def _predictive(spec: CalibrationSpec, post: Posterior, model: TwinModel, out: P
     keys = ("rmse_mean_k", "rmse_sd_k", "failed")
     rows = [{"draw": i, "tissue": t, **draws[i], **{k: by[(i, t)][k] for k in keys}}
             for i in range(len(draws)) for t in tissues]
-    _rows_csv(out / "predictive.csv", rows)
-    _rows_csv(out / "predictive_summary.csv", predictive_summary(spec, rows))
+    write_rows_csv(out / "predictive.csv", rows)
+    write_rows_csv(out / "predictive_summary.csv", predictive_summary(spec, rows))
     return rows
 
 

@@ -33,7 +33,7 @@ from typing import Any, Iterable
 
 from . import BENCHMARKS
 
-__all__ = ["DEFAULT_OUT", "BenchmarkRun", "run_one", "machine_header", "render", "write_report"]
+__all__ = ["DEFAULT_OUT", "BenchmarkRun", "cpu_model", "run_one", "machine_header", "render", "write_report"]
 
 #: Where ``lasertwin bench report`` writes by default (relative to the working directory).
 DEFAULT_OUT = "docs/benchmarks.md"
@@ -109,7 +109,8 @@ def run_one(name: str) -> BenchmarkRun:
     return BenchmarkRun(name, figures, text, wall, load, None, shown)
 
 
-def _cpu_model() -> str:
+def cpu_model() -> str:
+    """This machine's CPU model, as /proc/cpuinfo names it (else the platform's word for it)."""
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as fh:
             for line in fh:
@@ -157,7 +158,7 @@ def machine_header(command: str, load_before: tuple[float, float, float], load_a
         "command": f"`{command}`",
         "date": started.isoformat(timespec="seconds"),
         "git commit": commit if commit is not None else _git_commit(),
-        "CPU": _cpu_model(),
+        "CPU": cpu_model(),
         "cores": _cores(),
         "load average before": _fmt_load(load_before),
         "load average after": _fmt_load(load_after),
