@@ -1,15 +1,23 @@
 """The twin against the paper: a prior predictive check, a calibration on gelatin alone that runs
 until it has converged, the held-out prediction of liver, bone and muscle, and an ablation.
 
+0. **Screen.** ``--screen-draws`` draws of every shared unknown from its prior, each a study of
+   five gelatin specimens: the partial rank correlation of each unknown with gelatin's RMSE mean
+   and SD (lasertwin/apps/calibrate/screen.py).  Two statistics identify a few of 21 unknowns;
+   ABC-SMC over all of them degenerates (an effective 2 of 60 particles).  The unknowns the screen
+   tells from no effect (|PRCC| above 3 / sqrt(N - p - 1)), and the arm's limits and command
+   latency in any case, are calibrated; the others are marginalised: every model run draws them
+   from their priors, so the posterior integrates over them.
 1. **Prior predictive check.** ``--prior-draws`` draws of every shared unknown from its sourced
    prior (apps/unknowns.py), each a study of five specimens per tissue (the specimens drawn from
    their tissue's ranges): the twin's predictive distribution of each tissue's mean RMSE, of its
    SD and of the error structure, with the paper's values placed in it.
 2. **Calibration on gelatin alone** (the paper tuned its controller on gelatin too): ABC-SMC of
-   the shared unknowns against the paper's gelatin mean RMSE and SD, on the fast level, until the
+   the screened shared unknowns, the rest marginalised, against the paper's gelatin mean RMSE and SD, on the fast level, until the
    convergence criterion of lasertwin/apps/calibrate/converge.py holds (at least ``--min-trials``
    model trials).
-3. **Held-out prediction.** ``--predict-draws`` posterior draws, each a five-specimen study of all
+3. **Held-out prediction.** ``--predict-draws`` posterior draws (the marginalised unknowns drawn
+   from their priors beside each), each a five-specimen study of all
    four tissues with the tissues' own priors: each tissue's predicted mean RMSE and 90 %
    predictive interval beside the paper's.
 4. **Ablation** at the posterior median: each mechanism of lasertwin/bench/mechanisms.py off in
@@ -20,7 +28,10 @@ Run (resumable: the same command continues an interrupted calibration from its s
     python experiments/gelatin_to_all.py --out results/reality --workers 2
     python experiments/gelatin_to_all.py --out /tmp/r --quick      # a smoke run, minutes
 
-Writes into --out: prior.csv, prior.png, generations.csv, posterior.csv, posterior_summary.csv, posterior.png,
+The calibration starts from the paper's nominal rig (rigs/paper_nominal.toml), not from the
+default rig, which holds the result.
+
+Writes into --out: screen.csv, screen.png, prior.csv, prior.png, generations.csv, posterior.csv, posterior_summary.csv, posterior.png,
 predictive.csv, predictive.png, ablation.csv, result.json and report.md (the tables of
 docs/calibration.md).  ``--docs`` also copies the pictures into docs/img/ and report.md into
 docs/calibration.md.
@@ -34,6 +45,7 @@ import math
 import os
 import shutil
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +54,7 @@ from lasertwin.apps.calibrate.ablation import ablation_rows
 from lasertwin.apps.calibrate.converge import Convergence, run_until_converged
 from lasertwin.apps.calibrate.predictive import placement, plot_predictive, plot_ranking, predictive_rows, prior_draws
 from lasertwin.apps.calibrate.run import write_posterior, write_rows_csv
+from lasertwin.apps.calibrate.screen import prcc, prcc_threshold, significant
 from lasertwin.apps.calibrate.spec import PAPER_RMSE_K, CalibrationSpec, TwinModel, draw_trials
 from lasertwin.apps.perf.report import cpu_model
 from lasertwin.apps.unknowns import get_unknowns
@@ -56,6 +69,8 @@ SHARED = (
     "camera_latency", "camera_netd", "camera_emissivity", "detector_tau",
     "convective_h", "humidity", "air_h_rms", "air_time", "gain_scale",
 )
+#: Calibrated whatever the screen says: the arm's limits and its command path's latency.
+REQUIRED = ("arm_speed", "arm_accel", "command_latency")
 #: Each tissue's own priors beyond its specimen draw (a held-out tissue's, drawn per study).
 TISSUE_OWN = ("wet_fraction",)
 #: The mechanisms on in every run (their sizes are unknowns above): the wet surface's evaporation.
@@ -113,25 +128,54 @@ def _structure_table(place: list[dict]) -> list[str]:
     return lines
 
 
+def _plot_screen(names, coef, threshold, calibrated, path: Path, n: int) -> None:
+    """Bars of each unknown's PRCC with gelatin's RMSE mean and SD, the threshold dashed, the
+    calibrated unknowns' labels in bold."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    y = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(7.5, 0.32 * len(names) + 1.4))
+    for k, (stat, label, colour) in enumerate((("rmse_mean_k", "RMSE mean", "tab:blue"), ("rmse_sd_k", "RMSE SD", "tab:orange"))):
+        ax.barh(y + (k - 0.5) * 0.38, coef[stat], height=0.38, color=colour, label=label)
+    for x in (-threshold, threshold):
+        ax.axvline(x, color="k", ls="--", lw=0.8)
+    ax.set_yticks(y, names)
+    for tick, name in zip(ax.get_yticklabels(), names):
+        if name in calibrated:
+            tick.set_fontweight("bold")
+    ax.invert_yaxis()
+    ax.set_xlim(-1, 1)
+    ax.set_xlabel("partial rank correlation with gelatin's RMSE")
+    ax.set_title(f"screen: {n} prior draws x 5 gelatin specimens; bold: calibrated, dashed: 3 sigma of no effect", fontsize=9)
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="results/reality")
     ap.add_argument("--unknowns", nargs="+", default=list(SHARED))
+    ap.add_argument("--screen-draws", type=int, default=150)
     ap.add_argument("--prior-draws", type=int, default=40)
-    ap.add_argument("--population", type=int, default=60)
+    ap.add_argument("--population", type=int, default=150)
     ap.add_argument("--min-trials", type=int, default=2000)
     ap.add_argument("--max-generations", type=int, default=12)
     ap.add_argument("--predict-draws", type=int, default=40)
     ap.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1))
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--rig", default=None, metavar="FILE.toml", help="the rig (default: the paper's rig file)")
+    ap.add_argument("--rig", default=None, metavar="FILE.toml", help="the rig to start from (default: the paper's nominal rig)")
     ap.add_argument("--base", nargs="*", default=[], metavar="PATH=VALUE", help="TrialConfig overrides (the rig's)")
     ap.add_argument("--quick", action="store_true", help="a smoke run: tiny budgets")
     ap.add_argument("--docs", action="store_true", help="copy the pictures to docs/img and report.md to docs/calibration.md")
     ap.add_argument("--no-progress", action="store_true")
     a = ap.parse_args()
     if a.quick:
-        a.prior_draws, a.population, a.min_trials, a.max_generations, a.predict_draws = 4, 8, 40, 3, 4
+        a.screen_draws, a.prior_draws, a.population, a.min_trials, a.max_generations, a.predict_draws = 30, 4, 8, 40, 3, 4
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     progress = not a.no_progress
@@ -139,9 +183,9 @@ def main() -> None:
     for item in a.base:
         k, _, v = item.partition("=")
         base.append((k, json.loads(v)))
-    from lasertwin.apps.study import load_rig
+    from lasertwin.apps.study import PAPER_NOMINAL_RIG, load_rig
 
-    rig = load_rig(a.rig) if a.rig else load_rig()
+    rig = load_rig(a.rig if a.rig else PAPER_NOMINAL_RIG)
     spec = CalibrationSpec(start=rig.template, name="gelatin", unknowns=tuple(a.unknowns), target="summary", tissues=("gelatin",), trials=5,
                            population=a.population, generations=a.max_generations, seed=a.seed, fidelity="fast",
                            workers=a.workers, base=BASE + tuple(base))
@@ -149,11 +193,37 @@ def main() -> None:
     unknowns = get_unknowns(spec.unknowns)
     backend = "process" if a.workers > 1 else "serial"
     t_start = time.perf_counter()
+    # wall time per step, summed over the runs of an interrupted and resumed calculation
+    timing_path = out / "timing.json"
+    spent = json.loads(timing_path.read_text()) if timing_path.is_file() else {}
     timing: dict[str, float] = {}
     trials_used: dict[str, int] = {}
 
+    def clock(step: str, t0: float) -> None:
+        timing[step] = spent.get(step, 0.0) + time.perf_counter() - t0
+        write_json(timing_path, {**spent, **timing})
+
     def make(tissue, values, seq):
         return draw_trials(spec, tissue, values, seq, spec.trials)
+
+    # 0. the screen: which unknowns gelatin's mean and SD can see
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(np.random.SeedSequence(a.seed, spawn_key=(15,)))
+    sdraws = prior_draws(unknowns, a.screen_draws, rng)
+    screen = _read_rows(out / "screen.csv", a.screen_draws)
+    if screen is None:
+        screen = predictive_rows(sdraws, ("gelatin",), make, a.seed + 3, a.workers, backend, progress, desc="screen")
+        write_rows_csv(out / "screen.csv", screen)
+    ok = [r for r in screen if not r["failed"]]
+    sx = np.array([[unknowns[j].to_unit(float(r[u.name])) for j, u in enumerate(unknowns)] for r in ok])
+    coef = {stat: prcc(sx, np.array([float(r[stat]) for r in ok])) for stat in ("rmse_mean_k", "rmse_sd_k")}
+    threshold = prcc_threshold(len(ok), len(unknowns))
+    seen = significant(spec.unknowns, list(coef.values()), len(ok))
+    calibrated = tuple(n for n in spec.unknowns if n in seen or n in REQUIRED)
+    marginal = tuple(n for n in spec.unknowns if n not in calibrated)
+    _plot_screen(spec.unknowns, coef, threshold, calibrated, out / "screen.png", len(ok))
+    clock("screen_s", t0)
+    trials_used["screen"] = a.screen_draws * spec.trials
 
     def with_own(draws_, key):
         """The draws, each with the tissue's own priors drawn beside it."""
@@ -174,33 +244,37 @@ def main() -> None:
     prior_place = placement(prior)
     plot_predictive(prior, out / "prior.png", f"prior predictive: {a.prior_draws} draws of {len(unknowns)} shared unknowns, "
                     "5 specimens per tissue each (paper: red)")
-    timing["prior_s"] = time.perf_counter() - t0
+    clock("prior_s", t0)
     trials_used["prior"] = a.prior_draws * 4 * spec.trials
 
     # 2. the calibration on gelatin alone
     t0 = time.perf_counter()
-    model = TwinModel(spec)
+    cal_spec = replace(spec, unknowns=calibrated, marginal=marginal)
+    model = TwinModel(cal_spec)
     observed = {"gelatin_rmse_mean": PAPER_RMSE_K["gelatin"][0], "gelatin_rmse_sd": PAPER_RMSE_K["gelatin"][1]}
     conv = Convergence(min_trials=a.min_trials, max_generations=a.max_generations)
-    post, history, converged, why = run_until_converged(model, spec.bounds(), observed, out / "abc.db", a.population,
+    post, history, converged, why = run_until_converged(model, cal_spec.bounds(), observed, out / "abc.db", a.population,
                                                         spec.trials, conv, a.seed, a.workers, progress, "gelatin")
     write_rows_csv(out / "generations.csv", [g.as_dict(post.names) for g in history])
-    post_rows = write_posterior(spec, post, model, out)  # posterior.csv, posterior_summary.csv, posterior.png
+    post_rows = write_posterior(cal_spec, post, model, out)  # posterior.csv, posterior_summary.csv, posterior.png
     med_unit = post.quantile(0.5)
-    timing["calibration_s"] = time.perf_counter() - t0
+    clock("calibration_s", t0)
     trials_used["calibration"] = history[-1].trials if history else 0
 
     # 3. the held-out prediction
     t0 = time.perf_counter()
     rng = np.random.default_rng(np.random.SeedSequence(a.seed, spawn_key=(12,)))
-    pdraws = [model.values(dict(zip(post.names, row))) for row in post.resample(a.predict_draws, rng)]
+    rng_m = np.random.default_rng(np.random.SeedSequence(a.seed, spawn_key=(16,)))
+    marg_u = get_unknowns(marginal) if marginal else ()
+    pdraws = [{**model.values(dict(zip(post.names, row))), **prior_draws(marg_u, 1, rng_m)[0]}
+              for row in post.resample(a.predict_draws, rng)]
     pred = predictive_rows(with_own(pdraws, 14), TISSUE_NAMES, make, a.seed + 1, a.workers, backend, progress, desc="posterior predictive")
     write_rows_csv(out / "predictive.csv", pred)
     pred_place = placement(pred)
     plot_predictive(pred, out / "predictive.png", f"calibrated on gelatin alone: {a.predict_draws} posterior draws, "
                     "5 specimens per tissue each (paper: red)")
     plot_ranking({"prior": prior, "posterior": pred}, out / "ranking.png")
-    timing["predictive_s"] = time.perf_counter() - t0
+    clock("predictive_s", t0)
     trials_used["predictive"] = a.predict_draws * 4 * spec.trials
 
     # 4. the ablation at the posterior median
@@ -209,7 +283,10 @@ def main() -> None:
         from lasertwin.bench.mechanisms import MECHANISMS
     except ImportError:  # a tree without the mechanisms' registry
         MECHANISMS = {}
-    median_values = {u.name: u.from_unit(med_unit[j]) for j, u in enumerate(unknowns)}
+    cal_u = get_unknowns(calibrated)
+    median_values = {u.name: u.from_unit(med_unit[j]) for j, u in enumerate(cal_u)}
+    # a marginalised unknown's posterior is its prior: its median, the middle of its sampling range
+    median_values.update({u.name: u.from_unit(0.5 * sum(u.unit_bounds(None))) for u in marg_u})
 
     def make_median(tissue, values, seq):
         return draw_trials(spec, tissue, median_values, seq, spec.trials)
@@ -220,29 +297,41 @@ def main() -> None:
 
     abl = ablation_rows(mechanisms, TISSUE_NAMES, make_median, a.seed + 2, a.workers, backend, progress)
     write_rows_csv(out / "ablation.csv", abl)
-    timing["ablation_s"] = time.perf_counter() - t0
+    clock("ablation_s", t0)
     kt_rows = ablation_rows({"k(T) on": {"specimen.conductivity_per_k": 0.0026}}, TISSUE_NAMES, make_median, a.seed + 2,
                             a.workers, backend, progress)
     abl += [dict(r, variant="k(T) on (beta 0.26 %/K)") for r in kt_rows if r["variant"] != "all on"]
     trials_used["ablation"] = (len(mechanisms) + 2) * 4 * spec.trials
-    wall = time.perf_counter() - t_start
+    wall = sum(timing.values())
 
     # the report
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
     lines = [f"Made by `python experiments/gelatin_to_all.py{' --quick' if a.quick else ''}` on {cpu_model()}, "
              f"{os.cpu_count()} cores, {a.workers} workers, load average {load:.1f} at the end; fast level; "
              f"{sum(trials_used.values())} simulated 90 s trials in {wall / 60:.1f} min wall "
-             f"(prior {timing['prior_s'] / 60:.1f}, calibration {timing['calibration_s'] / 60:.1f}, "
+             f"(screen {timing['screen_s'] / 60:.1f}, prior {timing['prior_s'] / 60:.1f}, calibration {timing['calibration_s'] / 60:.1f}, "
              f"prediction {timing['predictive_s'] / 60:.1f}, ablation {timing['ablation_s'] / 60:.1f} min).", "",
              "### The prior predictive check", "",
              f"{a.prior_draws} draws of the shared unknowns from their priors; each draw a study of 5 specimens per tissue.", "",
              *_place_table(prior_place, None), "", "Error structure (median and 90 % interval over the draws):", "",
              *_structure_table(prior_place), "", "![prior predictive](img/reality_prior.png)", "",
+             "### The screen", "",
+             f"{a.screen_draws} draws of all {len(unknowns)} shared unknowns from their priors, each a study of 5 gelatin "
+             f"specimens. Partial rank correlation (PRCC) of each with gelatin's RMSE mean and SD; no effect lies within "
+             f"±{threshold:.2f} (3 / sqrt(N − p − 1)). Calibrated: the unknowns beyond it, and the arm's limits and command "
+             f"latency in any case ({', '.join(calibrated)}); marginalised (drawn from their priors in every model run): "
+             f"{', '.join(marginal) if marginal else 'none'}.", "",
+             "| unknown | PRCC with the mean | PRCC with the SD | calibrated |", "| --- | --- | --- | --- |",
+             *[f"| {n} | {coef['rmse_mean_k'][j]:+.2f} | {coef['rmse_sd_k'][j]:+.2f} | {'yes' if n in calibrated else 'marginalised'} |"
+               for j, n in enumerate(spec.unknowns)], "",
+             "![screen](img/reality_screen.png)", "",
              "### The calibration on gelatin alone", "",
              f"ABC-SMC, population {a.population}, plain Euclidean distance on (mean, SD) of gelatin's RMSE against "
              f"(2.46, 0.20) K. {'Converged' if converged else 'Did not converge'}: {why}.", "",
-             "| generation | epsilon [K] | model trials so far | acceptance rate |", "| --- | --- | --- | --- |",
-             *[f"| {g.index} | {g.epsilon:.3f} | {g.trials} | {100 * g.acceptance_rate:.0f} % |" for g in history], "",
+             "| generation | epsilon [K] | model trials so far | acceptance rate | effective sample size |",
+             "| --- | --- | --- | --- | --- |",
+             *[f"| {g.index} | {g.epsilon:.3f} | {g.trials} | {100 * g.acceptance_rate:.0f} % | {g.ess:.0f} of {g.particles} |"
+               for g in history], "",
              "| unknown | prior | posterior median | 90 % credible interval | width / prior's |", "| --- | --- | --- | --- | --- |",
              *[f"| {r['unknown']} | {r['prior_low']:.4g}–{r['prior_high']:.4g} {r['unit']} | {r['median']:.4g} | "
                f"{r['q05']:.4g}–{r['q95']:.4g} | {r['width_vs_prior']:.2f} |" for r in post_rows], "",
@@ -266,13 +355,15 @@ def main() -> None:
             lines.append(f"| {variant} | " + " | ".join(f"{per[t]['delta_rmse_mean_k']:+.2f}" for t in TISSUE_NAMES) + " |")
     report = "\n".join(lines) + "\n"
     (out / "report.md").write_text(report)
-    write_json(out / "result.json", {"prior": prior_place, "posterior": post_rows, "converged": converged, "why": why,
+    write_json(out / "result.json", {"screen": {"prcc": {k: v.tolist() for k, v in coef.items()}, "threshold": threshold,
+                                                "calibrated": calibrated, "marginal": marginal},
+                                     "prior": prior_place, "posterior": post_rows, "converged": converged, "why": why,
                                      "generations": [g.as_dict(post.names) for g in history], "predictive": pred_place,
                                      "ablation": abl, "posterior_median": median_values, "trials": trials_used,
                                      "timing_s": timing, "wall_time_s": wall})
     if a.docs:
         root = Path(__file__).resolve().parents[1] / "docs"
-        for src, dst in (("prior.png", "reality_prior.png"), ("posterior.png", "reality_posterior.png"),
+        for src, dst in (("screen.png", "reality_screen.png"), ("prior.png", "reality_prior.png"), ("posterior.png", "reality_posterior.png"),
                          ("predictive.png", "reality_predictive.png"), ("ranking.png", "reality_ranking.png")):
             shutil.copyfile(out / src, root / "img" / dst)
         head = (root / "calibration.md").read_text().split("<!-- generated -->")[0] if (root / "calibration.md").exists() else ""

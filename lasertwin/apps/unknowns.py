@@ -33,7 +33,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Sequence
 
 from lasertwin.common import validate as check
 from lasertwin.common.serial import canonical_path, dataclass_of, type_hints, with_overrides
@@ -41,7 +41,7 @@ from lasertwin.exceptions import ParameterError
 from lasertwin.physics.tissue import EXTRA_RANGES, TISSUE_NAMES, TISSUE_RANGES
 from .trial import TrialConfig
 
-__all__ = ["Unknown", "UNKNOWNS", "DEFAULT_UNKNOWNS", "get_unknowns", "apply_unknowns", "config_value"]
+__all__ = ["Unknown", "UNKNOWNS", "DEFAULT_UNKNOWNS", "get_unknowns", "apply_unknowns", "config_value", "prior_draws"]
 
 #: Where a per-tissue unknown's property lives in a TrialConfig.
 _SPECIMEN = "bench.specimen."
@@ -145,11 +145,12 @@ def config_value(config: Any, path: str) -> Any:
 
 
 _GAIN_SRC = ("the paper gives neither its adaptation law nor its gains; ours were tuned in simulation "
-             "(experiments/tune_controllers.py): x2 still stable, x4 destabilises a fast ramp")
+             "(experiments/tune_controllers.py): x2 still stable, x4 destabilises a fast ramp; x1/20, where the "
+             "nominal gelatin's RMSE is four times ours, is the slow end")
 _TISSUE_SRC = "the tissue's range in lasertwin.physics.tissue (docs/parameters.md)"
 
 _LIST = (
-    Unknown("gain_scale", "controller.adaptive.gains", 0.25, 4.0, "1", _GAIN_SRC, log=True, relative=True),
+    Unknown("gain_scale", "controller.adaptive.gains", 0.05, 4.0, "1", _GAIN_SRC, log=True, relative=True),
     Unknown("surface_h", "bench.boundary.top.h_w_per_m2_k", 10.0, 500.0, "W/(m^2 K)",
             "free convection 5-25; the lab's FEM code uses effective 80-500 (evaporation)", log=True),
     Unknown("camera_latency", "bench.camera.latency_s", 0.005, 0.05, "s",
@@ -261,3 +262,16 @@ def apply_unknowns(base: Any, values: Mapping[str, float], unknowns: Mapping[str
         for path in u.also:
             overrides[path] = v
     return with_overrides(base, overrides)
+
+
+def prior_draws(unknowns: Sequence[Any], n: int, rng: Any, tissue: str | None = None) -> list[dict[str, float]]:
+    """``n`` draws of ``unknowns`` from their priors (uniform in each sampling coordinate; a
+    per-tissue unknown's range is ``tissue``'s)."""
+    out = []
+    for _ in range(int(n)):
+        values = {}
+        for u in unknowns:
+            lo, hi = u.unit_bounds(tissue if u.per_tissue else None)
+            values[u.name] = u.from_unit(float(rng.uniform(lo, hi)))
+        out.append(values)
+    return out

@@ -13,6 +13,9 @@ says so:
 * the population has stopped moving: every unknown's weighted posterior median moved by less
   than ``median_shift`` times its 90 % credible width since the generation before, and that
   width changed by less than ``width_change`` of itself, and
+* the population is not degenerate: its effective sample size (1 / sum of the squared normalised
+  importance weights) is at least ``min_ess`` of the particles, so the medians and widths above
+  are read off many particles, not two or three, and
 * more generations would buy little: epsilon has stalled (the last one above ``eps_ratio`` times
   the one before) or the acceptance rate has fallen below ``min_acceptance`` (ABC keeps lowering
   epsilon by accepting the lucky draws of a noisy model, at an ever falling rate, without
@@ -63,6 +66,7 @@ class Convergence:
     width_change: float = 0.2
     min_acceptance: float = 0.05
     max_generations: int = 20
+    min_ess: float = 0.25
 
     def __post_init__(self) -> None:
         check.integer("min_trials", self.min_trials, 1)
@@ -71,13 +75,14 @@ class Convergence:
         check.in_range("width_change", self.width_change, 0.0, 1.0, lo_open=True)
         check.in_range("min_acceptance", self.min_acceptance, 0.0, 1.0)
         check.integer("max_generations", self.max_generations, 2)
+        check.in_range("min_ess", self.min_ess, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
 class Generation:
     """One finished generation: its epsilon, the model runs and trials spent so far, the share of
-    this generation's runs that were accepted, and each unknown's weighted median and 90 %
-    credible interval (prior coordinates)."""
+    this generation's runs that were accepted, each unknown's weighted median and 90 % credible
+    interval (prior coordinates), the number of particles and their effective sample size."""
 
     index: int
     epsilon: float
@@ -87,10 +92,13 @@ class Generation:
     median: tuple[float, ...]
     q05: tuple[float, ...]
     q95: tuple[float, ...]
+    particles: int = 0
+    ess: float = float("nan")
 
     def as_dict(self, names: tuple[str, ...]) -> dict[str, Any]:
         out: dict[str, Any] = {"generation": self.index, "epsilon": self.epsilon, "simulations": self.simulations,
-                               "trials": self.trials, "acceptance_rate": self.acceptance_rate}
+                               "trials": self.trials, "acceptance_rate": self.acceptance_rate,
+                               "particles": self.particles, "ess": self.ess}
         for j, n in enumerate(names):
             out[f"{n}_median"], out[f"{n}_q05"], out[f"{n}_q95"] = self.median[j], self.q05[j], self.q95[j]
         return out
@@ -105,6 +113,9 @@ def convergence_test(history: list[Generation], conv: Convergence) -> tuple[bool
         return False, f"{last.trials} model trials, fewer than {conv.min_trials}"
     if len(history) < 2:
         return False, "one generation: nothing to compare"
+    if last.particles and not last.ess >= conv.min_ess * last.particles:
+        return False, (f"weights degenerate (effective sample size {last.ess:.1f} of {last.particles} particles, "
+                       f"below {conv.min_ess:g} of them)")
     prev = history[-2]
     width = np.maximum(np.subtract(last.q95, last.q05), 1e-300)
     prev_width = np.maximum(np.subtract(prev.q95, prev.q05), 1e-300)
@@ -174,7 +185,7 @@ def read_generations(db_path: str | os.PathLike, names: tuple[str, ...], trials_
         q = [[weighted_quantile(x[:, j], w, p) for j in range(len(names))] for p in (0.5, 0.05, 0.95)]
         out.append(Generation(t, float(row["epsilon"]), spent, spent * trials_per_run,
                               float(int(row["particles"]) / sims) if sims > 0 else float("nan"),
-                              tuple(q[0]), tuple(q[1]), tuple(q[2])))
+                              tuple(q[0]), tuple(q[1]), tuple(q[2]), int(len(w)), float(1.0 / np.sum(w ** 2))))
     return out
 
 

@@ -24,22 +24,10 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from lasertwin.tasks.errors import ERROR_KEYS
+from lasertwin.apps.unknowns import prior_draws
 from .spec import PAPER_RMSE_K
 
-__all__ = ["prior_draws", "predictive_rows", "placement", "plot_predictive", "plot_ranking"]
-
-
-def prior_draws(unknowns: Sequence[Any], n: int, rng: np.random.Generator, tissue: str | None = None) -> list[dict[str, float]]:
-    """``n`` draws of ``unknowns`` from their priors (uniform in each sampling coordinate; a
-    per-tissue unknown's range is ``tissue``'s)."""
-    out = []
-    for _ in range(int(n)):
-        values = {}
-        for u in unknowns:
-            lo, hi = u.unit_bounds(tissue if u.per_tissue else None)
-            values[u.name] = u.from_unit(float(rng.uniform(lo, hi)))
-        out.append(values)
-    return out
+__all__ = ["effusivity", "prior_draws", "predictive_rows", "placement", "plot_effusivity", "plot_predictive", "plot_ranking"]
 
 
 def predictive_rows(draws: Sequence[Mapping[str, float]] | Callable[[str], Sequence[Mapping[str, float]]],
@@ -202,6 +190,66 @@ def plot_ranking(sets: Mapping[str, Sequence[Mapping[str, Any]]], path: Any, aga
     ax.set_ylabel(f"{tissue}: study mean RMSE [K]")
     ax.legend(fontsize=7, loc="upper left")
     ax.set_title(f"{tissue} above the diagonal: {tissue} worse than {against}", fontsize=8)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))
+    plt.close(fig)
+    return path
+
+
+def effusivity(tissue: str) -> tuple[float, float, float]:
+    """(nominal, lowest, highest) thermal effusivity sqrt(kappa c_v) [J/(m^2 K s^0.5)] of
+    ``tissue`` over its property ranges: how much flux its surface needs for a given rise
+    (a semi-infinite solid's surface rises as 2 q sqrt(t / pi) / effusivity)."""
+    from lasertwin.physics.tissue import TISSUE_RANGES
+
+    r = TISSUE_RANGES[tissue]
+    k, c = r["conductivity_w_per_m_k"], r["heat_capacity_j_per_m3_k"]
+    return (math.sqrt(k.default * c.default), math.sqrt(k.low * c.low), math.sqrt(k.high * c.high))
+
+
+def plot_effusivity(sets: Mapping[str, Sequence[Mapping[str, Any]]], path: Any, reference: str = "gelatin",
+                    paper: Mapping[str, tuple[float, float]] = PAPER_RMSE_K) -> Any:
+    """Each tissue's mean RMSE over ``reference``'s, draw by draw (median and 90 % interval over the
+    draws of each set), and the paper's ratio (its SD propagated from both tissues' SDs), against
+    the tissue's thermal effusivity: the shared unknowns scale every tissue's error together and
+    drop out of the ratio, which shows how the error depends on the tissue alone."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lasertwin.common.files import atomic_write
+
+    tissues = sorted(paper, key=lambda t: effusivity(t)[0])
+    fig, ax = plt.subplots(figsize=(5.2, 4.0), layout="constrained")
+    offsets = np.linspace(-12.0, 12.0, len(sets)) if len(sets) > 1 else [0.0]
+    for (label, rows), colour, dx in zip(sets.items(), ("tab:grey", "tab:blue", "tab:green"), offsets):
+        by: dict[int, dict[str, float]] = {}
+        for r in rows:
+            by.setdefault(int(r["draw"]), {})[r["tissue"]] = float(r["rmse_mean_k"])
+        xs, mid, lo, hi = [], [], [], []
+        for t in tissues:
+            ratio = np.array([d[t] / d[reference] for d in by.values() if t in d and reference in d and d[reference] > 0])
+            ratio = ratio[np.isfinite(ratio)]
+            if ratio.size:
+                xs.append(effusivity(t)[0] + dx)
+                q = np.quantile(ratio, (0.05, 0.5, 0.95))
+                mid.append(q[1]), lo.append(q[1] - q[0]), hi.append(q[2] - q[1])
+        ax.errorbar(xs, mid, yerr=[lo, hi], fmt="s-", color=colour, ms=5, capsize=3, label=f"twin, {label} (median, 90 %)")
+    mr, sr = paper[reference]
+    px = [effusivity(t)[0] for t in tissues]
+    pm = [paper[t][0] / mr for t in tissues]
+    ps = [paper[t][0] / mr * math.hypot(paper[t][1] / paper[t][0], sr / mr) if t != reference else 0.0 for t in tissues]
+    pxerr = [[effusivity(t)[0] - effusivity(t)[1] for t in tissues], [effusivity(t)[2] - effusivity(t)[0] for t in tissues]]
+    ax.errorbar(px, pm, yerr=ps, xerr=pxerr, fmt="o-", color="tab:red", ms=6, capsize=3,
+                label="paper (mean ± SD; bars across: the tissue's range)")
+    for i, (t, x) in enumerate(zip(tissues, px)):
+        ax.annotate(t, (x, 0.03 + 0.05 * (i % 2)), xycoords=("data", "axes fraction"), ha="center", fontsize=8)
+    ax.axhline(1.0, color="k", ls=":", lw=0.8)
+    ax.set_ylim(0.4, 1.7)  # an unstable prior draw's ratio runs off the scale: its interval is clipped
+    ax.set_xlabel("thermal effusivity sqrt(κ c_v) of the nominal tissue [J/(m² K s^½)]")
+    ax.set_ylabel(f"mean RMSE / {reference}'s, draw by draw")
+    ax.set_title("how the error depends on the tissue: the twin against the paper", fontsize=9)
+    ax.legend(fontsize=7)
     atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))
     plt.close(fig)
     return path

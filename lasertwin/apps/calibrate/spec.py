@@ -64,6 +64,11 @@ class CalibrationSpec:
     #: the rig's trial settings to start from (a rig's ``template``; None: the package defaults);
     #: each trial replaces its specimen, seed and fidelity, then ``base`` applies
     start: Any = None
+    #: unknowns not calibrated but marginalised: each model run draws them from their priors (seeded
+    #: from the particle), so the posterior of ``unknowns`` integrates over them.  Worth it when the
+    #: target's few statistics identify only a few of many unknowns: importance weights over a
+    #: population in every unknown's dimension degenerate (docs/calibration.md)
+    marginal: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         from lasertwin.common import validate as check
@@ -73,6 +78,13 @@ class CalibrationSpec:
         if not isinstance(self.name, str) or not self.name or not all(c.isalnum() or c in "-_." for c in self.name):
             raise ParameterError("[calibrate] name", self.name, "a non-empty name of letters, digits, '-', '_', '.'")
         us = get_unknowns(self.unknowns)
+        if set(self.marginal) & set(self.unknowns):
+            raise ParameterError("[calibrate] marginal", sorted(set(self.marginal) & set(self.unknowns)),
+                                 "unknowns not among [calibrate] unknowns")
+        if self.marginal:
+            get_unknowns(tuple(self.unknowns) + tuple(self.marginal))  # valid names, no two on one path
+        if self.marginal and any(u.per_tissue for u in get_unknowns(self.marginal)) and len(self.tissues) > 1:
+            raise ParameterError("[calibrate] marginal", self.marginal, "no per-tissue unknown when calibrating on several tissues")
         check.choice("[target] kind", self.target, TARGETS)
         check.choice("[calibrate] fidelity", self.fidelity, FIDELITIES)
         for t in self.tissues + self.predict_tissues:
@@ -141,6 +153,8 @@ class CalibrationSpec:
         d = to_dict(self)
         for k in ("name", "workers", "predict_tissues", "predict_draws", "generations"):
             d.pop(k)
+        if not d.get("marginal"):  # a spec without marginal unknowns keeps the fingerprint it had before they existed
+            d.pop("marginal", None)
         d["logs"] = [_file_digest(p) for p in self.logs]
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -195,6 +209,7 @@ class TwinModel:
 
         self.spec, self.duration_s, self.with_r = spec, duration_s, with_r
         self.unknowns = get_unknowns(spec.unknowns)
+        self.marginal = get_unknowns(spec.marginal) if spec.marginal else ()
 
     def values(self, params: Mapping[str, float]) -> dict[str, float]:
         return {u.name: u.from_unit(float(params[u.name])) for u in self.unknowns}
@@ -203,6 +218,11 @@ class TwinModel:
         spec = self.spec
         values = self.values(params)
         seq = particle_seed(spec.seed, {k: float(params[k]) for k in spec.unknowns})
+        if spec.marginal:  # a stream of its own: the specimens' and cameras' seeds stay those of seq
+            from lasertwin.apps.unknowns import prior_draws
+
+            rng = np.random.default_rng(np.random.SeedSequence(seq.entropy, spawn_key=tuple(seq.spawn_key) + (2 ** 31,)))
+            values.update(prior_draws(self.marginal, 1, rng, spec.tissues[0])[0])
         if spec.target == "summary":
             out: dict[str, float] = {}
             for tissue, tseq in zip(spec.tissues, seq.spawn(len(spec.tissues))):
@@ -246,7 +266,7 @@ def observed_statistics(spec: CalibrationSpec) -> tuple[dict[str, float], float 
 def parse_calibration(data: dict[str, Any], default_name: str = "calibration", root: Path | None = None) -> CalibrationSpec:
     """A :class:`CalibrationSpec` from parsed TOML::
 
-        [calibrate]   name, unknowns, population, generations, min_epsilon, seed, fidelity, workers
+        [calibrate]   name, unknowns, marginal, population, generations, min_epsilon, seed, fidelity, workers
         [target]      kind = "summary": tissues, trials, rmse_mean_k = {gelatin = 2.46}, rmse_sd_k = {...}
                       kind = "logs": tissue, files = ["logs/*.csv"] (relative to the file), bins
         [predict]     tissues, draws
@@ -258,7 +278,7 @@ def parse_calibration(data: dict[str, Any], default_name: str = "calibration", r
     if unknown:
         raise ParameterError(f"[{sorted(unknown)[0]}]", sorted(unknown)[0], "sections [calibrate], [target], [predict], [base]")
     head, target, predict = (dict(data.get(k, {})) for k in ("calibrate", "target", "predict"))
-    allowed = {"calibrate": {"name", "unknowns", "population", "generations", "min_epsilon", "seed", "fidelity", "workers"},
+    allowed = {"calibrate": {"name", "unknowns", "marginal", "population", "generations", "min_epsilon", "seed", "fidelity", "workers"},
                "target": {"kind", "tissues", "tissue", "trials", "rmse_mean_k", "rmse_sd_k", "files", "bins"},
                "predict": {"tissues", "draws"}}
     for section, table in (("calibrate", head), ("target", target), ("predict", predict)):

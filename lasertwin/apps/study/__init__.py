@@ -40,10 +40,10 @@ from .plan import StudyConfig, TrialSpec, plan_trials
 from .record import STUDY_SNAPSHOT_PERIOD_S, record_from_snapshots, run_recorded
 from .report import PAPER_RMSE_K, format_table, median_trial, plot_fig3, summarise
 from .run import RECORD_MODES, StudyOutcome, run_study, run_trials
-from .rig import PAPER_RIG, Rig, load_rig, parse_rig
+from .rig import PAPER_NOMINAL_RIG, PAPER_RIG, Rig, load_rig, parse_rig
 
 __all__ = [
-    "PAPER_RIG", "PAPER_RMSE_K", "RECORD_MODES", "Rig", "load_rig", "parse_rig", "STUDY_FILES", "STUDY_SNAPSHOT_PERIOD_S", "StudyConfig", "StudyOutcome",
+    "PAPER_NOMINAL_RIG", "PAPER_RIG", "PAPER_RMSE_K", "RECORD_MODES", "Rig", "load_rig", "parse_rig", "STUDY_FILES", "STUDY_SNAPSHOT_PERIOD_S", "StudyConfig", "StudyOutcome",
     "TrialSpec", "format_table", "load_finished", "median_trial", "plan_trials", "plot_fig3", "prepare_folder",
     "record_from_snapshots", "rerun_trial", "run_recorded", "run_study", "run_trials", "summarise", "trial_metadata",
     "write_trial",

@@ -56,10 +56,13 @@ from lasertwin.physics.tissue import Tissue
 from ..trial import TrialConfig
 from .plan import StudyConfig
 
-__all__ = ["PAPER_RIG", "SECTIONS", "Rig", "load_rig", "parse_rig", "camera_distance_for_footprint"]
+__all__ = ["PAPER_NOMINAL_RIG", "PAPER_RIG", "SECTIONS", "Rig", "load_rig", "parse_rig", "camera_distance_for_footprint"]
 
 #: The paper's rig, the default of ``lasertwin study``.
 PAPER_RIG = Path(__file__).resolve().parent / "rigs" / "paper.toml"
+#: The paper's rig with the twin's nominal, uncalibrated values: where the calibration on gelatin
+#: starts (experiments/gelatin_to_all.py); :data:`PAPER_RIG` is it with the calibrated values.
+PAPER_NOMINAL_RIG = PAPER_RIG.parent / "paper_nominal.toml"
 
 #: Section -> the config paths (into TrialConfig) whose fields are its keys, in lookup order.
 SECTIONS: dict[str, tuple[str, ...]] = {

@@ -122,3 +122,48 @@ def test_a_corrupt_history_is_refused_not_restarted(tmp_path, content):
     with pytest.raises(OutputError, match="not a readable pyabc history"):
         run_abc(gaussian_mean, {"mu": (-3.0, 3.0)}, {"ybar": YBAR}, db, population=10, generations=1, progress=False)
     assert db.read_bytes() == content  # left as it was
+
+
+def test_marginal_unknowns_are_drawn_from_their_priors_per_run_and_leave_the_specimens_alone(monkeypatch):
+    """A marginal unknown is integrated out, not calibrated: every model run draws it afresh from its
+    prior, as a pure function of the particle (a rerun gives the same draw), and the specimens and
+    camera seeds stay those of the same particle without it."""
+    import lasertwin.apps.calibrate.spec as spec_mod
+
+    seen = []
+
+    class _Result:
+        def __init__(self, cfg):
+            seen.append((cfg.bench.beam.power_w, cfg.bench.seed, cfg.bench.specimen.conductivity_w_per_m_k))
+            self.metrics = {"rmse_measured_k": cfg.bench.beam.power_w}
+
+    monkeypatch.setattr(spec_mod, "_run_trial", _Result)
+    plain = TwinModel(CalibrationSpec(unknowns=("gain_scale",), tissues=("gelatin",), trials=3, fidelity="fast"))
+    marg = TwinModel(CalibrationSpec(unknowns=("gain_scale",), marginal=("laser_power",), tissues=("gelatin",), trials=3,
+                                     fidelity="fast"))
+    powers = []
+    for g in (0.5, 1.0, 2.0, 3.0):
+        seen.clear()
+        plain({"gain_scale": g})
+        base = list(seen)
+        seen.clear()
+        out = marg({"gain_scale": g})
+        assert [s[1:] for s in seen] == [b[1:] for b in base]  # same specimens and camera seeds
+        assert len({s[0] for s in seen}) == 1  # one rig per run: its three trials share the draw
+        assert 0.7 <= seen[0][0] <= 1.05 and out["gelatin_rmse_mean"] == pytest.approx(seen[0][0])
+        powers.append(seen[0][0])
+        seen.clear()
+        marg({"gain_scale": g})
+        assert seen[0][0] == powers[-1]  # a pure function of the particle
+    assert len(set(powers)) == 4  # a fresh draw per particle
+    assert {b[0] for b in base} == {0.88}  # without it the rig's nominal power
+
+
+def test_marginal_unknowns_are_checked():
+    with pytest.raises(ParameterError, match="marginal"):
+        CalibrationSpec(unknowns=("gain_scale", "laser_power"), marginal=("laser_power",))
+    with pytest.raises(ParameterError, match="unknown"):
+        CalibrationSpec(unknowns=("gain_scale",), marginal=("no_such_thing",))
+    a = CalibrationSpec(unknowns=("gain_scale",))
+    b = CalibrationSpec(unknowns=("gain_scale",), marginal=("laser_power",))
+    assert a.fingerprint != b.fingerprint

@@ -44,11 +44,26 @@ def test_converged_when_epsilon_stalls_and_the_medians_hold_after_the_budget():
     assert ok and "1800 model trials" in why
 
 
+def test_not_converged_while_the_weights_are_degenerate():
+    """The session-7 run's failure: 60 particles whose weights sum to an effective two.  A median
+    read off two particles cannot be said to have stopped moving."""
+    conv = Convergence(min_trials=1000, eps_ratio=0.9, median_shift=0.1, min_ess=0.25)
+    stalled = [_gen(0, 1.0, 900, 0.0), _gen(1, 0.95, 1800, 0.05)]
+    degenerate = Generation(1, 0.95, 360, 1800, 0.5, (0.05,), (-0.45,), (0.55,), particles=60, ess=2.0)
+    ok, why = convergence_test([stalled[0], degenerate], conv)
+    assert not ok and "degenerate" in why and "2.0 of 60" in why
+    healthy = Generation(1, 0.95, 360, 1800, 0.5, (0.05,), (-0.45,), (0.55,), particles=60, ess=15.0)
+    assert convergence_test([stalled[0], healthy], conv)[0]  # 15 >= 0.25 x 60
+    assert not convergence_test([stalled[0], Generation(*healthy.__dict__.values())], Convergence(min_trials=1000, min_ess=0.3))[0]
+
+
 def test_bad_criteria_are_refused():
     with pytest.raises(ParameterError, match="eps_ratio"):
         Convergence(eps_ratio=1.0)
     with pytest.raises(ParameterError, match="min_trials"):
         Convergence(min_trials=0)
+    with pytest.raises(ParameterError, match="min_ess"):
+        Convergence(min_ess=1.5)
 
 
 def _model(p):
