@@ -52,7 +52,8 @@ import numpy as np
 
 from lasertwin.apps.calibrate.ablation import ablation_rows
 from lasertwin.apps.calibrate.converge import Convergence, run_until_converged
-from lasertwin.apps.calibrate.predictive import placement, plot_predictive, plot_ranking, predictive_rows, prior_draws
+from lasertwin.apps.calibrate.predictive import (effusivity, placement, plot_effusivity, plot_predictive, plot_ranking,
+                                                 predictive_rows, prior_draws)
 from lasertwin.apps.calibrate.run import write_posterior, write_rows_csv
 from lasertwin.apps.calibrate.screen import prcc, prcc_threshold, significant
 from lasertwin.apps.calibrate.spec import PAPER_RMSE_K, CalibrationSpec, TwinModel, draw_trials
@@ -156,6 +157,113 @@ def _plot_screen(names, coef, threshold, calibrated, path: Path, n: int) -> None
     plt.close(fig)
 
 
+def _ratios(rows, tissue: str, reference: str = "gelatin") -> np.ndarray:
+    """Each draw's mean RMSE of ``tissue`` over ``reference``'s."""
+    by: dict[int, dict[str, float]] = {}
+    for r in rows:
+        by.setdefault(int(r["draw"]), {})[r["tissue"]] = float(r["rmse_mean_k"])
+    return np.array([d[tissue] / d[reference] for d in by.values() if tissue in d and reference in d and d[reference] > 0])
+
+
+def _crossing(rows, bone_rmse_k: float) -> str:
+    """Where gelatin's RMSE over bone's reaches the paper's ratio (linear between the points)."""
+    from lasertwin.physics.tissue import TISSUE_RANGES
+
+    k0 = TISSUE_RANGES["gelatin"]["conductivity_w_per_m_k"].default
+    pts = sorted((float(r["variant"]) if r["variant"][0].isdigit() else k0, r["rmse_mean_k"] / bone_rmse_k) for r in rows)
+    target = PAPER_RMSE_K["gelatin"][0] / PAPER_RMSE_K["bone"][0]
+    at_drawn = next(v for k, v in pts if k == k0)
+    text = f"With gelatin as drawn its RMSE is {at_drawn:.2f} × bone's (paper: {target:.2f} ×). "
+    for (k1, v1), (k2, v2) in zip(pts, pts[1:]):
+        if (v1 - target) * (v2 - target) <= 0 and v1 != v2:
+            k = k1 + (target - v1) * (k2 - k1) / (v2 - v1)
+            lo = TISSUE_RANGES["gelatin"]["conductivity_w_per_m_k"].low
+            return text + (f"The twin reaches the paper's ratio at κ ≈ {k:.2f} W/(m K), {k / lo:.0%} of the lowest "
+                           f"sourced value for agar ({lo:g}).")
+    return text + f"It does not reach it for κ down to {pts[0][0]:g} W/(m K)."
+
+
+def _plot_what_it_takes(rows, bone_rmse_k: float, path: Path) -> None:
+    """Gelatin's mean RMSE over bone's (both at the posterior median, bone as drawn) against the
+    conductivity given to gelatin, beside the paper's ratio and gelatin's sourced range."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lasertwin.physics.tissue import TISSUE_RANGES
+
+    pts = sorted((float(r["variant"]) if r["variant"][0].isdigit() else TISSUE_RANGES["gelatin"]["conductivity_w_per_m_k"].default,
+                  r["rmse_mean_k"] / bone_rmse_k) for r in rows)
+    rng_k = TISSUE_RANGES["gelatin"]["conductivity_w_per_m_k"]
+    (mg, sg), (mb, sb) = PAPER_RMSE_K["gelatin"], PAPER_RMSE_K["bone"]
+    ratio, sd = mg / mb, mg / mb * math.hypot(sg / mg, sb / mb)
+    fig, ax = plt.subplots(figsize=(5.2, 3.6), layout="constrained")
+    ax.axvspan(rng_k.low, rng_k.high, color="tab:green", alpha=0.15, label="gelatin's sourced range")
+    ax.axhspan(ratio - sd, ratio + sd, color="tab:red", alpha=0.15)
+    ax.axhline(ratio, color="tab:red", label=f"paper: gelatin / bone = {ratio:.2f} ± {sd:.2f}")
+    ax.plot(*zip(*pts), "s-", color="tab:blue", label="twin at the posterior median")
+    ax.axhline(1.0, color="k", ls=":", lw=0.8)
+    ax.set_xlabel("gelatin's conductivity κ [W/(m K)]")
+    ax.set_ylabel("gelatin's mean RMSE / bone's")
+    ax.set_title("what it would take: the conductivity at which the twin's gelatin ranks as the paper's", fontsize=8)
+    ax.legend(fontsize=7)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+_DEFAULT_HEADER = """# The default rig of `lasertwin study`: the paper's nominal rig (paper_nominal.toml) with the
+# values calibrated on the paper's gelatin result alone (the posterior median of
+# docs/calibration.md, marked "calibrated"; an unknown the calibration marginalised takes its
+# prior's median, marked "marginalised"), and the wet surface's evaporation switched on.  Written
+# by `python experiments/gelatin_to_all.py --write-rig`.  Sources: docs/parameters.md"""
+
+
+def _write_default_rig(rig, median_values, calibrated, marginal) -> None:
+    """rigs/paper.toml: the nominal rig's text with the medians written in (rigwrite)."""
+    from lasertwin.apps.study import PAPER_NOMINAL_RIG, PAPER_RIG
+    from lasertwin.apps.study.rigwrite import rig_key, set_rig_values
+    from lasertwin.apps.unknowns import config_value
+    from lasertwin.common.files import atomic_write
+
+    values, notes = {}, {}
+    for u in get_unknowns(calibrated + marginal):
+        v = median_values[u.name]
+        if u.relative:
+            base_v = config_value(rig.template, u.path)
+            v = tuple(float(f"{b * v:.4g}") for b in base_v) if isinstance(base_v, tuple) else float(f"{base_v * v:.4g}")
+        else:
+            v = float(f"{v:.4g}")
+        note = ("calibrated on the paper's gelatin alone: posterior median (docs/calibration.md)" if u.name in calibrated
+                else "marginalised in the calibration on gelatin: its prior's median (docs/calibration.md)")
+        if u.relative:
+            note += f"; x {median_values[u.name]:.4g} of the nominal rig's"
+        for path in (u.path, *u.also):
+            values[path], notes[path] = v, note
+    for path, v in BASE:
+        values[path], notes[path] = v, "a wet surface evaporates (physics/evaporation.py; docs/parameters.md)"
+    text = PAPER_NOMINAL_RIG.read_text(encoding="utf-8")
+    head = text.split("\n")
+    end = next(i for i, line in enumerate(head) if "Sources: docs/parameters.md" in line)
+    text = "\n".join(head[:1] + _DEFAULT_HEADER.split("\n") + head[end + 1:])
+    new = set_rig_values(text, values, notes)
+    atomic_write(PAPER_RIG, lambda tmp: Path(tmp).write_text(new, encoding="utf-8"))
+    print(f"wrote {PAPER_RIG}")
+    # the second rig takes the shared unknowns it marks as calibrated on the paper's rig
+    hand = Path(__file__).resolve().parents[1] / "examples" / "rigs" / "handpiece.toml"
+    htext = hand.read_text(encoding="utf-8")
+    mark = "the calibrated shared unknown"
+    shared = {}
+    for path, v in values.items():
+        key = rig_key(path)[1].strip('"')
+        if any(mark in line and line.lstrip().strip('"').startswith(key + " ") or
+               (mark in line and line.lstrip().startswith(f'"{key}"')) for line in htext.splitlines()):
+            shared[path] = v
+    hnew = set_rig_values(htext, shared, {p: f"{mark} (docs/calibration.md)" for p in shared})
+    atomic_write(hand, lambda tmp: Path(tmp).write_text(hnew, encoding="utf-8"))
+    print(f"wrote {hand} ({len(shared)} shared values)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="results/reality")
@@ -172,6 +280,8 @@ def main() -> None:
     ap.add_argument("--base", nargs="*", default=[], metavar="PATH=VALUE", help="TrialConfig overrides (the rig's)")
     ap.add_argument("--quick", action="store_true", help="a smoke run: tiny budgets")
     ap.add_argument("--docs", action="store_true", help="copy the pictures to docs/img and report.md to docs/calibration.md")
+    ap.add_argument("--write-rig", action="store_true",
+                    help="write the default rig (rigs/paper.toml): the nominal rig with the posterior medians")
     ap.add_argument("--no-progress", action="store_true")
     a = ap.parse_args()
     if a.quick:
@@ -192,7 +302,6 @@ def main() -> None:
     own = get_unknowns(TISSUE_OWN)
     unknowns = get_unknowns(spec.unknowns)
     backend = "process" if a.workers > 1 else "serial"
-    t_start = time.perf_counter()
     # wall time per step, summed over the runs of an interrupted and resumed calculation
     timing_path = out / "timing.json"
     spent = json.loads(timing_path.read_text()) if timing_path.is_file() else {}
@@ -268,12 +377,16 @@ def main() -> None:
     marg_u = get_unknowns(marginal) if marginal else ()
     pdraws = [{**model.values(dict(zip(post.names, row))), **prior_draws(marg_u, 1, rng_m)[0]}
               for row in post.resample(a.predict_draws, rng)]
-    pred = predictive_rows(with_own(pdraws, 14), TISSUE_NAMES, make, a.seed + 1, a.workers, backend, progress, desc="posterior predictive")
-    write_rows_csv(out / "predictive.csv", pred)
+    pred = _read_rows(out / "predictive.csv", a.predict_draws * len(TISSUE_NAMES))
+    if pred is None:
+        pred = predictive_rows(with_own(pdraws, 14), TISSUE_NAMES, make, a.seed + 1, a.workers, backend, progress,
+                               desc="posterior predictive")
+        write_rows_csv(out / "predictive.csv", pred)
     pred_place = placement(pred)
     plot_predictive(pred, out / "predictive.png", f"calibrated on gelatin alone: {a.predict_draws} posterior draws, "
                     "5 specimens per tissue each (paper: red)")
     plot_ranking({"prior": prior, "posterior": pred}, out / "ranking.png")
+    plot_effusivity({"prior": prior, "posterior": pred}, out / "effusivity.png")
     clock("predictive_s", t0)
     trials_used["predictive"] = a.predict_draws * 4 * spec.trials
 
@@ -295,13 +408,31 @@ def main() -> None:
     # kappa(T) is off in the runs above: its row switches it on instead (each tissue's typical beta)
     mechanisms.pop("conductivity_temperature", None)
 
-    abl = ablation_rows(mechanisms, TISSUE_NAMES, make_median, a.seed + 2, a.workers, backend, progress)
-    write_rows_csv(out / "ablation.csv", abl)
+    abl = _read_rows(out / "ablation.csv", (len(mechanisms) + 2) * len(TISSUE_NAMES))
+    if abl is None:
+        abl = ablation_rows(mechanisms, TISSUE_NAMES, make_median, a.seed + 2, a.workers, backend, progress)
+        kt_rows = ablation_rows({"k(T) on": {"specimen.conductivity_per_k": 0.0026}}, TISSUE_NAMES, make_median, a.seed + 2,
+                                a.workers, backend, progress)
+        abl += [dict(r, variant="k(T) on (beta 0.26 %/K)") for r in kt_rows if r["variant"] != "all on"]
+        write_rows_csv(out / "ablation.csv", abl)
     clock("ablation_s", t0)
-    kt_rows = ablation_rows({"k(T) on": {"specimen.conductivity_per_k": 0.0026}}, TISSUE_NAMES, make_median, a.seed + 2,
-                            a.workers, backend, progress)
-    abl += [dict(r, variant="k(T) on (beta 0.26 %/K)") for r in kt_rows if r["variant"] != "all on"]
     trials_used["ablation"] = (len(mechanisms) + 2) * 4 * spec.trials
+
+    # 5. what it would take: gelatin's conductivity lowered (outside its sourced range, to show,
+    # never to fit) until gelatin's error stands to bone's as in the paper
+    t0 = time.perf_counter()
+    ks = (0.45, 0.35, 0.25, 0.18, 0.12)
+    what = _read_rows(out / "what_it_takes.csv", len(ks) + 1)
+    if what is None:
+        what = ablation_rows({f"{k:g}": {"specimen.conductivity_w_per_m_k": k} for k in ks}, ("gelatin",), make_median,
+                             a.seed + 2, a.workers, backend, progress)
+        what = [dict(r, variant="drawn (0.52-0.62)" if r["variant"] == "all on" else r["variant"].replace(" off", ""))
+                for r in what]
+        write_rows_csv(out / "what_it_takes.csv", what)
+    bone_ref = next(r["rmse_mean_k"] for r in abl if r["variant"] == "all on" and r["tissue"] == "bone")
+    _plot_what_it_takes(what, bone_ref, out / "what_it_takes.png")
+    clock("what_it_takes_s", t0)
+    trials_used["what_it_takes"] = (len(ks) + 1) * spec.trials
     wall = sum(timing.values())
 
     # the report
@@ -342,6 +473,17 @@ def main() -> None:
              *_structure_table(pred_place), "", "![posterior predictive](img/reality_predictive.png)", "",
              "Gelatin against bone, draw by draw (the paper has gelatin worst and bone best):", "",
              "![ranking](img/reality_ranking.png)", "",
+             "### Why the twin ranks the tissues the other way", "",
+             "Each tissue's mean RMSE over gelatin's, draw by draw (the shared unknowns scale every tissue's error "
+             "together and drop out of the ratio), against the tissue's thermal effusivity sqrt(κ c_v), which sets "
+             "how fast its surface heats under a given flux:", "",
+             *[f"- {t}: effusivity {effusivity(t)[0]:.0f} J/(m² K s^½) (range {effusivity(t)[1]:.0f}–{effusivity(t)[2]:.0f}); "
+               f"paper {PAPER_RMSE_K[t][0] / PAPER_RMSE_K['gelatin'][0]:.2f} × gelatin's; twin, posterior median "
+               f"{np.median(_ratios(pred, t)):.2f} ×" for t in sorted(TISSUE_NAMES, key=lambda t: effusivity(t)[0])], "",
+             "![effusivity](img/reality_effusivity.png)", "",
+             f"What it would take (outside the sourced range, to show, never to fit): at the posterior median, gelatin's "
+             f"RMSE over bone's against the conductivity given to gelatin. {_crossing(what, bone_ref)}", "",
+             "![what it would take](img/reality_what_it_takes.png)", "",
              "### The ablation", "",
              "At the posterior median, each mechanism off in turn, on the same specimens (change of the mean RMSE [K]):", "",
              "| variant | " + " | ".join(TISSUE_NAMES) + " |", "| --- |" + " --- |" * len(TISSUE_NAMES)]
@@ -361,9 +503,12 @@ def main() -> None:
                                      "generations": [g.as_dict(post.names) for g in history], "predictive": pred_place,
                                      "ablation": abl, "posterior_median": median_values, "trials": trials_used,
                                      "timing_s": timing, "wall_time_s": wall})
+    if a.write_rig:
+        _write_default_rig(rig, median_values, calibrated, marginal)
     if a.docs:
         root = Path(__file__).resolve().parents[1] / "docs"
-        for src, dst in (("screen.png", "reality_screen.png"), ("prior.png", "reality_prior.png"), ("posterior.png", "reality_posterior.png"),
+        for src, dst in (("effusivity.png", "reality_effusivity.png"), ("what_it_takes.png", "reality_what_it_takes.png"),
+                         ("screen.png", "reality_screen.png"), ("prior.png", "reality_prior.png"), ("posterior.png", "reality_posterior.png"),
                          ("predictive.png", "reality_predictive.png"), ("ranking.png", "reality_ranking.png")):
             shutil.copyfile(out / src, root / "img" / dst)
         head = (root / "calibration.md").read_text().split("<!-- generated -->")[0] if (root / "calibration.md").exists() else ""

@@ -195,3 +195,32 @@ def test_a_study_folder_of_the_old_layout_resumes_and_its_trial_reruns(tmp_path)
     np.testing.assert_allclose(again.series["t_true_c"], csv["t_true_c"], rtol=2e-8)
     with pytest.raises(ParameterError, match="bench.specimen"):
         rerun_trial({**meta, "config": {k: v for k, v in meta["config"].items() if k != "specimen"}})
+
+
+def test_a_failed_trial_is_counted_not_averaged():
+    """A trial that failed part-way (its controller raised, its watchdog fired, its worker died)
+    has a partial RMSE that is no trial's result: the tissue's mean and SD are over the finished
+    trials, the failed one is counted and listed, and a tissue with none finished says so."""
+    from lasertwin.apps.study import summarise
+    from lasertwin.apps.study.report import FAILED_STATUSES
+    from lasertwin.apps.trial import TrialResult
+    from lasertwin.tasks.errors import ERROR_KEYS
+
+    study = StudyConfig(tissues=("gelatin", "bone"), trials=3)
+    specs = plan_trials(study)
+    results = []
+    for i, spec in enumerate(specs):
+        status = "failed" if i in (1, 3, 4, 5) else "ok"  # gelatin: ok, failed, ok; bone: all failed
+        rmse = 100.0 if status == "failed" else 1.0 + i
+        metrics = {"rmse_measured_k": rmse, "rmse_true_k": rmse, "overshoot_k": 0.5, "settling_time_s": 1.0,
+                   "d_f_min_m": 0.1, "d_f_max_m": 0.3, **{k: 0.0 for k in ERROR_KEYS}}
+        results.append((spec, TrialResult(spec.config, {}, metrics, 1.0, status, {})))
+    s = summarise(study, results, 1.0)
+    g, b = s["tissues"]["gelatin"], s["tissues"]["bone"]
+    assert g["rmse_measured_k"]["mean"] == pytest.approx(2.0) and g["failed"] == 1  # (1 + 3) / 2, not (1 + 100 + 3) / 3
+    assert g["rmse_measured_k"]["sd"] == pytest.approx(np.std([1.0, 3.0], ddof=1))
+    assert [t["status"] for t in g["trials"]] == ["ok", "failed", "ok"]
+    assert b["failed"] == 3 and np.isnan(b["rmse_measured_k"]["mean"]) and b["median_trial"] is None
+    table = format_table(s)
+    assert "every trial failed" in table and "100" not in table
+    assert set(FAILED_STATUSES) == {"failed", "timeout", "died"}

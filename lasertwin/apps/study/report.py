@@ -20,10 +20,15 @@ from lasertwin.tasks.errors import summarise_structure
 from ..trial import TrialResult
 from .plan import StudyConfig, TrialSpec
 
-__all__ = ["PAPER_RMSE_K", "median_trial", "config_dict", "summarise", "format_table", "format_structure", "plot_fig3"]
+__all__ = ["FAILED_STATUSES", "PAPER_RMSE_K", "median_trial", "config_dict", "summarise", "format_table", "format_structure", "plot_fig3"]
 
 #: The paper's RMSE per tissue, (mean, SD) over 5 trials, in [K].
 PAPER_RMSE_K = {"gelatin": (2.46, 0.20), "liver": (1.95, 0.09), "bone": (1.84, 0.25), "muscle": (2.07, 0.29)}
+
+
+#: The statuses of a trial that did not finish its run: its controller failed, its watchdog fired or
+#: its worker died.  Its rows up to the failure are kept, but its RMSE is not a trial's result.
+FAILED_STATUSES = ("failed", "timeout", "died")
 
 
 def median_trial(results: list[tuple[TrialSpec, TrialResult]]) -> tuple[TrialSpec, TrialResult]:
@@ -44,21 +49,33 @@ def config_dict(obj: Any) -> Any:
 
 
 def summarise(study: StudyConfig, results: list[tuple[TrialSpec, TrialResult]], wall_s: float) -> dict[str, Any]:
-    """summary.json's content: per tissue the RMSE's mean and SD and each trial's figures."""
+    """summary.json's content: per tissue the RMSE's mean and SD and each trial's figures.
+
+    The means, SDs, error structure and median trial are over the trials that finished
+    (a status not in :data:`FAILED_STATUSES`); the failed ones are counted and listed with
+    their status, but their partial RMSE is no trial's result.  A tissue with no finished trial
+    has NaN means."""
     tissues: dict[str, Any] = {}
     for tissue in study.tissues:
         rows = [(s, r) for s, r in results if s.tissue == tissue]
-        rmse = np.array([r.metrics["rmse_measured_k"] for _, r in rows])
-        rmse_true = np.array([r.metrics["rmse_true_k"] for _, r in rows])
-        med_spec, _ = median_trial(rows)
+        done = [(s, r) for s, r in rows if r.status not in FAILED_STATUSES] or []
+        rmse = np.array([r.metrics["rmse_measured_k"] for _, r in done])
+        rmse_true = np.array([r.metrics["rmse_true_k"] for _, r in done])
+
+        def stats(x: np.ndarray) -> dict[str, float]:
+            return {"mean": float(np.mean(x)) if len(x) else float("nan"),
+                    "sd": float(np.std(x, ddof=1)) if len(x) > 1 else 0.0}
+
+        med_spec, _ = median_trial(done) if done else (None, None)
         tissues[tissue] = {
-            "rmse_measured_k": {"mean": float(np.mean(rmse)), "sd": float(np.std(rmse, ddof=1)) if len(rmse) > 1 else 0.0},
-            "rmse_true_k": {"mean": float(np.mean(rmse_true)), "sd": float(np.std(rmse_true, ddof=1)) if len(rmse) > 1 else 0.0},
+            "rmse_measured_k": stats(rmse),
+            "rmse_true_k": stats(rmse_true),
             "paper_rmse_k": {"mean": PAPER_RMSE_K[tissue][0], "sd": PAPER_RMSE_K[tissue][1]},
-            "error_structure": summarise_structure([r.metrics for _, r in rows]),
-            "median_trial": med_spec.label,
+            "error_structure": summarise_structure([r.metrics for _, r in done]),
+            "median_trial": med_spec.label if med_spec is not None else None,
             "runaways": int(sum(r.status == "runaway" for _, r in rows)),
             "interlocks": int(sum(r.status == "interlock" for _, r in rows)),
+            "failed": int(len(rows) - len(done)),
             "trials": [
                 {
                     "label": s.label,
@@ -97,7 +114,10 @@ def format_table(summary: dict[str, Any]) -> str:
     head = f"{'tissue':<9} {'paper RMSE':>12} {'twin RMSE':>12} {'true RMSE':>12} {'overshoot':>10} {'settle':>8} {'d_f range':>15} {'runaway':>7}"
     lines = [head, "-" * len(head)]
     for tissue, t in summary["tissues"].items():
-        trials = t["trials"]
+        trials = [x for x in t["trials"] if x.get("status") not in FAILED_STATUSES]
+        if not trials:
+            lines.append(f"{tissue:<9} {t['paper_rmse_k']['mean']:>5.2f} ± {t['paper_rmse_k']['sd']:<4.2f} (every trial failed)")
+            continue
         over = np.mean([x["overshoot_k"] for x in trials])
         settle = np.nanmean([x["settling_time_s"] for x in trials]) if any(np.isfinite(x["settling_time_s"]) for x in trials) else float("nan")
         dmin = min(x["d_f_min_m"] for x in trials) * 100

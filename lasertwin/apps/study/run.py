@@ -20,7 +20,7 @@ from ..trial import TRIAL_TIMEOUT_S, Trial, TrialResult, warm_up
 from .folder import load_finished, prepare_folder, write_trial
 from .plan import StudyConfig, TrialSpec, plan_trials
 from .record import STUDY_SNAPSHOT_PERIOD_S, record_worker, robot_for
-from .report import median_trial, plot_fig3, summarise
+from .report import FAILED_STATUSES, median_trial, plot_fig3, summarise
 
 __all__ = ["RECORD_MODES", "TRIAL_TIMEOUT_S", "FAILED_STATUSES", "StudyOutcome", "run_trials", "run_study",
            "failed_trials"]
@@ -29,7 +29,6 @@ __all__ = ["RECORD_MODES", "TRIAL_TIMEOUT_S", "FAILED_STATUSES", "StudyOutcome",
 RECORD_MODES = ("none", "median", "all")
 #: Statuses of a trial that did not run to its end for a reason of its own (the study goes on
 #: without it, then exits 1 naming it): its controller failed, its watchdog fired, its worker died.
-FAILED_STATUSES = ("failed", "timeout", "died")
 
 
 def _trial_worker(spec: TrialSpec, light: bool, out_dir: str | None = None,
