@@ -23,6 +23,7 @@ from lasertwin.physics.laser import LaserConfig
 from lasertwin.physics.optics import GaussianBeam
 from lasertwin.physics.robot import RobotConfig
 from lasertwin.physics.safety import SafetyConfig
+from lasertwin.physics.scanner import ScannerConfig
 from lasertwin.physics.tissue import Tissue, get_tissue
 
 __all__ = ["FIDELITIES", "VALIDITY_LIMIT_C", "LaserConfig", "BenchConfig"]
@@ -60,6 +61,10 @@ class BenchConfig:
             :func:`lasertwin.bench.fidelity.make_bench` builds the one it names.
         evaporation: the evaporative sink on the top face (off by default).
         air: the fluctuation of the top face's convective coefficient (off by default).
+        scanner: a two-axis galvanometer scan head on the fibre tip (None, the default: none,
+            today's bench bit for bit); commands then carry a
+            :class:`lasertwin.bench.signals.ScanReference`.  Full level only (the fast level is
+            axisymmetric).
     """
 
     specimen: Tissue = field(default_factory=lambda: get_tissue("gelatin"))
@@ -78,6 +83,7 @@ class BenchConfig:
     fidelity: str = "full"
     evaporation: EvaporationConfig = field(default=EvaporationConfig(), metadata=OMIT_DEFAULT)
     air: AirConfig = field(default=AirConfig(), metadata=OMIT_DEFAULT)
+    scanner: ScannerConfig | None = field(default=None, metadata=OMIT_DEFAULT)
 
     def __post_init__(self) -> None:
         if not isinstance(self.specimen, Tissue):
@@ -94,5 +100,10 @@ class BenchConfig:
             raise ParameterError("evaporation", self.evaporation, "a lasertwin.physics.evaporation.EvaporationConfig")
         if not isinstance(self.air, AirConfig):
             raise ParameterError("air", self.air, "a lasertwin.physics.air.AirConfig")
+        if self.scanner is not None:
+            if not isinstance(self.scanner, ScannerConfig):
+                raise ParameterError("scanner", self.scanner, "a lasertwin.physics.scanner.ScannerConfig or None")
+            if self.fidelity != "full":
+                raise ParameterError("scanner", "a ScannerConfig", "None at fidelity 'fast' (the fast level is axisymmetric; use fidelity 'full')")
         if self.beam.power_w > self.laser.max_power_w:
             raise ParameterError("beam.power_w", self.beam.power_w, f"at most laser.max_power_w = {self.laser.max_power_w:g} W")

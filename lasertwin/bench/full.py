@@ -55,6 +55,7 @@ from lasertwin.physics.safety import Interlock, hottest_pixel_c
 from .config import BenchConfig
 from .exchange import air_process, set_exchange
 from .gate import gate_command, start_distance_m
+from .scanhead import ScanHead
 from .signals import Command, FrameQueue, Observation, TickTruth
 
 __all__ = ["PICTURE_SIZE_PX", "Bench", "Snapshot", "gate_command", "one_blas_thread"]
@@ -138,6 +139,7 @@ class Bench:
         #: one tick [s]: the camera's frame period
         self.frame_period_s = 1.0 / WINDOW_MODES[config.camera.window].frame_rate_hz
         self._ready = False
+        self.scanhead: ScanHead | None = None  # the galvanometer scanner after reset (BenchConfig.scanner)
         self.air = None  # the air's fluctuation series (physics.air.AirProcess) after reset, None when off
 
     # -- episode -------------------------------------------------------------------------------
@@ -154,15 +156,17 @@ class Bench:
         set_exchange(self.solver, cfg)
         g = self.solver.grid
         cam_pos, cam_rot = self.robot.camera_pose()
-        self.camera = ThermalCamera(
-            cfg.camera, cam_pos, cam_rot, self.plane, g.x_centres_m, g.y_centres_m, np.random.default_rng(cfg.seed),
+        self._edges = CellEdges(g.x_edges_m, g.y_edges_m)
+        self.scanhead = None if cfg.scanner is None else ScanHead(
+            cfg.scanner, cfg.beam, self.plane, self._edges, self.frame_period_s, cfg.camera.detector_time_constant_s)
+        self.camera = ThermalCamera(  # with a scanner the scan head lags the pixels at its sub-steps
+            cfg.camera if cfg.scanner is None else replace(cfg.camera, detector_time_constant_s=0.0), cam_pos, cam_rot, self.plane, g.x_centres_m, g.y_centres_m, np.random.default_rng(cfg.seed),
             emissivity_true=cfg.specimen.emissivity,
         )
         self._snapshot_camera: ThermalCamera | None = None
         self.faults = FaultInjector(cfg.faults, np.random.default_rng([cfg.seed, 2]))
         self.interlock = Interlock(cfg.safety, check_stale=cfg.camera.netd_k > 0.0)
         self._probe = SurfaceProbe(g.x_centres_m, g.y_centres_m)
-        self._edges = CellEdges(g.x_edges_m, g.y_edges_m)
         self.timings_s = dict.fromkeys(("camera", "robot", "optics", "solver"), 0.0)
         self._d_cmd = self._preposition(first)
         self._target_xy = self.aim_xy_m if first.tip_xy_m is None else np.array(first.tip_xy_m)
@@ -250,7 +254,8 @@ class Bench:
         faults.step_properties(self.solver, t)
         surface = self.solver.surface_temperature_c()
         self._surface = surface
-        frame = faults.frame(self.camera.expose(t, surface, spot_xy_m=self.aim_xy_m), t)
+        scene = surface if self.scanhead is None else self.scanhead.scene(surface)
+        frame = faults.frame(self.camera.expose(t, scene, spot_xy_m=self.aim_xy_m), t)
         self._queue.push(frame)
         fresh = self._queue.arrived(t)
         self._t_true = self._probe(surface, self._fp.centre_m)
@@ -318,7 +323,15 @@ class Bench:
             scale *= self.laser.slew(command.power_w, dt) / self.config.beam.power_w
         if self.air is not None:
             self.solver.dh_w_per_m2_k = self.air.value(k)
-        if self.config.moving_beam:
+        delivered = fp_end
+        if self.scanhead is not None:  # the galvanometer scanner moves the spot within the tick
+            c3 = time.perf_counter()
+            self.timings_s["optics"] += c3 - c2
+            delivered = self.scanhead.frame(self.solver, t, self._tip_pos, rot, command.scan, self._prev_scale, scale,
+                                            faults, interlock)
+            self._prev_scale = scale
+            scale = self.scanhead.last_scale
+        elif self.config.moving_beam:
             c3 = time.perf_counter()
             self.timings_s["optics"] += c3 - c2
             self.substeps = self.solver.step_moving(dt, _Scaled(fp, self._prev_scale), _Scaled(fp_end, scale))
@@ -334,9 +347,9 @@ class Bench:
         self.timings_s["solver"] += time.perf_counter() - c3
         self.last_truth = TickTruth(
             time_s=t, t_true_c=self._t_true, surface_max_c=float(self._surface.max()),
-            delivered_peak_w_per_m2=fp_end.peak_irradiance_w_per_m2 * scale,
-            delivered_power_w=fp_end.transmitted_power_w * scale, d_f_command_m=d_cmd,
-            d_f_actual_m=fp_end.axial_distance_m, spot_radius_m=fp_end.spot_radius_m, spot_centre_m=fp_end.centre_m,
+            delivered_peak_w_per_m2=delivered.peak_irradiance_w_per_m2 * scale,
+            delivered_power_w=delivered.transmitted_power_w * scale, d_f_command_m=d_cmd,
+            d_f_actual_m=fp_end.axial_distance_m, spot_radius_m=delivered.spot_radius_m, spot_centre_m=delivered.centre_m,
             spot_offset_m=offset, laser_on=self._laser_on, qpos=robot.data.qpos[:7].copy(),
         )
         self._fp = fp_end

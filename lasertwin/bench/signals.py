@@ -26,7 +26,7 @@ from lasertwin.common import validate as check
 from lasertwin.common.jit import law
 from lasertwin.exceptions import ParameterError
 
-__all__ = ["Command", "Observation", "TickTruth", "FrameQueue", "ARRIVAL_TOLERANCE_S", "has_arrived", "runaway"]
+__all__ = ["ScanReference", "Command", "Observation", "TickTruth", "FrameQueue", "ARRIVAL_TOLERANCE_S", "has_arrived", "runaway"]
 
 #: [s] A frame counts as arrived at a tick up to this much before its arrival time (float sums
 #: of frame periods and latencies are not exact).
@@ -47,6 +47,51 @@ def runaway(t_true_c: float, surface_max_c: float, limit_c: float) -> bool:
     return not (t_true_c < limit_c and surface_max_c < limit_c)
 
 
+@dataclass(frozen=True, eq=False)
+class ScanReference:
+    """One frame's reference for the galvanometer scanner (``BenchConfig.scanner``).
+
+    The frame (one tick, ``dt`` = the camera's frame period, from the tick's time ``t``) is cut
+    into ``n_sub`` equal samples; sample k holds over [t + k dt / n_sub, t + (k + 1) dt / n_sub)
+    (a zero-order hold, as a scan controller streams positions).
+
+    Attributes:
+        offsets_m: (n_sub, 2) where the spot should be during each sample, specimen frame x, y
+            [m], relative to the undeflected aim (where the beam axis meets the tissue with both
+            mirrors at 0).  The bench turns them into mirror angle references through the scan
+            head's inverse map for the measured tip pose; the mirrors follow through their servos.
+        power_fractions: (n_sub,) the laser's output during each sample as a fraction of the
+            power in force, each in [0, 1] (None: all 1; 0 blanks the beam, as a scanner's laser
+            gate does during a jump).
+
+    Stored as read-only float64 copies.  A Command without a ScanReference holds the mirrors at
+    their last reference.
+    """
+
+    offsets_m: np.ndarray
+    power_fractions: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        off = check.array("offsets_m", self.offsets_m, (None, 2), unit="m")
+        if off.shape[0] < 1 or off.shape[0] > 100_000:
+            raise ParameterError("offsets_m", f"array of shape {off.shape}", "(n_sub, 2) with 1 <= n_sub <= 100000")
+        if float(np.abs(off).max()) > 0.1:
+            raise ParameterError("offsets_m", f"array with |offset| up to {float(np.abs(off).max()):g}", "offsets within +-0.1 m")
+        off.flags.writeable = False
+        object.__setattr__(self, "offsets_m", off)
+        frac = np.ones(off.shape[0]) if self.power_fractions is None else check.array(
+            "power_fractions", self.power_fractions, (off.shape[0],))
+        if frac.size and (float(frac.min()) < 0.0 or float(frac.max()) > 1.0):
+            raise ParameterError("power_fractions", f"array from {float(frac.min()):g} to {float(frac.max()):g}", "values in [0, 1]")
+        frac.flags.writeable = False
+        object.__setattr__(self, "power_fractions", frac)
+
+    @property
+    def n_sub(self) -> int:
+        """The number of samples in the frame."""
+        return int(self.offsets_m.shape[0])
+
+
 @dataclass(frozen=True)
 class Command:
     """One frame's command.
@@ -59,12 +104,15 @@ class Command:
             bench's aim point).  Region task only.
         tip_velocity_m_per_s: feed-forward velocity of that target, specimen frame [m/s].
         power_w: laser output power [W] (None: the beam's configured power).  Region task only.
+        scan: the galvanometer scanner's reference for this frame (:class:`ScanReference`; None:
+            the mirrors hold their last reference).  Only a bench with a scanner takes one.
     """
 
     d_f_m: float
     tip_xy_m: tuple[float, float] | None = None
     tip_velocity_m_per_s: tuple[float, float] = (0.0, 0.0)
     power_w: float | None = None
+    scan: ScanReference | None = None
 
     def __post_init__(self) -> None:
         d = self.d_f_m
@@ -81,6 +129,8 @@ class Command:
             object.__setattr__(self, "tip_velocity_m_per_s", (float(v[0]), float(v[1])))
         if self.power_w is not None:
             object.__setattr__(self, "power_w", check.non_negative("power_w", self.power_w, "W"))
+        if self.scan is not None and type(self.scan) is not ScanReference:
+            raise ParameterError("scan", self.scan, "a lasertwin.bench.signals.ScanReference or None")
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,11 @@ Faults, each off by default (times in the trial's clock, [s]):
   ``push_s``); a commanded d_f outside the workspace (``bad_command_m`` from
   ``bad_command_start_s`` for ``bad_command_s``, in place of the controller's command).
 * laser: power drift, P(t) = P0 (1 + ``power_drift_per_s`` t) (clipped at 0).
+* scanner (a bench with ``BenchConfig.scanner``): a mirror that sticks from
+  ``mirror_stuck_start_s`` (it stays where it is, at rest), and a servo that fails from
+  ``servo_failure_start_s`` (its reference is lost: the mirror returns to its rest angle 0 along
+  the servo's response), each on ``mirror_stuck_axis`` / ``servo_failure_axis`` (``"x"``, ``"y"``
+  or ``"both"``).  Both last to the end of the trial.
 """
 
 from __future__ import annotations
@@ -32,7 +37,10 @@ from lasertwin.common import validate as check
 from lasertwin.common.jit import law
 from lasertwin.exceptions import ParameterError
 
-__all__ = ["FaultConfig", "FaultInjector", "FAULT_SCENARIOS", "power_drift_scale"]
+__all__ = ["FaultConfig", "FaultInjector", "FAULT_SCENARIOS", "SCANNER_FAULT_SCENARIOS", "MIRROR_AXES", "power_drift_scale"]
+
+#: The scanner faults' axes: one mirror or both.
+MIRROR_AXES = ("x", "y", "both")
 
 
 @law
@@ -69,6 +77,10 @@ class FaultConfig:
     bad_command_s: float = 0.0
     bad_command_m: float = 0.0
     power_drift_per_s: float = 0.0
+    mirror_stuck_start_s: float = _INF
+    mirror_stuck_axis: str = "x"
+    servo_failure_start_s: float = _INF
+    servo_failure_axis: str = "x"
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -95,6 +107,8 @@ class FaultConfig:
                 object.__setattr__(self, name, check.in_range(name, value, 0.01, 100.0))
             elif name in ("bias_k", "bad_command_m"):
                 object.__setattr__(self, name, check.in_range(name, value, -100.0, 100.0, "K" if name == "bias_k" else "m"))
+            elif name in ("mirror_stuck_axis", "servo_failure_axis"):
+                check.choice(name, value, MIRROR_AXES)
             elif name == "power_drift_per_s":
                 object.__setattr__(self, name, check.in_range(name, value, -1.0, 1.0, "1/s"))
 
@@ -160,6 +174,14 @@ class FaultInjector:
         c = self.config
         return c.bad_command_m if _within(t, c.bad_command_start_s, c.bad_command_s) else None
 
+    def mirror_fault_times_s(self, axis: int) -> tuple[float, float]:
+        """(when mirror ``axis`` (0: x, 1: y) sticks, when its servo fails) [s] (inf: never)."""
+        c = self.config
+        name = "xy"[axis]
+        stuck = c.mirror_stuck_start_s if c.mirror_stuck_axis in (name, "both") else _INF
+        failed = c.servo_failure_start_s if c.servo_failure_axis in (name, "both") else _INF
+        return stuck, failed
+
     def step_properties(self, solver: Any, t: float) -> None:
         """Apply the specimen's property step to ``solver`` (``tissue``/``set_tissue``) once,
         at the first call with ``t`` at or past ``property_step_s``."""
@@ -194,4 +216,11 @@ FAULT_SCENARIOS: dict[str, dict[str, Any]] = {
     "d_f command -5 cm": dict(bad_command_start_s=30.0, bad_command_s=1.0, bad_command_m=-0.05),
     "d_f command 2 cm (in range)": dict(bad_command_start_s=30.0, bad_command_s=1.0, bad_command_m=0.02),
     "power drift +1 %/s": dict(power_drift_per_s=0.01),
+}
+
+#: The scanner's rows of the fault matrix (a bench with ``BenchConfig.scanner`` only).
+SCANNER_FAULT_SCENARIOS: dict[str, dict[str, Any]] = {
+    "stuck mirror (both)": dict(mirror_stuck_start_s=30.0, mirror_stuck_axis="both"),
+    "stuck mirror (x)": dict(mirror_stuck_start_s=30.0, mirror_stuck_axis="x"),
+    "servo failure (y)": dict(servo_failure_start_s=30.0, servo_failure_axis="y"),
 }
