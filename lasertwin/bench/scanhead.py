@@ -109,9 +109,7 @@ class ScanHead:
         :class:`ScanReference` (None: the last references, power on)."""
         if reference is None:
             return self._references[-1:].copy(), np.ones(1)
-        refs = mirror_angles_rad(tip_position_m, tip_rotation, reference.offsets_m, self.config, self.plane)
-        for a, axis in enumerate(self.config.axes):
-            np.clip(refs[:, a], -axis.max_angle_rad, axis.max_angle_rad, out=refs[:, a])
+        refs = mirror_angles_rad(tip_position_m, tip_rotation, reference.offsets_m, self.config, self.plane, clip=True)
         return refs, np.asarray(reference.power_fractions)
 
     def frame(self, solver: Any, t0_s: float, tip_position_m: np.ndarray, tip_rotation: np.ndarray, reference: Any,

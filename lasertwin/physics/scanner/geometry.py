@@ -33,7 +33,8 @@ from .config import ScannerConfig
 
 __all__ = ["deflected_poses", "deflected_pose", "spot_centres_m", "mirror_angles_rad"]
 
-_NEWTON_STEPS = 30
+_NEWTON_STEPS = 60
+_MAX_NEWTON_STEP_RAD = 0.05
 _NEWTON_TOLERANCE_M = 1e-12
 _JACOBIAN_STEP_RAD = 1e-7
 
@@ -95,15 +96,18 @@ def spot_centres_m(tip_position_m: np.ndarray, tip_rotation: np.ndarray, angle_x
 
 
 def mirror_angles_rad(tip_position_m: np.ndarray, tip_rotation: np.ndarray, offsets_m: Any, config: ScannerConfig,
-                      plane: Any) -> np.ndarray:
+                      plane: Any, clip: bool = False) -> np.ndarray:
     """The mechanical angle references (n, 2) [rad] (theta_x, theta_y) that put the spot at
     ``offsets_m`` (n, 2) [m] from the undeflected spot on the tissue plane, specimen frame: the
     forward map inverted by Newton's method on its 2 x 2 Jacobian, to 1e-12 m (what a scan
     head's field calibration does, here for the measured pose and plane).
 
+    With ``clip`` an angle beyond a mirror's stop (``max_angle_rad``) is put on the stop (what
+    the servo would do with it; the bench's case), otherwise it is an error.
+
     Raises:
-        ParameterError: an offset the head cannot reach (beyond +-45 deg mechanical, or no
-            convergence).
+        ParameterError: an offset the head cannot reach (beyond a mirror's stop without
+            ``clip``, beyond +-45 deg mechanical, or no convergence).
     """
     target = check.array("offsets_m", offsets_m, (None, 2), unit="m")
     base = spot_centres_m(tip_position_m, tip_rotation, np.zeros(1), np.zeros(1), config, plane)[0]
@@ -118,18 +122,26 @@ def mirror_angles_rad(tip_position_m: np.ndarray, tip_rotation: np.ndarray, offs
     for _ in range(_NEWTON_STEPS):
         f = residual(theta)
         if np.all(np.abs(f) < _NEWTON_TOLERANCE_M):
-            return theta
+            break
         jac = np.empty((n, 2, 2))
         for j in range(2):
             d = np.zeros(2)
             d[j] = h
             jac[:, :, j] = (residual(theta + d) - residual(theta - d)) / (2.0 * h)
         step = np.linalg.solve(jac, f[:, :, None])[:, :, 0]
-        theta = theta - step
+        theta = theta - np.clip(step, -_MAX_NEWTON_STEP_RAD, _MAX_NEWTON_STEP_RAD)  # tan's convexity overshoots
         if not np.all(np.abs(theta) < np.pi / 4.0):
             break
     f = residual(theta)
     if not np.all(np.abs(f) < _NEWTON_TOLERANCE_M) or not np.all(np.abs(theta) < np.pi / 4.0):
         worst = int(np.nanargmax(np.where(np.isfinite(f).all(axis=1), np.abs(f).max(axis=1), np.inf)))
         raise ParameterError("offsets_m", target[worst].tolist(), "offsets the scan head reaches within +-45 deg mechanical")
+    for a, axis in enumerate(config.axes):
+        lim = axis.max_angle_rad
+        if clip:
+            np.clip(theta[:, a], -lim, lim, out=theta[:, a])
+        elif np.any(np.abs(theta[:, a]) > lim):
+            worst = int(np.argmax(np.abs(theta[:, a])))
+            raise ParameterError("offsets_m", target[worst].tolist(),
+                                 f"offsets within the mirrors' stops (+-{lim:g} rad mechanical on axis {'xy'[a]})")
     return theta
