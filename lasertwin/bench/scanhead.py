@@ -64,7 +64,8 @@ class ScanHead:
         frame_period_s: the tick [s].
         detector_time_constant_s: the camera's detector lag tau [s] (0: off).
 
-    Attributes: ``angles_rad`` and ``rates_rad_per_s`` (2,) of the mirrors now; ``samples_rad``
+    Attributes: ``angles_rad`` and ``rates_rad_per_s`` (2,) of the mirrors now; ``references_rad``
+    (the last frame's angle references, (n, 2)); ``samples_rad``
     (the last frame's measured angles, (2, N m + 1)); ``last_footprint`` (the deflected spot at
     the tick's end); ``substeps`` (N of the last frame); ``trip_time_s`` (the watchdog's trip, or
     None).
@@ -82,7 +83,7 @@ class ScanHead:
         self.rates_rad_per_s = np.zeros(2)
         self._nominal = np.zeros(2)
         self._nominal_rates = np.zeros(2)
-        self._references = np.zeros((1, 2))
+        self.references_rad = np.zeros((1, 2))
         self._over_s = np.zeros(2)
         self.samples_rad = np.zeros((2, 1))
         self.last_footprint: Any = None
@@ -108,7 +109,7 @@ class ScanHead:
         """(angle references (n, 2) [rad], clipped to the stops; power fractions (n,)) for a frame's
         :class:`ScanReference` (None: the last references, power on)."""
         if reference is None:
-            return self._references[-1:].copy(), np.ones(1)
+            return self.references_rad[-1:].copy(), np.ones(1)
         refs = mirror_angles_rad(tip_position_m, tip_rotation, reference.offsets_m, self.config, self.plane, clip=True)
         return refs, np.asarray(reference.power_fractions)
 
@@ -120,7 +121,7 @@ class ScanHead:
         track, watch = _compiled()
         dt = self.frame_period_s
         refs, fractions = self.angle_references(tip_position_m, tip_rotation, reference)
-        self._references = refs
+        self.references_rad = refs
         per = cfg.substeps_per_sample
         n_heat = refs.shape[0] * per
         h = dt / n_heat
@@ -144,7 +145,7 @@ class ScanHead:
             if k >= 0 and (trip_k < 0 or k < trip_k):
                 trip_k, trip_err = k, err
         self.samples_rad = samples
-        on = np.ones(n_heat)
+        on = np.ones(n_heat) if self.trip_time_s is None else np.zeros(n_heat)  # a trip latches the laser gate
         if trip_k >= 0 and self.trip_time_s is None and interlock.config.enabled and not interlock.tripped:
             self.trip_time_s = t0_s + trip_k * hs
             interlock.trip(self.trip_time_s, REASON, trip_err)
