@@ -288,6 +288,8 @@ class Bench:
             raise ParameterError("command", command, "a lasertwin.bench.signals.Command")
         if not self._ready:
             raise ParameterError("bench", "not reset", "Bench.reset(first_command) before step")
+        if command.scan is not None and self.scanhead is None:
+            raise ParameterError("command.scan", "a ScanReference", "None on a bench without BenchConfig.scanner")
         c1 = time.perf_counter()
         k = self._k
         dt = self.frame_period_s

@@ -89,6 +89,7 @@ class ScanHead:
         self.last_footprint: Any = None
         self.substeps = 0
         self.trip_time_s: float | None = None
+        self.surface_max_at_trip_c = math.nan  # the hottest true surface when the watchdog blanked the laser [degC]
         self._reading: np.ndarray | None = None  # the detector's lagged map
         self._scene: np.ndarray | None = None
 
@@ -130,7 +131,7 @@ class ScanHead:
         total = n_heat * m
         samples = np.empty((2, total + 1))
         nominal = np.empty((2, total + 1))
-        trip_k, trip_err = -1, 0.0
+        trip_k, trip_err, trip_sub = -1, 0.0, -1
         for a, axis in enumerate(cfg.axes):
             wn, z, lim, rate = axis.omega_n_rad_per_s, axis.damping_ratio, axis.max_angle_rad, axis.max_rate_rad_per_s
             stuck_s, failed_s = faults.mirror_fault_times_s(a)
@@ -150,6 +151,7 @@ class ScanHead:
             self.trip_time_s = t0_s + trip_k * hs
             interlock.trip(self.trip_time_s, REASON, trip_err)
             kk = trip_k // m
+            trip_sub = kk if trip_k % m else kk - 1  # the sub-step in which the light goes off
             if kk < n_heat:
                 on[kk] = (trip_k - kk * m) / m
                 on[kk + 1:] = 0.0
@@ -164,7 +166,16 @@ class ScanHead:
         if lag:
             a_, b0, b1 = lag_coefficients(h, self.tau_s)
         for k in range(n_heat):
-            solver.step(h, 0.5 * (maps[k] + maps[k + 1]) * weights[k])
+            source = 0.5 * (maps[k] + maps[k + 1]) * weights[k]
+            if k == trip_sub and 0.0 < on[k] < 1.0:  # the light goes off within this sub-step
+                part = h * on[k]
+                solver.step(part, source / on[k])
+                self.surface_max_at_trip_c = float(solver.surface_temperature_c().max())
+                solver.step(h - part, np.zeros_like(source))
+            else:
+                solver.step(h, source)
+                if k == trip_sub:
+                    self.surface_max_at_trip_c = float(solver.surface_temperature_c().max())
             if lag:
                 s = solver.surface_temperature_c()
                 self._reading = lag_step(self._reading, self._scene, s, a_, b0, b1)

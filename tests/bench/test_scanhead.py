@@ -143,6 +143,34 @@ def test_the_watchdog_stops_a_stuck_mirror_within_the_stated_time():
     p_t = BEAM.footprint(TIP, DOWN, PLANE).transmitted_power_w * solver.absorbed_fraction
     assert absorbed[2] - absorbed[1] == pytest.approx(p_t * (head.trip_time_s - DT), rel=0.02)
     assert absorbed[3] == absorbed[2]
+    assert 20.0 < head.surface_max_at_trip_c < 100.0
+
+
+def test_the_full_bench_closes_the_shutter_on_a_stuck_mirror():
+    """Through the bench's interlock: the watchdog's trip latches it, the gate closes the shutter
+    at the next tick, the event names the watchdog, and the ledger still closes."""
+    from lasertwin.bench.config import BenchConfig
+    from lasertwin.bench.full import Bench
+
+    start = 0.0303
+    cfg = BenchConfig(scanner=ScannerConfig(spot_model="circular"),
+                      faults=FaultConfig(mirror_stuck_start_s=start, mirror_stuck_axis="both"))
+    bench = Bench(cfg)
+    plain = Bench(BenchConfig(robot=cfg.robot), robot=bench.robot)
+    plain.reset(Command(d_f_m=0.02))
+    with pytest.raises(ParameterError, match="scan"):  # a reference needs a scanner
+        plain.step(Command(d_f_m=0.02, scan=_orbit(0, 4)))
+    bench = Bench(cfg, robot=bench.robot)
+    bench.reset(Command(d_f_m=0.02))
+    on = []
+    for k in range(6):
+        on.append(bench.step(Command(d_f_m=0.02, scan=_orbit(k, 20))).laser_on)
+    event = bench.interlock.event
+    assert event is not None and event.reason == REASON
+    assert 0.0 < event.time_s - start < 1e-3
+    assert on == [True, True, True, True, False, False]  # tripped in tick 3, the shutter shut at tick 4
+    led = bench.energy
+    assert abs(led.residual_j) <= 1e-9 * led.absorbed_j
 
 
 def test_a_fast_bench_refuses_a_scanner_and_a_reference_needs_a_scanner():

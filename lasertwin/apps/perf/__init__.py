@@ -26,6 +26,7 @@ BENCHMARKS: dict[str, str] = {
     "grid": "lasertwin.apps.perf.grid:run_benchmark",
     "fast": "lasertwin.apps.perf.fast:run_benchmark",
     "gym": "lasertwin.apps.envs.benchmark:run_benchmark",
+    "scanner": "lasertwin.apps.perf.scanner:run_benchmark",
 }
 
 

@@ -157,8 +157,11 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     region = _region_rows(hold, workers, limit)
     worst_spot = max(r["hottest_true_c"] for r in spot.values())
     worst_region = max(r["hottest_true_c"] for r in region.values())
+    from .scanner import scanner_fault_rows
+
+    scanner = scanner_fault_rows(0.1 if quick else 0.3, 0.0503 if quick else 0.1503)
     print(f"\nhottest true surface under any fault: spot task {worst_spot:.2f} degC, region task {worst_region:.2f} degC "
           f"(interlock limit {limit:g} degC, bound {limit + BOUND_K:g} degC)")
-    return {"spot": spot, "region": region, "worst_max_true_c": max(worst_spot, worst_region),
+    return {"spot": spot, "region": region, "scanner": scanner, "worst_max_true_c": max(worst_spot, worst_region),
             "worst_spot_c": worst_spot, "worst_region_c": worst_region, "limit_c": limit,
             "bound_c": limit + BOUND_K}

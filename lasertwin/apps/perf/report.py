@@ -45,6 +45,7 @@ FOLD_ROWS = 40
 WHAT = {
     "camera": "synthetic A655sc: a frame of the controller's window and the whole sensor, the fits",
     "faults": "the fault matrix: every injected fault on the spot and the region task, and what the interlock did",
+    "scanner": "the full bench with the galvanometer scanner: CPU per simulated second of 30-200 Hz orbits, and the scanner faults' rows",
     "fast": "the fast level: CPU of a 90 s trial (compiled, Python loop, full level), a new process, the fast study, a fast sweep",
     "grid": "grid accuracy: Richardson estimate of the solver's error where each task reads (contract: 1 %)",
     "gym": "Gymnasium environments: steps per second, one env and vector envs, both levels",
