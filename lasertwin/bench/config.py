@@ -9,6 +9,7 @@ builds the bench of any of them.  ``fidelity`` is the one field that picks the b
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from lasertwin.common import validate as check
@@ -105,5 +106,9 @@ class BenchConfig:
                 raise ParameterError("scanner", self.scanner, "a lasertwin.physics.scanner.ScannerConfig or None")
             if self.fidelity != "full":
                 raise ParameterError("scanner", "a ScannerConfig", "None at fidelity 'fast' (the fast level is axisymmetric; use fidelity 'full')")
+        if self.scanner is None:
+            for name in ("mirror_stuck_start_s", "servo_failure_start_s"):
+                if getattr(self.faults, name) != math.inf:
+                    raise ParameterError(f"faults.{name}", getattr(self.faults, name), "inf (never) on a bench without a scanner")
         if self.beam.power_w > self.laser.max_power_w:
             raise ParameterError("beam.power_w", self.beam.power_w, f"at most laser.max_power_w = {self.laser.max_power_w:g} W")

@@ -193,3 +193,28 @@ def test_the_watchdog_trips_after_the_hold_and_not_before():
     # the time over the tolerance carries over from the previous frame
     k, _, _ = watchdog_scan(np.full(5, 2e-3), np.zeros(5), tol, hold, h, 9.5e-5)
     assert k == 1
+
+
+def test_the_scanner_faults_name_their_axis_and_need_a_scanner():
+    from lasertwin.bench.config import BenchConfig
+    from lasertwin.physics.faults import FaultConfig, FaultInjector
+
+    with pytest.raises(ParameterError, match="mirror_stuck_axis"):
+        FaultConfig(mirror_stuck_axis="z")
+    faults = FaultConfig(mirror_stuck_start_s=1.0, mirror_stuck_axis="y", servo_failure_start_s=2.0, servo_failure_axis="both")
+    inj = FaultInjector(faults, np.random.default_rng(0))
+    assert inj.mirror_fault_times_s(0) == (math.inf, 2.0)
+    assert inj.mirror_fault_times_s(1) == (1.0, 2.0)
+    with pytest.raises(ParameterError, match="faults.mirror_stuck_start_s"):
+        BenchConfig(faults=faults)
+    assert BenchConfig(faults=faults, scanner=ScannerConfig()).scanner == ScannerConfig()
+
+
+def test_a_scanner_config_round_trips_and_a_bench_without_one_serialises_as_before():
+    from lasertwin.bench.config import BenchConfig
+    from lasertwin.common.serial import from_dict, to_dict, with_overrides
+
+    cfg = BenchConfig(scanner=ScannerConfig(x_axis=AxisConfig(damping_ratio=0.5)))
+    assert from_dict(BenchConfig, to_dict(cfg)) == cfg
+    assert "scanner" not in to_dict(BenchConfig())  # today's configs and their fingerprints unchanged
+    assert with_overrides(BenchConfig(), {"scanner.x_axis.damping_ratio": 0.5}) == cfg
