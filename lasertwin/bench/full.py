@@ -159,8 +159,9 @@ class Bench:
         self._edges = CellEdges(g.x_edges_m, g.y_edges_m)
         self.scanhead = None if cfg.scanner is None else ScanHead(
             cfg.scanner, cfg.beam, self.plane, self._edges, self.frame_period_s, cfg.camera.detector_time_constant_s)
+        camera = cfg.camera if cfg.scanner is None else replace(cfg.camera, detector_time_constant_s=0.0)
         self.camera = ThermalCamera(  # with a scanner the scan head lags the pixels at its sub-steps
-            cfg.camera if cfg.scanner is None else replace(cfg.camera, detector_time_constant_s=0.0), cam_pos, cam_rot, self.plane, g.x_centres_m, g.y_centres_m, np.random.default_rng(cfg.seed),
+            camera, cam_pos, cam_rot, self.plane, g.x_centres_m, g.y_centres_m, np.random.default_rng(cfg.seed),
             emissivity_true=cfg.specimen.emissivity,
         )
         self._snapshot_camera: ThermalCamera | None = None

@@ -9,7 +9,8 @@ Each tick (one camera frame, ``dt``) with ``BenchConfig.scanner`` set, :meth:`Sc
    most ``servo_step_s``), with the scanner faults of :class:`lasertwin.physics.faults.FaultConfig`,
    and beside them the nominal servos the watchdog compares with
    (:func:`lasertwin.physics.scanner.watchdog_scan`); a trip blanks the laser from that servo
-   sample on and latches the bench's interlock;
+   sample on and latches the bench's interlock (a disabled interlock disables the watchdog's
+   action too, as it does every other rule);
 3. heats the solver in N = n_sub x ``substeps_per_sample`` equal sub-steps, each with the
    trapezoidal mean of the footprints of the deflected beam at its two ends, scaled by the
    sample's power fraction, the laser's scale (linear over the tick between its values at the

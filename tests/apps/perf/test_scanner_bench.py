@@ -1,0 +1,31 @@
+"""``lasertwin bench scanner``'s pieces: the orbit it runs, the samples it picks, and one short run's
+figures (its rows go into the fault matrix)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lasertwin.apps.perf.scanner import orbit_reference, samples_for, scanner_run
+from lasertwin.physics.faults import FaultConfig
+
+
+def test_the_orbit_and_its_samples():
+    ref = orbit_reference(3, 8, 100.0, 2e-3, 0.01)
+    np.testing.assert_allclose(np.hypot(*ref.offsets_m.T), 2e-3, rtol=1e-12)
+    np.testing.assert_allclose(ref.offsets_m[0], [2e-3, 0.0], atol=1e-15)  # 3 whole turns by t = 30 ms
+    # a 100 Hz, 2 mm orbit moves 12.6 mm a frame: 58 samples keep each within half of a 0.44 mm spot
+    n = samples_for(100.0, 2e-3, 0.435e-3, 0.01)
+    assert 2 * math.pi * 2e-3 * 100.0 * 0.01 / n <= 0.5 * 0.435e-3 < 2 * math.pi * 2e-3 * 100.0 * 0.01 / (n - 1)
+
+
+def test_a_short_run_reports_its_cost_and_the_watchdogs_trip():
+    ok = scanner_run(0.03, 100.0, spot_model="circular", n_sub=10)
+    assert ok["trip_time_s"] is None and ok["interlock"] is None and ok["cpu_s_per_simulated_s"] > 0.0
+    assert abs(ok["energy_residual_j"]) < 1e-9
+    bad = scanner_run(0.04, 100.0, FaultConfig(mirror_stuck_start_s=0.0153, mirror_stuck_axis="both"),
+                      spot_model="circular", n_sub=10)
+    assert 0.0 < bad["trip_time_s"] - 0.0153 < 1e-3
+    assert bad["interlock"]["reason"] == "scanner following error"
+    assert math.isfinite(bad["surface_max_at_trip_c"]) and math.isfinite(bad["surface_max_at_shutter_c"])
