@@ -119,7 +119,7 @@ class Grid:
         lateral_growth: float = 1.12,
         max_lateral_cell_m: float = 4.0e-3,
         top_cell_m: float = 1.0e-6,
-        depth_growth: float = 1.3,
+        depth_growth: float = 1.28,
         max_depth_cell_m: float = 2.5e-3,
     ) -> "Grid":
         """Graded grid: a uniform lateral core around x = y = 0 with cells growing geometrically
@@ -134,7 +134,10 @@ class Grid:
             max_lateral_cell_m: cap on the lateral cell width [m].
             top_cell_m: thickness of the top cell [m] (the widths are scaled down by at most one
                 growth factor so that they fill the depth exactly).
-            depth_growth: ratio of neighbouring cell thicknesses (>= 1).
+            depth_growth: ratio of neighbouring cell thicknesses (>= 1).  The default, 1.28, is
+                the grid contract's against an independent solver (:mod:`lasertwin.apps.gridref`):
+                the 30 % of before put 1.1-1.5 mm cells at 3-6 mm depth, too coarse for the
+                section read down to 5 mm (docs/physics.md, "Grid accuracy").
             max_depth_cell_m: cap on the cell thickness [m].
         """
         if not (isinstance(size_m, (tuple, list, np.ndarray)) and len(size_m) == 3):
