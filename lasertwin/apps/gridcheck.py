@@ -23,7 +23,7 @@ Where each task reads (the contract):
   the scan's rings (the ring scan's time-averaged source), after 10 and 60 s;
 * depth section: below the centre, 0.25 to 3 mm, for either task's heating.
 
-:func:`report` adds the depth contract against an independent solver
+``lasertwin bench grid`` adds the depth contract against an independent solver
 (:mod:`lasertwin.apps.gridref`), which needs no assumption on how the error falls with h.
 """
 
@@ -243,9 +243,4 @@ def report(quick: bool = False) -> dict[str, Any]:
               f"r = {math.hypot(x, y) * 1e3:.1f} mm; p = {r['order']:.2f})")
     print(f"  contract: <= 1 %; reference grid = Grid.graded(**{REFERENCE_GRID_KW}); "
           f"{time.process_time() - t0:.1f} s CPU")
-    # the same contract in depth against an independent solver (two levels of one grading can
-    # agree with each other better than with the converged field)
-    from .gridref import report as depth_report
-
-    rows["depth against the axisymmetric reference"] = depth_report(quick)
     return rows

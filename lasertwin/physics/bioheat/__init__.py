@@ -77,7 +77,7 @@ Chosen values and where they come from
   (it then absorbs at most 1 - 1/e of the power and the top-cell temperature, which is what
   :meth:`BioheatSolver.surface_temperature_c` reports, represents the absorbing layer).  The
   energy is deposited exactly whatever the grid; the criterion guards the surface reading.
-* Default grid (:meth:`Grid.default`): the specimen block, 85 x 85 x 35 cells.  Lateral: 0.2 mm
+* Default grid (:meth:`Grid.default`): the specimen block, 85 x 85 x 37 cells.  Lateral: 0.2 mm
   cells over +-3.1 mm (a 1 mm spot is 10 cells across; 0.1 mm cells growing by 10 % change
   its centre temperature by 0.4 % at 1 s and < 0.11 % from 10 s on) growing by 12 % per cell
   up to 4 mm cells at +-40 mm.  The core's width and the gentle growth are the grid contract's
@@ -85,10 +85,13 @@ Chosen values and where they come from
   a narrower core (+-1.25 mm) growing by 20 % was 2 % off the Richardson-extrapolated rise.
   Depth: a 1 um
   top cell (1/mu_a is >= 12 um for every tissue; 1 um also admits a nearly surface-absorbing
-  test tissue, mu_a = 1e6 1/m) growing by 30 % per cell up to 2.5 mm cells at 20 mm.  It keeps
-  the centre temperature of a 1, 3 and 10 mm spot within 0.52 % of the closed forms for 1-90 s
-  (the depth grading dominates the error; tests/physics/test_bioheat.py); a 2 um top cell (32 layers)
-  already reaches 0.8 % at 1 s, so the 1 um top cell buys a 2x margin for 3 more layers.
+  test tissue, mu_a = 1e6 1/m) growing by 28 % per cell up to 2.3 mm cells at 20 mm.  The
+  centre temperature of a 1, 3 and 10 mm spot stays within the closed forms' tolerance of
+  tests/physics/test_bioheat.py for 1-90 s (the depth grading dominates the error); a 2 um top
+  cell already reaches 0.8 % at 1 s, so the 1 um top cell buys a 2x margin for 3 more layers.
+  The 28 % is the depth contract's (:mod:`lasertwin.apps.gridref`, against an independent
+  solver): the 30 % of before put 1.1-1.5 mm cells at 4-6 mm and was 1.1 % off at 5 mm, the
+  depth the region task's dose section reaches, after 60 s in bone.
 """
 
 from .grid import EFFECTIVE_SURFACE_H_W_PER_M2_K, FACE_NAMES, FREE_CONVECTION_H_W_PER_M2_K, STEFAN_BOLTZMANN_W_PER_M2_K4, Boundary, Face, Grid
