@@ -311,8 +311,7 @@ def _rows(grid: Grid, cases: list[AxisCase], refs: list[np.ndarray]) -> dict[str
             e = depth_error(grid, case, method=method, reference_rise_k=ref)
             row[method] = {"at_m": {f"{z:g}": e.at(z) for z in CONTRACT_DEPTHS_M},
                            "profile_max": e.worst,
-                           "profile_max_depth_m": float(d[np.unravel_index(np.argmax(np.abs(e.errors)), e.errors.shape)[1]]),
-                           "errors": e.errors.tolist()}
+                           "profile_max_depth_m": float(d[np.unravel_index(np.argmax(np.abs(e.errors)), e.errors.shape)[1]])}
         out[label] = row
     return out
 
