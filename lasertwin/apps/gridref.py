@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -106,7 +106,7 @@ def _bone_weak_end() -> Tissue:
 
 
 #: name -> tissue of the contract (see the module docstring).
-CONTRACT_TISSUES: dict[str, Any] = {"bone": lambda: get_tissue("bone"), "bone (weak end)": _bone_weak_end,
+CONTRACT_TISSUES: dict[str, Callable[[], Tissue]] = {"bone": lambda: get_tissue("bone"), "bone (weak end)": _bone_weak_end,
                                     "gelatin": lambda: get_tissue("gelatin")}
 
 
