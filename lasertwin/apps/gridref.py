@@ -95,7 +95,7 @@ SPOT_RADII_M = (1.6e-3, 3e-3, 6e-3)
 #: 90 s spreads ~5 mm), then growing by 2 % up to 0.25 mm rings.
 REFERENCE_RADIAL_KW = dict(core_radius_m=8e-3, core_cell_m=5e-5, radial_growth=1.02, max_radial_cell_m=2.5e-4)
 #: The reference's layers: a 0.25 um top layer growing by 5 % up to 50 um (the default grid: 1 um
-#: growing by 30 % up to 2.5 mm).
+#: growing by 28 % up to 2.3 mm).
 REFERENCE_DEPTH_KW = dict(top_cell_m=0.25e-6, depth_growth=1.05, max_depth_cell_m=5e-5)
 
 
@@ -105,9 +105,12 @@ def _bone_weak_end() -> Tissue:
                                     conductivity_w_per_m_k=r["conductivity_w_per_m_k"].low)
 
 
-#: name -> tissue of the contract (see the module docstring).
-CONTRACT_TISSUES: dict[str, Callable[[], Tissue]] = {"bone": lambda: get_tissue("bone"), "bone (weak end)": _bone_weak_end,
-                                    "gelatin": lambda: get_tissue("gelatin")}
+#: name -> a maker of each tissue of the contract (see the module docstring).
+CONTRACT_TISSUES: dict[str, Callable[[], Tissue]] = {
+    "bone": lambda: get_tissue("bone"),
+    "bone (weak end)": _bone_weak_end,
+    "gelatin": lambda: get_tissue("gelatin"),
+}
 
 
 @dataclass(frozen=True)
