@@ -4,6 +4,7 @@
 * :mod:`.sweep`, :mod:`.sensitivity`, :mod:`.calibrate`, :mod:`.unknowns`: many trials;
 * :mod:`.envs`: Gymnasium environments; :mod:`.region`: region-heating trials and studies;
 * :mod:`.viz`: Rerun recordings; :mod:`.perf`: the benchmarks (``lasertwin bench``);
-* :mod:`.gridcheck`: the grid accuracy contract; :mod:`.ci_gate`: CI's study gate;
+* :mod:`.gridcheck`: the grid accuracy contract (Richardson); :mod:`.gridref`: its depth part against
+  an independent solver; :mod:`.ci_gate`: CI's study gate;
 * :mod:`.cli`: the ``lasertwin`` command.
 """
