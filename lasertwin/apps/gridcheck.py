@@ -22,6 +22,9 @@ Where each task reads (the contract):
 * region task: the region (the default 10 mm disc) plus its 2 mm margin, heated by spots around
   the scan's rings (the ring scan's time-averaged source), after 10 and 60 s;
 * depth section: below the centre, 0.25 to 3 mm, for either task's heating.
+
+``lasertwin bench grid`` adds the depth contract against an independent solver
+(:mod:`lasertwin.apps.gridref`), which needs no assumption on how the error falls with h.
 """
 
 from __future__ import annotations
