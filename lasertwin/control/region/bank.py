@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -138,6 +138,11 @@ class ResponseBank:
         scan: the ring scan (a :class:`lasertwin.control.region.scan.RingScan`) whose moving spot's
             ripple is simulated on the model (:func:`scan_ripple_k_per_w`); None: no ripple.
         ripple_cycles: scan cycles of that simulation (the last one is measured; 0: none).
+        sources: None (the default): the sources are the rings of ``ring_s``
+            (:func:`ring_irradiance`); else a function of the model's grid giving one
+            time-averaged irradiance map per source, (len(ring_s), nx, ny) [W/m^2 per W], e.g. a
+            scan pattern's zones (:func:`lasertwin.control.region.patterns.zone_maps`), each
+            normalised to 1 W; ``ring_s`` then only labels them.
 
     Attributes:
         g: (n_rings, n_intervals, n_zones) band-mean rise [K per W transmitted].
@@ -158,7 +163,8 @@ class ResponseBank:
 
     def __init__(self, tissue: Tissue, region: Region, bands: RegionZones, ring_s: Sequence[float], spot_radius_m: float,
                  interval_s: float, n_intervals: int, cell_m: float = 5e-4, boundary: Boundary | None = None,
-                 scan: Any = None, ripple_cycles: float = 1.5) -> None:
+                 scan: Any = None, ripple_cycles: float = 1.5,
+                 sources: Callable[[Grid], np.ndarray] | None = None) -> None:
         t0 = time.perf_counter()
         if isinstance(n_intervals, bool) or not isinstance(n_intervals, (int, np.integer)) or not 1 <= n_intervals <= 10000:
             raise ParameterError("n_intervals", n_intervals, "an integer in [1, 10000]")
@@ -194,9 +200,12 @@ class ResponseBank:
         near_map = np.hypot(X - c[0], Y - c[1]) <= region.max_radius_m + self.spot_radius_m
         near = near_map.ravel()
         g_near = np.zeros((self.ring_s.size, self.n_intervals, int(near.sum())))
+        maps = None if sources is None else np.asarray(sources(grid), dtype=float)
+        if maps is not None and maps.shape != (self.ring_s.size,) + grid.shape[:2]:
+            raise ParameterError("sources", maps.shape, f"one map per source on the model's grid, {(self.ring_s.size,) + grid.shape[:2]}")
         for j, s in enumerate(self.ring_s):
             solver.reset()
-            ring_map = ring_irradiance(grid, region, float(s), self.spot_radius_m)
+            ring_map = ring_irradiance(grid, region, float(s), self.spot_radius_m) if maps is None else maps[j]
             self.inside_fraction[j] = float((ring_map * inside).sum())
             for i in range(self.n_intervals):
                 solver.step(dt, ring_map if i == 0 else zero)

@@ -1,0 +1,245 @@
+"""Planning a galvanometer scan on the linear twin: which pattern, under which spot, at which rate,
+and the power per radial zone of the pattern.
+
+Why it works
+------------
+With constant properties Eq. 1 is linear, so over times long against a pattern's period the
+surface answers the pattern's time-averaged irradiance, and the swing about it is a separate,
+periodic term.  A pattern whose laser power is its own power fraction times a power P_k per
+radial zone k of the spot's path has the time average sum_k c_k P_k M_k
+(:mod:`lasertwin.control.region.patterns.coverage`: M_k the zone's map normalised to 1 W, c_k its
+duty), so each zone is one source of the planner's response bank
+(:class:`lasertwin.control.region.bank.ResponseBank` with ``sources``), exactly as a ring of the
+arm's scan is, with q_k = c_k (1 - R) P_k the zone's time-averaged transmitted power bounded by
+c_k (1 - R) P_max: the same bounded least squares (scipy's BVLS, :mod:`.lsq`) and the same
+receding horizon on the camera's zone means (:class:`lasertwin.control.region.planner.RegionPlanner`).
+
+The choice (:func:`plan_scan`):
+
+1. every candidate pattern under every candidate spot radius gets its bank and its open-loop
+   design over the whole profile on the nominal model (:func:`lasertwin.control.region.design.design_plan`);
+   the lowest inside cost (the area-weighted RMS error of the disc's bands against r(t)) wins;
+   the time average does not depend on the rate, so the rate plays no part here;
+2. the rate: the winner's swing about its average at the hold's planned zone powers, in closed
+   form (:func:`lasertwin.control.region.patterns.swing_k`) at points over the disc and its rim,
+   falls with the rate; the slowest candidate rate whose largest swing is within
+   ``swing_budget_k`` and that ``feasible`` (the scanner's limits) allows is taken, or, if none
+   is within the budget, the fastest feasible one.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable
+
+import numpy as np
+
+from lasertwin.common import validate as check
+from lasertwin.exceptions import ParameterError
+from lasertwin.physics.bioheat import Boundary, Grid
+from lasertwin.physics.tissue import Tissue
+from lasertwin.tasks.region.geometry import Region
+from lasertwin.tasks.region.measurement import RegionZones
+from lasertwin.tasks.spot import Profile
+from .bank import ResponseBank
+from .design import Design, design_plan
+from .patterns import PATTERNS, RingsPattern, ScanPattern, swing_k, zone_duty, zone_maps, zone_of
+from .planconfig import PlannerConfig
+
+__all__ = ["ScanPlanConfig", "ScanCandidate", "ScanPlan", "make_pattern", "pattern_zone_edges_m", "plan_scan",
+           "disc_points_m", "SCAN_PLANNER"]
+
+#: The receding horizon's settings for the scanner: the planned method's (0.5 s re-plans over a
+#: 6 s horizon, its ceilings at 45 degC on the bands beyond the margin and on the margin's line),
+#: with 8 bands inside the disc (the spread goal is 0.5 K, so the bands are 0.6 mm wide) and no
+#: peak rows (they hold the arm's slow circling spot; the scanner's swing is bounded by the rate
+#: instead).  ``ring_s`` and ``spot_radii_m`` are the scan plan's, not these.
+SCAN_PLANNER = PlannerConfig(n_inside_bands=8, peak_rows=False, ripple_cycles=0.0)
+
+
+@dataclass(frozen=True)
+class ScanPlanConfig:
+    """Settings of the scan planner (module docstring).
+
+    Attributes:
+        patterns: candidate pattern names (:data:`lasertwin.control.region.patterns.PATTERNS`).
+        spot_radii_m: candidate 1/e^2 spot radii on the tissue [m].
+        rates_hz: candidate repetition rates [Hz], each a whole number of figures per 10 ms
+            camera frame or a whole number of frames per figure (so that a cycle average spans
+            whole figures).
+        n_zones: radial zones of the path, the planner's sources (for the rings: one per ring).
+        swing_budget_k: the largest swing about the time average the rate is chosen for [K].
+        planner: the receding horizon's settings (:data:`SCAN_PLANNER`).
+        samples_per_period: samples of one period for the zone maps and the swing.
+    """
+
+    patterns: tuple[str, ...] = ("rings", "spiral", "raster", "lissajous")
+    spot_radii_m: tuple[float, ...] = (1.0e-3, 1.5e-3)
+    rates_hz: tuple[float, ...] = (50.0, 100.0, 200.0, 400.0)
+    n_zones: int = 6
+    swing_budget_k: float = 0.4
+    planner: PlannerConfig = SCAN_PLANNER
+    samples_per_period: int = 2048
+
+    def __post_init__(self) -> None:
+        if not self.patterns or any(p not in PATTERNS for p in self.patterns):
+            raise ParameterError("patterns", self.patterns, f"one or more of {tuple(PATTERNS)}")
+        w = check.array("spot_radii_m", self.spot_radii_m, (None,), min_value=0.0, unit="m")
+        if w.size < 1 or float(w.min()) < 2e-4 or float(w.max()) > 5e-3:
+            raise ParameterError("spot_radii_m", list(self.spot_radii_m), "one or more radii in [0.2e-3, 5e-3] m")
+        r = check.array("rates_hz", self.rates_hz, (None,), min_value=0.0, unit="Hz")
+        if r.size < 1 or np.any(np.diff(r) <= 0) or r[0] < 1.0 or r[-1] > 5000.0:
+            raise ParameterError("rates_hz", list(self.rates_hz), "increasing rates in [1, 5000] Hz")
+        for f in r:
+            per_frame = f * 0.01
+            if not (abs(per_frame - round(per_frame)) < 1e-9 or abs(1.0 / per_frame - round(1.0 / per_frame)) < 1e-9):
+                raise ParameterError("rates_hz", float(f), "a whole number of figures per 10 ms frame or of frames per figure")
+        n = check.integer("n_zones", self.n_zones, 1, "an integer in [1, 16]")
+        if n > 16:
+            raise ParameterError("n_zones", n, "an integer in [1, 16]")
+        check.positive("swing_budget_k", self.swing_budget_k, "K")
+        if not isinstance(self.planner, PlannerConfig):
+            raise ParameterError("planner", self.planner, "a lasertwin.control.region.planconfig.PlannerConfig")
+        check.integer("samples_per_period", self.samples_per_period, 64)
+
+
+def make_pattern(name: str, radius_m: float, rate_hz: float, n_zones: int) -> ScanPattern:
+    """The candidate ``name`` over the disc of ``radius_m`` [m] at ``rate_hz``: the pattern's
+    defaults, and for the rings one ring per zone."""
+    cls = PATTERNS[check.choice("pattern", name, tuple(PATTERNS))]
+    if cls is RingsPattern:
+        return RingsPattern(radius_m=radius_m, rate_hz=rate_hz, n_rings=n_zones)
+    return cls(radius_m=radius_m, rate_hz=rate_hz)
+
+
+def pattern_zone_edges_m(pattern: ScanPattern, n_zones: int) -> np.ndarray:
+    """The radial zones of a pattern's path [m]: the rings' own annuli, or ``n_zones`` equal
+    widths out to the disc's radius (a lit spot never lies beyond it)."""
+    if isinstance(pattern, RingsPattern):
+        return pattern.annulus_edges_m
+    return pattern.radius_m * np.arange(n_zones + 1) / n_zones
+
+
+def disc_points_m(radius_m: float, spacing_m: float = 0.25e-3) -> np.ndarray:
+    """(n, 2) points on a square lattice of ``spacing_m`` [m] within the disc (offsets from its
+    centre), where the swing is evaluated."""
+    a = np.arange(-radius_m, radius_m + 1e-12, spacing_m)
+    X, Y = np.meshgrid(a, a, indexing="ij")
+    keep = np.hypot(X, Y) <= radius_m + 1e-12
+    return np.column_stack([X[keep], Y[keep]])
+
+
+@dataclass
+class ScanCandidate:
+    """One pattern under one spot: its zones' duties, its bank and its open-loop design."""
+
+    name: str
+    pattern: ScanPattern
+    spot_radius_m: float
+    zone_edges_m: np.ndarray
+    duty: np.ndarray
+    bank: ResponseBank
+    design: Design
+
+    @property
+    def cost_k(self) -> float:
+        return float(self.design.cost_k)
+
+
+@dataclass
+class ScanPlan:
+    """What :func:`plan_scan` chose: the pattern at its rate, the spot, the zones' duties, the
+    bank and design, the swing per candidate rate [K], and every candidate's cost [K]."""
+
+    pattern: ScanPattern
+    name: str
+    spot_radius_m: float
+    zone_edges_m: np.ndarray
+    duty: np.ndarray
+    bank: ResponseBank
+    design: Design
+    swing_by_rate_k: dict[float, float]
+    costs_k: dict[str, float]
+    hold_zone_power_w: np.ndarray
+    wall_s: float = 0.0
+    notes: dict[str, Any] = field(default_factory=dict)
+
+
+def _candidate(name: str, w: float, region: Region, zones: RegionZones, config: ScanPlanConfig, tissue: Tissue,
+               n_intervals: int, boundary: Boundary | None, profile: Profile, initial_c: float, max_power_w: float,
+               transmission: float) -> ScanCandidate:
+    pc = config.planner
+    pat = make_pattern(name, region.radius_m, config.rates_hz[0], config.n_zones)
+    edges = pattern_zone_edges_m(pat, config.n_zones)
+    duty = zone_duty(pat, edges, config.samples_per_period)
+    lit = duty > 1e-9
+    if not lit.all():
+        raise ParameterError("n_zones", config.n_zones, f"zones that the {name} pattern lights (duties {duty.tolist()})")
+    c = region.centroid_m
+
+    def sources(grid: Grid) -> np.ndarray:
+        m = zone_maps(pat, edges, grid.x_edges_m, grid.y_edges_m, c, w, config.samples_per_period)
+        return m / duty[:, None, None]  # 1 W of time-averaged power per zone
+
+    labels = tuple(0.5 * (edges[1:] + edges[:-1]) / region.radius_m)
+    bank = ResponseBank(tissue, region, zones, labels, w, pc.interval_s, n_intervals, pc.cell_m, boundary, None, 0.0,
+                        sources=sources)
+    design = design_plan([bank], profile, initial_c, pc, max_power_w, transmission, lambda _shares: duty, passes=1)
+    return ScanCandidate(name, pat, w, edges, duty, bank, design)
+
+
+def plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue: Tissue, n_intervals: int,
+              boundary: Boundary | None, profile: Profile, initial_c: float, max_power_w: float, transmission: float,
+              h_w_per_m2_k: float, feasible: Callable[[ScanPattern], bool] = lambda _p: True) -> ScanPlan:
+    """Choose the pattern, its spot, its rate and its zone powers (module docstring).
+
+    Args:
+        config: the settings.
+        region: the disc (a disc only: the patterns are round).
+        zones: the camera's bands the planner closes on.
+        tissue: the model's tissue (the nominal one).
+        n_intervals: the bank's length in plan intervals.
+        boundary: the model's face conditions.
+        profile, initial_c: r(t) and its start [degC].
+        max_power_w: the laser's limit [W].
+        transmission: 1 - R.
+        h_w_per_m2_k: the surface loss the swing's closed form takes [W/(m^2 K)].
+        feasible: whether the scanner's mirrors follow a pattern (angle, speed, acceleration).
+    """
+    t0 = time.perf_counter()
+    if region.kind != "disc":
+        raise ParameterError("region", region.as_dict(), "a disc (the scan patterns are round)")
+    cands = [_candidate(n, float(w), region, zones, config, tissue, n_intervals, boundary, profile, initial_c, max_power_w,
+                        transmission) for n in config.patterns for w in config.spot_radii_m]
+    best = min(cands, key=lambda c: c.cost_k)
+    d = best.design
+    dt = best.bank.interval_s
+    t_mid = dt * (np.arange(d.plan_w.shape[0]) + 0.5)
+    hold = (t_mid >= profile.ramp_s) & (t_mid <= profile.duration_s)
+    q_hold = d.plan_w[hold].max(axis=0) if hold.any() else d.plan_w.max(axis=0)
+    p_zone = np.minimum(q_hold / (best.duty * transmission), max_power_w)
+    pts = disc_points_m(region.radius_m)
+    swings: dict[float, float] = {}
+    chosen = None
+    fastest_ok = None
+    for f in config.rates_hz:
+        pat = replace(best.pattern, rate_hz=float(f))
+        n = config.samples_per_period
+        t = (np.arange(n) + 0.5) * (pat.period_s / n)
+        p_t = p_zone[zone_of(pat.offset_m(t), best.zone_edges_m)]
+        up, down = swing_k(tissue, h_w_per_m2_k, pat, pts, best.spot_radius_m, p_t, transmission, n)
+        swings[float(f)] = float(max(up.max(), down.max()))
+        if not feasible(pat):
+            continue
+        fastest_ok = pat
+        if chosen is None and swings[float(f)] <= config.swing_budget_k:
+            chosen = pat
+    if fastest_ok is None:
+        raise ParameterError("rates_hz", list(config.rates_hz), f"a rate at which the scanner follows the {best.name} pattern")
+    pattern = chosen if chosen is not None else fastest_ok
+    return ScanPlan(pattern=pattern, name=best.name, spot_radius_m=best.spot_radius_m, zone_edges_m=best.zone_edges_m,
+                    duty=best.duty, bank=best.bank, design=d, swing_by_rate_k=swings,
+                    costs_k={f"{c.name}@{c.spot_radius_m * 1e3:g}mm": c.cost_k for c in cands}, hold_zone_power_w=p_zone,
+                    wall_s=time.perf_counter() - t0, notes={"within_budget": chosen is not None})
