@@ -55,8 +55,9 @@ __all__ = ["ScanPlanConfig", "ScanCandidate", "ScanPlan", "make_pattern", "patte
 #: 6 s horizon, its ceilings at 45 degC on the bands beyond the margin and on the margin's line),
 #: with 8 bands inside the disc (the spread goal is 0.5 K, so the bands are 0.6 mm wide) and no
 #: peak rows (they hold the arm's slow circling spot; the scanner's swing is bounded by the rate
-#: instead).  ``ring_s`` and ``spot_radii_m`` are the scan plan's, not these.
-SCAN_PLANNER = PlannerConfig(n_inside_bands=8, peak_rows=False, ripple_cycles=0.0)
+#: instead), and 6 s blocks in the open-loop design (it only ranks the candidates; the horizon
+#: re-plans every 0.5 s).  ``ring_s`` and ``spot_radii_m`` are the scan plan's, not these.
+SCAN_PLANNER = PlannerConfig(n_inside_bands=8, peak_rows=False, ripple_cycles=0.0, design_block_s=6.0)
 
 
 @dataclass(frozen=True)

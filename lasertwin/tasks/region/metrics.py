@@ -8,7 +8,7 @@ import numpy as np
 
 from lasertwin.tasks.spot import Profile
 
-__all__ = ["region_metrics", "region_goal", "goal_met", "summary"]
+__all__ = ["region_metrics", "region_goal", "scanner_goal", "goal_met", "summary"]
 
 
 def _rmse(a: np.ndarray, b: np.ndarray) -> float:
@@ -63,6 +63,13 @@ def region_metrics(series: dict[str, np.ndarray], profile: Profile, target_band_
         # share of the hold during which >= 90 % of the disc's area is within +-2 K of r
         out["hold_fraction_area90_within_2k"] = _hold_fraction(series["within_2k_area_fraction"], hold, 0.9)
         out["hold_fraction_area90_within_2k_cycle"] = _hold_fraction(series["within_2k_cycle_area_fraction"], hold, 0.9)
+    if "within_1k_area_fraction" in series:
+        # share of the hold during which >= 90 % of the disc's area is within +-1 K of r
+        out["hold_fraction_area90_within_1k"] = _hold_fraction(series["within_1k_area_fraction"], hold, 0.9)
+        out["hold_area_within_1k_mean"] = _nan_stat(np.nanmean, series["within_1k_area_fraction"][hold])
+    if "mirror_rate_max_rad_per_s" in series:
+        out["mirror_angle_max_rad"] = _nan_stat(np.nanmax, series["mirror_angle_max_rad"])
+        out["mirror_rate_max_rad_per_s"] = _nan_stat(np.nanmax, series["mirror_rate_max_rad_per_s"])
     if "saturation" in series:
         out["saturated_fraction"] = float(np.mean(series["saturation"] != 0))
     return out
@@ -80,6 +87,33 @@ def region_goal(metrics: dict[str, float], target_c: float, *, mean_band_k: floa
         "area90_within_2k_90pct": bool(g("hold_fraction_area90_within_2k", 0.0) >= area_time_fraction),
         "peak_le_target_plus_5k": bool(g("surface_peak_c", np.inf) <= target_c + peak_excess_k),
         "margin_le_45c": bool(g("margin_peak_c", np.inf) <= margin_c),
+        "arm_within_limits": bool(g("arm_speed_max_m_per_s", np.inf) <= max_speed_m_per_s
+                                  and g("arm_accel_max_m_per_s2", np.inf) <= max_accel_m_per_s2),
+        "power_within_laser": bool(g("delivered_power_max_w", np.inf) <= max_power_w),
+    }
+
+
+def scanner_goal(metrics: dict[str, float], target_c: float, *, mean_band_k: float = 0.5, sd_k: float = 0.5,
+                 area_time_fraction: float = 0.9, peak_excess_k: float = 3.0,
+                 margin_c: float = 45.0, max_angle_rad: float = float("inf"), max_rate_rad_per_s: float = float("inf"),
+                 max_speed_m_per_s: float = 0.3, max_accel_m_per_s2: float = 2.4, max_power_w: float = 30.0) -> dict[str, bool]:
+    """The scanner's stricter goal, term by term: during the hold the disc's cycle-averaged mean
+    within ``mean_band_k`` of r as the camera reads it, the spatial SD of the cycle-averaged disc
+    at most ``sd_k``, >= 90 % of the disc's area within +-1 K of r for >= ``area_time_fraction``
+    of the hold (the true surface at every tick); at all times no surface point above
+    target + ``peak_excess_k``, nothing beyond the margin above ``margin_c``, and the mirrors
+    (their stops and slew limit; no mirror figures: no scanner, met), the arm and the laser
+    within their limits."""
+    g = metrics.get
+    return {
+        "mean_camera_within_0_5k": bool(g("hold_max_abs_mean_cycle_error_measured_k", np.inf) <= mean_band_k),
+        "sd_cycle_le_0_5k": bool(g("hold_sd_cycle_max_k", np.inf) <= sd_k),
+        "area90_within_1k_90pct": bool(g("hold_fraction_area90_within_1k", 0.0) >= area_time_fraction),
+        "peak_le_target_plus_3k": bool(g("surface_peak_c", np.inf) <= target_c + peak_excess_k),
+        "margin_le_45c": bool(g("margin_peak_c", np.inf) <= margin_c),
+        "mirrors_within_limits": bool(np.nan_to_num(g("mirror_angle_max_rad", 0.0), nan=0.0) <= max_angle_rad * (1 + 1e-9)
+                                      and np.nan_to_num(g("mirror_rate_max_rad_per_s", 0.0), nan=0.0)
+                                      <= max_rate_rad_per_s * (1 + 1e-6)),
         "arm_within_limits": bool(g("arm_speed_max_m_per_s", np.inf) <= max_speed_m_per_s
                                   and g("arm_accel_max_m_per_s2", np.inf) <= max_accel_m_per_s2),
         "power_within_laser": bool(g("delivered_power_max_w", np.inf) <= max_power_w),

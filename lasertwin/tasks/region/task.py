@@ -26,7 +26,7 @@ from lasertwin.tasks.spot import Profile
 from lasertwin.tasks.protocol import check_controller
 from .geometry import Region
 from .measurement import RegionCamera, RegionMeasurement, RegionZones
-from .metrics import region_goal, region_metrics
+from .metrics import region_goal, region_metrics, scanner_goal
 
 __all__ = ["REGION_COLUMNS", "HISTOGRAM_EDGES_C", "RegionController", "RegionTask"]
 
@@ -36,7 +36,7 @@ REGION_COLUMNS = tuple(
     "margin_peak_c surface_max_c area_above_43_outside_m2 within_2k_area_fraction spot_radius_m d_f_command_m "
     "d_f_actual_m spot_offset_m spot_x_m spot_y_m path_x_m path_y_m power_command_w delivered_power_w laser_on "
     "tip_x_m tip_y_m tip_z_m sd_cycle_true_c mean_cycle_true_c within_2k_cycle_area_fraction substeps "
-    "within_2k_measured_fraction".split()
+    "within_2k_measured_fraction within_1k_area_fraction mirror_angle_max_rad mirror_rate_max_rad_per_s".split()
 )
 #: Bins of the disc's temperature histogram, offsets from the target [K].
 HISTOGRAM_EDGES_C = np.arange(-10.0, 10.001, 0.25)
@@ -188,6 +188,13 @@ class RegionTask:
         s["area_above_43_outside_m2"][k] = float(self.cell_area[self.outside & (ts > 43.0)].sum())
         within = np.abs(reg - r) <= 2.0
         s["within_2k_area_fraction"][k] = float(self._area_in[within].sum() / self._area_in.sum())
+        s["within_1k_area_fraction"][k] = float(self._area_in[np.abs(reg - r) <= 1.0].sum() / self._area_in.sum())
+        head = getattr(bench, "scanhead", None)  # the galvanometer scanner's mirrors over the tick
+        if head is not None and head.samples_rad.shape[1] > 1:
+            a = head.samples_rad
+            s["mirror_angle_max_rad"][k] = float(np.abs(a).max())
+            h = self._dt / (a.shape[1] - 1)
+            s["mirror_rate_max_rad_per_s"][k] = float(np.abs(np.diff(a, axis=1)).max() / h)
         for j, b in enumerate(self.bands):
             s[f"band_{j}_true_c"][k] = float(ts[b].mean())
         s["spot_x_m"][k], s["spot_y_m"][k] = truth.spot_centre_m
@@ -268,4 +275,10 @@ class RegionTask:
             metrics["replan_cpu_mean_s"] = float(c.mean())
             metrics["replan_cpu_max_s"] = float(c.max())
         metrics.update({f"goal_{k}": float(v) for k, v in region_goal(metrics, self.profile.target_c).items()})
+        scanner = getattr(getattr(self._bench, "config", None), "scanner", None)
+        lim = {} if scanner is None else {
+            "max_angle_rad": min(a.max_angle_rad for a in scanner.axes),
+            "max_rate_rad_per_s": min(a.max_rate_rad_per_s for a in scanner.axes)}
+        metrics.update({f"goal_scanner_{k}": float(v)
+                        for k, v in scanner_goal(metrics, self.profile.target_c, **lim).items()})
         return metrics
