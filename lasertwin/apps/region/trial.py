@@ -36,7 +36,10 @@ from lasertwin.physics.safety import SafetyConfig
 from lasertwin.loop.runner import run
 from lasertwin.physics.tissue import TISSUE_NAMES, Tissue, get_tissue
 from lasertwin.tasks.spot import Profile, check_reachable
-from lasertwin.control.region.controller import DefocusController, PlannedController
+from lasertwin.control.region.controller import DefocusController, PlannedController, spot_distance_m
+from lasertwin.control.region.scancontrol import ScannerController, scanner_feasible, servo_delay_s
+from lasertwin.control.region.scanplan import ScanPlan, ScanPlanConfig, plan_scan
+from lasertwin.physics.scanner import ScannerConfig
 from lasertwin.control.region.meanlaw import RegionMeanConfig, RegionMeanLaw
 from lasertwin.tasks.region.geometry import Region
 from lasertwin.tasks.region.measurement import RegionZones
@@ -46,8 +49,18 @@ from lasertwin.tasks.region.task import RegionTask
 
 __all__ = ["METHODS", "REGION_BENCH", "LEGACY_PATHS", "region_grid", "RegionTaskConfig", "RegionControllerConfig", "RegionConfig", "RegionResult", "RegionTrial", "run_region_trial", "planner_banks"]
 
-#: Region controllers: the planner's ring powers, or today's ring scan through the defocus.
-METHODS = ("planned", "ring")
+#: Region controllers: the planner's ring powers, today's ring scan through the defocus, or the
+#: planned pattern on a galvanometer scanner with the arm held still.
+METHODS = ("planned", "ring", "scanner")
+
+#: The scanner method's scan head unless the bench names one: the default galvanometer
+#: (lasertwin.physics.scanner.ScannerConfig) with the circular spot model (the deflection at the
+#: disc's rim is under 4 deg optical, so the tilted footprint differs from the circle by
+#: less than its fast-path bound, at a fraction of the cost).
+SCANNER_HEAD = ScannerConfig(spot_model="circular")
+#: [s] the camera's detector lag on the scanner method's bench when the bench leaves it off: the
+#: typical microbolometer time constant, 10 ms (8-12 ms; docs/parameters.md, [IEN]).
+SCANNER_DETECTOR_TAU_S = 0.010
 
 
 def region_grid(region: Region, margin_m: float = 2e-3, cell_m: float = 3e-4) -> Grid:
@@ -125,6 +138,9 @@ class RegionControllerConfig:
         planner_tissue: the planner's model tissue (None: the nominal tissue of the specimen's
             type; the planner never sees the drawn specimen).
         ring: the ring scan's mean law ("ring"; lasertwin.control.region.meanlaw).
+        scan_plan: the scanner's plan ("scanner"; lasertwin.control.region.scanplan).
+        samples_per_frame: the scanner's reference samples per 10 ms frame ("scanner"; 1-4096;
+            each is one heat sub-step of the bench, which sets the trial's cost).
     """
 
     method: str = "planned"
@@ -132,9 +148,16 @@ class RegionControllerConfig:
     planner: PlannerConfig = PlannerConfig()
     planner_tissue: Tissue | None = None
     ring: RegionMeanConfig = RegionMeanConfig()
+    scan_plan: ScanPlanConfig = ScanPlanConfig()
+    samples_per_frame: int = 16
 
     def __post_init__(self) -> None:
         check.choice("method", self.method, METHODS)
+        if not isinstance(self.scan_plan, ScanPlanConfig):
+            raise ParameterError("scan_plan", self.scan_plan, "a lasertwin.control.region.scanplan.ScanPlanConfig")
+        n = check.integer("samples_per_frame", self.samples_per_frame, 1, "an integer in [1, 4096]")
+        if n > 4096:
+            raise ParameterError("samples_per_frame", n, "an integer in [1, 4096]")
         if self.planner_tissue is not None and not isinstance(self.planner_tissue, Tissue):
             raise ParameterError("planner_tissue", self.planner_tissue, "None or a lasertwin.physics.tissue.Tissue")
 
@@ -180,7 +203,13 @@ class RegionConfig:
         grid = b.grid if b.grid is not None else region_grid(t.region, t.margin_m)
         c = t.region.centroid_m
         aim = b.aim_xy_m if b.aim_xy_m is not None else (float(c[0]), float(c[1]))
-        return replace(b, grid=grid, aim_xy_m=aim)
+        if self.controller.method != "scanner" or b.scanner is not None:
+            return replace(b, grid=grid, aim_xy_m=aim)
+        # the scanner method's default head, and the camera's detector lag on at its typical 10 ms
+        # (docs/parameters.md): under a scanned spot each pixel pulses within the frame, and the
+        # microbolometer's reading is what the interlock and the planner see of it
+        cam = b.camera if b.camera.detector_time_constant_s > 0 else replace(b.camera, detector_time_constant_s=SCANNER_DETECTOR_TAU_S)
+        return replace(b, grid=grid, aim_xy_m=aim, scanner=SCANNER_HEAD, camera=cam)
 
 
 @dataclass
@@ -242,6 +271,41 @@ def planner_banks(config: RegionConfig, zones: RegionZones, n_intervals: int, sc
     return hit
 
 
+_PLANS: dict[str, ScanPlan] = {}
+
+
+def scanner_plan(config: RegionConfig, zones: RegionZones, n_intervals: int, scanner: ScannerConfig,
+                 transmission: float, max_power_w: float) -> ScanPlan:
+    """The scanner's plan (:func:`lasertwin.control.region.scanplan.plan_scan`) for ``config``, on
+    its model tissue (the specimen type's nominal one), kept for the process."""
+    ctrl, task, bench = config.controller, config.task, config.bench
+    specimen = bench.specimen
+    tissue = ctrl.planner_tissue
+    if tissue is None:
+        tissue = get_tissue(specimen.name) if specimen.name in TISSUE_NAMES else specimen
+    boundary = bench.boundary
+    key = repr((tissue, task.region.as_dict(), task.profile, ctrl.scan_plan, n_intervals, boundary, scanner, max_power_w,
+                bench.beam, specimen.initial_temperature_c))
+    hit = _PLANS.get(key)
+    if hit is None:
+        from lasertwin.physics.bioheat import Boundary
+
+        top = (boundary or Boundary()).top
+        beam = bench.beam
+
+        def feasible(pattern: Any, spot_radius_m: float) -> bool:
+            # the first mirror stands x_mirror_position_m along the beam from the tip (upstream: < 0)
+            return scanner_feasible(pattern, scanner, spot_distance_m(beam, spot_radius_m) - scanner.x_mirror_position_m,
+                                    spot_radius_m)
+
+        hit = plan_scan(ctrl.scan_plan, task.region, zones, tissue, n_intervals, boundary, task.profile,
+                        specimen.initial_temperature_c, max_power_w, transmission, top.h_w_per_m2_k, feasible)
+        if len(_PLANS) >= 8:
+            _PLANS.pop(next(iter(_PLANS)))
+        _PLANS[key] = hit
+    return hit
+
+
 class RegionTrial:
     """One region trial on the bench (module docstring).
 
@@ -282,6 +346,26 @@ class RegionTrial:
             self.design = design
             state_cols = tuple(f"ring_power_{j}_w" for j in range(self.scan.n_rings)) + tuple(
                 f"gain_{b}" for b in range(zones.n_zones))
+        elif ctrl.method == "scanner":
+            pc = ctrl.scan_plan.planner
+            zones = RegionZones(region, pc.n_inside_bands, pc.outside_edges_m, task.margin_m)
+            n_int = int(math.ceil(profile.duration_s / pc.interval_s)) + pc.horizon_intervals + 1
+            laser_max = bench_cfg.laser.max_power_w
+            p_max = laser_max if pc.max_power_w is None else min(pc.max_power_w, laser_max)
+            transmission = 1.0 - float(normal_reflectance())
+            plan = scanner_plan(config, zones, n_int, bench_cfg.scanner, transmission, p_max)
+            design = plan.design
+            planner = RegionPlanner(pc, plan.bank, plan.duty, transmission, p_max, profile, initial_c, design.plan_w)
+            c = region.centroid_m
+            self.controller = ScannerController(planner, plan, (float(c[0]), float(c[1])),
+                                                spot_distance_m(beam, plan.spot_radius_m), dt, p_max, transmission,
+                                                ctrl.samples_per_frame, servo_delay_s(bench_cfg.scanner))
+            self.design = design
+            self.scan_plan = plan
+            # the cycle-averaged figures average whole figures: at least one frame
+            self.scan = _Figures(max(plan.pattern.period_s, dt))
+            state_cols = tuple(f"zone_power_{j}_w" for j in range(plan.duty.size)) + tuple(
+                f"gain_{b}" for b in range(zones.n_zones))
         else:
             zones = None
             self.scan = RingScan(region, ctrl.scan, rc.max_accel_m_per_s2, rc.max_speed_m_per_s)
@@ -291,6 +375,7 @@ class RegionTrial:
         # the task's logged annuli: the planner's inside bands (its rings may lie beyond the
         # boundary), or the ring scan's own annuli
         edges = zones.s_edges if zones is not None else self.scan.band_edges()
+        self.scan_plan = getattr(self, "scan_plan", None)
         self.task = RegionTask(region, profile, initial_c, grid, task.margin_m, self.scan.period_s, zones,
                                edges, task.arrhenius, task.depth_dose_period_s, state_columns=state_cols,
                                snapshot_period_s=task.snapshot_period_s)
@@ -315,6 +400,13 @@ class RegionTrial:
             design = {"spot_radius_m": d.bank.spot_radius_m, "shares": d.shares.tolist(), "cost_k": d.cost_k,
                       "costs_k": {f"{k:g}": v for k, v in d.costs_k.items()}, "ring_s": d.bank.ring_s.tolist(),
                       "time_shares": self.scan.time_shares().tolist()}
+            sp = self.scan_plan
+            if sp is not None:
+                design.update(pattern=sp.name, pattern_config=repr(sp.pattern), rate_hz=sp.pattern.rate_hz,
+                              swing_by_rate_k={f"{k:g}": v for k, v in sp.swing_by_rate_k.items()}, costs_k=sp.costs_k,
+                              zone_edges_m=sp.zone_edges_m.tolist(), duty=sp.duty.tolist(),
+                              hold_zone_power_w=sp.hold_zone_power_w.tolist(), plan_wall_s=sp.wall_s, **sp.notes)
+                metrics["scan_plan_wall_s"] = sp.wall_s
         g = self.grid
         sd = task.surface_dose
         return RegionResult(
@@ -326,6 +418,19 @@ class RegionTrial:
             final_surface_c=task.final_surface_c, final_cycle_surface_c=task.final_cycle_surface_c,
             histogram_times_s=np.array(task.histogram_times_s), histograms=np.array(task.histograms), design=design,
         )
+
+
+class _Figures:
+    """The scanner's stand-in for a ring scan where the task and the result read one: the cycle
+    of the figures [s], its one 'ring' at the disc's rim and a time share of 1."""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = float(period_s)
+        self.s_rings = np.array([1.0])
+        self.n_rings = 1
+
+    def time_shares(self) -> np.ndarray:
+        return np.ones(1)
 
 
 def run_region_trial(config: RegionConfig, robot: PandaTwin | None = None, **kwargs: Any) -> RegionResult:

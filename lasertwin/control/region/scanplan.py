@@ -77,9 +77,9 @@ class ScanPlanConfig:
     """
 
     patterns: tuple[str, ...] = ("rings", "spiral", "raster", "lissajous")
-    spot_radii_m: tuple[float, ...] = (1.0e-3, 1.5e-3)
-    rates_hz: tuple[float, ...] = (50.0, 100.0, 200.0, 400.0)
-    n_zones: int = 6
+    spot_radii_m: tuple[float, ...] = (0.75e-3, 1.0e-3)
+    rates_hz: tuple[float, ...] = (10.0, 20.0, 25.0, 50.0, 100.0, 200.0)
+    n_zones: int = 8
     swing_budget_k: float = 0.4
     planner: PlannerConfig = SCAN_PLANNER
     samples_per_period: int = 2048
@@ -116,11 +116,13 @@ def make_pattern(name: str, radius_m: float, rate_hz: float, n_zones: int) -> Sc
 
 
 def pattern_zone_edges_m(pattern: ScanPattern, n_zones: int) -> np.ndarray:
-    """The radial zones of a pattern's path [m]: the rings' own annuli, or ``n_zones`` equal
-    widths out to the disc's radius (a lit spot never lies beyond it)."""
+    """The radial zones of a pattern's path [m]: the rings' own annuli, or ``n_zones`` annuli of
+    equal area out to the disc's radius (a lit spot never lies beyond it), which are narrower
+    towards the rim, where a disc held at one temperature needs its flux to rise (the lateral
+    loss outward), and which a uniform pattern lights for equal times."""
     if isinstance(pattern, RingsPattern):
         return pattern.annulus_edges_m
-    return pattern.radius_m * np.arange(n_zones + 1) / n_zones
+    return pattern.radius_m * np.sqrt(np.arange(n_zones + 1) / n_zones)
 
 
 def disc_points_m(radius_m: float, spacing_m: float = 0.25e-3) -> np.ndarray:
@@ -193,7 +195,8 @@ def _candidate(name: str, w: float, region: Region, zones: RegionZones, config: 
 
 def plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue: Tissue, n_intervals: int,
               boundary: Boundary | None, profile: Profile, initial_c: float, max_power_w: float, transmission: float,
-              h_w_per_m2_k: float, feasible: Callable[[ScanPattern], bool] = lambda _p: True) -> ScanPlan:
+              h_w_per_m2_k: float,
+              feasible: Callable[[ScanPattern, float], bool] = lambda _p, _w: True) -> ScanPlan:
     """Choose the pattern, its spot, its rate and its zone powers (module docstring).
 
     Args:
@@ -207,7 +210,8 @@ def plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue
         max_power_w: the laser's limit [W].
         transmission: 1 - R.
         h_w_per_m2_k: the surface loss the swing's closed form takes [W/(m^2 K)].
-        feasible: whether the scanner's mirrors follow a pattern (angle, speed, acceleration).
+        feasible: whether the scanner's mirrors follow a pattern under a spot radius [m] (the
+            spot sets the head's distance from the tissue, hence the angles and rates).
     """
     t0 = time.perf_counter()
     if region.kind != "disc":
@@ -232,7 +236,7 @@ def plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue
         p_t = p_zone[zone_of(pat.offset_m(t), best.zone_edges_m)]
         up, down = swing_k(tissue, h_w_per_m2_k, pat, pts, best.spot_radius_m, p_t, transmission, n)
         swings[float(f)] = float(max(up.max(), down.max()))
-        if not feasible(pat):
+        if not feasible(pat, best.spot_radius_m):
             continue
         fastest_ok = pat
         if chosen is None and swings[float(f)] <= config.swing_budget_k:

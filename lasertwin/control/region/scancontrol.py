@@ -1,0 +1,172 @@
+"""The scanner's region controller: the arm holds the scan head still over the disc's centre, the
+galvanometer mirrors draw the planned pattern, and the laser's power follows the planner's zone
+powers along the path, re-planned every ``interval_s`` on the camera's zone means.
+
+Each tick (one camera frame from t to t + dt) the controller samples the pattern at the middles of
+``samples_per_frame`` equal parts of the frame (the bench's scan reference holds each sample over
+its part), and gives each sample the power P_k(t) f(t): the zone power of the zone the spot is in
+times the pattern's own power fraction (:mod:`lasertwin.control.region.patterns`).  The command's
+power is the largest zone power, the samples' fractions the rest, so the laser's output changes
+only at a re-plan (its slew limit applies there) and is gated within the frame.  The positions
+are sampled ``lead_s`` ahead of the powers: a second-order servo follows a reference well below
+its natural frequency with the delay 2 zeta / omega_n (:func:`servo_delay_s`), so the mirrors put
+the spot where the pattern says at the time the power says (for the default galvanometer 0.22 ms,
+2 mm of a 9 m/s sweep).
+
+:func:`scanner_feasible` is the check the planner asks of a pattern at a rate: the scanner's own
+servo law driven by the pattern keeps the spot within a quarter of its radius of the lit path.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from lasertwin.bench.signals import Command, ScanReference
+from lasertwin.physics.scanner import ScannerConfig, servo_track
+from lasertwin.tasks.region.measurement import RegionMeasurement
+from .patterns import ScanPattern, zone_of
+from .planner import RegionPlanner
+from .scanplan import ScanPlan
+
+__all__ = ["ScannerController", "scanner_feasible", "tracking_error_m", "servo_delay_s", "TRACKING_SHARE"]
+
+#: the largest tracking error of the lit path, as a share of the spot's 1/e^2 radius, for which a
+#: pattern counts as followed: a quarter radius moves a Gaussian's dose by at most 2 x 0.25^2 =
+#: 12 % of its peak at its flank (the twin's choice).
+TRACKING_SHARE = 0.25
+
+
+def tracking_error_m(pattern: ScanPattern, scanner: ScannerConfig, throw_m: float, lead_s: float,
+                     periods: int = 3) -> float:
+    """The largest distance [m] between the spot and the pattern over the lit samples of the last
+    of ``periods`` periods, with the mirrors driven through the scanner's own servo law
+    (:func:`lasertwin.physics.scanner.servo_track`, from rest at the pattern's start, one
+    reference sample per servo step) by the pattern sampled ``lead_s`` ahead; small angles: the
+    spot moves 2 throw per radian of mechanical angle."""
+    h = min(scanner.servo_step_s, pattern.period_s / 256)
+    n = int(math.ceil(pattern.period_s / h))
+    h = pattern.period_s / n
+    t = (np.arange(periods * n) + 0.5) * h
+    ref = pattern.offset_m(t + lead_s) / (2.0 * throw_m)
+    track = _servo()
+    got = np.empty((2, periods * n))
+    for a, ax in enumerate(scanner.axes):
+        out = np.empty(periods * n + 1)
+        track(float(ref[0, a]), 0.0, np.ascontiguousarray(ref[:, a]), 1, h, ax.omega_n_rad_per_s, ax.damping_ratio,
+              ax.max_angle_rad, ax.max_rate_rad_per_s, periods * n, periods * n, out)
+        got[a] = 0.5 * (out[:-1] + out[1:])  # the sample's middle
+    last = slice((periods - 1) * n, periods * n)
+    want = pattern.offset_m(t[last])
+    lit = pattern.power_fraction(t[last]) > 0.0
+    err = np.hypot(2 * throw_m * got[0, last] - want[:, 0], 2 * throw_m * got[1, last] - want[:, 1])
+    return float(err[lit].max()) if lit.any() else 0.0
+
+
+def _servo() -> Any:
+    from numba import njit
+
+    global _SERVO
+    if _SERVO is None:
+        _SERVO = njit(cache=True, nogil=True)(servo_track)
+    return _SERVO
+
+
+_SERVO: Any = None
+
+
+def scanner_feasible(pattern: ScanPattern, scanner: ScannerConfig, throw_m: float, spot_radius_m: float) -> bool:
+    """Whether the mirrors follow ``pattern`` at ``throw_m`` [m] from the first mirror to the
+    tissue: the lit path's largest tracking error (:func:`tracking_error_m`, the positions led
+    by :func:`servo_delay_s`) within :data:`TRACKING_SHARE` of the spot radius, and the angles
+    within the stops."""
+    angle_lim = min(ax.max_angle_rad for ax in scanner.axes)
+    t = (np.arange(4096) + 0.5) * (pattern.period_s / 4096)
+    if float(np.abs(pattern.offset_m(t)).max()) / (2.0 * throw_m) > angle_lim:
+        return False
+    return tracking_error_m(pattern, scanner, throw_m, servo_delay_s(scanner)) <= TRACKING_SHARE * spot_radius_m
+
+
+def servo_delay_s(scanner: ScannerConfig) -> float:
+    """The low-frequency delay 2 zeta / omega_n [s] of the slower axis's servo: the phase of
+    omega_n^2 / (omega_n^2 - omega^2 + 2 i zeta omega_n omega) is -2 zeta omega / omega_n to first
+    order in omega."""
+    return max(2.0 * ax.damping_ratio / ax.omega_n_rad_per_s for ax in scanner.axes)
+
+
+class ScannerController:
+    """The planned pattern on the galvanometer scanner (module docstring).
+
+    Args:
+        planner: the receding-horizon planner on the plan's bank (its time shares the zones' duties).
+        plan: the scan plan (pattern, zones, duties, design).
+        centre_xy_m: where the arm holds the head's undeflected aim, specimen frame [m].
+        d_f_m: the tip-to-tissue distance of the plan's spot radius [m].
+        frame_period_s: one tick [s].
+        max_power_w: the laser's limit [W].
+        transmission: 1 - R.
+        samples_per_frame: samples of the pattern per frame.
+        lead_s: the positions' lead over the powers [s] (:func:`servo_delay_s`).
+    """
+
+    def __init__(self, planner: RegionPlanner, plan: ScanPlan, centre_xy_m: tuple[float, float], d_f_m: float,
+                 frame_period_s: float, max_power_w: float, transmission: float, samples_per_frame: int,
+                 lead_s: float = 0.0) -> None:
+        self.planner = planner
+        self.plan = plan
+        self.pattern = plan.pattern
+        self.centre = (float(centre_xy_m[0]), float(centre_xy_m[1]))
+        self.d_f_m = float(d_f_m)
+        self.dt = float(frame_period_s)
+        self.max_power_w = float(max_power_w)
+        self.transmission = float(transmission)
+        self.n_sub = int(samples_per_frame)
+        self.duty = np.asarray(plan.duty, dtype=float)
+        self.zone_power_w = np.zeros(self.duty.size)
+        self.power_w = 0.0
+        self._next_plan_s = 0.0
+        self._offsets = (np.arange(self.n_sub) + 0.5) * (self.dt / self.n_sub)
+        self.lead_s = float(lead_s)
+
+    def _replan_until(self, t_s: float) -> None:
+        while t_s >= self._next_plan_s - 1e-9:
+            q = np.maximum(self.planner.plan(), 0.0)
+            self._apply(q)
+            self._next_plan_s += self.planner.interval_s
+
+    def _apply(self, q: np.ndarray) -> None:
+        """Zone k's peak power P_k = q_k / (c_k (1 - R)), at most the laser's; the planner is told
+        what was applied."""
+        self.zone_power_w = np.minimum(q / (self.duty * self.transmission), self.max_power_w)
+        self.planner.applied(self.duty * self.zone_power_w * self.transmission)
+
+    def reference(self, t_s: float) -> tuple[ScanReference, float]:
+        """(the frame's scan reference, the command's power [W]) for the tick from ``t_s`` [s]."""
+        t = t_s + self._offsets
+        p = self.zone_power_w[zone_of(self.pattern.offset_m(t), self.plan.zone_edges_m)] * self.pattern.power_fraction(t)
+        off = self.pattern.offset_m(t + self.lead_s)
+        top = float(self.zone_power_w.max())
+        frac = np.clip(p / top, 0.0, 1.0) if top > 0.0 else np.zeros(p.size)
+        return ScanReference(off, frac), top
+
+    def first_command(self) -> Command:
+        """The command at t = 0 (the bench pre-positions to it, laser off)."""
+        return Command(self.d_f_m, self.centre, (0.0, 0.0), 0.0)
+
+    def observe(self, m: RegionMeasurement) -> None:
+        """One fresh frame's zone means."""
+        if m.zone_mean_c is not None:
+            self.planner.observe(m.time_s, m.zone_mean_c)
+
+    def command(self, t_s: float) -> Command:
+        """The command for the tick that starts at ``t_s`` [s]."""
+        self._replan_until(t_s)
+        ref, self.power_w = self.reference(t_s)
+        return Command(self.d_f_m, self.centre, (0.0, 0.0), self.power_w, scan=ref)
+
+    def state(self) -> dict[str, Any]:
+        out = {f"zone_power_{j}_w": float(p) for j, p in enumerate(self.zone_power_w)}
+        out.update({f"gain_{b}": float(g) for b, g in enumerate(self.planner.gain)})
+        return out

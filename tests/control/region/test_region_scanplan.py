@@ -1,0 +1,118 @@
+"""Tests of lasertwin.control.region.scanplan and .scancontrol: the pattern's zones as the planner's
+sources hold the model's disc flat, the rate is the slowest within the swing's budget that the
+mirrors follow, the mirrors' tracking through the scanner's own servo law, and the controller's
+frame reference."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from lasertwin.physics.optics import normal_reflectance
+from lasertwin.physics.scanner import ScannerConfig, servo_track
+from lasertwin.physics.tissue import get_tissue
+from lasertwin.tasks.region import Region, RegionZones
+from lasertwin.tasks.spot import Profile
+from lasertwin.control.region.patterns import RasterPattern, RingsPattern, SpiralPattern, zone_of
+from lasertwin.control.region.planner import RegionPlanner
+from lasertwin.control.region.scancontrol import ScannerController, scanner_feasible, servo_delay_s, tracking_error_m
+from lasertwin.control.region.scanplan import SCAN_PLANNER, ScanPlanConfig, pattern_zone_edges_m, plan_scan
+
+PROFILE = Profile(ramp_s=6.0, hold_s=6.0)
+TR = 1.0 - float(normal_reflectance())
+
+
+def _plan(feasible=lambda _p, _w: True, budget: float = 0.4):
+    reg = Region.disc()
+    # 1 s design blocks: the short profile's ramp needs them (the study's 6 s blocks rank the candidates)
+    cfg = ScanPlanConfig(patterns=("rings",), spot_radii_m=(0.75e-3,), swing_budget_k=budget,
+                         planner=replace(SCAN_PLANNER, design_block_s=1.0))
+    pc = cfg.planner
+    zones = RegionZones(reg, pc.n_inside_bands, pc.outside_edges_m, 2e-3)
+    n_int = int(math.ceil(PROFILE.duration_s / pc.interval_s)) + pc.horizon_intervals + 1
+    return plan_scan(cfg, reg, zones, get_tissue("gelatin"), n_int, None, PROFILE, 21.0, 30.0, TR, 200.0, feasible), zones
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return _plan()
+
+
+def test_zone_sources_hold_the_models_disc_flat_in_the_hold(plan) -> None:
+    p, zones = plan
+    d = p.design
+    t = d.bank.interval_s * np.arange(1, d.predicted_c.shape[0] + 1)
+    hold = (t >= PROFILE.ramp_s + 2.0) & (t <= PROFILE.duration_s)  # two seconds into the hold
+    inside = d.predicted_c[hold][:, zones.inside]
+    # every band of the model's disc within 0.3 K of r (the 8 bands are 0.6 mm wide)
+    assert np.abs(inside - PROFILE.target_c).max() < 0.3
+    # and the bands beyond the margin under their 45 degC ceiling
+    assert d.predicted_c[hold][:, zones.beyond_margin].max() <= 45.0 + 0.05
+    assert np.all(p.hold_zone_power_w <= 30.0) and np.all(p.hold_zone_power_w >= 0.0)
+
+
+def test_rate_is_the_slowest_within_the_budget(plan) -> None:
+    p, _ = plan
+    rates = sorted(p.swing_by_rate_k)
+    swings = [p.swing_by_rate_k[f] for f in rates]
+    assert all(b < a for a, b in zip(swings, swings[1:]))  # the swing falls with the rate
+    ok = [f for f in rates if p.swing_by_rate_k[f] <= 0.4]
+    assert p.pattern.rate_hz == (ok[0] if ok else rates[-1])
+
+
+def test_rate_respects_the_mirrors_and_falls_back_to_the_fastest_they_follow() -> None:
+    p, _ = _plan(feasible=lambda pat, _w: pat.rate_hz <= 25.0)
+    assert p.pattern.rate_hz == 25.0 and not p.notes["within_budget"]
+    p2, _ = _plan(budget=1e3)  # any rate is within a huge budget: the slowest
+    assert p2.pattern.rate_hz == 10.0 and p2.notes["within_budget"]
+
+
+def test_servo_delay_is_the_servos_low_frequency_lag() -> None:
+    sc = ScannerConfig()
+    ax = sc.x_axis
+    f = 20.0  # far below the 1 kHz natural frequency
+    h = 1e-5
+    t = np.arange(int(0.2 / h)) * h
+    ref = 1e-3 * np.sin(2 * math.pi * f * t)
+    out = np.empty(t.size + 1)
+    servo_track(0.0, 0.0, ref, 1, h, ax.omega_n_rad_per_s, ax.damping_ratio, ax.max_angle_rad, ax.max_rate_rad_per_s,
+                t.size, t.size, out)
+    last = t >= 0.1
+    c_ref = np.sum(ref[last] * np.exp(-2j * math.pi * f * t[last]))
+    c_out = np.sum(out[1:][last] * np.exp(-2j * math.pi * f * (t[last] + h)))
+    lag_s = -np.angle(c_out / c_ref) / (2 * math.pi * f)
+    # the closed form's 2 zeta / omega_n, plus the half servo step the held reference adds
+    assert lag_s == pytest.approx(servo_delay_s(sc) + h / 2, rel=0.005)
+
+
+def test_lead_cuts_the_tracking_error_and_fast_patterns_are_refused() -> None:
+    sc = ScannerConfig()
+    pat = RasterPattern(rate_hz=25.0)
+    led = tracking_error_m(pat, sc, 0.08, servo_delay_s(sc))
+    assert led < 0.25 * tracking_error_m(pat, sc, 0.08, 0.0)
+    assert scanner_feasible(pat, sc, 0.08, 1e-3)
+    assert not scanner_feasible(replace(pat, rate_hz=200.0), sc, 0.08, 1e-3)  # several mm behind the path
+    assert not scanner_feasible(SpiralPattern(radius_m=0.03, rate_hz=10.0), sc, 0.02, 1e-3)  # beyond the stops
+
+
+def test_controller_reference_puts_each_zones_power_along_the_path(plan) -> None:
+    p, zones = plan
+    planner = RegionPlanner(replace(SCAN_PLANNER, design_block_s=1.0), p.bank, p.duty, TR, 30.0, PROFILE, 21.0, p.design.plan_w)
+    ctl = ScannerController(planner, p, (0.0, 0.0), 0.04, 0.01, 30.0, TR, 64, lead_s=2e-4)
+    ctl.zone_power_w = np.linspace(1.0, 8.0, p.duty.size)
+    ref, top = ctl.reference(0.123)
+    assert top == 8.0
+    t = 0.123 + (np.arange(64) + 0.5) * (0.01 / 64)
+    pat = p.pattern
+    want = ctl.zone_power_w[zone_of(pat.offset_m(t), p.zone_edges_m)] * pat.power_fraction(t)
+    assert np.allclose(ref.power_fractions * top, want)
+    assert np.allclose(ref.offsets_m, pat.offset_m(t + 2e-4))  # the positions led by the servo's delay
+    # over whole figures the mean power is sum_k c_k P_k: what the planner was told it applied
+    n = int(round(pat.period_s / 0.01 * 64)) * 4
+    tt = (np.arange(n) + 0.5) * (pat.period_s * 4 / n)
+    p_t = ctl.zone_power_w[zone_of(pat.offset_m(tt), p.zone_edges_m)] * pat.power_fraction(tt)
+    assert p_t.mean() == pytest.approx(float(np.dot(p.duty, ctl.zone_power_w)), rel=1e-3)
+    assert isinstance(p.pattern, RingsPattern) and np.allclose(pattern_zone_edges_m(p.pattern, 8), p.pattern.annulus_edges_m)
