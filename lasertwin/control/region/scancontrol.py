@@ -37,6 +37,8 @@ __all__ = ["ScannerController", "scanner_feasible", "tracking_error_m", "servo_d
 #: pattern counts as followed: a quarter radius moves a Gaussian's dose by at most 2 x 0.25^2 =
 #: 12 % of its peak at its flank (the twin's choice).
 TRACKING_SHARE = 0.25
+#: points per reference sample over which its power is averaged
+SUB_SAMPLES = 16
 
 
 def tracking_error_m(pattern: ScanPattern, scanner: ScannerConfig, throw_m: float, lead_s: float,
@@ -128,6 +130,7 @@ class ScannerController:
         self.power_w = 0.0
         self._next_plan_s = 0.0
         self._offsets = (np.arange(self.n_sub) + 0.5) * (self.dt / self.n_sub)
+        self._fine = (np.arange(self.n_sub * SUB_SAMPLES) + 0.5) * (self.dt / (self.n_sub * SUB_SAMPLES))
         self.lead_s = float(lead_s)
 
     def _replan_until(self, t_s: float) -> None:
@@ -145,7 +148,12 @@ class ScannerController:
     def reference(self, t_s: float) -> tuple[ScanReference, float]:
         """(the frame's scan reference, the command's power [W]) for the tick from ``t_s`` [s]."""
         t = t_s + self._offsets
-        p = self.zone_power_w[zone_of(self.pattern.offset_m(t), self.plan.zone_edges_m)] * self.pattern.power_fraction(t)
+        # each sample's power: the average over its part of the frame (a blanked jump shorter than
+        # a sample then takes its share of it, so the frame delivers sum_k c_k P_k, what the
+        # planner is told it applied), from SUB_SAMPLES points in it
+        tf = t_s + self._fine
+        pf = self.zone_power_w[zone_of(self.pattern.offset_m(tf), self.plan.zone_edges_m)] * self.pattern.power_fraction(tf)
+        p = pf.reshape(self.n_sub, SUB_SAMPLES).mean(axis=1)
         off = self.pattern.offset_m(t + self.lead_s)
         top = float(self.zone_power_w.max())
         frac = np.clip(p / top, 0.0, 1.0) if top > 0.0 else np.zeros(p.size)

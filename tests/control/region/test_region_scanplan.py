@@ -107,12 +107,13 @@ def test_controller_reference_puts_each_zones_power_along_the_path(plan) -> None
     assert top == 8.0
     t = 0.123 + (np.arange(64) + 0.5) * (0.01 / 64)
     pat = p.pattern
-    want = ctl.zone_power_w[zone_of(pat.offset_m(t), p.zone_edges_m)] * pat.power_fraction(t)
-    assert np.allclose(ref.power_fractions * top, want)
+    tf = 0.123 + (np.arange(64 * 16) + 0.5) * (0.01 / (64 * 16))
+    want = (ctl.zone_power_w[zone_of(pat.offset_m(tf), p.zone_edges_m)] * pat.power_fraction(tf)).reshape(64, 16).mean(axis=1)
+    assert np.allclose(ref.power_fractions * top, want)  # each sample's average over its part
     assert np.allclose(ref.offsets_m, pat.offset_m(t + 2e-4))  # the positions led by the servo's delay
-    # over whole figures the mean power is sum_k c_k P_k: what the planner was told it applied
-    n = int(round(pat.period_s / 0.01 * 64)) * 4
-    tt = (np.arange(n) + 0.5) * (pat.period_s * 4 / n)
-    p_t = ctl.zone_power_w[zone_of(pat.offset_m(tt), p.zone_edges_m)] * pat.power_fraction(tt)
-    assert p_t.mean() == pytest.approx(float(np.dot(p.duty, ctl.zone_power_w)), rel=1e-3)
+    # over whole frames of whole figures the mean power is sum_k c_k P_k: what the planner was told
+    # it applied (the samples' midpoints alone would miss the blanked jumps: 11 % too much here)
+    frames = [ctl.reference(0.01 * k) for k in range(10)]
+    mean_w = np.mean([r.power_fractions.mean() * tp for r, tp in frames])
+    assert mean_w == pytest.approx(float(np.dot(p.duty, ctl.zone_power_w)), rel=0.01)
     assert isinstance(p.pattern, RingsPattern) and np.allclose(pattern_zone_edges_m(p.pattern, 8), p.pattern.annulus_edges_m)
