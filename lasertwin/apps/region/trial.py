@@ -244,6 +244,9 @@ class RegionResult:
     histogram_times_s: np.ndarray | None = None
     histograms: np.ndarray | None = None
     design: dict[str, Any] | None = None
+    #: the scanner's reference spot path within each tick, (n_ticks, n_sub, 2) [m], specimen frame
+    #: (the aim plus the pattern's offsets); None for the arm's methods
+    scan_path_m: np.ndarray | None = None
 
 
 _BANKS: dict[str, list[ResponseBank]] = {}
@@ -417,7 +420,14 @@ class RegionTrial:
             ring_s=self.scan.s_rings.copy(), interlock=res.interlock, energy=res.energy,
             final_surface_c=task.final_surface_c, final_cycle_surface_c=task.final_cycle_surface_c,
             histogram_times_s=np.array(task.histogram_times_s), histograms=np.array(task.histograms), design=design,
+            scan_path_m=self._scan_path(),
         )
+
+    def _scan_path(self) -> np.ndarray | None:
+        paths = getattr(self.controller, "frame_paths", None)
+        if not paths:
+            return None
+        return np.stack(paths) + np.asarray(self.controller.centre, dtype=np.float32)[None, None, :]
 
 
 class _Figures:

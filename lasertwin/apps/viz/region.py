@@ -24,6 +24,10 @@ __all__ = ["record_region_trial", "ROI_IMAGES_PER_CHUNK"]
 ROI_IMAGES_PER_CHUNK = 100
 
 
+#: the scanner's in-frame path is logged every this many ticks (0.1 s at 10 ms frames)
+SCAN_PATH_EVERY = 10
+
+
 def _top(values: Any) -> float | None:
     """A plot's y-axis top for a positive series: 1.25 times its largest finite value (None if none)."""
     if values is None:
@@ -43,6 +47,8 @@ def record_region_trial(result: Any, path: str | os.PathLike, *, recording_id: s
       on the tissue plane, static, world coordinates [m];
     * ``world/path``: the commanded scan path of the whole trial (static line strip) and
       ``world/spot``: the measured spot centre per tick (one point, its 1/e^2 radius);
+    * ``world/scan``: with the galvanometer scanner, the reference spot path within a tick (the
+      pattern's samples over that frame, a line strip) every ``SCAN_PATH_EVERY`` ticks;
     * ``roi/surface``: the true surface temperature over the region and margin at each kept
       snapshot (JPEG, the colour range of the trial), and ``roi/cem43``: the final surface
       CEM43 map (log10 minutes, static);
@@ -124,6 +130,13 @@ def record_region_trial(result: Any, path: str | os.PathLike, *, recording_id: s
         if okp.any():
             rec.send_columns("world/spot", indexes=[rr.TimeColumn(bp.TIMELINE, duration=series.ns(t[okp]))],
                              columns=[*rr.Points3D.columns(positions=world(spot[okp]), radii=s["spot_radius_m"][okp])])
+        paths = getattr(result, "scan_path_m", None)
+        if paths is not None and len(paths):
+            ks = np.arange(0, min(len(paths), t.size), SCAN_PATH_EVERY)
+            for k in ks:
+                rec.set_time(bp.TIMELINE, duration=float(t[k]))
+                rec.log("world/scan", rr.LineStrips3D([world(np.asarray(paths[k], dtype=np.float64))], colors=[(255, 200, 0)],
+                                                      radii=[3e-5]))
         for k in range(0, len(snaps), ROI_IMAGES_PER_CHUNK):
             part = snaps[k:k + ROI_IMAGES_PER_CHUNK]
             rec.send_columns("roi/surface", indexes=[rr.TimeColumn(bp.TIMELINE, duration=series.ns([ts for ts, _ in part]))],

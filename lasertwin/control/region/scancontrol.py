@@ -132,6 +132,8 @@ class ScannerController:
         self._offsets = (np.arange(self.n_sub) + 0.5) * (self.dt / self.n_sub)
         self._fine = (np.arange(self.n_sub * SUB_SAMPLES) + 0.5) * (self.dt / (self.n_sub * SUB_SAMPLES))
         self.lead_s = float(lead_s)
+        #: each tick's reference offsets (n_sub, 2) [m] from the aim, float32, in order
+        self.frame_paths: list[np.ndarray] = []
 
     def _replan_until(self, t_s: float) -> None:
         while t_s >= self._next_plan_s - 1e-9:
@@ -172,6 +174,7 @@ class ScannerController:
         """The command for the tick that starts at ``t_s`` [s]."""
         self._replan_until(t_s)
         ref, self.power_w = self.reference(t_s)
+        self.frame_paths.append(ref.offsets_m.astype(np.float32))
         return Command(self.d_f_m, self.centre, (0.0, 0.0), self.power_w, scan=ref)
 
     def state(self) -> dict[str, Any]:
