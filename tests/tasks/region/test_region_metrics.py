@@ -81,3 +81,16 @@ def test_scanner_goal_fails_exactly_the_term_broken(key: str, value: float, term
     m[key] = value
     g = scanner_goal(m, 50.0, max_angle_rad=0.2, max_rate_rad_per_s=140.0)
     assert [k for k, ok in g.items() if not ok] == [term]
+
+
+def test_a_trial_that_ends_before_the_hold_gets_nan_hold_figures() -> None:
+    """A runaway or a trip that ends the series in the ramp: the hold's figures are NaN, the
+    figures of the whole trial stay numbers."""
+    s, prof = _series()
+    keep = s["time_s"] < prof.ramp_s - 1.0
+    s = {k: v[keep] for k, v in s.items()}
+    m = region_metrics(s, prof)
+    for k in ("hold_sd_max_k", "hold_sd_mean_k", "hold_region_max_c", "hold_fraction_area90_within_1k"):
+        assert np.isnan(m[k]), k
+    assert m["surface_peak_c"] == pytest.approx(float(s["surface_max_c"].max()))
+    assert not scanner_goal(m, prof.target_c)["area90_within_1k_90pct"]
