@@ -410,6 +410,7 @@ class RegionTrial:
                               zone_edges_m=sp.zone_edges_m.tolist(), duty=sp.duty.tolist(),
                               hold_zone_power_w=sp.hold_zone_power_w.tolist(), plan_wall_s=sp.wall_s, **sp.notes)
                 metrics["scan_plan_wall_s"] = sp.wall_s
+                metrics["scan_plan_cpu_s"] = sp.cpu_s
         g = self.grid
         sd = task.surface_dose
         return RegionResult(

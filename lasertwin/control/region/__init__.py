@@ -10,6 +10,10 @@
   rows and the bounded least-squares solve), :mod:`.design` (:func:`design_plan`, the open-loop
   design on the nominal model), :mod:`.modelcheck` (a design run on the model with the moving
   spot), :mod:`.ripple` (the circling spot's swing in closed form);
+* :mod:`.patterns`: scan patterns for a galvanometer scanner (rings, spiral, raster, Lissajous),
+  their time averages and their swing in closed form; :mod:`.scanplan` (:func:`plan_scan`: the
+  pattern, spot, rate and zone powers on the linear twin) and :mod:`.scancontrol`
+  (:class:`ScannerController`, the planned pattern on the mirrors with the arm held still);
 * :mod:`.controller`: :class:`PlannedController` (the planner's ring powers and dwell on the scan,
   power as the actuator) and :class:`DefocusController` (the ring scan under the defocus law).
 """
@@ -20,6 +24,9 @@ from .controller import DefocusController, PlannedController
 from .meanlaw import RegionMeanConfig, RegionMeanLaw
 from .planner import Design, PlannerConfig, RegionPlanner, ResponseBank, design_plan
 from .scan import RingScan, ScanConfig
+from .scancontrol import ScannerController
+from .scanplan import ScanPlanConfig, plan_scan
 
 __all__ = ["RingScan", "ScanConfig", "RegionMeanConfig", "RegionMeanLaw", "PlannerConfig", "ResponseBank", "Design",
-           "design_plan", "RegionPlanner", "PlannedController", "DefocusController"]
+           "design_plan", "RegionPlanner", "PlannedController", "DefocusController", "ScanPlanConfig", "plan_scan",
+           "ScannerController"]

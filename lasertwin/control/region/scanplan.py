@@ -167,6 +167,7 @@ class ScanPlan:
     costs_k: dict[str, float]
     hold_zone_power_w: np.ndarray
     wall_s: float = 0.0
+    cpu_s: float = 0.0
     notes: dict[str, Any] = field(default_factory=dict)
 
 
@@ -214,6 +215,7 @@ def plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue
             spot sets the head's distance from the tissue, hence the angles and rates).
     """
     t0 = time.perf_counter()
+    c0 = time.process_time()
     if region.kind != "disc":
         raise ParameterError("region", region.as_dict(), "a disc (the scan patterns are round)")
     cands = [_candidate(n, float(w), region, zones, config, tissue, n_intervals, boundary, profile, initial_c, max_power_w,
@@ -247,4 +249,4 @@ def plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue
     return ScanPlan(pattern=pattern, name=best.name, spot_radius_m=best.spot_radius_m, zone_edges_m=best.zone_edges_m,
                     duty=best.duty, bank=best.bank, design=d, swing_by_rate_k=swings,
                     costs_k={f"{c.name}@{c.spot_radius_m * 1e3:g}mm": c.cost_k for c in cands}, hold_zone_power_w=p_zone,
-                    wall_s=time.perf_counter() - t0, notes={"within_budget": chosen is not None})
+                    wall_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0, notes={"within_budget": chosen is not None})

@@ -18,7 +18,12 @@ from lasertwin.tasks.spot import Profile
 
 @pytest.fixture(scope="module")
 def trial():
-    cfg = RegionConfig(task=RegionTaskConfig(profile=Profile(ramp_s=1.0, hold_s=0.5), snapshot_period_s=0.5),
+    # the interlock off: at the rates these mirrors follow every point pulses by 10-40 K and the
+    # interlock trips within a few frames (docs/region.md); here the mechanics are tested
+    bench = replace(REGION_BENCH, safety=replace(REGION_BENCH.safety, enabled=False))
+    # a 32 degC target: at 50 degC the 10 Hz rings run away past 100 degC within half a second
+    cfg = RegionConfig(bench=bench, task=RegionTaskConfig(profile=Profile(target_c=32.0, ramp_s=1.0, hold_s=0.5),
+                                                          snapshot_period_s=0.5),
                        controller=RegionControllerConfig(method="scanner", samples_per_frame=8,
                                                          scan_plan=ScanPlanConfig(patterns=("rings",), spot_radii_m=(1e-3,),
                                                                                   rates_hz=(10.0, 20.0))))
@@ -31,6 +36,7 @@ def test_scanner_bench_has_the_head_and_the_detector_lag(trial) -> None:
     b = tr.bench.config
     assert b.scanner is not None and b.camera.detector_time_constant_s == SCANNER_DETECTOR_TAU_S
     assert REGION_BENCH.scanner is None  # the arm's methods keep today's bench
+    assert RegionConfig().bench_config().scanner is None
 
 
 def test_arm_holds_still_and_the_mirrors_keep_their_limits(trial) -> None:
@@ -58,7 +64,7 @@ def test_frame_paths_are_the_pattern_and_the_heat_lands_on_the_disc(trial) -> No
     assert r.max() <= ring.radius_m * ring.outer_s + 1e-9
     # the disc is heated from within: its mean rose, and more than the surface 2 mm beyond it
     s = res.series
-    assert s["mean_true_c"][-1] > s["mean_true_c"][0] + 5.0
+    assert s["mean_true_c"][-1] > s["mean_true_c"][0] + 5.0 and res.status == "ok"
     assert s["margin_peak_c"][-1] < s["mean_true_c"][-1]
 
 
