@@ -2,9 +2,12 @@
 galvanometer mirrors draw the planned pattern, and the laser's power follows the planner's zone
 powers along the path, re-planned every ``interval_s`` on the camera's zone means.
 
-Each tick (one camera frame from t to t + dt) the controller samples the pattern at the middles of
+Each tick (one camera frame from t to t + dt) the controller samples the pattern once in each of
 ``samples_per_frame`` equal parts of the frame (the bench's scan reference holds each sample over
-its part), and gives each sample the power P_k(t) f(t): the zone power of the zone the spot is in
+its part), at the same point of every part, a point that walks from frame to frame by the golden
+ratio's fraction of a part: a pattern whose figures fit whole frames would otherwise put its
+samples, and the bench's heat, on the same few points of the path in every figure (at 16 samples
+a frame a 25 Hz raster lights 4 points of each line).  It gives each sample the power P_k(t) f(t): the zone power of the zone the spot is in
 times the pattern's own power fraction (:mod:`lasertwin.control.region.patterns`).  The command's
 power is the largest zone power, the samples' fractions the rest, so the laser's output changes
 only at a re-plan (its slew limit applies there) and is gated within the frame.  The positions
@@ -39,6 +42,8 @@ __all__ = ["ScannerController", "scanner_feasible", "tracking_error_m", "servo_d
 TRACKING_SHARE = 0.25
 #: points per reference sample over which its power is averaged
 SUB_SAMPLES = 16
+#: the golden ratio's fraction, (sqrt 5 - 1) / 2: the most evenly spread walk of the samples' point
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 def tracking_error_m(pattern: ScanPattern, scanner: ScannerConfig, throw_m: float, lead_s: float,
@@ -129,7 +134,7 @@ class ScannerController:
         self.zone_power_w = np.zeros(self.duty.size)
         self.power_w = 0.0
         self._next_plan_s = 0.0
-        self._offsets = (np.arange(self.n_sub) + 0.5) * (self.dt / self.n_sub)
+        self._frame = -1
         self._fine = (np.arange(self.n_sub * SUB_SAMPLES) + 0.5) * (self.dt / (self.n_sub * SUB_SAMPLES))
         self.lead_s = float(lead_s)
         #: each tick's reference offsets (n_sub, 2) [m] from the aim, float32, in order
@@ -149,7 +154,10 @@ class ScannerController:
 
     def reference(self, t_s: float) -> tuple[ScanReference, float]:
         """(the frame's scan reference, the command's power [W]) for the tick from ``t_s`` [s]."""
-        t = t_s + self._offsets
+        # the samples' point within their parts, walking by the golden ratio's fraction per frame
+        self._frame += 1
+        phase = (self._frame * GOLDEN) % 1.0
+        t = t_s + (np.arange(self.n_sub) + phase) * (self.dt / self.n_sub)
         # each sample's power: the average over its part of the frame (a blanked jump shorter than
         # a sample then takes its share of it, so the frame delivers sum_k c_k P_k, what the
         # planner is told it applied), from SUB_SAMPLES points in it

@@ -103,16 +103,19 @@ def test_controller_reference_puts_each_zones_power_along_the_path(plan) -> None
     planner = RegionPlanner(replace(SCAN_PLANNER, design_block_s=1.0), p.bank, p.duty, TR, 30.0, PROFILE, 21.0, p.design.plan_w)
     ctl = ScannerController(planner, p, (0.0, 0.0), 0.04, 0.01, 30.0, TR, 64, lead_s=2e-4)
     ctl.zone_power_w = np.linspace(1.0, 8.0, p.duty.size)
-    ref, top = ctl.reference(0.123)
+    ref, top = ctl.reference(0.123)  # the first frame: its samples at the parts' starts
     assert top == 8.0
-    t = 0.123 + (np.arange(64) + 0.5) * (0.01 / 64)
+    t = 0.123 + np.arange(64) * (0.01 / 64)
     pat = p.pattern
     tf = 0.123 + (np.arange(64 * 16) + 0.5) * (0.01 / (64 * 16))
     want = (ctl.zone_power_w[zone_of(pat.offset_m(tf), p.zone_edges_m)] * pat.power_fraction(tf)).reshape(64, 16).mean(axis=1)
     assert np.allclose(ref.power_fractions * top, want)  # each sample's average over its part
     assert np.allclose(ref.offsets_m, pat.offset_m(t + 2e-4))  # the positions led by the servo's delay
+    ref2, _ = ctl.reference(0.133)  # the next frame's samples walk on by 0.618 of a part
+    assert np.allclose(ref2.offsets_m, pat.offset_m(0.133 + (np.arange(64) + 0.6180339887) * (0.01 / 64) + 2e-4))
     # over whole frames of whole figures the mean power is sum_k c_k P_k: what the planner was told
     # it applied (the samples' midpoints alone would miss the blanked jumps: 11 % too much here)
+    ctl._frame = -1
     frames = [ctl.reference(0.01 * k) for k in range(10)]
     mean_w = np.mean([r.power_fractions.mean() * tp for r, tp in frames])
     assert mean_w == pytest.approx(float(np.dot(p.duty, ctl.zone_power_w)), rel=0.01)
