@@ -39,7 +39,7 @@ def main() -> None:
     cpu = time.process_time() - c0
     d = res.design
     sim_s = float(res.series["time_s"][-1])
-    print(json.dumps({k: d[k] for k in ("pattern", "rate_hz", "spot_radius_m", "swing_by_rate_k", "costs_k",
+    print(json.dumps({k: d[k] for k in ("pattern", "rate_hz", "spot_radius_m", "swing_by_rate_k", "costs_k", "final_sd_k",
                                         "hold_zone_power_w", "plan_wall_s")}, indent=1))
     plan_cpu = res.metrics["scan_plan_cpu_s"]
     print(f"status {res.status}, interlock {res.interlock}; {cpu:.1f} s CPU for {sim_s:.2f} s simulated, of which the "

@@ -407,6 +407,7 @@ class RegionTrial:
             if sp is not None:
                 design.update(pattern=sp.name, pattern_config=repr(sp.pattern), rate_hz=sp.pattern.rate_hz,
                               swing_by_rate_k={f"{k:g}": v for k, v in sp.swing_by_rate_k.items()}, costs_k=sp.costs_k,
+                              final_sd_k=sp.final_sd_k,
                               zone_edges_m=sp.zone_edges_m.tolist(), duty=sp.duty.tolist(),
                               hold_zone_power_w=sp.hold_zone_power_w.tolist(), plan_wall_s=sp.wall_s, **sp.notes)
                 metrics["scan_plan_wall_s"] = sp.wall_s

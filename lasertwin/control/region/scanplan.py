@@ -18,7 +18,8 @@ The choice (:func:`plan_scan`):
 
 1. every candidate pattern under every candidate spot radius gets its bank and its open-loop
    design over the whole profile on the nominal model (:func:`lasertwin.control.region.design.design_plan`);
-   the lowest inside cost (the area-weighted RMS error of the disc's bands against r(t)) wins;
+   the lowest cost wins: the area-weighted RMS error of the disc's bands against r(t), plus the
+   spatial SD of the model's disc at the end, point by point (:attr:`ScanCandidate.cost_k`);
    the time average does not depend on the rate, so the rate plays no part here;
 2. the rate: the winner's swing about its average at the hold's planned zone powers, in closed
    form (:func:`lasertwin.control.region.patterns.swing_k`) at points over the disc and its rim,
@@ -38,7 +39,7 @@ import numpy as np
 
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError
-from lasertwin.physics.bioheat import Boundary, Grid
+from lasertwin.physics.bioheat import BioheatSolver, Boundary, Grid
 from lasertwin.physics.tissue import Tissue
 from lasertwin.tasks.region.geometry import Region
 from lasertwin.tasks.region.measurement import RegionZones
@@ -145,16 +146,23 @@ class ScanCandidate:
     duty: np.ndarray
     bank: ResponseBank
     design: Design
+    #: the spatial SD [K] of the model's disc at the end of the profile under the design
+    final_sd_k: float = float("nan")
 
     @property
     def cost_k(self) -> float:
-        return float(self.design.cost_k)
+        """The ranking: the design's band cost (the area-weighted RMS error of the bands against
+        r(t) over the profile) plus the SD of the model's disc at the end, point by point (band
+        means cannot see a pattern that is not round, such as a raster's hot first and last
+        lines)."""
+        return float(self.design.cost_k) + float(self.final_sd_k)
 
 
 @dataclass
 class ScanPlan:
     """What :func:`plan_scan` chose: the pattern at its rate, the spot, the zones' duties, the
-    bank and design, the swing per candidate rate [K], and every candidate's cost [K]."""
+    bank and design, the swing per candidate rate [K], and every candidate's cost and final
+    spatial SD on the model [K]."""
 
     pattern: ScanPattern
     name: str
@@ -165,6 +173,7 @@ class ScanPlan:
     design: Design
     swing_by_rate_k: dict[float, float]
     costs_k: dict[str, float]
+    final_sd_k: dict[str, float]
     hold_zone_power_w: np.ndarray
     wall_s: float = 0.0
     cpu_s: float = 0.0
@@ -191,7 +200,25 @@ def _candidate(name: str, w: float, region: Region, zones: RegionZones, config: 
     bank = ResponseBank(tissue, region, zones, labels, w, pc.interval_s, n_intervals, pc.cell_m, boundary, None, 0.0,
                         sources=sources)
     design = design_plan([bank], profile, initial_c, pc, max_power_w, transmission, lambda _shares: duty, passes=1)
-    return ScanCandidate(name, pat, w, edges, duty, bank, design)
+    return ScanCandidate(name, pat, w, edges, duty, bank, design, _final_sd_k(bank, sources, design, region, tissue, boundary))
+
+
+def _final_sd_k(bank: ResponseBank, sources: Callable[[Grid], np.ndarray], design: Design, region: Region,
+                tissue: Tissue, boundary: Boundary | None) -> float:
+    """The area-weighted spatial SD [K] of the model's surface over the disc at the end of the
+    design's plan (the zones' maps times their planned powers, interval by interval, on the
+    model's own solver)."""
+    g = bank.grid
+    maps = sources(g)
+    solver = BioheatSolver(tissue, g, boundary)
+    for q in design.plan_w:
+        solver.step(bank.interval_s, np.tensordot(q, maps, axes=1))
+    X, Y = np.meshgrid(g.x_centres_m, g.y_centres_m, indexing="ij")
+    inside = region.contains(X, Y)
+    a = np.outer(g.dx_m, g.dy_m)[inside]
+    v = solver.surface_temperature_c()[inside]
+    m = float(np.sum(a * v) / a.sum())
+    return float(np.sqrt(np.sum(a * (v - m) ** 2) / a.sum()))
 
 
 def plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue: Tissue, n_intervals: int,
@@ -248,5 +275,6 @@ def plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue
     pattern = chosen if chosen is not None else fastest_ok
     return ScanPlan(pattern=pattern, name=best.name, spot_radius_m=best.spot_radius_m, zone_edges_m=best.zone_edges_m,
                     duty=best.duty, bank=best.bank, design=d, swing_by_rate_k=swings,
-                    costs_k={f"{c.name}@{c.spot_radius_m * 1e3:g}mm": c.cost_k for c in cands}, hold_zone_power_w=p_zone,
+                    costs_k={f"{c.name}@{c.spot_radius_m * 1e3:g}mm": c.cost_k for c in cands},
+                    final_sd_k={f"{c.name}@{c.spot_radius_m * 1e3:g}mm": c.final_sd_k for c in cands}, hold_zone_power_w=p_zone,
                     wall_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0, notes={"within_budget": chosen is not None})

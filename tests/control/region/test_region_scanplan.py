@@ -120,3 +120,17 @@ def test_controller_reference_puts_each_zones_power_along_the_path(plan) -> None
     mean_w = np.mean([r.power_fractions.mean() * tp for r, tp in frames])
     assert mean_w == pytest.approx(float(np.dot(p.duty, ctl.zone_power_w)), rel=0.01)
     assert isinstance(p.pattern, RingsPattern) and np.allclose(pattern_zone_edges_m(p.pattern, 8), p.pattern.annulus_edges_m)
+
+
+def test_ranking_sees_a_pattern_that_is_not_round() -> None:
+    """The raster's first and last lines lie wholly in the outer zones, so radial zone powers
+    make it hot at its top and bottom; the band means cannot see it, the ranking's point-by-point
+    SD does: on the model the raster's disc ends with a larger spread than the rings'."""
+    reg = Region.disc()
+    cfg = ScanPlanConfig(patterns=("rings", "raster"), spot_radii_m=(1e-3,), planner=replace(SCAN_PLANNER, design_block_s=1.0))
+    pc = cfg.planner
+    zones = RegionZones(reg, pc.n_inside_bands, pc.outside_edges_m, 2e-3)
+    n_int = int(math.ceil(PROFILE.duration_s / pc.interval_s)) + pc.horizon_intervals + 1
+    p = plan_scan(cfg, reg, zones, get_tissue("gelatin"), n_int, None, PROFILE, 21.0, 30.0, TR, 200.0)
+    assert p.final_sd_k["raster@1mm"] > p.final_sd_k["rings@1mm"] + 0.2
+    assert p.name == "rings"
