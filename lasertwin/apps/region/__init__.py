@@ -3,6 +3,7 @@
 * :mod:`.trial`: :class:`RegionConfig` -> :class:`RegionTrial` (bench + task + controller + runner);
 * :mod:`.cli`: ``lasertwin region`` (the study over methods, tissues, drawn specimens) and
   ``lasertwin bench region``;
+* :mod:`.scanner`: the scanner method's plan per process (:func:`scanner_plan`);
 * :mod:`.pictures`: dose maps and comparison figures.
 """
 

@@ -37,9 +37,10 @@ from lasertwin.loop.runner import run
 from lasertwin.physics.tissue import TISSUE_NAMES, Tissue, get_tissue
 from lasertwin.tasks.spot import Profile, check_reachable
 from lasertwin.control.region.controller import DefocusController, PlannedController, spot_distance_m
-from lasertwin.control.region.scancontrol import ScannerController, scanner_feasible, servo_delay_s
-from lasertwin.control.region.scanplan import ScanPlan, ScanPlanConfig, plan_scan
+from lasertwin.control.region.scancontrol import ScannerController, servo_delay_s
+from lasertwin.control.region.scanplan import ScanPlanConfig
 from lasertwin.physics.scanner import ScannerConfig
+from .scanner import ScanFigures, scanner_plan
 from lasertwin.control.region.meanlaw import RegionMeanConfig, RegionMeanLaw
 from lasertwin.tasks.region.geometry import Region
 from lasertwin.tasks.region.measurement import RegionZones
@@ -274,41 +275,6 @@ def planner_banks(config: RegionConfig, zones: RegionZones, n_intervals: int, sc
     return hit
 
 
-_PLANS: dict[str, ScanPlan] = {}
-
-
-def scanner_plan(config: RegionConfig, zones: RegionZones, n_intervals: int, scanner: ScannerConfig,
-                 transmission: float, max_power_w: float) -> ScanPlan:
-    """The scanner's plan (:func:`lasertwin.control.region.scanplan.plan_scan`) for ``config``, on
-    its model tissue (the specimen type's nominal one), kept for the process."""
-    ctrl, task, bench = config.controller, config.task, config.bench
-    specimen = bench.specimen
-    tissue = ctrl.planner_tissue
-    if tissue is None:
-        tissue = get_tissue(specimen.name) if specimen.name in TISSUE_NAMES else specimen
-    boundary = bench.boundary
-    key = repr((tissue, task.region.as_dict(), task.profile, ctrl.scan_plan, n_intervals, boundary, scanner, max_power_w,
-                bench.beam, specimen.initial_temperature_c))
-    hit = _PLANS.get(key)
-    if hit is None:
-        from lasertwin.physics.bioheat import Boundary
-
-        top = (boundary or Boundary()).top
-        beam = bench.beam
-
-        def feasible(pattern: Any, spot_radius_m: float) -> bool:
-            # the first mirror stands x_mirror_position_m along the beam from the tip (upstream: < 0)
-            return scanner_feasible(pattern, scanner, spot_distance_m(beam, spot_radius_m) - scanner.x_mirror_position_m,
-                                    spot_radius_m)
-
-        hit = plan_scan(ctrl.scan_plan, task.region, zones, tissue, n_intervals, boundary, task.profile,
-                        specimen.initial_temperature_c, max_power_w, transmission, top.h_w_per_m2_k, feasible)
-        if len(_PLANS) >= 8:
-            _PLANS.pop(next(iter(_PLANS)))
-        _PLANS[key] = hit
-    return hit
-
-
 class RegionTrial:
     """One region trial on the bench (module docstring).
 
@@ -366,7 +332,7 @@ class RegionTrial:
             self.design = design
             self.scan_plan = plan
             # the cycle-averaged figures average whole figures: at least one frame
-            self.scan = _Figures(max(plan.pattern.period_s, dt))
+            self.scan = ScanFigures(max(plan.pattern.period_s, dt))
             state_cols = tuple(f"zone_power_{j}_w" for j in range(plan.duty.size)) + tuple(
                 f"gain_{b}" for b in range(zones.n_zones))
         else:
@@ -430,19 +396,6 @@ class RegionTrial:
         if not paths:
             return None
         return np.stack(paths) + np.asarray(self.controller.centre, dtype=np.float32)[None, None, :]
-
-
-class _Figures:
-    """The scanner's stand-in for a ring scan where the task and the result read one: the cycle
-    of the figures [s], its one 'ring' at the disc's rim and a time share of 1."""
-
-    def __init__(self, period_s: float) -> None:
-        self.period_s = float(period_s)
-        self.s_rings = np.array([1.0])
-        self.n_rings = 1
-
-    def time_shares(self) -> np.ndarray:
-        return np.ones(1)
 
 
 def run_region_trial(config: RegionConfig, robot: PandaTwin | None = None, **kwargs: Any) -> RegionResult:
