@@ -212,7 +212,7 @@ def _final_sd_k(bank: ResponseBank, sources: Callable[[Grid], np.ndarray], desig
     maps = sources(g)
     solver = BioheatSolver(tissue, g, boundary)
     for q in design.plan_w:
-        solver.step(bank.interval_s, np.tensordot(q, maps, axes=1))
+        solver.step(bank.interval_s, np.maximum(np.tensordot(np.maximum(q, 0.0), maps, axes=1), 0.0))
     X, Y = np.meshgrid(g.x_centres_m, g.y_centres_m, indexing="ij")
     inside = region.contains(X, Y)
     a = np.outer(g.dx_m, g.dy_m)[inside]
