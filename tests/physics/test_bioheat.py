@@ -512,14 +512,22 @@ def test_fused_step_kernel_equals_the_numpy_reference():
     from lasertwin.physics.bioheat.kernel import step_and_top, step_and_top_numpy
 
     rng = np.random.default_rng(0)
-    u = rng.random((7, 5, 4))
+    y = rng.random((7, 5, 4))
     decay, w = rng.random((7, 5, 4)), rng.normal(size=(7, 5, 4))
-    qm = rng.random((7, 5))
-    u2, top, top2 = u.copy(), np.empty((7, 5)), np.empty((7, 5))
-    step_and_top(u, decay, qm, w, top)
-    step_and_top_numpy(u2, decay, qm, w, top2)
-    np.testing.assert_allclose(u, u2, rtol=1e-14)
+    qm, me = rng.random((7, 5)), rng.normal(size=(7, 5))
+    gz, ez = rng.random(4), rng.normal(size=4)
+    y0 = y.copy()
+    y2, top, top2 = y.copy(), np.empty((7, 5)), np.empty((7, 5))
+    step_and_top(y, decay, qm, gz, me, ez, w, top)
+    step_and_top_numpy(y2, decay, qm, gz, me, ez, w, top2)
+    np.testing.assert_allclose(y, y2, rtol=1e-14)
     np.testing.assert_allclose(top, top2, rtol=1e-12)
+    # what the update is, mode by mode: decay, plus both separable sources (a lateral map times
+    # its z profile), and the top map the weighted sum over the stored modes
+    for i, j, c in ((0, 0, 0), (6, 4, 3), (3, 2, 1)):
+        want = decay[i, j, c] * y0[i, j, c] + qm[i, j] * gz[c] + me[i, j] * ez[c]
+        assert y[i, j, c] == pytest.approx(want, rel=1e-14)
+    assert top[6, 4] == pytest.approx(float(w[6, 4] @ y[6, 4]), rel=1e-12)
 
 
 # ------------------------------------------------------------------------ moving beam

@@ -17,13 +17,11 @@ The same arithmetic as :mod:`lasertwin.bench.fast.extras` (the axisymmetric form
 
 from __future__ import annotations
 
-from typing import Callable
-
 import numpy as np
 
 from lasertwin.physics.evaporation import evaporation_flux_w_per_m2
 
-__all__ = ["exchange_flux_w_per_m2", "kirchhoff_power_w", "modal_correction"]
+__all__ = ["exchange_flux_w_per_m2", "exchange_modal_source", "kirchhoff_modal_source", "kirchhoff_power_w"]
 
 
 def exchange_flux_w_per_m2(surface_c: np.ndarray, exchange: np.ndarray, dh_w_per_m2_k: float) -> tuple[np.ndarray, np.ndarray]:
@@ -63,22 +61,19 @@ def kirchhoff_power_w(theta: np.ndarray, widths: tuple[np.ndarray, np.ndarray, n
     return power
 
 
-def modal_correction(exchange: np.ndarray, dh_w_per_m2_k: float, half_beta: float, surface_c: Callable[[], np.ndarray],
-                     theta: Callable[[], np.ndarray], cell_area_m2: np.ndarray, bases: tuple[np.ndarray, ...],
-                     widths: tuple[np.ndarray, np.ndarray, np.ndarray], kappa: float) -> tuple[np.ndarray | None, np.ndarray]:
-    """(the corrections' source in the modes (Phi_x, Phi_y, Phi_z = ``bases``) times c_v, or None
-    when none is on; the exchange's (evaporation, fluctuating convection) power out [W]);
-    ``surface_c`` and ``theta`` give the top map [degC] and the field above T0 [K] when called."""
-    if half_beta == 0.0 and exchange[0] == 0.0 and exchange[5] == 0.0:
-        return None, np.zeros(2)
+def exchange_modal_source(exchange: np.ndarray, dh_w_per_m2_k: float, surface_c: np.ndarray, cell_area_m2: np.ndarray,
+                          px_t: np.ndarray, py: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(the lateral modal transform Phi_x^T Q Phi_y [W] of the exchange's cell powers Q into the
+    top cells, whose z profile in the modes is Phi_z(top) / c_v; the (evaporation, fluctuating
+    convection) power out [W]) at the top map ``surface_c`` [degC] (``px_t``: Phi_x^T)."""
+    evap, air = exchange_flux_w_per_m2(surface_c, exchange, dh_w_per_m2_k)
+    energy_w = np.array([float((evap * cell_area_m2).sum()), float((air * cell_area_m2).sum())])
+    return px_t @ (-(evap + air) * cell_area_m2) @ py, energy_w
+
+
+def kirchhoff_modal_source(theta: np.ndarray, bases: tuple[np.ndarray, ...], widths: tuple[np.ndarray, np.ndarray, np.ndarray],
+                           kappa: float, half_beta: float) -> np.ndarray:
+    """kappa(T)'s source in the modes (Phi_x, Phi_y, Phi_z = ``bases``) times c_v, from the field
+    ``theta`` (nx, ny, nz) [K] above T0."""
     px, py, pz = bases
-    s = np.zeros((px.shape[1], py.shape[1], pz.shape[1]))
-    energy_w = np.zeros(2)
-    if exchange[0] != 0.0 or exchange[5] != 0.0:
-        evap, air = exchange_flux_w_per_m2(surface_c(), exchange, dh_w_per_m2_k)
-        energy_w[:] = float((evap * cell_area_m2).sum()), float((air * cell_area_m2).sum())
-        s += (px.T @ (-(evap + air) * cell_area_m2) @ py)[:, :, None] * pz[0, :]
-    if half_beta != 0.0:
-        p = kirchhoff_power_w(theta(), widths, kappa, half_beta)
-        s += np.einsum("ia,jb,kc,ijk->abc", px, py, pz, p, optimize=True)
-    return s, energy_w
+    return np.einsum("ia,jb,kc,ijk->abc", px, py, pz, kirchhoff_power_w(theta, widths, kappa, half_beta), optimize=True)

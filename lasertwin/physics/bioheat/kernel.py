@@ -1,5 +1,6 @@
-"""The solver's per-step kernel over the modes: u <- decay u + q_m, top <- sum_z w_top u; fused
-and compiled by numba, with the numpy reference version that gives the same numbers."""
+"""The solver's per-step kernel over the stored modes: y <- decay y + qm gz + me ez (the laser's
+and the top face's exchange's separable sources), top <- sum_z w_top y; fused and compiled by
+numba, with the numpy reference version that gives the same numbers."""
 
 from __future__ import annotations
 
@@ -13,26 +14,29 @@ except ImportError:  # pragma: no cover - numba is a declared dependency
 __all__ = ["step_and_top", "step_and_top_numpy"]
 
 
-def step_and_top_numpy(u: np.ndarray, decay: np.ndarray, qm: np.ndarray, w_top: np.ndarray, top: np.ndarray) -> None:
-    """u <- decay * u + qm (broadcast over z); top <- sum_z w_top * u.  The reference version."""
-    u *= decay
-    u += qm[:, :, None]
-    nx, ny, k = u.shape
-    top[:] = np.matmul(w_top.reshape(nx * ny, 1, k), u.reshape(nx * ny, k, 1)).reshape(nx, ny)
+def step_and_top_numpy(y: np.ndarray, decay: np.ndarray, qm: np.ndarray, gz: np.ndarray, me: np.ndarray,
+                       ez: np.ndarray, w_top: np.ndarray, top: np.ndarray) -> None:
+    """y <- decay * y + (qm gz + me ez) (lateral maps (nx, ny) times z profiles (k,));
+    top <- sum_z w_top * y.  The reference version."""
+    y *= decay
+    y += qm[:, :, None] * gz[None, None, :] + me[:, :, None] * ez[None, None, :]
+    nx, ny, k = y.shape
+    top[:] = np.matmul(w_top.reshape(nx * ny, 1, k), y.reshape(nx * ny, k, 1)).reshape(nx, ny)
 
 
 if _njit is not None:
 
     @_njit(cache=True, nogil=True)
-    def step_and_top_fused(u, decay, qm, w_top, top):  # pragma: no cover - compiled
-        nx, ny, k = u.shape
+    def step_and_top_fused(y, decay, qm, gz, me, ez, w_top, top):  # pragma: no cover - compiled
+        nx, ny, k = y.shape
         for i in range(nx):
             for j in range(ny):
                 q = qm[i, j]
+                e = me[i, j]
                 acc = 0.0
                 for c in range(k):
-                    v = u[i, j, c] * decay[i, j, c] + q
-                    u[i, j, c] = v
+                    v = y[i, j, c] * decay[i, j, c] + (q * gz[c] + e * ez[c])
+                    y[i, j, c] = v
                     acc += w_top[i, j, c] * v
                 top[i, j] = acc
 

@@ -26,8 +26,10 @@ MEMORYLESS = 40.0
 
 @dataclass(frozen=True, eq=False)
 class StepCoefficients:
-    """Per-dt step coefficients: decay exp(-Lambda dt), gain (1 - exp(-Lambda dt))/Lambda,
-    top-cell weights of u split into slow modes and a lateral sum over the fast ones, gain * b."""
+    """Per-dt step coefficients: decay exp(-Lambda dt), gain (1 - exp(-Lambda dt))/Lambda, the
+    top-cell weights gain Phi_z(top) of the stored state's slow modes, the lateral sums over the
+    fast modes of the top-cell weights of the laser's and the exchange's sources (their z
+    profiles gz and ez), gain * b."""
 
     dt: float
     n_slow: int
@@ -35,7 +37,8 @@ class StepCoefficients:
     decay: np.ndarray
     gain: np.ndarray
     w_top_slow: np.ndarray
-    w_top_fast: np.ndarray
+    w_laser_fast: np.ndarray
+    w_exchange_fast: np.ndarray
     gain_b: np.ndarray | None
 
 
@@ -160,17 +163,18 @@ def modal_basis(tissue: Tissue, grid: Grid, boundary: Boundary, ambient_c: float
     return ModalBasis(cv, lam, px, py, pz, frac, vx, vy, vz, weights, const, cond, bm)
 
 
-def step_coefficients(lam: np.ndarray, pz_top: np.ndarray, gz: np.ndarray, bm: np.ndarray | None,
+def step_coefficients(lam: np.ndarray, pz_top: np.ndarray, gz: np.ndarray, ez: np.ndarray, bm: np.ndarray | None,
                       dt: float) -> StepCoefficients:
     """The coefficients of one exact step of ``dt`` [s] (``lam``: Lambda [1/s]; ``pz_top``: the z
-    modes at the top cell; ``gz``: Phi_z^T g / c_v; ``bm``: the boundary forcing, None when zero)."""
+    modes at the top cell; ``gz``: Phi_z^T g / c_v, the laser's z profile; ``ez``: Phi_z(top) /
+    c_v, the z profile of a flux into the top layer; ``bm``: the boundary forcing, None when zero)."""
     x = lam * dt
     decay = np.exp(-x)
     gain = np.empty_like(x)
     pos = lam > 0.0
     gain[pos] = -np.expm1(-x[pos]) / lam[pos]
     gain[~pos] = dt
-    w_top = gain * (pz_top * gz)[None, None, :]
+    w_top = gain * pz_top[None, None, :]
     # z modes are sorted by lz; Lambda >= lz/c_v, so the fast ones form the tail.
     n_slow = int(np.count_nonzero(lam[0, 0, :] * dt <= MEMORYLESS))
     return StepCoefficients(
@@ -180,6 +184,7 @@ def step_coefficients(lam: np.ndarray, pz_top: np.ndarray, gz: np.ndarray, bm: n
         decay=decay,
         gain=gain,
         w_top_slow=np.ascontiguousarray(w_top[:, :, :n_slow]),
-        w_top_fast=w_top[:, :, n_slow:].sum(axis=2),
+        w_laser_fast=(w_top[:, :, n_slow:] * gz[n_slow:]).sum(axis=2),
+        w_exchange_fast=(w_top[:, :, n_slow:] * ez[n_slow:]).sum(axis=2),
         gain_b=None if bm is None else gain * bm,
     )

@@ -1,12 +1,11 @@
 """The exact-in-time modal solver of the heat equation in the block (:class:`BioheatSolver`) and
-its energy bookkeeping (:class:`EnergyLedger`); see :mod:`lasertwin.physics.bioheat`.  The modal
+its energy bookkeeping (:class:`EnergyLedger`, :mod:`.ledger`); see :mod:`lasertwin.physics.bioheat`.  The modal
 basis it steps on and the coefficients of a step come from :mod:`lasertwin.physics.bioheat.modes`."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -15,37 +14,12 @@ from lasertwin.exceptions import ParameterError
 from lasertwin.physics.exchange import EXCHANGE_FIELDS
 from lasertwin.physics.tissue import Tissue
 from .grid import FACE_NAMES, Boundary, Grid
-from .corrections import modal_correction
+from .corrections import exchange_modal_source, kirchhoff_modal_source
 from .kernel import step_and_top
+from .ledger import EnergyLedger
 from .modes import StepCoefficients, check_grid, modal_basis, step_coefficients
 
 __all__ = ["EnergyLedger", "BioheatSolver"]
-
-
-@dataclass(frozen=True)
-class EnergyLedger:
-    """Energy bookkeeping since the last reset [J].
-
-    Attributes:
-        absorbed_j: laser energy absorbed in the block.
-        lost_j: net heat that left through each face (negative: heat came in).
-        stored_j: c_v sum V (T - T_ref), the energy stored above T_ref.
-        initial_stored_j: stored energy at the start of the bookkeeping (after reset: 0).
-    """
-
-    absorbed_j: float
-    lost_j: Mapping[str, float]
-    stored_j: float
-    initial_stored_j: float = 0.0
-
-    @property
-    def total_lost_j(self) -> float:
-        return float(sum(self.lost_j.values()))
-
-    @property
-    def residual_j(self) -> float:
-        """stored change - (absorbed - lost): zero up to round-off."""
-        return (self.stored_j - self.initial_stored_j) - (self.absorbed_j - self.total_lost_j)
 
 
 class BioheatSolver:
@@ -65,10 +39,9 @@ class BioheatSolver:
             raise ParameterError("tissue", tissue, "a lasertwin.physics.tissue.Tissue")
         grid = Grid.default() if grid is None else grid
         boundary = Boundary() if boundary is None else boundary
-        if not isinstance(grid, Grid):
-            raise ParameterError("grid", grid, "a Grid")
-        if not isinstance(boundary, Boundary):
-            raise ParameterError("boundary", boundary, "a Boundary")
+        for name, value, kind in (("grid", grid, Grid), ("boundary", boundary, Boundary)):
+            if not isinstance(value, kind):
+                raise ParameterError(name, value, f"a {kind.__name__}")
         self._grid = grid
         self._boundary = boundary
         self._t_ref_c = tissue.initial_temperature_c
@@ -82,19 +55,16 @@ class BioheatSolver:
         """Eigenbases, source profile and ledger weights for ``tissue`` (state left untouched)."""
         m = modal_basis(tissue, self._grid, self._boundary, self._ambient_c, self._t_ref_c)
         g, cv, px, py, pz, frac = self._grid, m.cv, m.px, m.py, m.pz, m.frac
-        self._tissue = tissue
-        self._cv = cv
-        self._lam = m.lam
+        self._tissue, self._cv, self._lam = tissue, cv, m.lam
         self._px, self._py, self._pz = px, py, pz
         self._pxT, self._pyT = np.ascontiguousarray(px.T), np.ascontiguousarray(py.T)
         self._frac = frac
         self._absorbed_fraction = float(frac.sum())
         self._gz = (pz.T @ frac) / cv
         self._pz_top = np.ascontiguousarray(pz[0, :])
+        self._ez = self._pz_top / cv  # the z profile of a flux into the top layer
         self._energy_w = (cv * m.vx, m.vy, m.vz)
-        self._face_w = m.face_w
-        self._face_const = m.face_const
-        self._face_cond = m.face_cond
+        self._face_w, self._face_const, self._face_cond = m.face_w, m.face_const, m.face_cond
         self._bm = m.bm if np.any(m.bm != 0.0) else None
         self._cell_area = np.outer(g.dx_m, g.dy_m)
         self._cache: dict[float, StepCoefficients] = {}
@@ -107,7 +77,7 @@ class BioheatSolver:
         hit = self._cache.get(dt)
         if hit is not None:
             return hit
-        entry = step_coefficients(self._lam, self._pz_top, self._gz, self._bm, dt)
+        entry = step_coefficients(self._lam, self._pz_top, self._gz, self._ez, self._bm, dt)
         if len(self._cache) >= 4:
             self._cache.pop(next(iter(self._cache)))
         self._cache[dt] = entry
@@ -118,39 +88,56 @@ class BioheatSolver:
         """Back to t = 0, uniform T_ref, empty ledger (the tissue stays as last set)."""
         shape = self._lam.shape
         self._time_s = 0.0
-        # Laser part: c_laser = gain(dt_u) * gz * u.  Only the slow z modes of u are stored
-        # (self._u, shape (nx, ny, n_slow)); the fast ones equal the last modal source.
-        self._u = np.zeros(shape)
-        self._top_slow: np.ndarray | None = None  # top-cell contraction of self._u, None: stale
-        self._u_dt: float | None = None    # the dt that u is scaled for
-        self._qm_last = np.zeros(shape[:2])
+        self._clear_separable(shape)
         self._ch: np.ndarray | None = None  # other part (initial field, boundary forcing)
         self._c0: np.ndarray | None = None  # modal state at the start of the ledger segment
         self._seg_t0 = 0.0
-        self._qint = np.zeros(shape[:2])  # int Qm dt over the ledger segment
         self._absorbed_j = 0.0
         self._banked_lost = {n: 0.0 for n in FACE_NAMES}
         self._banked_stored0 = 0.0
         self._moving_n: int | None = None  # sub-steps of the last step_moving
-        # explicit corrections (set_exchange, kappa(T)): int s dt of their modal source, and the
-        # energy the exchange took out (evaporation, the air's fluctuation) [J]
+        # explicit corrections: int s dt of kappa(T)'s modal source, and the energy the exchange
+        # (set_exchange) took out (evaporation, the air's fluctuation) [J]
         self._sint: np.ndarray | None = None
         self._exchange_j = np.zeros(2)
         self.dh_w_per_m2_k = 0.0
+
+    def _clear_separable(self, shape: tuple[int, ...]) -> None:
+        """Zero the separable part of the state and its ledger integrals (reset, set_tissue)."""
+        # The laser's source qm (x) gz and the exchange's me (x) ez: c = gain(dt_y) * y.  Only
+        # the slow z modes of y are stored (shape (nx, ny, n_slow)); the fast ones equal the
+        # last modal source.
+        self._y = np.zeros(shape)
+        self._top_slow: np.ndarray | None = None  # top-cell contraction of self._y, None: stale
+        self._y_dt: float | None = None  # the dt that y is scaled for
+        self._qm_last = np.zeros(shape[:2])
+        self._zeros = np.zeros(shape[:2])  # the exchange's lateral source when it is off (never written)
+        self._me_last = self._zeros  # the exchange's last lateral modal source [W]
+        self._surface: np.ndarray | None = None  # the top map now, None: stale
+        self._qint = np.zeros(shape[:2])  # int Qm dt over the ledger segment
+        self._mint = np.zeros(shape[:2])  # int me dt over the ledger segment
 
     def set_exchange(self, exchange: Any) -> None:
         """The top face's exchange from now on, laid out as :data:`lasertwin.physics.exchange.EXCHANGE_FIELDS`
         (zeros: none); :attr:`dh_w_per_m2_k` is the fluctuation of h in force over a step."""
         self._exchange = np.array(check.array("exchange", exchange, (len(EXCHANGE_FIELDS),)), dtype=np.float64)
 
-    def _correction(self, dt: float) -> np.ndarray | None:
-        """The modal source of the corrections from the state now (None: none are on)."""
-        g = self._grid
-        s, energy_w = modal_correction(self._exchange, self.dh_w_per_m2_k, self._half_beta, self.surface_temperature_c,
-                                       lambda: self.temperature_c() - self._t_ref_c, self._cell_area,
-                                       (self._px, self._py, self._pz), (g.dx_m, g.dy_m, g.dz_m), self._tissue.conductivity_w_per_m_k)
-        self._exchange_j += dt * energy_w
-        return None if s is None else s / self._cv
+    def _correction(self, dt: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """(the exchange's lateral modal source [W], kappa(T)'s modal source / c_v) from the state
+        now (None: off).  The exchange is a flux into the top cells, separable like the laser's
+        source (a lateral map times the z profile ez), so it is stepped in the laser's pass."""
+        me = extra = None
+        ex = self._exchange
+        if ex[0] != 0.0 or ex[5] != 0.0:
+            me, energy_w = exchange_modal_source(ex, self.dh_w_per_m2_k, self._surface_now(), self._cell_area,
+                                                 self._pxT, self._py)
+            self._exchange_j += dt * energy_w
+        if self._half_beta != 0.0:
+            g = self._grid
+            extra = kirchhoff_modal_source(self.temperature_c() - self._t_ref_c, (self._px, self._py, self._pz),
+                                           (g.dx_m, g.dy_m, g.dz_m), self._tissue.conductivity_w_per_m_k,
+                                           self._half_beta) / self._cv
+        return me, extra
 
     @property
     def grid(self) -> Grid:
@@ -217,23 +204,28 @@ class BioheatSolver:
 
     def _advance(self, dt: float, q: np.ndarray) -> None:
         """The state update of :meth:`step` with validated ``dt`` [s] and cell powers ``q`` [W]."""
-        extra = self._correction(dt)
+        me, extra = self._correction(dt)
         qm = self._pxT @ q @ self._py
         co = self._coeffs(dt)
-        if self._u_dt != dt:
-            u_full = self._u_full()
-            if self._u_dt is not None:
-                u_full *= self._coeffs(self._u_dt).gain / co.gain
+        if self._y_dt != dt:
+            y_full = self._y_full()
+            if self._y_dt is not None:
+                y_full *= self._coeffs(self._y_dt).gain / co.gain
                 co = self._coeffs(dt)  # the lookup above may have evicted dt
-            self._u = np.ascontiguousarray(u_full[:, :, :co.n_slow])
-            self._u_dt = dt
+            self._y = np.ascontiguousarray(y_full[:, :, :co.n_slow])
+            self._y_dt = dt
             self._top_slow = None
+        k = co.n_slow
         top = np.empty(qm.shape)
-        # One pass updates the modes and contracts them to the top-cell map (read out every step
-        # by the camera), instead of two passes to step and one to read.
-        step_and_top(self._u, co.decay_slow, qm, co.w_top_slow, top)
+        # One pass updates the modes with both sources and contracts them to the top-cell map
+        # (read out every step by the camera), instead of two passes to step and one to read.
+        step_and_top(self._y, co.decay_slow, qm, self._gz[:k], self._zeros if me is None else me, self._ez[:k],
+                     co.w_top_slow, top)
         self._top_slow = top
         self._qm_last = qm
+        self._me_last = self._zeros if me is None else me
+        if me is not None:
+            self._mint += dt * me
         if self._ch is not None or self._bm is not None or extra is not None:
             if self._ch is None:
                 self._ch = np.zeros(self._lam.shape)
@@ -246,6 +238,7 @@ class BioheatSolver:
         self._qint += dt * qm
         self._absorbed_j += dt * float(q.sum()) * self._absorbed_fraction
         self._time_s += dt
+        self._surface = None
 
     def step_moving(
         self,
@@ -321,18 +314,18 @@ class BioheatSolver:
         return n
 
     # ---------------------------------------------------------------- read-out
-    def _u_full(self) -> np.ndarray:
-        """u with every z mode: the stored slow ones, and the fast ones (= last modal source)."""
-        u = np.empty(self._lam.shape)
-        k = self._u.shape[2]
-        u[:, :, :k] = self._u
-        u[:, :, k:] = self._qm_last[:, :, None]
-        return u
+    def _y_full(self) -> np.ndarray:
+        """y with every z mode: the stored slow ones, and the fast ones (= the last modal source)."""
+        y = np.empty(self._lam.shape)
+        k = self._y.shape[2]
+        y[:, :, :k] = self._y
+        y[:, :, k:] = self._qm_last[:, :, None] * self._gz[k:] + self._me_last[:, :, None] * self._ez[k:]
+        return y
 
     def _modal_state(self) -> np.ndarray:
         c = np.zeros(self._lam.shape)
-        if self._u_dt is not None:
-            c = self._coeffs(self._u_dt).gain * self._gz[None, None, :] * self._u_full()
+        if self._y_dt is not None:
+            c = self._coeffs(self._y_dt).gain * self._y_full()
         if self._ch is not None:
             c += self._ch
         return c
@@ -355,20 +348,30 @@ class BioheatSolver:
 
     def surface_temperature_c(self) -> np.ndarray:
         """Top-layer map [degC], shape (nx, ny): the temperatures of the top cells (centre depth
-        dz_0/2, a micron on the default grid), on the lateral cell centres of :attr:`grid`."""
+        dz_0/2, a micron on the default grid), on the lateral cell centres of :attr:`grid` (a new
+        array; the map is evaluated once per state)."""
+        return self._surface_now().copy()
+
+    def _surface_now(self) -> np.ndarray:
+        """The top map of the state now, evaluated once per state (not to be written to)."""
+        if self._surface is not None:
+            return self._surface
         nx, ny, _ = self._lam.shape
         top = np.zeros((nx, ny))
-        if self._u_dt is not None:
-            co = self._coeffs(self._u_dt)
+        if self._y_dt is not None:
+            co = self._coeffs(self._y_dt)
             k = co.n_slow
             if self._top_slow is None:
                 self._top_slow = np.matmul(
-                    co.w_top_slow.reshape(nx * ny, 1, k), self._u.reshape(nx * ny, k, 1)
+                    co.w_top_slow.reshape(nx * ny, 1, k), self._y.reshape(nx * ny, k, 1)
                 ).reshape(nx, ny)
-            top = self._top_slow + co.w_top_fast * self._qm_last
+            top = self._top_slow + co.w_laser_fast * self._qm_last
+            if self._me_last is not self._zeros:
+                top += co.w_exchange_fast * self._me_last
         if self._ch is not None:
             top = top + self._ch @ self._pz_top
-        return self._px @ top @self._pyT + self._t_ref_c
+        self._surface = self._px @ top @ self._pyT + self._t_ref_c
+        return self._surface
 
     def surface_coordinates_m(self) -> tuple[np.ndarray, np.ndarray]:
         """(x centres, y centres) [m] of :meth:`surface_temperature_c`, specimen frame."""
@@ -406,7 +409,7 @@ class BioheatSolver:
             self._face_w_over_lam[name] = wl
         dt_seg = self._time_s - self._seg_t0
         # int c dt = (int s dt - (c - c0)) / Lambda, mode by mode
-        integ = self._qint[:, :, None] * self._gz[None, None, :] - c
+        integ = self._qint[:, :, None] * self._gz[None, None, :] + self._mint[:, :, None] * self._ez[None, None, :] - c
         if self._c0 is not None:
             integ += self._c0
         if self._bm is not None:
@@ -435,14 +438,10 @@ class BioheatSolver:
         g = self._grid
         vol = g.dx_m[:, None, None] * g.dy_m[None, :, None] * g.dz_m[None, None, :]
         c = np.einsum("ai,bj,ck,abc->ijk", self._px, self._py, self._pz, field_c * vol, optimize=True)
-        self._u = np.zeros_like(c)
-        self._u_dt = None
-        self._top_slow = None
-        self._qm_last = np.zeros(c.shape[:2])
+        self._clear_separable(c.shape)
         self._ch = c
         self._c0 = c.copy()
         self._seg_t0 = self._time_s
-        self._qint = np.zeros(c.shape[:2])
         self._sint = None
         self._banked_lost = {n: ledger.lost_j[n] for n in FACE_NAMES}
         # Stored energy can change at the switch (c_v changes with the same T): the ledger's
