@@ -70,11 +70,38 @@ def _blas_controller() -> ThreadpoolController:
     return ThreadpoolController()
 
 
+@functools.cache
+def _blas_libraries() -> tuple:
+    return tuple(lib for lib in _blas_controller().lib_controllers if lib.user_api == "blas")
+
+
+class _OneBlasThread:
+    """The context of :func:`one_blas_thread`: each BLAS library's thread count is read, set to
+    one where it is not, and put back on exit (a few foreign calls, where threadpoolctl's
+    general ``limit`` re-reads every library's whole description each time)."""
+
+    __slots__ = ("_restore",)
+
+    def __enter__(self) -> "_OneBlasThread":
+        restore = []
+        for lib in _blas_libraries():
+            n = lib.num_threads
+            if n is not None and n != 1:
+                lib.set_num_threads(1)
+                restore.append((lib, n))
+        self._restore = restore
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for lib, n in reversed(self._restore):
+            lib.set_num_threads(n)
+
+
 def one_blas_thread() -> Any:
     """A context in which BLAS runs on one thread: a tick's matrix products are small, and a
     threaded product only contends for the cores (several times slower on a loaded machine,
     and with workers of a pool side by side)."""
-    return _blas_controller().limit(limits=1, user_api="blas")
+    return _OneBlasThread()
 
 
 @dataclass(frozen=True)
