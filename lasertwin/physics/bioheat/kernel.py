@@ -26,7 +26,10 @@ def step_and_top_numpy(y: np.ndarray, decay: np.ndarray, qm: np.ndarray, gz: np.
 
 if _njit is not None:
 
-    @_njit(cache=True, nogil=True)
+    # Reassociation lets the compiler split the top-cell sum over the z modes into vector lanes
+    # (a serial sum waits on each add: the pass ran at the adder's latency, not the memory's);
+    # the result moves by rounding only (tested against the numpy reference).
+    @_njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
     def step_and_top_fused(y, decay, qm, gz, me, ez, w_top, top):  # pragma: no cover - compiled
         nx, ny, k = y.shape
         for i in range(nx):
