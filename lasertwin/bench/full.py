@@ -196,7 +196,7 @@ class Bench:
         self._tip_pos, rot = self.robot.fibre_tip_pose()
         self._fp = footprint(cfg.beam, self._tip_pos, rot, self.plane)
         self._prev_scale = 1.0
-        self._q_prev = self._fp.cell_average_on(self._edges)
+        self._q_prev = self._fp.cell_average_on(self._edges, separable=True)
         self.laser = LaserSource(cfg.laser, cfg.beam.power_w)
         rc = cfg.robot
         self.command_path = (CommandPath(rc.command_latency_s, rc.command_jitter_s, self.frame_period_s,
@@ -351,7 +351,7 @@ class Bench:
             self.substeps = self.solver.step_moving(dt, _Scaled(fp, self._prev_scale), _Scaled(fp_end, scale))
             self._prev_scale = scale
         else:
-            q = fp_end.cell_average_on(self._edges)
+            q = fp_end.cell_average_on(self._edges, separable=True)  # a map when tilted
             if scale != 1.0:
                 q = q * scale
             c3 = time.perf_counter()

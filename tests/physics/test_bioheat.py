@@ -698,3 +698,30 @@ def test_step_fast_path_is_the_validated_path_and_rejects_the_same() -> None:
     with pytest.raises(ParameterError, match="dt_s"):
         b.step(-0.01, irr)
     assert np.array_equal(b.surface_temperature_c(), before)
+
+
+def test_a_separable_source_steps_the_solver_as_its_map_does():
+    """The footprint's separable form (and the trapezoid of two) gives the state, the top map
+    and the ledger of its dense map, up to rounding: only the transform's arithmetic differs."""
+    from lasertwin.physics import optics
+    from lasertwin.physics.layout import SPECIMEN_CENTRE_M
+    from lasertwin.physics.optics import CellEdges
+
+    a, b = BioheatSolver(get_tissue("liver")), BioheatSolver(get_tissue("liver"))
+    g = a.grid
+    edges = CellEdges(g.x_edges_m, g.y_edges_m)
+    down = np.diag([1.0, -1.0, -1.0])
+    spots = [optics.default_beam().footprint(np.array(SPECIMEN_CENTRE_M) + [1e-4 * k, 0.0, 0.1 + 0.01 * k], down)
+             for k in range(4)]
+    for k in range(3):
+        sep = 0.5 * (spots[k].cell_average_on(edges, separable=True) + spots[k + 1].cell_average_on(edges, separable=True) * 0.7)
+        a.step(0.01, sep)
+        b.step(0.01, 0.5 * (spots[k].cell_average_on(edges) + spots[k + 1].cell_average_on(edges) * 0.7))
+    ta, tb = a.surface_temperature_c(), b.surface_temperature_c()
+    assert tb.max() - tb.min() > 1.0  # it heated
+    np.testing.assert_allclose(ta, tb, rtol=0.0, atol=1e-12 * (tb.max() - tb.min()))
+    np.testing.assert_allclose(a.temperature_c(), b.temperature_c(), rtol=0.0, atol=1e-12 * (tb.max() - tb.min()))
+    assert a.energy.absorbed_j == pytest.approx(b.energy.absorbed_j, rel=1e-14)
+    assert abs(a.energy.residual_j) < 1e-9 * a.energy.absorbed_j
+    with pytest.raises(ParameterError):
+        a.step(0.01, optics.SeparableIrradiance(np.ones((1, 3)), np.ones((1, g.shape[1]))))

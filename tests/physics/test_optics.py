@@ -657,3 +657,61 @@ def test_focus_map_of_a_free_beam_measures_d_f_from_the_focus():
         assert fibre.distance_m(request) == distance_for_intensity(
             request, GaussianBeam().focus_peak_intensity_w_per_m2, GaussianBeam().rayleigh_range_m, *reach,
             lim.low_w_per_m2, lim.high_w_per_m2)
+
+
+# ------------------------------------------------------------------ separable cell averages
+def _normal_footprint(d_m: float = 0.1):
+    from lasertwin.physics.layout import SPECIMEN_CENTRE_M
+
+    return default_beam().footprint(np.array(SPECIMEN_CENTRE_M) + [0.0, 0.0, d_m], np.diag([1.0, -1.0, -1.0]))
+
+
+def test_separable_cell_average_is_the_map_the_solver_got_before_bit_for_bit():
+    from lasertwin.physics.bioheat import Grid
+    from lasertwin.physics.optics import CellEdges, SeparableIrradiance
+
+    g = Grid.default()
+    edges = CellEdges(g.x_edges_m, g.y_edges_m)
+    fp = _normal_footprint()
+    assert fp.uses_fast_path
+    sep = fp.cell_average_on(edges, separable=True)
+    assert type(sep) is SeparableIrradiance and sep.shape == g.shape[:2]
+    dense = fp.cell_average_on(edges)
+    assert np.array_equal(sep.to_map(), dense)
+    # scaling and the trapezoid's sum act on the terms; a plain map added gives a plain map
+    other = _normal_footprint(0.2).cell_average_on(edges, separable=True)
+    mean = 0.5 * (sep + other * 0.25)
+    assert mean.x_factors.shape[0] == 2
+    np.testing.assert_allclose(mean.to_map(), 0.5 * (dense + 0.25 * other.to_map()), rtol=1e-15, atol=0.0)
+    mixed = dense + other
+    assert type(mixed) is np.ndarray
+    np.testing.assert_allclose(mixed, dense + other.to_map(), rtol=1e-15, atol=0.0)
+
+
+def test_a_tilted_footprint_still_gives_a_map_when_asked_for_a_separable_one():
+    from lasertwin.physics.bioheat import Grid
+    from lasertwin.physics.layout import SPECIMEN_CENTRE_M
+    from lasertwin.physics.optics import CellEdges
+
+    g = Grid.default()
+    t = 0.3
+    rot = np.array([[1.0, 0.0, 0.0], [0.0, -math.cos(t), math.sin(t)], [0.0, -math.sin(t), -math.cos(t)]])
+    fp = default_beam().footprint(np.array(SPECIMEN_CENTRE_M) + [0.0, -0.1 * math.tan(t), 0.1], rot)
+    assert not fp.uses_fast_path
+    q = fp.cell_average_on(CellEdges(g.x_edges_m, g.y_edges_m), separable=True)
+    assert type(q) is np.ndarray and q.shape == g.shape[:2]
+
+
+def test_separable_irradiance_refuses_bad_factors():
+    from lasertwin.physics.optics import SeparableIrradiance
+
+    good = np.ones((1, 4))
+    for x, y in ((np.ones(4), np.ones(3)), (np.ones((2, 4)), np.ones((1, 3))), (-good, np.ones((1, 3))),
+                 (good, np.full((1, 3), np.nan)), (good, np.full((1, 3), np.inf))):
+        with pytest.raises(ParameterError):
+            SeparableIrradiance(x, y)
+    sep = SeparableIrradiance(good, np.ones((1, 3)))
+    with pytest.raises(ParameterError):
+        sep * -1.0
+    with pytest.raises(ParameterError):
+        sep + SeparableIrradiance(np.ones((1, 5)), np.ones((1, 3)))

@@ -18,6 +18,7 @@ from .corrections import exchange_modal_source, kirchhoff_modal_source
 from .kernel import step_and_top
 from .ledger import EnergyLedger
 from .modes import StepCoefficients, check_grid, modal_basis, step_coefficients
+from .source import modal_source
 
 __all__ = ["EnergyLedger", "BioheatSolver"]
 
@@ -169,43 +170,27 @@ class BioheatSolver:
         """Fraction of the transmitted power absorbed in the block: 1 - exp(-mu_a depth)."""
         return self._absorbed_fraction
 
-    def _source_w(self, irradiance: Any) -> np.ndarray:
-        """Validated cell power Q [W], shape (nx, ny), from an irradiance map or a footprint."""
-        nx, ny, _ = self._grid.shape
-        method = getattr(irradiance, "cell_average_w_per_m2", None)
-        if callable(method):
-            irradiance = method(self._grid.x_edges_m, self._grid.y_edges_m)
-        arr = check.array("irradiance", irradiance, (nx, ny), min_value=0.0, unit="W/m^2")
-        return arr * self._cell_area
-
     def step(self, dt_s: float, irradiance: Any) -> None:
         """Advance by ``dt_s`` [s] with ``irradiance`` held constant over the step.
 
         Args:
             dt_s: time step, finite and > 0 [s]; any size is stable and exact in time.
             irradiance: (nx, ny) array of cell-averaged irradiance transmitted into the tissue
-                [W/m^2] (>= 0, finite), or an object with ``cell_average_w_per_m2(x_edges_m,
+                [W/m^2] (>= 0, finite), a :class:`lasertwin.physics.optics.SeparableIrradiance`
+                of that shape, or an object with ``cell_average_w_per_m2(x_edges_m,
                 y_edges_m) -> (nx, ny)`` (e.g. the optics beam footprint).
 
         Raises:
             ParameterError: bad ``dt_s`` or ``irradiance``; the state is then unchanged.
         """
-        a = irradiance
-        if (  # the loop's case: a float step and an (nx, ny) float64 map it built; min and max
-            # stand in for the validating copy (NaN fails both), with the same arithmetic
-            type(dt_s) is float and 0.0 < dt_s < math.inf
-            and type(a) is np.ndarray and a.dtype == np.float64 and a.shape == self._grid.shape[:2]
-            and float(a.min()) >= 0.0 and float(a.max()) < math.inf
-        ):
-            self._advance(dt_s, a * self._cell_area)
-            return
-        dt = check.positive("dt_s", dt_s, "s")
-        self._advance(dt, self._source_w(irradiance))
+        dt = dt_s if type(dt_s) is float and 0.0 < dt_s < math.inf else check.positive("dt_s", dt_s, "s")
+        qm, power_w = modal_source(irradiance, self._grid, self._cell_area, self._pxT, self._py)
+        self._advance(dt, qm, power_w)
 
-    def _advance(self, dt: float, q: np.ndarray) -> None:
-        """The state update of :meth:`step` with validated ``dt`` [s] and cell powers ``q`` [W]."""
+    def _advance(self, dt: float, qm: np.ndarray, power_w: float) -> None:
+        """The state update of :meth:`step` with validated ``dt`` [s], the cell powers' lateral
+        modal transform ``qm`` [W] and their sum ``power_w`` [W]."""
         me, extra = self._correction(dt)
-        qm = self._pxT @ q @ self._py
         co = self._coeffs(dt)
         if self._y_dt != dt:
             y_full = self._y_full()
@@ -236,7 +221,7 @@ class BioheatSolver:
                 self._ch += co.gain * extra
                 self._sint = dt * extra if self._sint is None else self._sint + dt * extra
         self._qint += dt * qm
-        self._absorbed_j += dt * float(q.sum()) * self._absorbed_fraction
+        self._absorbed_j += dt * power_w * self._absorbed_fraction
         self._time_s += dt
         self._surface = None
 

@@ -8,6 +8,8 @@ One concept per module:
   (:class:`Footprint`, :class:`BeamMissError`);
 * :mod:`lasertwin.physics.optics.cells`   - cell averages of a spot on the solver's grid (:class:`CellEdges`,
   :func:`gaussian_cell_average`, the quadrature panels of tilted spots);
+* :mod:`lasertwin.physics.optics.separable` - a cell-averaged map kept as a sum of outer products
+  (:class:`SeparableIrradiance`), the solver's cheap form of a circular spot;
 * :mod:`lasertwin.physics.optics.fresnel` - the Fresnel reflectance of the tissue surface.
 
 Every name of the former single module is re-exported here (``from lasertwin.physics.optics import X``).
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 from .beam import DEFAULT_FOCAL_DISTANCE_M, DEFAULT_POWER_W, DEFAULT_WAIST_M, FAST_PATH_TOLERANCE, MAX_INCIDENCE_ANGLE_RAD, WAVELENGTH_M, BeamMissError, FocusSetting, Footprint, GaussianBeam, default_beam, footprint
 from .cells import CellEdges, gaussian_cell_average
+from .separable import SeparableIrradiance
 from .fresnel import REFLECTION_MODES, WATER_REFRACTIVE_INDEX, fresnel_reflectance, normal_reflectance
 
 __all__ = [
@@ -33,6 +36,7 @@ __all__ = [
     "GaussianBeam",
     "Footprint",
     "CellEdges",
+    "SeparableIrradiance",
     "default_beam",
     "footprint",
     "gaussian_cell_average",

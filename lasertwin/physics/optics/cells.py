@@ -25,6 +25,7 @@ __all__ = [
     "CellEdges",
     "gaussian_cell_average",
     "separable_average",
+    "separable_factors",
     "clip_cells",
     "panel_nodes",
 ]
@@ -58,17 +59,27 @@ def gaussian_cell_average(
     return separable_average(xe, ye, np.diff(xe), np.diff(ye), centre_m, radius_m, power_w)
 
 
+def separable_factors(
+    xe: np.ndarray, ye: np.ndarray, hx: np.ndarray, hy: np.ndarray,
+    centre_m: Any, radius_m: float, power_w: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The two factors of :func:`separable_average`: (power per x strip / strip width [W/m],
+    fraction per y strip / strip width [1/m]); their outer product is the cell-averaged map."""
+    s = math.sqrt(2.0) / radius_m
+    fx = erf(s * (xe - centre_m[0]))
+    fy = erf(s * (ye - centre_m[1]))
+    px = (fx[1:] - fx[:-1]) * (0.5 * power_w) / hx  # power per x strip / strip width
+    py = (fy[1:] - fy[:-1]) * 0.5 / hy
+    return px, py
+
+
 def separable_average(
     xe: np.ndarray, ye: np.ndarray, hx: np.ndarray, hy: np.ndarray,
     centre_m: Any, radius_m: float, power_w: float,
 ) -> np.ndarray:
     # The strip fractions are divided by the strip widths before the one (nx, ny) product, so the
     # 2-D work is a single broadcast multiply.
-    s = math.sqrt(2.0) / radius_m
-    fx = erf(s * (xe - centre_m[0]))
-    fy = erf(s * (ye - centre_m[1]))
-    px = (fx[1:] - fx[:-1]) * (0.5 * power_w) / hx  # power per x strip / strip width
-    py = (fy[1:] - fy[:-1]) * 0.5 / hy
+    px, py = separable_factors(xe, ye, hx, hy, centre_m, radius_m, power_w)
     return px[:, None] * py[None, :]
 
 

@@ -23,8 +23,9 @@ import numpy as np
 
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError, UnreachableError
-from .cells import CellEdges, clip_cells, panel_nodes, separable_average
+from .cells import CellEdges, clip_cells, panel_nodes, separable_average, separable_factors
 from .fresnel import fresnel, normal_reflectance
+from .separable import SeparableIrradiance
 
 __all__ = ["MAX_INCIDENCE_ANGLE_RAD", "FAST_PATH_TOLERANCE", "BeamMissError", "Footprint"]
 
@@ -216,13 +217,19 @@ class Footprint:
         """
         return self.cell_average_on(CellEdges(x_edges_m, y_edges_m))
 
-    def cell_average_on(self, edges: "CellEdges") -> np.ndarray:
+    def cell_average_on(self, edges: "CellEdges", separable: bool = False) -> Any:
         """:meth:`cell_average_w_per_m2` on a grid's :class:`CellEdges` (checked once when they
-        were built, so the loop checks its grid once per trial, not twice per tick)."""
+        were built, so the loop checks its grid once per trial, not twice per tick).  With
+        ``separable``, a pose on the fast path gives the same numbers as a
+        :class:`lasertwin.physics.optics.SeparableIrradiance` (one outer product), which the
+        solver transforms in a fraction of a map's cost; a tilted pose still gives a map."""
         if type(edges) is not CellEdges:
             raise ParameterError("edges", edges, "a lasertwin.physics.optics.CellEdges")
         xe, ye, hx, hy = edges.x_edges_m, edges.y_edges_m, edges.x_widths_m, edges.y_widths_m
         if self.uses_fast_path:
+            if separable:
+                fx, fy = separable_factors(xe, ye, hx, hy, self.centre_m, self.spot_radius_m, self.transmitted_power_w)
+                return SeparableIrradiance(fx[None, :], fy[None, :])
             return separable_average(xe, ye, hx, hy, self.centre_m, self.spot_radius_m, self.transmitted_power_w)
         return self._tilted_cell_average(xe, ye, hx, hy)
 

@@ -1,0 +1,44 @@
+"""The laser's source of one solver step in the lateral modes (:func:`modal_source`): from an
+irradiance map, a footprint, or a :class:`lasertwin.physics.optics.SeparableIrradiance`, checked."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from lasertwin.common import validate as check
+from lasertwin.exceptions import ParameterError
+from lasertwin.physics.optics import SeparableIrradiance
+from .grid import Grid
+
+__all__ = ["modal_source"]
+
+
+def modal_source(irradiance: Any, grid: Grid, cell_area_m2: np.ndarray, px_t: np.ndarray,
+                 py: np.ndarray) -> tuple[np.ndarray, float]:
+    """(Phi_x^T Q Phi_y, sum Q) [W] of the cell powers Q = irradiance x cell area (``px_t``:
+    Phi_x^T), for an (nx, ny) map [W/m^2] (>= 0, finite), an object with
+    ``cell_average_w_per_m2(x_edges_m, y_edges_m)``, or a separable map (its factors transformed
+    with products of (modes x k) size: the same numbers up to rounding).  ParameterError on a bad
+    irradiance."""
+    a = irradiance
+    shape = grid.shape[:2]
+    if type(a) is SeparableIrradiance:  # its factors were checked when it was built
+        if a.shape != shape:
+            raise ParameterError("irradiance", f"separable map of shape {a.shape}", f"shape {shape}")
+        fx = a.x_factors * grid.dx_m  # cell powers Q = sum_k fx_k (x) fy_k [W]
+        fy = a.y_factors * grid.dy_m
+        return (px_t @ fx.T) @ (fy @ py), float(fx.sum(axis=1) @ fy.sum(axis=1))
+    if not (  # the loop's case: an (nx, ny) float64 map it built; min and max stand in for the
+        # validating copy (NaN fails both), with the same arithmetic
+        type(a) is np.ndarray and a.dtype == np.float64 and a.shape == shape
+        and float(a.min()) >= 0.0 and float(a.max()) < math.inf
+    ):
+        method = getattr(a, "cell_average_w_per_m2", None)
+        if callable(method):
+            a = method(grid.x_edges_m, grid.y_edges_m)
+        a = check.array("irradiance", a, shape, min_value=0.0, unit="W/m^2")
+    q = a * cell_area_m2
+    return px_t @ q @ py, float(q.sum())

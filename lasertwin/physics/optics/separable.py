@@ -1,0 +1,79 @@
+"""A cell-averaged irradiance map held as a sum of outer products (:class:`SeparableIrradiance`).
+
+A circular Gaussian spot's exact cell average on a rectilinear grid is one outer product
+(:func:`lasertwin.physics.optics.cells.separable_factors`), and the trapezoidal mean of the spots
+at a tick's two ends is a sum of two.  Kept in that form, the solver's lateral modal transform
+Phi_x^T Q Phi_y is a product of (modes x k) and (k x modes) factors instead of two full matrix
+products of the grid's size; the map itself is the same numbers (:meth:`to_map`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from lasertwin.exceptions import ParameterError
+
+__all__ = ["SeparableIrradiance"]
+
+
+class SeparableIrradiance:
+    """Q = sum_k x_k (x) y_k [W/m^2] on an (nx, ny) grid: ``x_factors`` (k, nx), ``y_factors``
+    (k, ny), each finite and >= 0 (so is every cell).  Adding another gives the sum of their
+    terms, adding a plain (nx, ny) map gives a plain map, and a number scales it.  Treat as
+    read-only."""
+
+    __slots__ = ("x_factors", "y_factors")
+    __array_ufunc__ = None  # numpy defers to the operators below (map + this -> a map)
+
+    def __init__(self, x_factors: Any, y_factors: Any) -> None:
+        x = np.asarray(x_factors, dtype=np.float64)
+        y = np.asarray(y_factors, dtype=np.float64)
+        if x.ndim != 2 or y.ndim != 2 or x.shape[0] != y.shape[0] or x.shape[0] < 1:
+            raise ParameterError("factors", f"shapes {x.shape} and {y.shape}", "(k, nx) and (k, ny) with k >= 1")
+        for name, f in (("x_factors", x), ("y_factors", y)):
+            # min >= 0 and max < inf: NaN fails both
+            if not (float(f.min()) >= 0.0 and float(f.max()) < np.inf):
+                raise ParameterError(name, "factors with a negative or non-finite value", "finite values >= 0")
+        self.x_factors, self.y_factors = x, y
+
+    @classmethod
+    def _trusted(cls, x: np.ndarray, y: np.ndarray) -> "SeparableIrradiance":
+        out = cls.__new__(cls)
+        out.x_factors, out.y_factors = x, y
+        return out
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.x_factors.shape[1], self.y_factors.shape[1])
+
+    def to_map(self) -> np.ndarray:
+        """The (nx, ny) map [W/m^2]."""
+        x, y = self.x_factors, self.y_factors
+        out = x[0][:, None] * y[0][None, :]
+        for k in range(1, x.shape[0]):
+            out += x[k][:, None] * y[k][None, :]
+        return out
+
+    def __add__(self, other: Any) -> Any:
+        if type(other) is SeparableIrradiance:
+            if other.shape != self.shape:
+                raise ParameterError("irradiance", f"shape {other.shape}", f"shape {self.shape}")
+            return SeparableIrradiance._trusted(np.concatenate((self.x_factors, other.x_factors)),
+                                                np.concatenate((self.y_factors, other.y_factors)))
+        if isinstance(other, np.ndarray):
+            return self.to_map() + other
+        return NotImplemented
+
+    __radd__ = __add__
+
+    def __mul__(self, scale: Any) -> Any:
+        if isinstance(scale, (int, float)) and not isinstance(scale, bool):
+            s = float(scale)
+            if not (s >= 0.0 and s < np.inf):
+                raise ParameterError("scale", scale, "a finite number >= 0")
+            return SeparableIrradiance._trusted(self.x_factors, self.y_factors * s)
+        return NotImplemented
+
+    __rmul__ = __mul__
