@@ -725,3 +725,22 @@ def test_a_separable_source_steps_the_solver_as_its_map_does():
     assert abs(a.energy.residual_j) < 1e-9 * a.energy.absorbed_j
     with pytest.raises(ParameterError):
         a.step(0.01, optics.SeparableIrradiance(np.ones((1, 3)), np.ones((1, g.shape[1]))))
+
+
+@pytest.mark.parametrize("evap_on, air_on, dh", [(1.0, 1.0, 3.0), (1.0, 0.0, 0.0), (0.0, 1.0, -2.0), (1.0, 1.0, -40.0)])
+def test_compiled_exchange_pass_gives_the_laws_cell_powers(evap_on, air_on, dh):
+    """The solver's one-pass exchange (compiled) against the numpy form of the same laws: each
+    cell's power and the two sums; h + dh below zero is clipped to no evaporation."""
+    from lasertwin.physics.bioheat.corrections import exchange_cell_power_w, exchange_flux_w_per_m2
+
+    rng = np.random.default_rng(3)
+    surface = 20.0 + 40.0 * rng.random((9, 7))
+    area = 1e-8 * (1.0 + rng.random((9, 7)))
+    exchange = np.array([evap_on, 15.0, 0.8, 0.45, 21.0, air_on, 22.0])
+    out = np.empty((9, 7))
+    evap_w, air_w = exchange_cell_power_w(surface, exchange, dh, area, out)
+    evap, air = exchange_flux_w_per_m2(surface, exchange, dh)
+    np.testing.assert_allclose(out, -(evap + air) * area, rtol=1e-13, atol=0.0)
+    assert evap_w == pytest.approx(float((evap * area).sum()), rel=1e-12, abs=0.0)
+    assert air_w == pytest.approx(float((air * area).sum()), rel=1e-12, abs=0.0)
+    assert (evap_w > 0.0) == (evap_on == 1.0 and dh > -15.0)  # warm wet surface: the sink cools

@@ -18,10 +18,11 @@ The same arithmetic as :mod:`lasertwin.bench.fast.extras` (the axisymmetric form
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from lasertwin.physics.evaporation import evaporation_flux_w_per_m2
 
-__all__ = ["exchange_flux_w_per_m2", "exchange_modal_source", "kirchhoff_modal_source", "kirchhoff_power_w"]
+__all__ = ["exchange_cell_power_w", "exchange_flux_w_per_m2", "exchange_modal_source", "kirchhoff_modal_source", "kirchhoff_power_w"]
 
 
 def exchange_flux_w_per_m2(surface_c: np.ndarray, exchange: np.ndarray, dh_w_per_m2_k: float) -> tuple[np.ndarray, np.ndarray]:
@@ -61,14 +62,37 @@ def kirchhoff_power_w(theta: np.ndarray, widths: tuple[np.ndarray, np.ndarray, n
     return power
 
 
+@njit(cache=True, nogil=True)
+def exchange_cell_power_w(surface_c, exchange, dh_w_per_m2_k, cell_area_m2, out):  # pragma: no cover - compiled
+    """The exchange's cell powers into the top cells, -(q_evap + q_air) x area [W], into ``out``
+    in one compiled pass over the top map [degC] (the laws of :func:`exchange_flux_w_per_m2`,
+    cell by cell); returns the (evaporation, fluctuating convection) power out [W]."""
+    evap_on = exchange[0] != 0.0
+    air_on = exchange[5] != 0.0
+    h = max(exchange[1] + dh_w_per_m2_k, 0.0)
+    evap_w = 0.0
+    air_w = 0.0
+    nx, ny = surface_c.shape
+    for i in range(nx):
+        for j in range(ny):
+            t = surface_c[i, j]
+            evap = evaporation_flux_w_per_m2(t, h, exchange[2], exchange[3], exchange[4]) if evap_on else 0.0
+            air = dh_w_per_m2_k * (t - exchange[6]) if air_on else 0.0
+            a = cell_area_m2[i, j]
+            evap_w += evap * a
+            air_w += air * a
+            out[i, j] = -(evap + air) * a
+    return evap_w, air_w
+
+
 def exchange_modal_source(exchange: np.ndarray, dh_w_per_m2_k: float, surface_c: np.ndarray, cell_area_m2: np.ndarray,
                           px_t: np.ndarray, py: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(the lateral modal transform Phi_x^T Q Phi_y [W] of the exchange's cell powers Q into the
     top cells, whose z profile in the modes is Phi_z(top) / c_v; the (evaporation, fluctuating
     convection) power out [W]) at the top map ``surface_c`` [degC] (``px_t``: Phi_x^T)."""
-    evap, air = exchange_flux_w_per_m2(surface_c, exchange, dh_w_per_m2_k)
-    energy_w = np.array([float((evap * cell_area_m2).sum()), float((air * cell_area_m2).sum())])
-    return px_t @ (-(evap + air) * cell_area_m2) @ py, energy_w
+    q = np.empty(surface_c.shape)
+    energy_w = exchange_cell_power_w(surface_c, exchange, float(dh_w_per_m2_k), cell_area_m2, q)
+    return px_t @ q @ py, np.array(energy_w)
 
 
 def kirchhoff_modal_source(theta: np.ndarray, bases: tuple[np.ndarray, ...], widths: tuple[np.ndarray, np.ndarray, np.ndarray],
