@@ -78,11 +78,18 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     full_s = 10.0 if quick else duration_s
     short = Profile(ramp_s=min(20.0, full_s / 2), hold_s=full_s - min(20.0, full_s / 2))
     full_cpu = _cpu(replace(cfg, task=SpotTaskConfig(short)))[0] * duration_s / full_s
+    # the study's default rig (evaporation and the air on, calibrated values): its first gelatin trial
+    from lasertwin.apps.study import load_rig
+    from lasertwin.apps.study.plan import plan_trials
+
+    rig = plan_trials(load_rig().study_config(tissues=("gelatin",), trials=1))[0].config
+    rig_profile = replace(rig.task.profile, ramp_s=short.ramp_s, hold_s=short.hold_s)
+    rig_cpu = _cpu(replace(rig, task=replace(rig.task, profile=rig_profile)))[0] * duration_s / full_s
     figures.update(fast_trial_cpu_s=fast_cpu, fast_python_loop_cpu_s=python_cpu, full_trial_cpu_s=full_cpu,
-                   ratio=full_cpu / fast_cpu, fast_timings_s=dict(fast.timings_s))
+                   rig_full_trial_cpu_s=rig_cpu, ratio=full_cpu / fast_cpu, fast_timings_s=dict(fast.timings_s))
     print(f"  90 s trial, CPU: fast {fast_cpu:.3f} s (compiled loop; the Python loop {python_cpu:.2f} s), "
           f"full {full_cpu:.1f} s{' (from a 10 s trial)' if quick else ''}: {full_cpu / fast_cpu:.0f}x "
-          f"(goal: >= 30x, fast <= 0.2 s)")
+          f"(goal: >= 30x, fast <= 0.2 s); the default rig's full trial {rig_cpu:.1f} s (goal: <= 5 s)")
 
     imp, first = _python(_FIRST_TRIAL)
     figures.update(import_s=imp, first_fast_trial_s=first)

@@ -46,6 +46,7 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     loop_s = time.perf_counter() - t0
     ms = 1e3 * loop_s / n
     led = solver.energy
+    separable_ms, exchange_ms = _loop_forms(radii, power_w, dt)
     figures = {
         "cells": g.n_cells,
         "grid_shape": list(g.shape),
@@ -58,6 +59,10 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
         "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3,
         "peak_surface_c": peak,
         "energy_residual_rel": abs(led.residual_j) / max(led.absorbed_j, 1e-300),
+        "separable_ms_per_step": separable_ms,
+        "separable_real_time_factor": dt * 1e3 / separable_ms,
+        "rig_exchange_ms_per_step": exchange_ms,
+        "rig_exchange_real_time_factor": dt * 1e3 / exchange_ms,
     }
     print(f"bioheat solver benchmark: {duration_s:g} s of heating, dt = {dt * 1e3:g} ms, "
           f"spot 1 -> 8 -> 1 mm, P = {power_w} W, gelatin")
@@ -67,4 +72,45 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     print(f"  peak traced memory {figures['peak_memory_mb']:.1f} MB (process max RSS "
           f"{figures['max_rss_mb']:.0f} MB); peak surface {peak:.2f} degC; "
           f"energy residual {figures['energy_residual_rel']:.2e} of absorbed")
+    print(f"  as the full bench steps it (CPU): the spot's separable form, the tick's trapezoid "
+          f"{separable_ms:.3f} ms per step, {figures['separable_real_time_factor']:.1f}x real time; with the default "
+          f"rig's evaporation and fluctuating air {exchange_ms:.3f} ms, {figures['rig_exchange_real_time_factor']:.1f}x")
     return figures
+
+
+def _loop_forms(radii: np.ndarray, power_w: float, dt: float) -> tuple[float, float]:
+    """CPU ms per step of the same heating as the full bench steps it: the footprint's separable
+    form, the trapezoid of the spots at a tick's two ends, the surface map read every step;
+    without the top face's exchange (default tissue and boundary), and with the default rig's
+    (its first gelatin specimen and boundary, evaporation and the air's fluctuation on)."""
+    from lasertwin.apps.study import load_rig
+    from lasertwin.apps.study.plan import plan_trials
+    from lasertwin.bench.exchange import air_process, set_exchange
+    from lasertwin.physics.optics import CellEdges, SeparableIrradiance
+    from lasertwin.physics.optics.cells import separable_factors
+    from lasertwin.physics.tissue import get_tissue
+
+    rig = plan_trials(load_rig().study_config(tissues=("gelatin",), trials=1))[0].config.bench
+    out = []
+    for solver, air in ((BioheatSolver(get_tissue("gelatin")), None),
+                        (BioheatSolver(rig.specimen, rig.grid, rig.boundary), air_process(rig, dt))):
+        if air is not None:
+            set_exchange(solver, rig)
+        g = solver.grid
+        e = CellEdges(g.x_edges_m, g.y_edges_m)
+
+        def spot(r: float) -> SeparableIrradiance:
+            fx, fy = separable_factors(e.x_edges_m, e.y_edges_m, e.x_widths_m, e.y_widths_m, (0.0, 0.0), r, power_w)
+            return SeparableIrradiance(fx[None, :], fy[None, :])
+
+        t0 = time.process_time()
+        prev = spot(float(radii[0]))
+        for k in range(radii.size):
+            now = spot(float(radii[k]))
+            if air is not None:
+                solver.dh_w_per_m2_k = air.value(k)
+            solver.step(dt, 0.5 * (prev + now))
+            solver.surface_temperature_c()
+            prev = now
+        out.append(1e3 * (time.process_time() - t0) / radii.size)
+    return out[0], out[1]

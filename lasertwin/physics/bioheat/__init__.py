@@ -37,28 +37,37 @@ so the total absorbed is P (1 - exp(-mu_a depth)) on any grid.  Its modal transf
 Speed.  The per-step cost is a few passes over the nx*ny*nz modes, so the work went into
 making those passes few and short:
 
-* the laser part of the state is stored as u with c = gain (.) gz (.) u (gain = (1 -
-  exp(-Lambda dt))/Lambda, gz = Phi_z^T g/c_v), which turns the update into
-  u <- exp(-Lambda dt) u + Qm: two in-place passes, no temporary (a change of dt rescales u once);
+* the two separable sources are stored as one state y with c = gain (.) y (gain = (1 -
+  exp(-Lambda dt))/Lambda): the laser's, Qm (x) gz (gz = Phi_z^T g/c_v), and the top face's
+  exchange (:meth:`BioheatSolver.set_exchange`), a flux into the top cells, Em (x) ez (ez =
+  Phi_z(top)/c_v), so the update y <- exp(-Lambda dt) y + Qm gz + Em ez is one pass with no
+  temporary whether the exchange is on or not (a change of dt rescales y once);
+* a circular spot's cell average is one outer product (its exact erf form), so a
+  :class:`lasertwin.physics.optics.SeparableIrradiance` (the full bench's trapezoid of two) is
+  transformed with rank-2 products, not two full matrix products (:mod:`.source`); a plain map
+  still works;
 * z modes with lz dt/c_v > 40 decay by < 4e-18 per step: they keep no memory, equal the last
   source exactly (to double precision), and are neither stored nor stepped (7 of the 35 z modes
   of the default grid at 10 ms);
-* the top-cell map is one weighted reduction over the stored z modes plus a precomputed
-  lateral weight times the last source, followed by two small matmuls;
+* the top-cell map is one weighted reduction over the stored z modes plus precomputed
+  lateral weights times the last sources, followed by two small matmuls, evaluated once per
+  state (the exchange at a step's start reads the map the camera read at the last one);
 * a second modal part c_h (the initial field after :meth:`BioheatSolver.set_tissue`, and the
   constant boundary forcing b when an ambient or face temperature differs from T_ref) is
   stepped only when non-zero; with the default boundary (ambient = face temperatures = the
   tissue's initial temperature) it is zero.
 
 A numba kernel fuses the per-step passes over the stored modes and the top-cell contraction
-into one pass (the numpy reference gives the same numbers and is tested equal); what a step
-costs is printed by ``lasertwin bench solver`` and kept in the README.
+into one pass, its sum over the z modes reassociated into vector lanes (the numpy reference gives
+the same numbers up to rounding and is tested equal), and the exchange's cell powers are one
+compiled pass of the evaporation laws over the top map; what a step costs is printed by
+``lasertwin bench solver`` and kept in docs/benchmarks.md.
 
 Energy bookkeeping is exact and costs nothing per step: for piecewise-constant sources the modal
 ODE gives the time integral of the state in closed form,  int c dt = (int s dt - (c - c0))/Lambda
 (Lambda > 0; a mode with Lambda = 0 exists only in an all-insulated block, where no face loses
 heat).  Each face's heat loss is a fixed linear functional of the cell temperatures beside it
-(rank one in modal space), so the ledger only accumulates int Qm dt (an nx x ny array) per step
+(rank one in modal space), so the ledger only accumulates int Qm dt and int Em dt (nx x ny arrays) per step
 and evaluates the losses when read.  Stored energy is c_v sum V (T - T_ref).
 
 Chosen values and where they come from

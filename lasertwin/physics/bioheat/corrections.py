@@ -4,7 +4,9 @@ a step's start, which :class:`lasertwin.physics.bioheat.BioheatSolver` holds ove
 
 * Exchange: per top cell, q = q_evap(T_s, h + dh) + dh (T_s - T_air) [W/m^2] leaves the top layer
   (:func:`lasertwin.physics.evaporation.evaporation_flux_w_per_m2`; parameters laid out as
-  :data:`lasertwin.physics.exchange.EXCHANGE_FIELDS`).
+  :data:`lasertwin.physics.exchange.EXCHANGE_FIELDS`).  A flux into the top cells is separable in
+  the modes (a lateral map times Phi_z(top)), so the solver steps it with the laser's source
+  (:func:`exchange_modal_source` gives its lateral part), never as a 3-D array.
 * kappa(T) = kappa0 (1 + beta theta), theta = T - T0: div(kappa grad T) = kappa0 lap theta +
   (kappa0 beta / 2) lap theta^2; the second term with the solver's two-point conductances between
   cells, so each interior face carries kappa at the face's mean theta times the gradient exactly
