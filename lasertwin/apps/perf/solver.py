@@ -14,6 +14,7 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     """90 s trial-like heating on the default grid: a Gaussian spot whose 1/e^2 radius changes
     every 10 ms step (1 mm -> 8 mm -> 1 mm), with the source built from the spot (exact cell
     averages) and the surface map read every step.  Prints and returns the figures."""
+    from lasertwin.bench.full import one_blas_thread
     from lasertwin.physics.optics import gaussian_cell_average
     from lasertwin.physics.tissue import get_tissue
 
@@ -36,17 +37,19 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     loop_s = time.perf_counter() - t0
     _, mem_peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    # Time again without tracemalloc (it slows numpy allocation down).
+    # Time again without tracemalloc (it slows numpy allocation down), BLAS on one thread as the
+    # bench holds it for a tick (lasertwin.bench.full.one_blas_thread).
     solver.reset()
-    t0 = time.perf_counter()
-    for k in range(n):
-        irr = gaussian_cell_average(g.x_edges_m, g.y_edges_m, (0.0, 0.0), float(radii[k]), power_w)
-        solver.step(dt, irr)
-        solver.surface_temperature_c()
-    loop_s = time.perf_counter() - t0
+    with one_blas_thread():
+        t0 = time.perf_counter()
+        for k in range(n):
+            irr = gaussian_cell_average(g.x_edges_m, g.y_edges_m, (0.0, 0.0), float(radii[k]), power_w)
+            solver.step(dt, irr)
+            solver.surface_temperature_c()
+        loop_s = time.perf_counter() - t0
+        separable_ms, exchange_ms = _loop_forms(radii, power_w, dt)
     ms = 1e3 * loop_s / n
     led = solver.energy
-    separable_ms, exchange_ms = _loop_forms(radii, power_w, dt)
     figures = {
         "cells": g.n_cells,
         "grid_shape": list(g.shape),
@@ -67,7 +70,7 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     print(f"bioheat solver benchmark: {duration_s:g} s of heating, dt = {dt * 1e3:g} ms, "
           f"spot 1 -> 8 -> 1 mm, P = {power_w} W, gelatin")
     print(f"  grid {g.shape[0]} x {g.shape[1]} x {g.shape[2]} = {g.n_cells} cells, build {build_s:.2f} s")
-    print(f"  {ms:.3f} ms per step (source from spot + step + surface map), "
+    print(f"  {ms:.3f} ms per step (source from spot + step + surface map; BLAS on one thread), "
           f"{figures['real_time_factor']:.1f}x real time")
     print(f"  peak traced memory {figures['peak_memory_mb']:.1f} MB (process max RSS "
           f"{figures['max_rss_mb']:.0f} MB); peak surface {peak:.2f} degC; "
