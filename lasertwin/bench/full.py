@@ -71,11 +71,38 @@ def _blas_controller() -> ThreadpoolController:
     return ThreadpoolController()
 
 
+@functools.cache
+def _blas_libraries() -> tuple:
+    return tuple(lib for lib in _blas_controller().lib_controllers if lib.user_api == "blas")
+
+
+class _OneBlasThread:
+    """The context of :func:`one_blas_thread`: each BLAS library's thread count is read, set to
+    one where it is not, and put back on exit (a few foreign calls, where threadpoolctl's
+    general ``limit`` re-reads every library's whole description each time)."""
+
+    __slots__ = ("_restore",)
+
+    def __enter__(self) -> "_OneBlasThread":
+        restore = []
+        for lib in _blas_libraries():
+            n = lib.num_threads
+            if n is not None and n != 1:
+                lib.set_num_threads(1)
+                restore.append((lib, n))
+        self._restore = restore
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for lib, n in reversed(self._restore):
+            lib.set_num_threads(n)
+
+
 def one_blas_thread() -> Any:
     """A context in which BLAS runs on one thread: a tick's matrix products are small, and a
     threaded product only contends for the cores (several times slower on a loaded machine,
     and with workers of a pool side by side)."""
-    return _blas_controller().limit(limits=1, user_api="blas")
+    return _OneBlasThread()
 
 
 @dataclass(frozen=True)
@@ -174,7 +201,7 @@ class Bench:
         self._tip_pos, rot = self.robot.fibre_tip_pose()
         self._fp = footprint(cfg.beam, self._tip_pos, rot, self.plane)
         self._prev_scale = 1.0
-        self._q_prev = self._fp.cell_average_on(self._edges)
+        self._q_prev = self._fp.cell_average_on(self._edges, separable=True)
         self.laser = LaserSource(cfg.laser, cfg.beam.power_w)
         rc = cfg.robot
         self.command_path = (CommandPath(rc.command_latency_s, rc.command_jitter_s, self.frame_period_s,
@@ -340,7 +367,7 @@ class Bench:
             self.substeps = self.solver.step_moving(dt, _Scaled(fp, self._prev_scale), _Scaled(fp_end, scale))
             self._prev_scale = scale
         else:
-            q = fp_end.cell_average_on(self._edges)
+            q = fp_end.cell_average_on(self._edges, separable=True)  # a map when tilted
             if scale != 1.0:
                 q = q * scale
             c3 = time.perf_counter()

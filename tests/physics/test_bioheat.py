@@ -422,6 +422,7 @@ def test_benchmark_quick_runs(capsys: pytest.CaptureFixture[str]) -> None:
     figures = run_benchmark(quick=True)
     assert figures["cells"] == Grid.default().n_cells and figures["ms_per_step"] > 0.0
     assert figures["energy_residual_rel"] < 1e-9
+    assert figures["separable_ms_per_step"] > 0.0 and figures["rig_exchange_ms_per_step"] > 0.0
     assert "ms per step" in capsys.readouterr().out
 
 
@@ -512,14 +513,22 @@ def test_fused_step_kernel_equals_the_numpy_reference():
     from lasertwin.physics.bioheat.kernel import step_and_top, step_and_top_numpy
 
     rng = np.random.default_rng(0)
-    u = rng.random((7, 5, 4))
+    y = rng.random((7, 5, 4))
     decay, w = rng.random((7, 5, 4)), rng.normal(size=(7, 5, 4))
-    qm = rng.random((7, 5))
-    u2, top, top2 = u.copy(), np.empty((7, 5)), np.empty((7, 5))
-    step_and_top(u, decay, qm, w, top)
-    step_and_top_numpy(u2, decay, qm, w, top2)
-    np.testing.assert_allclose(u, u2, rtol=1e-14)
+    qm, me = rng.random((7, 5)), rng.normal(size=(7, 5))
+    gz, ez = rng.random(4), rng.normal(size=4)
+    y0 = y.copy()
+    y2, top, top2 = y.copy(), np.empty((7, 5)), np.empty((7, 5))
+    step_and_top(y, decay, qm, gz, me, ez, w, top)
+    step_and_top_numpy(y2, decay, qm, gz, me, ez, w, top2)
+    np.testing.assert_allclose(y, y2, rtol=1e-14)
     np.testing.assert_allclose(top, top2, rtol=1e-12)
+    # what the update is, mode by mode: decay, plus both separable sources (a lateral map times
+    # its z profile), and the top map the weighted sum over the stored modes
+    for i, j, c in ((0, 0, 0), (6, 4, 3), (3, 2, 1)):
+        want = decay[i, j, c] * y0[i, j, c] + qm[i, j] * gz[c] + me[i, j] * ez[c]
+        assert y[i, j, c] == pytest.approx(want, rel=1e-14)
+    assert top[6, 4] == pytest.approx(float(w[6, 4] @ y[6, 4]), rel=1e-12)
 
 
 # ------------------------------------------------------------------------ moving beam
@@ -690,3 +699,49 @@ def test_step_fast_path_is_the_validated_path_and_rejects_the_same() -> None:
     with pytest.raises(ParameterError, match="dt_s"):
         b.step(-0.01, irr)
     assert np.array_equal(b.surface_temperature_c(), before)
+
+
+def test_a_separable_source_steps_the_solver_as_its_map_does():
+    """The footprint's separable form (and the trapezoid of two) gives the state, the top map
+    and the ledger of its dense map, up to rounding: only the transform's arithmetic differs."""
+    from lasertwin.physics import optics
+    from lasertwin.physics.layout import SPECIMEN_CENTRE_M
+    from lasertwin.physics.optics import CellEdges
+
+    a, b = BioheatSolver(get_tissue("liver")), BioheatSolver(get_tissue("liver"))
+    g = a.grid
+    edges = CellEdges(g.x_edges_m, g.y_edges_m)
+    down = np.diag([1.0, -1.0, -1.0])
+    spots = [optics.default_beam().footprint(np.array(SPECIMEN_CENTRE_M) + [1e-4 * k, 0.0, 0.1 + 0.01 * k], down)
+             for k in range(4)]
+    for k in range(3):
+        sep = 0.5 * (spots[k].cell_average_on(edges, separable=True) + spots[k + 1].cell_average_on(edges, separable=True) * 0.7)
+        a.step(0.01, sep)
+        b.step(0.01, 0.5 * (spots[k].cell_average_on(edges) + spots[k + 1].cell_average_on(edges) * 0.7))
+    ta, tb = a.surface_temperature_c(), b.surface_temperature_c()
+    assert tb.max() - tb.min() > 1.0  # it heated
+    np.testing.assert_allclose(ta, tb, rtol=0.0, atol=1e-12 * (tb.max() - tb.min()))
+    np.testing.assert_allclose(a.temperature_c(), b.temperature_c(), rtol=0.0, atol=1e-12 * (tb.max() - tb.min()))
+    assert a.energy.absorbed_j == pytest.approx(b.energy.absorbed_j, rel=1e-14)
+    assert abs(a.energy.residual_j) < 1e-9 * a.energy.absorbed_j
+    with pytest.raises(ParameterError):
+        a.step(0.01, optics.SeparableIrradiance(np.ones((1, 3)), np.ones((1, g.shape[1]))))
+
+
+@pytest.mark.parametrize("evap_on, air_on, dh", [(1.0, 1.0, 3.0), (1.0, 0.0, 0.0), (0.0, 1.0, -2.0), (1.0, 1.0, -40.0)])
+def test_compiled_exchange_pass_gives_the_laws_cell_powers(evap_on, air_on, dh):
+    """The solver's one-pass exchange (compiled) against the numpy form of the same laws: each
+    cell's power and the two sums; h + dh below zero is clipped to no evaporation."""
+    from lasertwin.physics.bioheat.corrections import exchange_cell_power_w, exchange_flux_w_per_m2
+
+    rng = np.random.default_rng(3)
+    surface = 20.0 + 40.0 * rng.random((9, 7))
+    area = 1e-8 * (1.0 + rng.random((9, 7)))
+    exchange = np.array([evap_on, 15.0, 0.8, 0.45, 21.0, air_on, 22.0])
+    out = np.empty((9, 7))
+    evap_w, air_w = exchange_cell_power_w(surface, exchange, dh, area, out)
+    evap, air = exchange_flux_w_per_m2(surface, exchange, dh)
+    np.testing.assert_allclose(out, -(evap + air) * area, rtol=1e-13, atol=0.0)
+    assert evap_w == pytest.approx(float((evap * area).sum()), rel=1e-12, abs=0.0)
+    assert air_w == pytest.approx(float((air * area).sum()), rel=1e-12, abs=0.0)
+    assert (evap_w > 0.0) == (evap_on == 1.0 and dh > -15.0)  # warm wet surface: the sink cools

@@ -4,7 +4,9 @@ a step's start, which :class:`lasertwin.physics.bioheat.BioheatSolver` holds ove
 
 * Exchange: per top cell, q = q_evap(T_s, h + dh) + dh (T_s - T_air) [W/m^2] leaves the top layer
   (:func:`lasertwin.physics.evaporation.evaporation_flux_w_per_m2`; parameters laid out as
-  :data:`lasertwin.physics.exchange.EXCHANGE_FIELDS`).
+  :data:`lasertwin.physics.exchange.EXCHANGE_FIELDS`).  A flux into the top cells is separable in
+  the modes (a lateral map times Phi_z(top)), so the solver steps it with the laser's source
+  (:func:`exchange_modal_source` gives its lateral part), never as a 3-D array.
 * kappa(T) = kappa0 (1 + beta theta), theta = T - T0: div(kappa grad T) = kappa0 lap theta +
   (kappa0 beta / 2) lap theta^2; the second term with the solver's two-point conductances between
   cells, so each interior face carries kappa at the face's mean theta times the gradient exactly
@@ -17,13 +19,12 @@ The same arithmetic as :mod:`lasertwin.bench.fast.extras` (the axisymmetric form
 
 from __future__ import annotations
 
-from typing import Callable
-
 import numpy as np
+from numba import njit
 
 from lasertwin.physics.evaporation import evaporation_flux_w_per_m2
 
-__all__ = ["exchange_flux_w_per_m2", "kirchhoff_power_w", "modal_correction"]
+__all__ = ["exchange_cell_power_w", "exchange_flux_w_per_m2", "exchange_modal_source", "kirchhoff_modal_source", "kirchhoff_power_w"]
 
 
 def exchange_flux_w_per_m2(surface_c: np.ndarray, exchange: np.ndarray, dh_w_per_m2_k: float) -> tuple[np.ndarray, np.ndarray]:
@@ -63,22 +64,42 @@ def kirchhoff_power_w(theta: np.ndarray, widths: tuple[np.ndarray, np.ndarray, n
     return power
 
 
-def modal_correction(exchange: np.ndarray, dh_w_per_m2_k: float, half_beta: float, surface_c: Callable[[], np.ndarray],
-                     theta: Callable[[], np.ndarray], cell_area_m2: np.ndarray, bases: tuple[np.ndarray, ...],
-                     widths: tuple[np.ndarray, np.ndarray, np.ndarray], kappa: float) -> tuple[np.ndarray | None, np.ndarray]:
-    """(the corrections' source in the modes (Phi_x, Phi_y, Phi_z = ``bases``) times c_v, or None
-    when none is on; the exchange's (evaporation, fluctuating convection) power out [W]);
-    ``surface_c`` and ``theta`` give the top map [degC] and the field above T0 [K] when called."""
-    if half_beta == 0.0 and exchange[0] == 0.0 and exchange[5] == 0.0:
-        return None, np.zeros(2)
+@njit(cache=True, nogil=True)
+def exchange_cell_power_w(surface_c, exchange, dh_w_per_m2_k, cell_area_m2, out):  # pragma: no cover - compiled
+    """The exchange's cell powers into the top cells, -(q_evap + q_air) x area [W], into ``out``
+    in one compiled pass over the top map [degC] (the laws of :func:`exchange_flux_w_per_m2`,
+    cell by cell); returns the (evaporation, fluctuating convection) power out [W]."""
+    evap_on = exchange[0] != 0.0
+    air_on = exchange[5] != 0.0
+    h = max(exchange[1] + dh_w_per_m2_k, 0.0)
+    evap_w = 0.0
+    air_w = 0.0
+    nx, ny = surface_c.shape
+    for i in range(nx):
+        for j in range(ny):
+            t = surface_c[i, j]
+            evap = evaporation_flux_w_per_m2(t, h, exchange[2], exchange[3], exchange[4]) if evap_on else 0.0
+            air = dh_w_per_m2_k * (t - exchange[6]) if air_on else 0.0
+            a = cell_area_m2[i, j]
+            evap_w += evap * a
+            air_w += air * a
+            out[i, j] = -(evap + air) * a
+    return evap_w, air_w
+
+
+def exchange_modal_source(exchange: np.ndarray, dh_w_per_m2_k: float, surface_c: np.ndarray, cell_area_m2: np.ndarray,
+                          px_t: np.ndarray, py: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(the lateral modal transform Phi_x^T Q Phi_y [W] of the exchange's cell powers Q into the
+    top cells, whose z profile in the modes is Phi_z(top) / c_v; the (evaporation, fluctuating
+    convection) power out [W]) at the top map ``surface_c`` [degC] (``px_t``: Phi_x^T)."""
+    q = np.empty(surface_c.shape)
+    energy_w = exchange_cell_power_w(surface_c, exchange, float(dh_w_per_m2_k), cell_area_m2, q)
+    return px_t @ q @ py, np.array(energy_w)
+
+
+def kirchhoff_modal_source(theta: np.ndarray, bases: tuple[np.ndarray, ...], widths: tuple[np.ndarray, np.ndarray, np.ndarray],
+                           kappa: float, half_beta: float) -> np.ndarray:
+    """kappa(T)'s source in the modes (Phi_x, Phi_y, Phi_z = ``bases``) times c_v, from the field
+    ``theta`` (nx, ny, nz) [K] above T0."""
     px, py, pz = bases
-    s = np.zeros((px.shape[1], py.shape[1], pz.shape[1]))
-    energy_w = np.zeros(2)
-    if exchange[0] != 0.0 or exchange[5] != 0.0:
-        evap, air = exchange_flux_w_per_m2(surface_c(), exchange, dh_w_per_m2_k)
-        energy_w[:] = float((evap * cell_area_m2).sum()), float((air * cell_area_m2).sum())
-        s += (px.T @ (-(evap + air) * cell_area_m2) @ py)[:, :, None] * pz[0, :]
-    if half_beta != 0.0:
-        p = kirchhoff_power_w(theta(), widths, kappa, half_beta)
-        s += np.einsum("ia,jb,kc,ijk->abc", px, py, pz, p, optimize=True)
-    return s, energy_w
+    return np.einsum("ia,jb,kc,ijk->abc", px, py, pz, kirchhoff_power_w(theta, widths, kappa, half_beta), optimize=True)
