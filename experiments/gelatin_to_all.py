@@ -165,12 +165,22 @@ def _ratios(rows, tissue: str, reference: str = "gelatin") -> np.ndarray:
     return np.array([d[tissue] / d[reference] for d in by.values() if tissue in d and reference in d and d[reference] > 0])
 
 
+def _k_of(row) -> float:
+    """The conductivity [W/(m K)] given to gelatin in a what-it-takes row (its drawn one: the default)."""
+    from lasertwin.physics.tissue import TISSUE_RANGES
+
+    v = row["variant"]
+    if isinstance(v, (int, float)) or str(v)[:1].isdigit():
+        return float(v)
+    return TISSUE_RANGES["gelatin"]["conductivity_w_per_m_k"].default
+
+
 def _crossing(rows, bone_rmse_k: float) -> str:
     """Where gelatin's RMSE over bone's reaches the paper's ratio (linear between the points)."""
     from lasertwin.physics.tissue import TISSUE_RANGES
 
     k0 = TISSUE_RANGES["gelatin"]["conductivity_w_per_m_k"].default
-    pts = sorted((float(r["variant"]) if r["variant"][0].isdigit() else k0, r["rmse_mean_k"] / bone_rmse_k) for r in rows)
+    pts = sorted((_k_of(r), r["rmse_mean_k"] / bone_rmse_k) for r in rows)
     target = PAPER_RMSE_K["gelatin"][0] / PAPER_RMSE_K["bone"][0]
     at_drawn = next(v for k, v in pts if k == k0)
     text = f"With gelatin as drawn its RMSE is {at_drawn:.2f} × bone's (paper: {target:.2f} ×). "
@@ -193,8 +203,7 @@ def _plot_what_it_takes(rows, bone_rmse_k: float, path: Path) -> None:
 
     from lasertwin.physics.tissue import TISSUE_RANGES
 
-    pts = sorted((float(r["variant"]) if r["variant"][0].isdigit() else TISSUE_RANGES["gelatin"]["conductivity_w_per_m_k"].default,
-                  r["rmse_mean_k"] / bone_rmse_k) for r in rows)
+    pts = sorted((_k_of(r), r["rmse_mean_k"] / bone_rmse_k) for r in rows)
     rng_k = TISSUE_RANGES["gelatin"]["conductivity_w_per_m_k"]
     (mg, sg), (mb, sb) = PAPER_RMSE_K["gelatin"], PAPER_RMSE_K["bone"]
     ratio, sd = mg / mb, mg / mb * math.hypot(sg / mg, sb / mb)
@@ -368,6 +377,12 @@ def main() -> None:
     post_rows = write_posterior(cal_spec, post, model, out)  # posterior.csv, posterior_summary.csv, posterior.png
     med_unit = post.quantile(0.5)
     clock("calibration_s", t0)
+    # the calibration's own wall time is pyabc's, summed over its generations and over every run
+    # that resumed it (a run stopped in a generation loses that generation's part)
+    import pyabc
+
+    pops = pyabc.History(f"sqlite:///{(out / 'abc.db').resolve()}").get_all_populations()
+    timing["calibration_s"] = float(pops["wall_time"].sum())
     trials_used["calibration"] = history[-1].trials if history else 0
 
     # 3. the held-out prediction

@@ -65,6 +65,21 @@ def test_paper_rig_is_the_default_study_with_the_calibrated_values():
     assert rig.path == "lasertwin/apps/study/rigs/paper.toml" and rig.study.rig == (rig.path, rig.sha256)
 
 
+def test_the_nominal_rig_is_the_package_default_and_the_default_rig_differs_from_it_only_where_marked():
+    """The calibration starts from the nominal rig, which holds the twin's defaults; the default
+    rig is it with the calibrated (or marginalised) values written in, each line marked."""
+    from lasertwin.apps.study import PAPER_NOMINAL_RIG
+
+    nominal = load_rig(PAPER_NOMINAL_RIG)
+    assert nominal.template == TrialConfig()
+    assert replace(nominal.study, rig=None) == StudyConfig()
+    old = [line for line in PAPER_NOMINAL_RIG.read_text().splitlines() if not line.startswith("#")]
+    new = [line for line in PAPER_RIG.read_text().splitlines() if not line.startswith("#")]
+    added = [line for line in new if line not in old]
+    assert added and all("calibrat" in line or "marginalis" in line or "evaporat" in line or not line.strip()
+                         or line.startswith("[") for line in added), added
+
+
 def test_paper_rig_keys_carry_their_unit_and_a_source():
     for line in PAPER_RIG.read_text().splitlines():
         if "=" in line and not line.lstrip().startswith("#"):
