@@ -189,10 +189,21 @@ def test_a_study_folder_of_the_old_layout_resumes_and_its_trial_reruns(tmp_path)
     # and the old metadata reruns the trial it recorded
     again = rerun_trial(LEGACY_STUDY / "trials" / "liver_0.json")
     assert again.config == spec.config and again.status == meta["status"]
-    # every figure the old trial recorded comes back (today's metrics add the error structure)
-    assert {k: again.metrics[k] for k in meta["metrics"]} == pytest.approx(meta["metrics"], rel=1e-9, nan_ok=True)
+    # the old file names no grid: it ran on the solver's default of its day, whose depth grading
+    # grew 1.3 per layer (today's 1.28 is the one checked against the independent solver).  On
+    # that grading every figure the old trial recorded comes back (today's metrics add the error
+    # structure); on today's, the trial moves by the grading's few mK and nothing else
+    from dataclasses import replace as _replace
+
+    from lasertwin.apps.trial import run_trial
+    from lasertwin.physics.bioheat.grid import Grid
+
+    old = run_trial(_replace(again.config, bench=_replace(again.config.bench, grid=Grid.graded(depth_growth=1.3))))
+    assert {k: old.metrics[k] for k in meta["metrics"]} == pytest.approx(meta["metrics"], rel=1e-9, nan_ok=True)
     csv = np.genfromtxt(LEGACY_STUDY / "trials" / "liver_0.csv", delimiter=",", names=True)
-    np.testing.assert_allclose(again.series["t_true_c"], csv["t_true_c"], rtol=2e-8)
+    np.testing.assert_allclose(old.series["t_true_c"], csv["t_true_c"], rtol=2e-8)
+    assert {k: again.metrics[k] for k in meta["metrics"]} == pytest.approx(meta["metrics"], abs=0.01, nan_ok=True)
+    assert again.metrics["rmse_measured_k"] != meta["metrics"]["rmse_measured_k"]  # the grading did change it
     with pytest.raises(ParameterError, match="bench.specimen"):
         rerun_trial({**meta, "config": {k: v for k, v in meta["config"].items() if k != "specimen"}})
 
