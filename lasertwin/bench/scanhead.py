@@ -6,7 +6,9 @@ Each tick (one camera frame, ``dt``) with ``BenchConfig.scanner`` set, :meth:`Sc
    references through the head's inverse map for the measured tip pose at the tick's end
    (:func:`lasertwin.physics.scanner.mirror_angles_rad`), clipped to the mirrors' stops;
 2. runs both servos through them (:func:`lasertwin.physics.scanner.servo_track`, sub-steps of at
-   most ``servo_step_s``), with the scanner faults of :class:`lasertwin.physics.faults.FaultConfig`,
+   most ``servo_step_s``; ``ScannerConfig.reference_hold`` says whether each sample is held over
+   its part of the frame or the reference ramps to it from the sample before at every servo step,
+   :func:`lasertwin.physics.scanner.held_references`), with the scanner faults of :class:`lasertwin.physics.faults.FaultConfig`,
    and beside them the nominal servos the watchdog compares with
    (:func:`lasertwin.physics.scanner.watchdog_scan`); a trip blanks the laser from that servo
    sample on and latches the bench's interlock (a disabled interlock disables the watchdog's
@@ -34,7 +36,8 @@ import numpy as np
 
 from lasertwin.physics.camera import lag_coefficients, lag_step
 from lasertwin.physics.optics import gaussian_cell_average
-from lasertwin.physics.scanner import REASON, ScannerConfig, deflected_poses, mirror_angles_rad, servo_track, watchdog_scan
+from lasertwin.physics.scanner import (REASON, ScannerConfig, deflected_poses, held_references, mirror_angles_rad, servo_track,
+                                       watchdog_scan)
 
 __all__ = ["ScanHead"]
 
@@ -122,6 +125,7 @@ class ScanHead:
         cfg = self.config
         track, watch = _compiled()
         dt = self.frame_period_s
+        previous = self.references_rad[-1].copy()
         refs, fractions = self.angle_references(tip_position_m, tip_rotation, reference)
         self.references_rad = refs
         per = cfg.substeps_per_sample
@@ -136,12 +140,15 @@ class ScanHead:
         for a, axis in enumerate(cfg.axes):
             wn, z, lim, rate = axis.omega_n_rad_per_s, axis.damping_ratio, axis.max_angle_rad, axis.max_rate_rad_per_s
             stuck_s, failed_s = faults.mirror_fault_times_s(a)
-            ref_a = np.repeat(np.ascontiguousarray(refs[:, a]), per)
+            if cfg.reference_hold == "zero":
+                ref_a, m_a = np.repeat(np.ascontiguousarray(refs[:, a]), per), m
+            else:
+                ref_a, m_a = held_references(refs[:, a], float(previous[a]), per * m, cfg.reference_hold), 1
             self.angles_rad[a], self.rates_rad_per_s[a] = track(
-                float(self.angles_rad[a]), float(self.rates_rad_per_s[a]), ref_a, m, hs, wn, z, lim, rate,
+                float(self.angles_rad[a]), float(self.rates_rad_per_s[a]), ref_a, m_a, hs, wn, z, lim, rate,
                 _index_from(stuck_s, t0_s, hs, total), _index_from(failed_s, t0_s, hs, total), samples[a])
             self._nominal[a], self._nominal_rates[a] = track(
-                float(self._nominal[a]), float(self._nominal_rates[a]), ref_a, m, hs, wn, z, lim, rate, total, total, nominal[a])
+                float(self._nominal[a]), float(self._nominal_rates[a]), ref_a, m_a, hs, wn, z, lim, rate, total, total, nominal[a])
             k, err, self._over_s[a] = watch(samples[a], nominal[a], cfg.watchdog_tolerance_rad, cfg.watchdog_hold_s, hs,
                                             float(self._over_s[a]))
             if k >= 0 and (trip_k < 0 or k < trip_k):

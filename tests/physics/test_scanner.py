@@ -12,7 +12,7 @@ import pytest
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.layout import TissuePlane
 from lasertwin.physics.optics import GaussianBeam
-from lasertwin.physics.scanner import (AxisConfig, ScannerConfig, deflected_pose, mirror_angles_rad, servo_step,
+from lasertwin.physics.scanner import (AxisConfig, ScannerConfig, deflected_pose, held_references, mirror_angles_rad, servo_step,
                                        servo_track, settling_time_s, spot_centres_m, step_overshoot, watchdog_scan)
 
 AXIS = AxisConfig()
@@ -218,3 +218,81 @@ def test_a_scanner_config_round_trips_and_a_bench_without_one_serialises_as_befo
     assert from_dict(BenchConfig, to_dict(cfg)) == cfg
     assert "scanner" not in to_dict(BenchConfig())  # today's configs and their fingerprints unchanged
     assert with_overrides(BenchConfig(), {"scanner.x_axis.damping_ratio": 0.5}) == cfg
+
+
+# -- the reference between a frame's samples --------------------------------------------------------
+
+F_HZ, FRAME_S, N_SAMPLES = 100.0, 0.01, 16  # a 100 Hz sine, 16 reference samples per 10 ms frame
+AMP_RAD = 0.02  # its rate, 12.6 rad/s, and angle stay far inside the limits
+
+
+def _h(f_hz):
+    """H(j w) = w_n^2 / (w_n^2 - w^2 + 2 j zeta w_n w): the linear servo's frequency response."""
+    w = 2 * math.pi * f_hz
+    return WN**2 / (WN**2 - w**2 + 2j * ZETA * WN * w)
+
+
+def _sine_through_the_servo(hold, frames=4):
+    """(times [s], angles [rad]) of the last frame of a servo fed a 100 Hz sine's 16 samples a frame
+    (the linear hold's sample k: the sine at its part's end, where the ramp reaches it; the
+    zero-order hold's: at its part's middle, the staircase's best phase) at the servo step."""
+    ts = FRAME_S / N_SAMPLES
+    s = int(math.ceil(ts / ScannerConfig().servo_step_s - 1e-9))
+    hs = ts / s
+    k = np.arange(frames * N_SAMPLES)
+    at = (k + 1.0) * ts if hold == "linear" else (k + 0.5) * ts
+    refs = held_references(AMP_RAD * np.sin(2 * np.pi * F_HZ * at), 0.0, s, hold)
+    n = refs.size
+    out = np.empty(n + 1)
+    servo_track(0.0, 0.0, refs, 1, hs, WN, ZETA, BIG, BIG, n, n, out)
+    last = slice(n - n // frames + 1, n + 1)  # one whole period, past the transient (e^-44)
+    return np.arange(n + 1)[last] * hs, out[last], hs
+
+
+def _fundamental(t, x):
+    return 2.0 * np.mean(x * np.exp(-2j * math.pi * F_HZ * t))
+
+
+def test_held_references_ramp_from_the_previous_sample_or_hold_it():
+    x = np.array([1.0, 3.0, 2.0])
+    assert np.array_equal(held_references(x, 0.0, 2, "zero"), [1, 1, 3, 3, 2, 2])
+    assert np.allclose(held_references(x, 0.0, 2, "linear"), [0.5, 1, 2, 3, 2.5, 2])
+    assert np.array_equal(held_references(np.full(3, 0.7), 0.7, 5, "linear"), np.full(15, 0.7))  # still: held
+
+
+def test_a_linearly_held_sine_is_followed_as_the_second_order_closed_form_says():
+    """The servo fed the chord through a 100 Hz sine's 16 samples a frame answers its fundamental
+    as H(j w) times the chord's own gain, sinc^2(f T_s) (the triangle kernel's transform), times
+    the servo step's hold (sinc(f h) e^{j w h / 2}: each step holds the ramp's value at its end):
+    amplitude ratio and phase to 2e-5 (what is left: the chord's harmonics next to the servo
+    step's rate, f_step -+ f, folded onto f by the step's hold; the chord's gain is 1.3e-2 off 1,
+    the step hold's phase 3e-3 rad).  Lagging by the servo's delay 2 zeta / w_n, the mirror is on
+    the sine within the chord's sag A (w T_s)^2 / 8, the second-order residual |H e^{j w 2 zeta /
+    w_n} - 1| A (the (f / f_n)^2 order) and half a servo step.  The zero-order hold's staircase
+    (sampled at its parts' middles, its best phase) leaves at least the RMS of its first two
+    harmonics through the servo, A |sinc(n / 16) H(n f)| for n = 15, 17: more than that bound."""
+    ts = FRAME_S / N_SAMPLES
+    w = 2 * math.pi * F_HZ
+    t, x, hs = _sine_through_the_servo("linear")
+    want = AMP_RAD * np.sinc(F_HZ * ts) ** 2 * np.sinc(F_HZ * hs) * np.exp(0.5j * w * hs) * _h(F_HZ) / 1j
+    got = _fundamental(t, x)
+    assert abs(abs(got) / abs(want) - 1.0) < 2e-5
+    assert abs(np.angle(got / want)) < 2e-5
+    lead = 2 * ZETA / WN
+    sag = AMP_RAD * (w * ts) ** 2 / 8  # 0.019 A
+    servo = AMP_RAD * abs(_h(F_HZ) * np.exp(1j * w * lead) - 1.0)  # 5e-4 A: the (f / f_n)^2 order
+    err_linear = np.abs(x - AMP_RAD * np.sin(w * (t - lead))).max()  # the mirror lags by the delay
+    bound = sag + servo + 0.5 * AMP_RAD * w * hs
+    assert err_linear <= bound
+    tz, xz, _ = _sine_through_the_servo("zero")
+    err_zero = np.abs(xz - AMP_RAD * np.sin(w * (tz - lead))).max()
+    rms = AMP_RAD * math.sqrt(sum((np.sinc(n / N_SAMPLES) * abs(_h(n * F_HZ))) ** 2 for n in (15, 17)) / 2)
+    assert err_zero >= rms > bound  # 0.054 A >= 0.024 A > 0.023 A >= 0.016 A
+    want_zero = AMP_RAD * np.sinc(F_HZ * ts) * _h(F_HZ) / 1j  # the staircase is its own reference: no step hold
+    assert abs(_fundamental(tz, xz) / want_zero - 1.0) < 2e-5  # the staircase's fundamental: sinc(f T_s) H
+
+
+def test_the_hold_is_checked_by_name():
+    with pytest.raises(ParameterError, match="reference_hold"):
+        ScannerConfig(reference_hold="cubic")
+    assert ScannerConfig().reference_hold == "zero"

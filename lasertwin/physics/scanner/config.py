@@ -15,13 +15,19 @@ from dataclasses import dataclass
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError
 
-__all__ = ["SPOT_MODELS", "AxisConfig", "ScannerConfig"]
+__all__ = ["SPOT_MODELS", "REFERENCE_HOLDS", "AxisConfig", "ScannerConfig"]
 
 #: How a sub-step's spot is cell-averaged: ``"footprint"`` (the exact tilted footprint of the
 #: deflected pose, :meth:`lasertwin.physics.optics.Footprint.cell_average_on`) or ``"circular"``
 #: (the exact erf average of the circular spot of the footprint's centre radius and transmitted
 #: power; faster, and in error by the footprint's ``fast_path_error_bound``).
 SPOT_MODELS = ("footprint", "circular")
+
+#: How the scan head feeds a frame's reference samples to the servos at ``servo_step_s``:
+#: ``"zero"`` (each sample held over its part of the frame, a staircase) or ``"linear"`` (a
+#: first-order hold: the reference ramps from the previous sample to this one over the sample's
+#: part, reaching it at the part's end, as a scan card's vector interpolation does).
+REFERENCE_HOLDS = ("zero", "linear")
 
 
 @dataclass(frozen=True)
@@ -83,6 +89,9 @@ class ScannerConfig:
         substeps_per_sample: heat sub-steps per sample of a frame's scan reference (>= 1); each
             sub-step sources the trapezoidal mean of the spot at its two ends.
         spot_model: one of :data:`SPOT_MODELS`.
+        reference_hold: one of :data:`REFERENCE_HOLDS`.  Default ``"zero"``: the staircase the
+            head has always fed (it keeps earlier runs' numbers bit for bit); ``"linear"`` is the
+            scan card's interpolation between the frame's samples, the realistic drive.
         watchdog_tolerance_rad: the mirrors' position watchdog trips when a measured angle leaves
             the nominal servo's response to its reference by more than this [rad, mechanical],
             in (0, 0.1].  Default 1 mrad (0.06 deg; the GVS011's repeatability is 15 urad).
@@ -97,6 +106,7 @@ class ScannerConfig:
     servo_step_s: float = 1.0e-5
     substeps_per_sample: int = 1
     spot_model: str = "footprint"
+    reference_hold: str = "zero"
     watchdog_tolerance_rad: float = 1.0e-3
     watchdog_hold_s: float = 1.0e-4
 
@@ -113,6 +123,7 @@ class ScannerConfig:
         object.__setattr__(self, "servo_step_s", check.in_range("servo_step_s", self.servo_step_s, 1.0e-7, 1.0e-3, "s"))
         object.__setattr__(self, "substeps_per_sample", check.integer("substeps_per_sample", self.substeps_per_sample, 1))
         check.choice("spot_model", self.spot_model, SPOT_MODELS)
+        check.choice("reference_hold", self.reference_hold, REFERENCE_HOLDS)
         object.__setattr__(self, "watchdog_tolerance_rad",
                            check.in_range("watchdog_tolerance_rad", self.watchdog_tolerance_rad, 0.0, 0.1, "rad", lo_open=True))
         object.__setattr__(self, "watchdog_hold_s", check.in_range("watchdog_hold_s", self.watchdog_hold_s, 0.0, 0.01, "s"))

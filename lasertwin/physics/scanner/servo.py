@@ -11,6 +11,8 @@ the exact solution of the underdamped system (no discretisation error, any ``h``
 is then clamped to the slew limit, and the angle's change to what that velocity covers in the
 step; an angle beyond the stop is put on it, at rest.  :func:`servo_track` runs a sequence of
 held references, ``m`` sub-steps each.  Both are laws (:mod:`lasertwin.common.jit`).
+:func:`held_references` turns a frame's reference samples into one reference per servo step,
+held (a staircase) or interpolated between the samples (a first-order hold).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 
 from lasertwin.common.jit import law
 
-__all__ = ["servo_step", "servo_track", "step_overshoot", "settling_time_s"]
+__all__ = ["held_references", "servo_step", "servo_track", "step_overshoot", "settling_time_s"]
 
 
 @law
@@ -80,6 +82,24 @@ def servo_track(theta_rad: float, rate_rad_per_s: float, references_rad: np.ndar
             k += 1
             out_rad[k] = theta_rad
     return theta_rad, rate_rad_per_s
+
+
+def held_references(samples_rad: np.ndarray, previous_rad: float, steps_per_sample: int, hold: str) -> np.ndarray:
+    """One reference per servo step (n s,) from a frame's ``samples_rad`` (n,), ``s`` =
+    ``steps_per_sample`` servo steps each.  ``hold="zero"``: sample k over all of its part's
+    steps.  ``hold="linear"``: over sample k's part the reference ramps from the previous sample
+    (``previous_rad`` for the first: the last sample of the frame before) to sample k, step j of
+    the part at the fraction (j + 1) / s of the way, so it reaches sample k at the part's end; a
+    reference continuous in time between the samples, the chord through them, one sample late."""
+    x = np.ascontiguousarray(samples_rad, dtype=np.float64)
+    s = int(steps_per_sample)
+    if hold == "zero":
+        return np.repeat(x, s)
+    if hold != "linear":
+        raise ValueError(f"hold must be 'zero' or 'linear', not {hold!r}")
+    start = np.concatenate(([float(previous_rad)], x[:-1]))
+    frac = (np.arange(s) + 1.0) / s
+    return (start[:, None] + (x - start)[:, None] * frac[None, :]).ravel()
 
 
 def step_overshoot(damping_ratio: float) -> float:
