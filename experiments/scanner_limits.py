@@ -7,8 +7,10 @@ For each pattern under the spot: its open-loop design on the nominal model (the 
 hold the disc at 50 degC, lasertwin.control.region.scanplan), then per rate the largest swing
 about the time average in the disc (closed form, lasertwin.control.region.patterns.swing) and the
 lit path's tracking error through the scanner's own servo law (the positions led by the servo's
-delay; lasertwin.control.region.scancontrol), with the head at the spot's distance.  Prints a
-markdown table.
+delay; lasertwin.control.region.scancontrol), with the head at the spot's distance: fed the
+pattern at every servo step (continuous), and fed the bench's 16 samples a frame as a staircase
+(zero-order hold) and as the chord through them (linear hold, ScannerConfig.reference_hold).
+Prints a markdown table.
 """
 
 from __future__ import annotations
@@ -32,6 +34,9 @@ from lasertwin.physics.tissue import get_tissue
 from lasertwin.tasks.region import Region, RegionZones
 from lasertwin.tasks.spot import Profile
 
+SAMPLES_PER_FRAME = 16  # the scanner method's default (RegionControllerConfig.samples_per_frame)
+FRAME_S = 0.01  # the bench's tick: one frame of the camera at 100 fps
+
 RATES_HZ = (10.0, 25.0, 50.0, 100.0, 200.0, 400.0, 1000.0)
 
 
@@ -50,7 +55,9 @@ def main() -> None:
     lead = servo_delay_s(SCANNER_HEAD)
     print(f"{args.tissue}, spot {args.spot_mm:g} mm, head {throw * 1e3:.0f} mm from the tissue; "
           f"followed: tracking error <= {TRACKING_SHARE:g} w = {TRACKING_SHARE * w * 1e3:.2f} mm\n")
-    print("| pattern | largest zone power [W] | rate [Hz] | tracking error [mm] | followed | largest swing [K] |")
+    ts = FRAME_S / SAMPLES_PER_FRAME
+    print("| pattern | largest zone power [W] | rate [Hz] | tracking error [mm]: continuous / staircase / linear "
+          "| followed | largest swing [K] |")
     print("| --- | --- | --- | --- | --- | --- |")
     pts = disc_points_m(reg.radius_m)
     for name in ("rings", "spiral", "raster", "lissajous"):
@@ -66,9 +73,11 @@ def main() -> None:
             t = (np.arange(n) + 0.5) * (pat.period_s / n)
             p_t = plan.hold_zone_power_w[zone_of(pat.offset_m(t), plan.zone_edges_m)]
             up, down = swing_k(tissue, h, pat, pts, w, p_t, tr, n)
-            err = tracking_error_m(pat, SCANNER_HEAD, throw, lead)
-            ok = "yes" if err <= TRACKING_SHARE * w else "no"
-            print(f"| {name} | {plan.hold_zone_power_w.max():.1f} | {f:g} | {err * 1e3:.2f} | {ok} | {max(up.max(), down.max()):.1f} |",
+            errs = [tracking_error_m(pat, SCANNER_HEAD, throw, lead)]
+            errs += [tracking_error_m(pat, SCANNER_HEAD, throw, lead, sample_period_s=ts, hold=hold) for hold in ("zero", "linear")]
+            ok = " / ".join("yes" if e <= TRACKING_SHARE * w else "no" for e in errs)
+            shown = " / ".join(f"{e * 1e3:.2f}" for e in errs)
+            print(f"| {name} | {plan.hold_zone_power_w.max():.1f} | {f:g} | {shown} | {ok} | {max(up.max(), down.max()):.1f} |",
                   flush=True)
         print(f"<!-- {name}: {time.process_time() - t0:.0f} s CPU -->", flush=True)
 

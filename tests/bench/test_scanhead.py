@@ -19,7 +19,7 @@ from lasertwin.physics.faults import FaultConfig, FaultInjector
 from lasertwin.physics.layout import TissuePlane
 from lasertwin.physics.optics import CellEdges, GaussianBeam
 from lasertwin.physics.safety import Interlock, SafetyConfig
-from lasertwin.physics.scanner import REASON, ScannerConfig, deflected_poses
+from lasertwin.physics.scanner import REASON, ScannerConfig, deflected_poses, mirror_angles_rad
 from lasertwin.physics.tissue import get_tissue
 
 DT = 0.01
@@ -182,3 +182,37 @@ def test_a_fast_bench_refuses_a_scanner_and_a_reference_needs_a_scanner():
         ScanReference(np.zeros((3, 2)), np.array([0.0, 1.5, 1.0]))
     with pytest.raises(ParameterError, match="scan"):
         Command(d_f_m=0.02, scan=np.zeros((3, 2)))
+
+
+def test_the_linear_hold_draws_the_chord_a_still_head_is_unchanged_and_zero_is_the_staircase():
+    """On the bench, a 100 Hz orbit of 2 mm sampled 16 times a frame: with the linear hold (each
+    sample the orbit at its part's end) the mirrors are on the orbit's angles, lagging by the
+    servo's delay 2 zeta / w_n, within the chord's sag A (w T_s)^2 / 8 plus the second-order
+    residual and half a servo step (tests/physics/test_scanner.py proves that bound on the servo
+    alone); the default zero-order hold leaves the staircase's error, beyond that bound.  A still
+    reference the mirrors already rest on gives the same mirrors and heat under either hold."""
+    n, f = 16, 100.0
+    w = 2 * np.pi * f
+    ts = DT / n
+    lead = 2 * ScannerConfig().x_axis.damping_ratio / ScannerConfig().x_axis.omega_n_rad_per_s
+    errors = {}
+    for hold, at in (("linear", 1.0), ("zero", 0.5)):
+        solver, head, faults, lock = _rig(ScannerConfig(reference_hold=hold, spot_model="circular"))
+        for k in range(4):
+            t = k * DT + (np.arange(n) + at) * ts
+            ref = ScanReference(2e-3 * np.stack([np.cos(w * t), np.sin(w * t)], axis=1))
+            head.frame(solver, k * DT, TIP, DOWN, ref, 1.0, 1.0, faults, lock)
+        m = head.samples_rad.shape[1] - 1
+        tt = 3 * DT + np.arange(m + 1) * (DT / m) - lead
+        wanted = ScanReference(2e-3 * np.stack([np.cos(w * tt), np.sin(w * tt)], axis=1)).offsets_m
+        want = mirror_angles_rad(TIP, DOWN, wanted, head.config, PLANE, clip=True)
+        errors[hold] = float(np.abs(head.samples_rad.T - want).max())
+        amp = float(np.abs(want).max())
+        bound = amp * ((w * ts) ** 2 / 8 + 6e-4 + 0.5 * w * DT / m)
+    assert errors["linear"] <= bound < errors["zero"], (errors, bound)
+    heats = []
+    for hold in ("zero", "linear"):
+        solver, head, faults, lock = _rig(ScannerConfig(reference_hold=hold, spot_model="circular"))
+        head.frame(solver, 0.0, TIP, DOWN, ScanReference(np.zeros((n, 2))), 1.0, 1.0, faults, lock)
+        heats.append((solver.surface_temperature_c(), head.samples_rad.copy()))
+    assert np.array_equal(heats[0][1], heats[1][1]) and np.array_equal(heats[0][0], heats[1][0])

@@ -328,7 +328,8 @@ class RegionTrial:
             c = region.centroid_m
             self.controller = ScannerController(planner, plan, (float(c[0]), float(c[1])),
                                                 spot_distance_m(beam, plan.spot_radius_m), dt, p_max, transmission,
-                                                ctrl.samples_per_frame, servo_delay_s(bench_cfg.scanner))
+                                                ctrl.samples_per_frame, servo_delay_s(bench_cfg.scanner),
+                                                bench_cfg.scanner.reference_hold)
             self.design = design
             self.scan_plan = plan
             # the cycle-averaged figures average whole figures: at least one frame

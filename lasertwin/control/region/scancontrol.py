@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from lasertwin.bench.signals import Command, ScanReference
-from lasertwin.physics.scanner import ScannerConfig, servo_track
+from lasertwin.physics.scanner import ScannerConfig, held_references, servo_track
 from lasertwin.tasks.region.measurement import RegionMeasurement
 from .patterns import ScanPattern, zone_of
 from .planner import RegionPlanner
@@ -47,12 +47,18 @@ GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 def tracking_error_m(pattern: ScanPattern, scanner: ScannerConfig, throw_m: float, lead_s: float,
-                     periods: int = 3) -> float:
+                     periods: int = 3, sample_period_s: float | None = None, hold: str = "zero") -> float:
     """The largest distance [m] between the spot and the pattern over the lit samples of the last
     of ``periods`` periods, with the mirrors driven through the scanner's own servo law
-    (:func:`lasertwin.physics.scanner.servo_track`, from rest at the pattern's start, one
-    reference sample per servo step) by the pattern sampled ``lead_s`` ahead; small angles: the
-    spot moves 2 throw per radian of mechanical angle."""
+    (:func:`lasertwin.physics.scanner.servo_track`, from rest at the pattern's start) by the
+    pattern sampled ``lead_s`` ahead; small angles: the spot moves 2 throw per radian of
+    mechanical angle.  ``sample_period_s`` None: one reference sample per servo step (the pattern
+    as good as continuous).  Else the bench's drive: one sample per ``sample_period_s`` [s], fed
+    to the servo as ``hold`` says (:func:`lasertwin.physics.scanner.held_references`), the
+    zero-order hold's samples at their parts' middles (its best phase), the linear hold's at their
+    parts' ends (where its ramp reaches them)."""
+    if sample_period_s is not None:
+        return _sampled_tracking_error_m(pattern, scanner, throw_m, lead_s, periods, float(sample_period_s), hold)
     h = min(scanner.servo_step_s, pattern.period_s / 256)
     n = int(math.ceil(pattern.period_s / h))
     h = pattern.period_s / n
@@ -72,6 +78,32 @@ def tracking_error_m(pattern: ScanPattern, scanner: ScannerConfig, throw_m: floa
     return float(err[lit].max()) if lit.any() else 0.0
 
 
+def _sampled_tracking_error_m(pattern: ScanPattern, scanner: ScannerConfig, throw_m: float, lead_s: float, periods: int,
+                              ts: float, hold: str) -> float:
+    """:func:`tracking_error_m` with the reference sampled every ``ts`` [s] and held as ``hold`` says."""
+    steps = max(1, int(math.ceil(ts / scanner.servo_step_s - 1e-9)))
+    hs = ts / steps
+    n_samp = int(math.ceil(periods * pattern.period_s / ts))
+    at = (np.arange(n_samp) + (1.0 if hold == "linear" else 0.5)) * ts
+    knots = pattern.offset_m(at + lead_s) / (2.0 * throw_m)
+    first = pattern.offset_m(np.array([lead_s]))[0] / (2.0 * throw_m)
+    total = n_samp * steps
+    track = _servo()
+    got = np.empty((2, total))
+    for a, ax in enumerate(scanner.axes):
+        ref = held_references(knots[:, a], float(first[a]), steps, hold)
+        out = np.empty(total + 1)
+        track(float(first[a]), 0.0, ref, 1, hs, ax.omega_n_rad_per_s, ax.damping_ratio, ax.max_angle_rad,
+              ax.max_rate_rad_per_s, total, total, out)
+        got[a] = 0.5 * (out[:-1] + out[1:])  # each servo step's middle
+    t = (np.arange(total) + 0.5) * hs
+    last = t >= t[-1] - pattern.period_s
+    want = pattern.offset_m(t[last])
+    lit = pattern.power_fraction(t[last]) > 0.0
+    err = np.hypot(2 * throw_m * got[0, last] - want[:, 0], 2 * throw_m * got[1, last] - want[:, 1])
+    return float(err[lit].max()) if lit.any() else 0.0
+
+
 def _servo() -> Any:
     from numba import njit
 
@@ -84,16 +116,20 @@ def _servo() -> Any:
 _SERVO: Any = None
 
 
-def scanner_feasible(pattern: ScanPattern, scanner: ScannerConfig, throw_m: float, spot_radius_m: float) -> bool:
+def scanner_feasible(pattern: ScanPattern, scanner: ScannerConfig, throw_m: float, spot_radius_m: float,
+                     sample_period_s: float | None = None) -> bool:
     """Whether the mirrors follow ``pattern`` at ``throw_m`` [m] from the first mirror to the
     tissue: the lit path's largest tracking error (:func:`tracking_error_m`, the positions led
-    by :func:`servo_delay_s`) within :data:`TRACKING_SHARE` of the spot radius, and the angles
-    within the stops."""
+    by :func:`servo_delay_s`; ``sample_period_s`` None: a continuous reference, else the bench's
+    samples held as ``scanner.reference_hold`` says) within :data:`TRACKING_SHARE` of the spot
+    radius, and the angles within the stops."""
     angle_lim = min(ax.max_angle_rad for ax in scanner.axes)
     t = (np.arange(4096) + 0.5) * (pattern.period_s / 4096)
     if float(np.abs(pattern.offset_m(t)).max()) / (2.0 * throw_m) > angle_lim:
         return False
-    return tracking_error_m(pattern, scanner, throw_m, servo_delay_s(scanner)) <= TRACKING_SHARE * spot_radius_m
+    err = tracking_error_m(pattern, scanner, throw_m, servo_delay_s(scanner), sample_period_s=sample_period_s,
+                           hold=scanner.reference_hold)
+    return err <= TRACKING_SHARE * spot_radius_m
 
 
 def servo_delay_s(scanner: ScannerConfig) -> float:
@@ -116,11 +152,15 @@ class ScannerController:
         transmission: 1 - R.
         samples_per_frame: samples of the pattern per frame.
         lead_s: the positions' lead over the powers [s] (:func:`servo_delay_s`).
+        hold: the bench's ``ScannerConfig.reference_hold``.  ``"zero"``: each sample at its walking
+            point of its part (module docstring).  ``"linear"``: sample k is the pattern at its
+            part's end, where the bench's ramp reaches it, so the mirrors are fed the chord
+            through the pattern with no delay (no walk: the path between the samples is drawn).
     """
 
     def __init__(self, planner: RegionPlanner, plan: ScanPlan, centre_xy_m: tuple[float, float], d_f_m: float,
                  frame_period_s: float, max_power_w: float, transmission: float, samples_per_frame: int,
-                 lead_s: float = 0.0) -> None:
+                 lead_s: float = 0.0, hold: str = "zero") -> None:
         self.planner = planner
         self.plan = plan
         self.pattern = plan.pattern
@@ -137,6 +177,7 @@ class ScannerController:
         self._frame = -1
         self._fine = (np.arange(self.n_sub * SUB_SAMPLES) + 0.5) * (self.dt / (self.n_sub * SUB_SAMPLES))
         self.lead_s = float(lead_s)
+        self.hold = hold
         #: each tick's reference offsets (n_sub, 2) [m] from the aim, float32, in order
         self.frame_paths: list[np.ndarray] = []
 
@@ -156,7 +197,7 @@ class ScannerController:
         """(the frame's scan reference, the command's power [W]) for the tick from ``t_s`` [s]."""
         # the samples' point within their parts, walking by the golden ratio's fraction per frame
         self._frame += 1
-        phase = (self._frame * GOLDEN) % 1.0
+        phase = 1.0 if self.hold == "linear" else (self._frame * GOLDEN) % 1.0
         t = t_s + (np.arange(self.n_sub) + phase) * (self.dt / self.n_sub)
         # each sample's power: the average over its part of the frame (a blanked jump shorter than
         # a sample then takes its share of it, so the frame delivers sum_k c_k P_k, what the
