@@ -18,6 +18,8 @@ the spot where the pattern says at the time the power says (for the default galv
 
 :func:`scanner_feasible` is the check the planner asks of a pattern at a rate: the scanner's own
 servo law driven by the pattern keeps the spot within a quarter of its radius of the lit path.
+With the bench's ``ScannerConfig.reference_hold = "linear"`` the controller puts each sample at
+its part's end, where the bench's ramp reaches it, instead of at the walking point.
 """
 
 from __future__ import annotations
