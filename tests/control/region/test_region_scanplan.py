@@ -134,3 +134,17 @@ def test_ranking_sees_a_pattern_that_is_not_round() -> None:
     p = plan_scan(cfg, reg, zones, get_tissue("gelatin"), n_int, None, PROFILE, 21.0, 30.0, TR, 200.0)
     assert p.final_sd_k["raster@1mm"] > p.final_sd_k["rings@1mm"] + 0.2
     assert p.name == "rings"
+
+
+def test_the_sampled_drive_converges_to_the_continuous_one_and_coarse_samples_cost_accuracy() -> None:
+    """The bench's drive (samples every T_s, held or interpolated): with one sample per servo step
+    both holds are the continuous drive to within a servo step's motion; at 16 samples a frame both
+    leave a 25 Hz raster further off its path than the continuous drive does."""
+    sc = ScannerConfig()
+    pat = RasterPattern(radius_m=5e-3, rate_hz=25.0)
+    throw, lead = 0.079, servo_delay_s(sc)
+    cont = tracking_error_m(pat, sc, throw, lead)
+    fine = sc.servo_step_s
+    for hold in ("zero", "linear"):
+        assert abs(tracking_error_m(pat, sc, throw, lead, sample_period_s=fine, hold=hold) - cont) < 0.05e-3
+        assert tracking_error_m(pat, sc, throw, lead, sample_period_s=0.01 / 16, hold=hold) > 2.0 * cont
