@@ -53,7 +53,7 @@ import numpy as np
 from lasertwin.apps.calibrate.ablation import ablation_rows
 from lasertwin.apps.calibrate.converge import Convergence, run_until_converged
 from lasertwin.apps.calibrate.predictive import (effusivity, placement, plot_effusivity, plot_predictive, plot_ranking,
-                                                 predictive_rows, prior_draws)
+                                                 predictive_rows, prior_draws, rmse_ratios)
 from lasertwin.apps.calibrate.run import write_posterior, write_rows_csv
 from lasertwin.apps.calibrate.screen import prcc, prcc_threshold, significant
 from lasertwin.apps.calibrate.spec import PAPER_RMSE_K, CalibrationSpec, TwinModel, draw_trials
@@ -155,14 +155,6 @@ def _plot_screen(names, coef, threshold, calibrated, path: Path, n: int) -> None
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def _ratios(rows, tissue: str, reference: str = "gelatin") -> np.ndarray:
-    """Each draw's mean RMSE of ``tissue`` over ``reference``'s."""
-    by: dict[int, dict[str, float]] = {}
-    for r in rows:
-        by.setdefault(int(r["draw"]), {})[r["tissue"]] = float(r["rmse_mean_k"])
-    return np.array([d[tissue] / d[reference] for d in by.values() if tissue in d and reference in d and d[reference] > 0])
 
 
 def _k_of(row) -> float:
@@ -494,7 +486,7 @@ def main() -> None:
              "how fast its surface heats under a given flux:", "",
              *[f"- {t}: effusivity {effusivity(t)[0]:.0f} J/(m² K s^½) (range {effusivity(t)[1]:.0f}–{effusivity(t)[2]:.0f}); "
                f"paper {PAPER_RMSE_K[t][0] / PAPER_RMSE_K['gelatin'][0]:.2f} × gelatin's; twin, posterior median "
-               f"{np.median(_ratios(pred, t)):.2f} ×" for t in sorted(TISSUE_NAMES, key=lambda t: effusivity(t)[0])], "",
+               f"{np.median(rmse_ratios(pred, t)):.2f} ×" for t in sorted(TISSUE_NAMES, key=lambda t: effusivity(t)[0])], "",
              "![effusivity](img/reality_effusivity.png)", "",
              f"What it would take (outside the sourced range, to show, never to fit): at the posterior median, gelatin's "
              f"RMSE over bone's against the conductivity given to gelatin. {_crossing(what, bone_ref)}", "",

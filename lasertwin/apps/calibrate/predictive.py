@@ -27,7 +27,7 @@ from lasertwin.tasks.errors import ERROR_KEYS
 from lasertwin.apps.unknowns import prior_draws
 from .spec import PAPER_RMSE_K
 
-__all__ = ["effusivity", "prior_draws", "predictive_rows", "placement", "plot_effusivity", "plot_predictive", "plot_ranking"]
+__all__ = ["draw_means", "effusivity", "rmse_ratios", "prior_draws", "predictive_rows", "placement", "plot_effusivity", "plot_predictive", "plot_ranking"]
 
 
 def predictive_rows(draws: Sequence[Mapping[str, float]] | Callable[[str], Sequence[Mapping[str, float]]],
@@ -172,9 +172,7 @@ def plot_ranking(sets: Mapping[str, Sequence[Mapping[str, Any]]], path: Any, aga
     fig, ax = plt.subplots(figsize=(4.6, 4.2), layout="constrained")
     top = max(m + s for m, s in paper.values()) * 1.6
     for (label, rows), colour in zip(sets.items(), ("tab:grey", "tab:blue", "tab:green")):
-        by: dict[int, dict[str, float]] = {}
-        for r in rows:
-            by.setdefault(int(r["draw"]), {})[r["tissue"]] = float(r["rmse_mean_k"])
+        by = draw_means(rows)
         pts = np.array([(d[against], d[tissue]) for d in by.values() if against in d and tissue in d])
         if pts.size:
             inside = np.all(pts <= top, axis=1)
@@ -193,6 +191,21 @@ def plot_ranking(sets: Mapping[str, Sequence[Mapping[str, Any]]], path: Any, aga
     atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))
     plt.close(fig)
     return path
+
+
+def draw_means(rows: Sequence[Mapping[str, Any]]) -> dict[int, dict[str, float]]:
+    """Predictive rows regrouped: draw -> tissue -> the study's mean RMSE [K]."""
+    by: dict[int, dict[str, float]] = {}
+    for r in rows:
+        by.setdefault(int(r["draw"]), {})[r["tissue"]] = float(r["rmse_mean_k"])
+    return by
+
+
+def rmse_ratios(rows: Sequence[Mapping[str, Any]], tissue: str, reference: str = "gelatin") -> np.ndarray:
+    """Each draw's mean RMSE of ``tissue`` over ``reference``'s (draws with both, and a positive
+    reference): the shared unknowns scale every tissue's error together and drop out of it."""
+    return np.array([d[tissue] / d[reference] for d in draw_means(rows).values()
+                     if tissue in d and reference in d and d[reference] > 0])
 
 
 def effusivity(tissue: str) -> tuple[float, float, float]:
@@ -223,12 +236,9 @@ def plot_effusivity(sets: Mapping[str, Sequence[Mapping[str, Any]]], path: Any, 
     fig, ax = plt.subplots(figsize=(5.2, 4.0), layout="constrained")
     offsets = np.linspace(-12.0, 12.0, len(sets)) if len(sets) > 1 else [0.0]
     for (label, rows), colour, dx in zip(sets.items(), ("tab:grey", "tab:blue", "tab:green"), offsets):
-        by: dict[int, dict[str, float]] = {}
-        for r in rows:
-            by.setdefault(int(r["draw"]), {})[r["tissue"]] = float(r["rmse_mean_k"])
         xs, mid, lo, hi = [], [], [], []
         for t in tissues:
-            ratio = np.array([d[t] / d[reference] for d in by.values() if t in d and reference in d and d[reference] > 0])
+            ratio = rmse_ratios(rows, t, reference)
             ratio = ratio[np.isfinite(ratio)]
             if ratio.size:
                 xs.append(effusivity(t)[0] + dx)

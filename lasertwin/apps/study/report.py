@@ -58,7 +58,7 @@ def summarise(study: StudyConfig, results: list[tuple[TrialSpec, TrialResult]], 
     tissues: dict[str, Any] = {}
     for tissue in study.tissues:
         rows = [(s, r) for s, r in results if s.tissue == tissue]
-        done = [(s, r) for s, r in rows if r.status not in FAILED_STATUSES] or []
+        done = [(s, r) for s, r in rows if r.status not in FAILED_STATUSES]
         rmse = np.array([r.metrics["rmse_measured_k"] for _, r in done])
         rmse_true = np.array([r.metrics["rmse_true_k"] for _, r in done])
 
