@@ -11,17 +11,33 @@ says so:
 
 * at least ``min_trials`` model trials (trial simulations, not particles) have been spent, and
 * the population has stopped moving: every unknown's weighted posterior median moved by less
-  than ``median_shift`` times its 90 % credible width since the generation before, and that
-  width changed by less than ``width_change`` of itself, and
+  than ``median_shift`` times its 90 % credible width since the generation before, or by less
+  than ``median_z`` standard errors of that move, and its width changed by less than
+  ``width_change`` of itself.  The standard error is what a finite population allows: a median
+  read off ESS effective particles scatters by about sqrt(pi/2) sigma / sqrt(ESS) (the normal
+  approximation, sigma the 90 % width / 3.29; for a flat posterior it understates the scatter,
+  so the test errs strict), and two generations' medians by the root sum of squares of theirs.
+  An unknown the data do not identify keeps its prior's width, and its median then wanders by
+  this scatter from generation to generation however long the run: without the second test such
+  an unknown could never pass, and with it an unknown still moving by more than sampling noise
+  still fails; with the effective sample size unknown only the first test applies; and
 * the population is not degenerate: its effective sample size (1 / sum of the squared normalised
   importance weights) is at least ``min_ess`` of the particles, so the medians and widths above
   are read off many particles, not two or three, and
 * more generations would buy little: epsilon has stalled (the last one above ``eps_ratio`` times
-  the one before) or the acceptance rate has fallen below ``min_acceptance`` (ABC keeps lowering
-  epsilon by accepting the lucky draws of a noisy model, at an ever falling rate, without
-  learning more about the parameters);
+  the one before), or it has come down to the distance the best parameters' own runs keep from
+  the data (at or below ``noise_floor``: the median distance from the observed statistics of
+  replicate runs at the posterior's median, each with its own specimens, camera seeds and
+  marginalised draws, :func:`noise_floor`; below it at most half of that parameter set's own runs
+  would be accepted, so ABC accepts a run for its lucky draw, not for its parameters; a misfit
+  the model keeps at every parameter set counts in it, as no generation removes it either), or
+  the acceptance rate has fallen
+  below ``min_acceptance`` (ABC keeps lowering epsilon by accepting the lucky draws of a noisy
+  model, at an ever falling rate, without learning more about the parameters);
 
-or at ``max_generations`` (then ``converged`` is False and the reason says which test failed).
+and at least ``min_generations`` generations have run (so that a criterion stated after some
+generations were seen is tested on a generation run after it); or at ``max_generations`` (then
+``converged`` is False and the reason says which test failed).
 
 pyabc runs on every unknown scaled to [0, 1] (:class:`Scaled`): its transition kernel is a
 multivariate normal fitted to the population, and scipy treats a covariance whose eigenvalues span
@@ -45,6 +61,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from lasertwin.common import validate as check
+from lasertwin.exceptions import ParameterError
 from .smc import Posterior, run_abc
 
 #: The transition kernel's least spread in every direction, as a share of each prior's width (the
@@ -53,7 +70,7 @@ from .smc import Posterior, run_abc
 #: posteriors' own widths.
 KERNEL_FLOOR = 0.02
 
-__all__ = ["KERNEL_FLOOR", "Convergence", "Generation", "Scaled", "convergence_test", "read_generations", "run_until_converged"]
+__all__ = ["KERNEL_FLOOR", "Convergence", "Generation", "Scaled", "convergence_test", "median_standard_error", "noise_floor", "read_generations", "run_until_converged"]
 
 
 @dataclass(frozen=True)
@@ -67,6 +84,9 @@ class Convergence:
     min_acceptance: float = 0.05
     max_generations: int = 20
     min_ess: float = 0.25
+    median_z: float = 2.0
+    noise_floor: float = 0.0
+    min_generations: int = 2
 
     def __post_init__(self) -> None:
         check.integer("min_trials", self.min_trials, 1)
@@ -76,6 +96,11 @@ class Convergence:
         check.in_range("min_acceptance", self.min_acceptance, 0.0, 1.0)
         check.integer("max_generations", self.max_generations, 2)
         check.in_range("min_ess", self.min_ess, 0.0, 1.0)
+        check.in_range("median_z", self.median_z, 0.0, 10.0)
+        check.non_negative("noise_floor", self.noise_floor)
+        check.integer("min_generations", self.min_generations, 2)
+        if self.min_generations > self.max_generations:
+            raise ParameterError("min_generations", self.min_generations, f"at most max_generations ({self.max_generations})")
 
 
 @dataclass(frozen=True)
@@ -111,32 +136,73 @@ def convergence_test(history: list[Generation], conv: Convergence) -> tuple[bool
     last = history[-1]
     if last.trials < conv.min_trials:
         return False, f"{last.trials} model trials, fewer than {conv.min_trials}"
-    if len(history) < 2:
-        return False, "one generation: nothing to compare"
+    if len(history) < max(2, conv.min_generations):
+        return False, (f"{len(history)} generation(s), fewer than {max(2, conv.min_generations)}" if len(history) > 1
+                       else "one generation: nothing to compare")
     if last.particles and not last.ess >= conv.min_ess * last.particles:
         return False, (f"weights degenerate (effective sample size {last.ess:.1f} of {last.particles} particles, "
                        f"below {conv.min_ess:g} of them)")
     prev = history[-2]
     width = np.maximum(np.subtract(last.q95, last.q05), 1e-300)
     prev_width = np.maximum(np.subtract(prev.q95, prev.q05), 1e-300)
-    shift = np.abs(np.subtract(last.median, prev.median)) / width
-    if np.any(shift >= conv.median_shift):
-        j = int(np.argmax(shift))
-        return False, f"posterior still moving (median of unknown {j} moved {shift[j]:.2f} of its 90 % width)"
+    moved = np.abs(np.subtract(last.median, prev.median))
+    shift = moved / width
+    se = median_standard_error(last, prev)
+    z = moved / np.maximum(se, 1e-300) if se is not None else np.full(shift.shape, np.inf)
+    still = (shift >= conv.median_shift) & (z >= conv.median_z)
+    if np.any(still):
+        j = int(np.argmax(np.where(still, shift, -1.0)))
+        return False, (f"posterior still moving (median of unknown {j} moved {shift[j]:.2f} of its 90 % width"
+                       + (f", {z[j]:.1f} standard errors)" if se is not None else ")"))
     change = np.abs(width / prev_width - 1.0)
     if np.any(change >= conv.width_change):
         j = int(np.argmax(change))
         return False, f"posterior still narrowing (90 % width of unknown {j} changed {100 * change[j]:.0f} %)"
     ratio = last.epsilon / prev.epsilon if prev.epsilon > 0 else 1.0
-    stalled = ratio > conv.eps_ratio
+    floored = conv.noise_floor > 0.0 and last.epsilon <= conv.noise_floor
+    stalled = ratio > conv.eps_ratio or floored
     starved = last.acceptance_rate < conv.min_acceptance
     if not (stalled or starved):
         return False, (f"epsilon still falling ({prev.epsilon:.4g} -> {last.epsilon:.4g}, ratio {ratio:.3f}) at acceptance "
                        f"{100 * last.acceptance_rate:.0f} %")
-    return True, (f"posterior stable (medians moved < {conv.median_shift:g} of their 90 % widths, widths changed "
-                  f"< {100 * conv.width_change:.0f} %) and " + (f"epsilon stalled (ratio {ratio:.3f})" if stalled else
+    return True, (f"posterior stable (medians moved < {conv.median_shift:g} of their 90 % widths or < {conv.median_z:g} "
+                  f"standard errors, widths changed "
+                  f"< {100 * conv.width_change:.0f} %) and " + (f"epsilon at the best runs' own distance from the data ({last.epsilon:.4g} <= {conv.noise_floor:.4g})" if floored
+                  else f"epsilon stalled (ratio {ratio:.3f})" if stalled else
                   f"acceptance {100 * last.acceptance_rate:.1f} % < {100 * conv.min_acceptance:.0f} %")
                   + f", after {last.trials} model trials")
+
+
+def median_standard_error(last: Generation, prev: Generation) -> np.ndarray | None:
+    """The standard error of the move of each unknown's median between two generations (module
+    docstring), or None when either generation's effective sample size is unknown."""
+    if not (last.particles and prev.particles and np.isfinite(last.ess) and np.isfinite(prev.ess)
+            and last.ess > 0 and prev.ess > 0):
+        return None
+
+    def se(g: Generation) -> np.ndarray:
+        sigma = np.subtract(g.q95, g.q05) / (2.0 * 1.6448536269514722)
+        return np.sqrt(np.pi / 2.0) * sigma / np.sqrt(g.ess)
+
+    return np.hypot(se(last), se(prev))
+
+
+def noise_floor(statistics: Any, observed: Any = None) -> float:
+    """The median Euclidean distance of replicate runs' statistics ((n, d), n >= 2, at one
+    parameter set, each with its own specimens, camera seeds and marginalised draws) from the
+    ``observed`` statistics ((d,), module docstring), or, without them, from the replicates'
+    centre (their coordinate-wise median: the model's scatter alone).  Medians, so that one wild
+    replicate does not move it."""
+    x = np.asarray(statistics, dtype=float)
+    if x.ndim != 2 or x.shape[0] < 2 or not np.all(np.isfinite(x)):
+        raise ParameterError("statistics", getattr(x, "shape", x), "an (n, d) finite array with n >= 2 replicates")
+    if observed is None:
+        centre = np.median(x, axis=0)
+    else:
+        centre = np.asarray(observed, dtype=float)
+        if centre.shape != (x.shape[1],) or not np.all(np.isfinite(centre)):
+            raise ParameterError("observed", observed, f"{x.shape[1]} finite statistics")
+    return float(np.median(np.linalg.norm(x - centre, axis=1)))
 
 
 class Scaled:

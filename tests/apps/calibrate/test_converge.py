@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from lasertwin.apps.calibrate.converge import Convergence, Generation, convergence_test, run_until_converged
+from lasertwin.apps.calibrate.converge import (Convergence, Generation, convergence_test, median_standard_error, noise_floor,
+                                             run_until_converged)
 from lasertwin.exceptions import ParameterError
 
 
@@ -102,3 +103,80 @@ def test_unknowns_of_very_different_scales_run_on_the_unit_cube_and_come_back_in
     for j, (lo, hi) in enumerate(bounds.values()):
         assert lo <= post.samples[:, j].min() and post.samples[:, j].max() <= hi
         assert lo <= hist[-1].median[j] <= hi
+
+
+def _gen_ess(i, eps, trials, median, width, ess, particles=100):
+    return Generation(i, eps, trials // 5, trials, 0.3, (median,), (median - width / 2,), (median + width / 2,),
+                      particles=particles, ess=ess)
+
+
+def test_an_unidentified_unknown_wandering_by_sampling_noise_counts_as_held_and_a_real_move_does_not():
+    """An unknown that keeps its prior's width moves its median by the scatter of a median read off
+    ESS particles: sqrt(pi/2) sigma / sqrt(ESS) each, sigma = width / 3.29."""
+    conv = Convergence(min_trials=100, eps_ratio=0.9, median_shift=0.1, median_z=2.0)
+    se_one = np.sqrt(np.pi / 2) * (1.0 / 3.2897) / np.sqrt(50.0)
+    se = np.hypot(se_one, se_one)
+    for moved_se, held in ((1.5, True), (2.5, False)):
+        a, b = _gen_ess(0, 1.0, 900, 0.0, 1.0, 50.0), _gen_ess(1, 0.95, 1800, moved_se * se, 1.0, 50.0)
+        assert moved_se * se > 0.1  # the plain test alone would call both still moving
+        ok, why = convergence_test([a, b], conv)
+        assert ok is held, why
+        if not held:
+            assert "still moving" in why and "2.5 standard errors" in why
+    # the same move read off a larger population is more than noise
+    a, b = _gen_ess(0, 1.0, 900, 0.0, 1.0, 400.0, 400), _gen_ess(1, 0.95, 1800, 1.5 * se, 1.0, 400.0, 400)
+    assert not convergence_test([a, b], conv)[0]
+    # unknown ESS (no particle count): only the plain test
+    assert not convergence_test([_gen(0, 1.0, 900, 0.0), _gen(1, 0.95, 1800, 0.15)], conv)[0]
+
+
+def test_the_median_standard_error_follows_the_width_and_the_effective_sample_size():
+    a, b = _gen_ess(0, 1.0, 900, 0.0, 2.0, 25.0), _gen_ess(1, 0.9, 1800, 0.0, 2.0, 100.0)
+    se = median_standard_error(b, a)
+    sig = 2.0 / (2 * 1.6448536269514722)
+    assert se[0] == pytest.approx(np.sqrt(np.pi / 2) * sig * np.hypot(1 / 5, 1 / 10), rel=1e-12)
+    assert median_standard_error(b, _gen(0, 1.0, 900, 0.0)) is None
+
+
+def test_epsilon_down_to_the_best_runs_own_distance_counts_as_stalled_even_while_it_falls():
+    falling = [_gen(0, 1.0, 900, 0.0), _gen(1, 0.12, 1800, 0.0)]  # ratio 0.12: still falling fast
+    assert not convergence_test(falling, Convergence(min_trials=100))[0]
+    ok, why = convergence_test(falling, Convergence(min_trials=100, noise_floor=0.13))
+    assert ok and "own distance from the data" in why
+    assert not convergence_test(falling, Convergence(min_trials=100, noise_floor=0.11))[0]
+
+
+def test_a_stated_least_number_of_generations_holds_a_converged_run():
+    stalled = [_gen(0, 1.0, 900, 0.0), _gen(1, 0.99, 1800, 0.0)]
+    assert convergence_test(stalled, Convergence(min_trials=100))[0]
+    ok, why = convergence_test(stalled, Convergence(min_trials=100, min_generations=3))
+    assert not ok and "fewer than 3" in why
+    with pytest.raises(ParameterError, match="min_generations"):
+        Convergence(min_generations=30, max_generations=20)
+
+
+def test_the_noise_floor_is_the_median_distance_of_replicates_from_their_centre():
+    rng = np.random.default_rng(3)
+    x = rng.normal([2.0, 0.2], 0.1, size=(4000, 2))
+    # the distance of a 2-D normal with sigma 0.1 per axis is Rayleigh: median 0.1 sqrt(2 ln 2)
+    assert noise_floor(x) == pytest.approx(0.1 * np.sqrt(2 * np.log(2)), rel=0.03)
+    wild = np.vstack([x[:20], [[50.0, 50.0]]])
+    assert noise_floor(wild) < 0.2  # one wild replicate does not raise it
+    for bad in (x[:1], x[:, 0], np.array([[1.0, np.nan], [1.0, 2.0]])):
+        with pytest.raises(ParameterError, match="statistics"):
+            noise_floor(bad)
+
+
+def test_the_floor_from_the_data_holds_the_misfit_the_model_keeps():
+    """Replicates scattered by 0.1 about a point 0.3 off the data: their distance from the data is
+    about 0.3 (the misfit), from their centre about 0.12 (the scatter alone); half the replicates
+    lie within the floor of the data, by construction of a median."""
+    rng = np.random.default_rng(4)
+    obs = np.array([2.46, 0.20])
+    x = rng.normal(obs + [0.0, -0.3], 0.1, size=(4000, 2))
+    floor = noise_floor(x, obs)
+    assert floor == pytest.approx(0.31, abs=0.02)
+    assert noise_floor(x) < 0.13
+    assert np.mean(np.linalg.norm(x - obs, axis=1) <= floor) == pytest.approx(0.5, abs=0.01)
+    with pytest.raises(ParameterError, match="observed"):
+        noise_floor(x, [2.46])
