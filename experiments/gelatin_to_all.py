@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from lasertwin.apps.calibrate.ablation import ablation_rows
-from lasertwin.apps.calibrate.converge import Convergence, Scaled, noise_floor, read_generations, run_until_converged
+from lasertwin.apps.calibrate.converge import Convergence, noise_floor, run_until_converged
 from lasertwin.apps.calibrate.predictive import (effusivity, placement, plot_effusivity, plot_predictive, plot_ranking,
                                                  predictive_rows, prior_draws, rmse_ratios)
 from lasertwin.apps.calibrate.run import write_posterior, write_rows_csv
@@ -277,7 +277,7 @@ def main() -> None:
     ap.add_argument("--min-generations", type=int, default=2,
                     help="run at least this many generations (a criterion stated after some were seen is tested on new ones)")
     ap.add_argument("--floor-replicates", type=int, default=20,
-                    help="replicate model runs at the last generation's median that measure the model's own scatter")
+                    help="replicate model runs at a generation's posterior median that measure its noise floor")
     ap.add_argument("--predict-draws", type=int, default=40)
     ap.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1))
     ap.add_argument("--seed", type=int, default=0)
@@ -367,36 +367,40 @@ def main() -> None:
     cal_spec = replace(spec, unknowns=calibrated, marginal=marginal)
     model = TwinModel(cal_spec)
     observed = {"gelatin_rmse_mean": PAPER_RMSE_K["gelatin"][0], "gelatin_rmse_sd": PAPER_RMSE_K["gelatin"][1]}
-    # 2a. the model's own scatter: replicate runs at the median of the last finished generation
-    # (each its own specimens, camera seeds and marginalised draws), measured once, before the
-    # generations it judges, and kept with the generation it was measured at
-    # (a fresh run first runs two generations without it)
+    # 2a. the model's own distance from the data: at each generation whose other tests pass,
+    # replicate runs at its posterior median (each its own specimens, camera seeds and
+    # marginalised draws); each measured once, kept by generation in noise_floor.json
     floor_path = out / "noise_floor.json"
-    floor = json.loads(floor_path.read_text()) if floor_path.is_file() else None
-    done = read_generations(out / "abc.db", calibrated, spec.trials, Scaled(model, cal_spec.bounds()))
-    if floor is None and len(done) < 2:
-        run_until_converged(model, cal_spec.bounds(), observed, out / "abc.db", a.population, spec.trials,
-                            Convergence(min_trials=1, max_generations=2), a.seed, a.workers, progress, "gelatin")
-        done = read_generations(out / "abc.db", calibrated, spec.trials, Scaled(model, cal_spec.bounds()))
-    if floor is None and done:
-        values = model.values(dict(zip(calibrated, done[-1].median)))
-        rng_f = np.random.default_rng(np.random.SeedSequence(a.seed, spawn_key=(17,)))
-        marg_f = get_unknowns(marginal) if marginal else ()
-        reps = [{**values, **(prior_draws(marg_f, 1, rng_f, "gelatin")[0] if marg_f else {})} for _ in range(a.floor_replicates)]
-        rows = predictive_rows(reps, ("gelatin",), make, a.seed + 5, a.workers, backend, progress, desc="noise floor")
-        stats = [[float(r["rmse_mean_k"]), float(r["rmse_sd_k"])] for r in rows if not r["failed"]]
-        floor = {"generation": done[-1].index, "median": dict(zip(calibrated, done[-1].median)), "replicates": len(stats),
-                 "statistics": stats}
-    if floor is not None:  # both figures from the stored replicates
-        obs = [observed["gelatin_rmse_mean"], observed["gelatin_rmse_sd"]]
-        floor.update(noise_floor_k=noise_floor(floor["statistics"], obs), scatter_k=noise_floor(floor["statistics"]),
-                     replicate_mean=np.mean(floor["statistics"], axis=0).tolist())
-        write_json(floor_path, floor)
-        trials_used["noise_floor"] = floor["replicates"] * spec.trials
-    conv = Convergence(min_trials=a.min_trials, max_generations=a.max_generations, min_generations=a.min_generations,
-                       noise_floor=floor["noise_floor_k"] if floor else 0.0)
+    floors = json.loads(floor_path.read_text()) if floor_path.is_file() else {}
+    obs = [observed["gelatin_rmse_mean"], observed["gelatin_rmse_sd"]]
+    marg_f = get_unknowns(marginal) if marginal else ()
+
+    def floor_at(g) -> float:
+        key = str(g.index)
+        if key not in floors:
+            values = model.values(dict(zip(calibrated, g.median)))
+            rng_f = np.random.default_rng(np.random.SeedSequence(a.seed, spawn_key=(17, g.index)))
+            reps = [{**values, **(prior_draws(marg_f, 1, rng_f, "gelatin")[0] if marg_f else {})}
+                    for _ in range(a.floor_replicates)]
+            rows = predictive_rows(reps, ("gelatin",), make, a.seed + 5, a.workers, backend, progress,
+                                   desc=f"noise floor at generation {g.index}")
+            stats = [[float(r["rmse_mean_k"]), float(r["rmse_sd_k"])] for r in rows if not r["failed"]]
+            floors[key] = {"generation": g.index, "epsilon": g.epsilon, "median": dict(zip(calibrated, g.median)),
+                           "replicates": len(stats), "statistics": stats}
+        f = floors[key]  # both figures from the stored replicates
+        f.update(noise_floor_k=noise_floor(f["statistics"], obs), scatter_k=noise_floor(f["statistics"]),
+                 replicate_mean=np.mean(f["statistics"], axis=0).tolist())
+        write_json(floor_path, floors)
+        return f["noise_floor_k"]
+
+    conv = Convergence(min_trials=a.min_trials, max_generations=a.max_generations, min_generations=a.min_generations)
     post, history, converged, why = run_until_converged(model, cal_spec.bounds(), observed, out / "abc.db", a.population,
-                                                        spec.trials, conv, a.seed, a.workers, progress, "gelatin")
+                                                        spec.trials, conv, a.seed, a.workers, progress, "gelatin",
+                                                        floor=floor_at)
+    trials_used["noise_floor"] = sum(f["replicates"] for f in floors.values()) * spec.trials
+    floor = floors[max(floors, key=int)] if floors else None
+    floor_list = ", ".join(f"generation {v['generation']}: {v['noise_floor_k']:.3f} K"
+                           for v in sorted(floors.values(), key=lambda v: v["generation"]))
     write_rows_csv(out / "generations.csv", [g.as_dict(post.names) for g in history])
     post_rows = write_posterior(cal_spec, post, model, out)  # posterior.csv, posterior_summary.csv, posterior.png
     med_unit = post.quantile(0.5)
@@ -498,12 +502,14 @@ def main() -> None:
              "### The calibration on gelatin alone", "",
              f"ABC-SMC, population {a.population}, plain Euclidean distance on (mean, SD) of gelatin's RMSE against "
              f"(2.46, 0.20) K. {'Converged' if converged else 'Did not converge'}: {why}."
-             + (f" The best parameters' own runs keep {floor['noise_floor_k']:.3f} K from the data: the median distance of "
-                f"{floor['replicates']} replicate runs at generation {floor['generation']}'s median (each its own specimens, "
-                f"camera seeds and marginalised draws) from (2.46, 0.20) K, measured before the generations after it. Their "
-                f"scatter alone (from their own centre) is {floor['scatter_k']:.3f} K; the rest is a misfit: their mean "
-                f"statistics are ({floor['replicate_mean'][0]:.2f}, {floor['replicate_mean'][1]:.3f}) K, the spread across "
-                f"specimens about half the paper's." if floor else ""), "",
+             + (f" The noise floor that judges a generation's epsilon is the distance its posterior median's own runs "
+                f"keep from the data: the median distance of {floor['replicates']} replicate runs at that median (each its "
+                f"own specimens, camera seeds and marginalised draws) from (2.46, 0.20) K, measured at each generation "
+                f"whose other tests passed ({floor_list}). "
+                f"At generation {floor['generation']} their scatter alone (from their own centre) is {floor['scatter_k']:.3f} K; "
+                f"the rest is a misfit: their mean statistics are ({floor['replicate_mean'][0]:.2f}, "
+                f"{floor['replicate_mean'][1]:.3f}) K, the spread across specimens "
+                f"{floor['replicate_mean'][1] / observed['gelatin_rmse_sd']:.2f} of the paper's." if floor else ""), "",
              "| generation | epsilon [K] | model trials so far | acceptance rate | effective sample size |",
              "| --- | --- | --- | --- | --- |",
              *[f"| {g.index} | {g.epsilon:.3f} | {g.trials} | {100 * g.acceptance_rate:.0f} % | {g.ess:.0f} of {g.particles} |"

@@ -129,8 +129,12 @@ class Generation:
         return out
 
 
-def convergence_test(history: list[Generation], conv: Convergence) -> tuple[bool, str]:
-    """(converged, why) after the generations of ``history`` (oldest first)."""
+def convergence_test(history: list[Generation], conv: Convergence,
+                     floor: Callable[[Generation], float] | None = None) -> tuple[bool, str]:
+    """(converged, why) after the generations of ``history`` (oldest first).  ``floor``, if given,
+    measures the noise floor at a generation (its posterior median's replicate runs,
+    :func:`noise_floor`); it is called only for the last generation, and only once every other
+    test has passed, and the larger of it and ``conv.noise_floor`` applies."""
     if not history:
         return False, "no generation yet"
     last = history[-1]
@@ -159,15 +163,21 @@ def convergence_test(history: list[Generation], conv: Convergence) -> tuple[bool
         j = int(np.argmax(change))
         return False, f"posterior still narrowing (90 % width of unknown {j} changed {100 * change[j]:.0f} %)"
     ratio = last.epsilon / prev.epsilon if prev.epsilon > 0 else 1.0
-    floored = conv.noise_floor > 0.0 and last.epsilon <= conv.noise_floor
+    level = conv.noise_floor
+    if floor is not None and not (ratio > conv.eps_ratio or last.acceptance_rate < conv.min_acceptance):
+        measured = float(floor(last))
+        if not (np.isfinite(measured) and measured >= 0.0):
+            raise ParameterError("floor", measured, "a finite distance >= 0 K")
+        level = max(level, measured)
+    floored = level > 0.0 and last.epsilon <= level
     stalled = ratio > conv.eps_ratio or floored
     starved = last.acceptance_rate < conv.min_acceptance
     if not (stalled or starved):
         return False, (f"epsilon still falling ({prev.epsilon:.4g} -> {last.epsilon:.4g}, ratio {ratio:.3f}) at acceptance "
-                       f"{100 * last.acceptance_rate:.0f} %")
+                       f"{100 * last.acceptance_rate:.0f} %" + (f", above the noise floor {level:.4g}" if level > 0.0 else ""))
     return True, (f"posterior stable (medians moved < {conv.median_shift:g} of their 90 % widths or < {conv.median_z:g} "
                   f"standard errors, widths changed "
-                  f"< {100 * conv.width_change:.0f} %) and " + (f"epsilon at the best runs' own distance from the data ({last.epsilon:.4g} <= {conv.noise_floor:.4g})" if floored
+                  f"< {100 * conv.width_change:.0f} %) and " + (f"epsilon at the best runs' own distance from the data ({last.epsilon:.4g} <= {level:.4g})" if floored
                   else f"epsilon stalled (ratio {ratio:.3f})" if stalled else
                   f"acceptance {100 * last.acceptance_rate:.1f} % < {100 * conv.min_acceptance:.0f} %")
                   + f", after {last.trials} model trials")
@@ -258,13 +268,16 @@ def read_generations(db_path: str | os.PathLike, names: tuple[str, ...], trials_
 def run_until_converged(model: Callable[[dict[str, float]], dict[str, float]], bounds: Mapping[str, tuple[float, float]],
                         observed: Mapping[str, float], db_path: str | os.PathLike, population: int, trials_per_run: int,
                         conv: Convergence = Convergence(), seed: int = 0, workers: int = 1, progress: bool = True,
-                        label: str = "abc", on_generation: Callable[[Generation], Any] | None = None
+                        label: str = "abc", on_generation: Callable[[Generation], Any] | None = None,
+                        floor: Callable[[Generation], float] | None = None
                         ) -> tuple[Posterior, list[Generation], bool, str]:
     """ABC-SMC of ``model`` against ``observed``, a generation at a time, until ``conv`` says it
     has converged (module docstring).  ``trials_per_run`` is the number of trial simulations in
     one model run (five specimens of one tissue: 5).  Returns (posterior, the generations, whether
     it converged, why it stopped).  An interrupted run resumes from ``db_path``: the generations
-    it finished count, and the test is applied to them first."""
+    it finished count, and the test is applied to them first.  ``floor`` measures a generation's
+    noise floor (:func:`convergence_test`): each generation's epsilon is judged against the
+    distance its own posterior median's runs keep from the data, not against one measured once."""
     trials_per_run = check.integer("trials_per_run", trials_per_run, 1)
     names = tuple(bounds)
     scaled = Scaled(model, bounds)
@@ -278,7 +291,7 @@ def run_until_converged(model: Callable[[dict[str, float]], dict[str, float]], b
                        kernel_floor=KERNEL_FLOOR)
 
     while True:
-        done, why = convergence_test(history, conv)
+        done, why = convergence_test(history, conv, floor)
         if done or len(history) >= conv.max_generations:
             break
         post = step(len(history) + 1)
@@ -292,7 +305,7 @@ def run_until_converged(model: Callable[[dict[str, float]], dict[str, float]], b
     if post is None:
         post = step(max(1, len(history)))
     post = replace(post, samples=scaled.unscale(post.samples))
-    converged, why = convergence_test(history, conv)
+    converged, why = convergence_test(history, conv, floor)
     if not converged:
         why = f"stopped at {len(history)} generations without converging: {why}"
     return post, history, converged, why

@@ -146,6 +146,30 @@ def test_epsilon_down_to_the_best_runs_own_distance_counts_as_stalled_even_while
     assert not convergence_test(falling, Convergence(min_trials=100, noise_floor=0.11))[0]
 
 
+def test_each_generation_is_judged_against_the_floor_measured_at_its_own_median_and_only_when_needed():
+    calls = []
+
+    def floor(g):
+        calls.append(g.index)
+        return {1: 0.13, 2: 0.05}[g.index]
+
+    conv = Convergence(min_trials=100)
+    falling = [_gen(0, 1.0, 900, 0.0), _gen(1, 0.12, 1800, 0.0)]
+    ok, why = convergence_test(falling, conv, floor)
+    assert ok and "0.12 <= 0.13" in why and calls == [1]
+    # a later generation with a lower floor of its own is not excused by the earlier one
+    later = falling + [_gen(2, 0.08, 2700, 0.0)]
+    ok, why = convergence_test(later, conv, floor)
+    assert not ok and "above the noise floor 0.05" in why and calls == [1, 2]
+    # the floor is not measured while another test fails (it costs model runs)
+    moving = [_gen(0, 1.0, 900, 0.0), _gen(1, 0.12, 1800, 0.5)]
+    assert not convergence_test(moving, conv, floor)[0] and calls == [1, 2]
+    # nor when epsilon has stalled anyway
+    assert convergence_test([_gen(0, 1.0, 900, 0.0), _gen(1, 0.99, 1800, 0.0)], conv, floor)[0] and calls == [1, 2]
+    with pytest.raises(ParameterError, match="floor"):
+        convergence_test(falling, conv, lambda g: float("nan"))
+
+
 def test_a_stated_least_number_of_generations_holds_a_converged_run():
     stalled = [_gen(0, 1.0, 900, 0.0), _gen(1, 0.99, 1800, 0.0)]
     assert convergence_test(stalled, Convergence(min_trials=100))[0]
