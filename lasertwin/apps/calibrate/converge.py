@@ -30,7 +30,9 @@ says so:
   replicate runs at the posterior's median, each with its own specimens, camera seeds and
   marginalised draws, :func:`noise_floor`; below it at most half of that parameter set's own runs
   would be accepted, so ABC accepts a run for its lucky draw, not for its parameters; a misfit
-  the model keeps at every parameter set counts in it, as no generation removes it either), or
+  the model keeps at every parameter set counts in it, as no generation removes it either; given
+  a ``floor`` callable, each generation is judged against the floor measured at its own median),
+  or
   the acceptance rate has fallen
   below ``min_acceptance`` (ABC keeps lowering epsilon by accepting the lucky draws of a noisy
   model, at an ever falling rate, without learning more about the parameters);
