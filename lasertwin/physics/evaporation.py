@@ -42,7 +42,8 @@ from lasertwin.exceptions import ParameterError
 __all__ = [
     "AIR_DENSITY_KG_PER_M3", "AIR_HEAT_CAPACITY_J_PER_KG_K", "LEWIS_NUMBER", "VAPOUR_GAS_CONSTANT_J_PER_KG_K",
     "EvaporationConfig", "saturation_pressure_pa", "vapour_density_kg_per_m3", "latent_heat_j_per_kg",
-    "mass_transfer_m_per_s", "evaporation_flux_w_per_m2",
+    "mass_transfer_m_per_s", "evaporation_flux_w_per_m2", "evaporation_coefficient_m_per_s",
+    "air_vapour_density_kg_per_m3", "evaporation_flux_from_air",
 ]
 
 #: [kg/m^3] Dry air near 300 K and 1 atm (Incropera et al., Table A.4: 1.1614 at 300 K, 1.205 at 293 K).
@@ -112,6 +113,28 @@ def evaporation_flux_w_per_m2(surface_c, h_w_per_m2_k, wet_fraction, relative_hu
     """q_evap [W/m^2] leaving a surface at ``surface_c`` [degC] (positive: cooling; negative:
     condensation below the dew point), for convective ``h_w_per_m2_k`` [W/(m^2 K)], the wet
     fraction, the air's relative humidity and temperature [degC]."""
+    return evaporation_flux_from_air(surface_c, evaporation_coefficient_m_per_s(h_w_per_m2_k, wet_fraction),
+                                     air_vapour_density_kg_per_m3(relative_humidity, air_c))
+
+
+@law
+def evaporation_coefficient_m_per_s(h_w_per_m2_k, wet_fraction):
+    """f_wet h_m [m/s]: the part of q_evap that does not depend on the surface (one value per
+    step, so that a pass over the surface evaluates only what varies cell by cell)."""
+    return wet_fraction * mass_transfer_m_per_s(h_w_per_m2_k)
+
+
+@law
+def air_vapour_density_kg_per_m3(relative_humidity, air_c):
+    """RH rho_v,sat(T_air) [kg/m^3]: the vapour density of the room's air."""
+    return relative_humidity * vapour_density_kg_per_m3(saturation_pressure_pa(air_c), air_c)
+
+
+@law
+def evaporation_flux_from_air(surface_c, coefficient_m_per_s, air_vapour_kg_per_m3):
+    """q_evap [W/m^2] of :func:`evaporation_flux_w_per_m2` from its surface-independent parts,
+    ``coefficient_m_per_s`` (:func:`evaporation_coefficient_m_per_s`) and
+    ``air_vapour_kg_per_m3`` (:func:`air_vapour_density_kg_per_m3`): the same operations in the
+    same order, so the same bits."""
     rho_s = vapour_density_kg_per_m3(saturation_pressure_pa(surface_c), surface_c)
-    rho_a = relative_humidity * vapour_density_kg_per_m3(saturation_pressure_pa(air_c), air_c)
-    return wet_fraction * mass_transfer_m_per_s(h_w_per_m2_k) * (rho_s - rho_a) * latent_heat_j_per_kg(surface_c)
+    return coefficient_m_per_s * (rho_s - air_vapour_kg_per_m3) * latent_heat_j_per_kg(surface_c)

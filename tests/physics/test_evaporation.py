@@ -72,3 +72,19 @@ def test_flux_cools_above_the_dew_point_and_condenses_below():
 def test_config_refuses_out_of_range(field, value):
     with pytest.raises(ParameterError, match=field):
         EvaporationConfig(**{field: value})
+
+
+def test_flux_from_its_surface_independent_parts_is_the_same_bits():
+    # The solvers' pass over the surface evaluates f_wet h_m and RH rho_sat(T_air) once and the
+    # rest per cell: the same operations in the same order, so the same flux to the bit, across
+    # condensation (below the dew point), room and hot surfaces, and both h extremes.
+    from lasertwin.physics.evaporation import (air_vapour_density_kg_per_m3, evaporation_coefficient_m_per_s,
+                                               evaporation_flux_from_air)
+
+    surface = np.linspace(-5.0, 95.0, 2001)
+    for h, wet, rh, air in ((1.0, 1.0, 0.0, 20.0), (17.5, 0.7, 0.45, 21.3), (200.0, 0.3, 1.0, 35.0)):
+        whole = evaporation_flux_w_per_m2(surface, h, wet, rh, air)
+        split = evaporation_flux_from_air(surface, evaporation_coefficient_m_per_s(h, wet),
+                                          air_vapour_density_kg_per_m3(rh, air))
+        assert np.array_equal(whole, split)
+        assert np.any(whole < 0.0) == (rh > 0.0)  # condensation below the dew point only in humid air

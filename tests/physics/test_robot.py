@@ -123,8 +123,26 @@ def test_home_holds_the_fibre_vertical_over_the_centre_against_gravity(twin):
     np.testing.assert_allclose(twin.spot_position_m(), layout.SPECIMEN_CENTRE_M, atol=1e-9)
 
 
-def test_focus_step_from_5_to_35_cm_settles_without_drift_or_tilt(twin):
-    cfg = twin.config
+@pytest.fixture(scope="module")
+def touching_twin():
+    """The arm with MuJoCo's contact detection on (RobotConfig.contacts)."""
+    return PandaTwin(RobotConfig(contacts=True))
+
+
+def test_focus_step_from_5_to_35_cm_settles_without_drift_or_tilt(touching_twin, twin):
+    # With contacts on, so that a contact along the focus range would be counted; the same run
+    # with contacts off (the default) must give the same joint angles bit for bit, which is why
+    # a trial may skip the collision pass.
+    cfg = touching_twin.config
+    twin.reset()
+    twin.command_focus_distance(0.05)
+    twin.step(2.0)
+    twin.command_focus_distance(0.35)
+    q_off = np.empty((2000, 7))
+    for i in range(2000):
+        twin.step(cfg.timestep_s)
+        q_off[i] = twin.data.qpos[:7]
+    twin = touching_twin
     twin.reset()
     twin.command_focus_distance(0.05)
     twin.step(2.0)
@@ -144,6 +162,7 @@ def test_focus_step_from_5_to_35_cm_settles_without_drift_or_tilt(twin):
         drift[i] = np.hypot(p[0] - layout.SPECIMEN_CENTRE_M[0], p[1] - layout.SPECIMEN_CENTRE_M[1])
         tilt[i] = _tilt_deg(r)
         contacts += twin.data.ncon
+        assert np.array_equal(twin.data.qpos[:7], q_off[i])
     t = t0 + cfg.timestep_s * np.arange(1, n + 1) - t0
     assert drift.max() < 1e-4  # 0.1 mm
     assert tilt.max() < 0.1  # degrees
@@ -345,3 +364,21 @@ def test_the_scene_the_plane_and_the_camera_follow_the_layout():
     np.testing.assert_allclose(arm.camera_pose()[0], want_pos, atol=0)
     with pytest.raises(ParameterError, match="specimen_centre_m"):
         lay.Layout(specimen_centre_m=(0.05, 0.0, 0.02))  # on the arm's base
+
+
+def test_contacts_are_detected_only_when_switched_on(touching_twin, twin):
+    # The shoulder pitched forward until the fibre's tip is 1 cm below the table's top: with
+    # contacts on MuJoCo finds the holder in the table (so the focus-range test above can fail);
+    # off (the default), nothing.
+    for arm, expected in ((touching_twin, True), (twin, False)):
+        arm.reset()
+        for _ in range(100):
+            mujoco.mj_forward(arm.model, arm.data)
+            if arm.fibre_tip_pose()[0][2] < layout.TABLE_TOP_Z_M - 0.01:
+                break
+            arm.data.qpos[1] += 0.01
+        assert arm.fibre_tip_pose()[0][2] < layout.TABLE_TOP_Z_M - 0.01
+        assert (arm.data.ncon > 0) is expected
+        arm.reset()
+    with pytest.raises(ParameterError, match="contacts"):
+        RobotConfig(contacts=1)

@@ -22,7 +22,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from lasertwin.physics.evaporation import evaporation_flux_w_per_m2
+from lasertwin.physics.evaporation import (air_vapour_density_kg_per_m3, evaporation_coefficient_m_per_s,
+                                           evaporation_flux_from_air, evaporation_flux_w_per_m2)
 
 __all__ = ["exchange_cell_power_w", "exchange_flux_w_per_m2", "exchange_modal_source", "kirchhoff_modal_source", "kirchhoff_power_w"]
 
@@ -72,13 +73,16 @@ def exchange_cell_power_w(surface_c, exchange, dh_w_per_m2_k, cell_area_m2, out)
     evap_on = exchange[0] != 0.0
     air_on = exchange[5] != 0.0
     h = max(exchange[1] + dh_w_per_m2_k, 0.0)
+    # the flux's parts that do not vary over the surface, once per pass (the same bits)
+    coefficient = evaporation_coefficient_m_per_s(h, exchange[2])
+    rho_air = air_vapour_density_kg_per_m3(exchange[3], exchange[4])
     evap_w = 0.0
     air_w = 0.0
     nx, ny = surface_c.shape
     for i in range(nx):
         for j in range(ny):
             t = surface_c[i, j]
-            evap = evaporation_flux_w_per_m2(t, h, exchange[2], exchange[3], exchange[4]) if evap_on else 0.0
+            evap = evaporation_flux_from_air(t, coefficient, rho_air) if evap_on else 0.0
             air = dh_w_per_m2_k * (t - exchange[6]) if air_on else 0.0
             a = cell_area_m2[i, j]
             evap_w += evap * a

@@ -60,8 +60,17 @@ class RobotConfig:
     #: d_f the bench pre-positions the fibre to before the laser opens [m]; None: the task's
     #: first command (the controller's first request)
     start_focus_distance_m: float | None = None
+    #: MuJoCo's contact detection (False: off).  A trial never relies on contacts: the holder
+    #: stays at least ``min_clearance_m`` above the tissue, the IK keeps the arm within its joint
+    #: limits (constraints of their own, which stay on) and no part of the arm reaches the table,
+    #: the specimen or the camera within the reachable d_f range (tests/physics/test_robot.py
+    #: runs the focus range with contacts on: no contact, the same joint angles bit for bit).
+    #: Off, a step skips the collision pass over the arm's meshes (~20 % of the arm's CPU).
+    contacts: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.contacts, bool):
+            raise ParameterError("contacts", self.contacts, "True or False")
         dt = check.positive("timestep_s", self.timestep_s, "s")
         check.in_range("timestep_s", dt, 1e-5, 0.01, "s")
         for name in ("control_period_s", "ik_period_s"):

@@ -77,6 +77,8 @@ def build_spec(config: RobotConfig = RobotConfig(), scene_path: Path | str = SCE
         raise ParameterError("scene_path", str(scene_path), "an existing MJCF scene file")
     scene = mujoco.MjSpec.from_file(str(scene_path))
     scene.option.timestep = config.timestep_s
+    if not config.contacts:  # RobotConfig.contacts: a trial never touches anything
+        scene.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
 
     # Bench poses from the layout (single source).
     size = np.array(layout.SPECIMEN_SIZE_M)
