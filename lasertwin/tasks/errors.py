@@ -44,8 +44,6 @@ def dominant_frequency_hz(time_s: np.ndarray, values: np.ndarray) -> float:
     ``time_s`` (increasing; gaps, such as lost frames, are filled linearly on the uniform grid of
     the median sample interval), after removing a linear trend.  NaN for fewer than
     :data:`MIN_HOLD_SAMPLES` samples or a constant signal."""
-    from scipy.signal import periodogram
-
     t = np.asarray(time_s, dtype=float)
     x = np.asarray(values, dtype=float)
     if t.size < MIN_HOLD_SAMPLES:
@@ -55,10 +53,27 @@ def dominant_frequency_hz(time_s: np.ndarray, values: np.ndarray) -> float:
         return math.nan
     grid = t[0] + dt * np.arange(int(round((t[-1] - t[0]) / dt)) + 1)
     xs = np.interp(grid, t, x)
-    f, p = periodogram(xs, fs=1.0 / dt, detrend="linear", scaling="spectrum")
+    f, p = _periodogram(xs, 1.0 / dt)
     if f.size < 2 or not np.any(p[1:] > 0.0):
         return math.nan
     return float(f[1 + int(np.argmax(p[1:]))])
+
+
+def _periodogram(x: np.ndarray, fs_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """(frequencies [Hz], one-sided power spectrum [units^2]) of ``x`` sampled at ``fs_hz`` after
+    removing its least-squares line: scipy.signal.periodogram(x, fs, detrend="linear",
+    scaling="spectrum") with numpy's FFT (the same frequencies to the bit, the same powers to
+    rounding), without importing scipy.signal, which costs a process most of a second of CPU."""
+    n = x.size
+    k = np.arange(n, dtype=float) - 0.5 * (n - 1)
+    centred = x - x.mean()
+    slope = float(k @ centred) / float(k @ k) if n > 1 else 0.0
+    power = np.abs(np.fft.rfft(centred - slope * k)) ** 2 / float(n * n)
+    if n % 2 == 0:
+        power[1:-1] *= 2.0  # the Nyquist bin has no negative twin
+    else:
+        power[1:] *= 2.0
+    return np.fft.rfftfreq(n, 1.0 / fs_hz), power
 
 
 def error_structure(series: dict[str, np.ndarray], ramp_s: float) -> dict[str, float]:

@@ -84,3 +84,22 @@ def test_summarise_structure_means_and_sds_leave_nans_out():
     trials = [dict.fromkeys(ERROR_KEYS, 1.0), dict.fromkeys(ERROR_KEYS, 3.0), dict.fromkeys(ERROR_KEYS, math.nan)]
     out = summarise_structure(trials)
     assert out["rmse_hold_k"] == {"mean": 2.0, "sd": pytest.approx(math.sqrt(2.0))}
+
+
+@pytest.mark.parametrize("n", [16, 17, 500, 7001])
+def test_periodogram_is_scipys_linear_detrended_spectrum(n):
+    # The numpy periodogram in place of scipy.signal's (whose import costs a process most of a
+    # second): the same frequencies to the bit, the same powers to rounding, the same peak, on
+    # even and odd lengths (the Nyquist bin) and a trend on top of noise and a tone.
+    from scipy.signal import periodogram
+
+    from lasertwin.tasks.errors import _periodogram
+
+    rng = np.random.default_rng(n)
+    t = DT * np.arange(n)
+    x = 3.0 + 0.8 * t + rng.normal(0.0, 0.3, n) + 0.5 * np.sin(2 * np.pi * 1.3 * t)
+    f_ref, p_ref = periodogram(x, fs=1.0 / DT, detrend="linear", scaling="spectrum")
+    f, p = _periodogram(x, 1.0 / DT)
+    assert np.array_equal(f, f_ref)
+    np.testing.assert_allclose(p, p_ref, rtol=1e-9, atol=1e-12 * p_ref.max())
+    assert np.argmax(p[1:]) == np.argmax(p_ref[1:])
