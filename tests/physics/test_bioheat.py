@@ -514,21 +514,40 @@ def test_fused_step_kernel_equals_the_numpy_reference():
 
     rng = np.random.default_rng(0)
     y = rng.random((7, 5, 4))
-    decay, w = rng.random((7, 5, 4)), rng.normal(size=(7, 5, 4))
+    decay_xy, decay_z, w = rng.random((7, 5)), rng.random(4), rng.normal(size=(7, 5, 4))
     qm, me = rng.random((7, 5)), rng.normal(size=(7, 5))
     gz, ez = rng.random(4), rng.normal(size=4)
     y0 = y.copy()
     y2, top, top2 = y.copy(), np.empty((7, 5)), np.empty((7, 5))
-    step_and_top(y, decay, qm, gz, me, ez, w, top)
-    step_and_top_numpy(y2, decay, qm, gz, me, ez, w, top2)
+    step_and_top(y, decay_xy, decay_z, qm, gz, me, ez, w, top)
+    step_and_top_numpy(y2, decay_xy, decay_z, qm, gz, me, ez, w, top2)
     np.testing.assert_allclose(y, y2, rtol=1e-14)
     np.testing.assert_allclose(top, top2, rtol=1e-12)
-    # what the update is, mode by mode: decay, plus both separable sources (a lateral map times
-    # its z profile), and the top map the weighted sum over the stored modes
+    # what the update is, mode by mode: decay (the product of its lateral and its z factor), plus
+    # both separable sources (a lateral map times its z profile), and the top map the weighted
+    # sum over the stored modes
     for i, j, c in ((0, 0, 0), (6, 4, 3), (3, 2, 1)):
-        want = decay[i, j, c] * y0[i, j, c] + qm[i, j] * gz[c] + me[i, j] * ez[c]
+        want = decay_xy[i, j] * decay_z[c] * y0[i, j, c] + qm[i, j] * gz[c] + me[i, j] * ez[c]
         assert y[i, j, c] == pytest.approx(want, rel=1e-14)
     assert top[6, 4] == pytest.approx(float(w[6, 4] @ y[6, 4]), rel=1e-12)
+
+
+def test_separable_decay_is_exp_of_minus_lambda_dt():
+    # The step's decay as the product of the axes' factors is exp(-Lambda dt) to rounding, for
+    # every mode of the default grid (Lambda = (lx + ly + lz) / c_v), at a tick and at a long step.
+    from lasertwin.physics.bioheat.modes import MEMORYLESS, modal_basis, step_coefficients
+
+    tissue = get_tissue("liver")
+    m = modal_basis(tissue, Grid.default(), Boundary(), tissue.initial_temperature_c, tissue.initial_temperature_c)
+    for dt in (0.01, 2.0):
+        co = step_coefficients(m.lam, m.pz[0, :], m.pz.T @ m.frac / m.cv, m.pz[0, :] / m.cv, None, dt, m.rates)
+        x = m.lam * dt
+        exact = np.exp(-x)
+        slow = x <= MEMORYLESS  # the modes a step carries over; the others decay below 4e-18
+        np.testing.assert_allclose(co.decay[slow], exact[slow], rtol=1e-13, atol=0.0)
+        np.testing.assert_allclose(co.decay[~slow], exact[~slow], rtol=0.0, atol=1e-17)
+        np.testing.assert_array_equal(co.decay_slow, co.decay[:, :, :co.n_slow])
+        assert co.decay_xy.shape == m.lam.shape[:2] and co.decay_z.shape == m.lam.shape[2:]
 
 
 # ------------------------------------------------------------------------ moving beam

@@ -26,20 +26,28 @@ MEMORYLESS = 40.0
 
 @dataclass(frozen=True, eq=False)
 class StepCoefficients:
-    """Per-dt step coefficients: decay exp(-Lambda dt), gain (1 - exp(-Lambda dt))/Lambda, the
+    """Per-dt step coefficients: decay exp(-Lambda dt) (also as its lateral and z factors
+    ``decay_xy`` (nx, ny) and ``decay_z`` (nz,), Lambda being the sum of the axes' rates: the
+    stepping pass reads these, the same values to rounding), gain (1 - exp(-Lambda dt))/Lambda, the
     top-cell weights gain Phi_z(top) of the stored state's slow modes, the lateral sums over the
     fast modes of the top-cell weights of the laser's and the exchange's sources (their z
     profiles gz and ez), gain * b."""
 
     dt: float
     n_slow: int
-    decay_slow: np.ndarray
+    decay_xy: np.ndarray
+    decay_z: np.ndarray
     decay: np.ndarray
     gain: np.ndarray
     w_top_slow: np.ndarray
     w_laser_fast: np.ndarray
     w_exchange_fast: np.ndarray
     gain_b: np.ndarray | None
+
+    @property
+    def decay_slow(self) -> np.ndarray:
+        """exp(-Lambda dt) of the stored (slow) modes, (nx, ny, n_slow) (a view of ``decay``)."""
+        return self.decay[:, :, :self.n_slow]
 
 
 def face_conductance(face: Face, half_width_m: float, kappa: float, h_extra: float = 0.0) -> float:
@@ -96,6 +104,7 @@ class ModalBasis:
         face_const: per face, the loss rate of the constant part [W].
         face_cond: per face, the conductance per unit area to its temperature [W/(m^2 K)].
         bm: the boundary forcing b in modal space divided by c_v, shape (nx, ny, nz).
+        rates: (lx / c_v, ly / c_v, lz / c_v) [1/s], the axes' parts of Lambda, whose sum it is.
     """
 
     cv: float
@@ -111,6 +120,7 @@ class ModalBasis:
     face_const: dict[str, float]
     face_cond: dict[str, float]
     bm: np.ndarray
+    rates: tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def modal_basis(tissue: Tissue, grid: Grid, boundary: Boundary, ambient_c: float, t_ref_c: float) -> ModalBasis:
@@ -160,16 +170,21 @@ def modal_basis(tissue: Tissue, grid: Grid, boundary: Boundary, ambient_c: float
                 # b = G (T_face - T_ref) on the face cells, transformed: rank one as well.
                 bm += dT * row["x"][:, None, None] * row["y"][None, :, None] * row["z"][None, None, :]
     bm /= cv
-    return ModalBasis(cv, lam, px, py, pz, frac, vx, vy, vz, weights, const, cond, bm)
+    return ModalBasis(cv, lam, px, py, pz, frac, vx, vy, vz, weights, const, cond, bm, (lx / cv, ly / cv, lz / cv))
 
 
 def step_coefficients(lam: np.ndarray, pz_top: np.ndarray, gz: np.ndarray, ez: np.ndarray, bm: np.ndarray | None,
-                      dt: float) -> StepCoefficients:
+                      dt: float, rates: tuple[np.ndarray, np.ndarray, np.ndarray]) -> StepCoefficients:
     """The coefficients of one exact step of ``dt`` [s] (``lam``: Lambda [1/s]; ``pz_top``: the z
     modes at the top cell; ``gz``: Phi_z^T g / c_v, the laser's z profile; ``ez``: Phi_z(top) /
-    c_v, the z profile of a flux into the top layer; ``bm``: the boundary forcing, None when zero)."""
+    c_v, the z profile of a flux into the top layer; ``bm``: the boundary forcing, None when zero;
+    ``rates``: Lambda's axis parts, :attr:`ModalBasis.rates`)."""
     x = lam * dt
-    decay = np.exp(-x)
+    # exp(-Lambda dt) = exp(-lx dt / c_v) exp(-ly dt / c_v) exp(-lz dt / c_v)
+    rx, ry, rz = rates
+    decay_xy = np.outer(np.exp(-rx * dt), np.exp(-ry * dt))
+    decay_z = np.exp(-rz * dt)
+    decay = decay_xy[:, :, None] * decay_z[None, None, :]
     gain = np.empty_like(x)
     pos = lam > 0.0
     gain[pos] = -np.expm1(-x[pos]) / lam[pos]
@@ -180,7 +195,8 @@ def step_coefficients(lam: np.ndarray, pz_top: np.ndarray, gz: np.ndarray, ez: n
     return StepCoefficients(
         dt=dt,
         n_slow=n_slow,
-        decay_slow=np.ascontiguousarray(decay[:, :, :n_slow]),
+        decay_xy=decay_xy,
+        decay_z=decay_z,
         decay=decay,
         gain=gain,
         w_top_slow=np.ascontiguousarray(w_top[:, :, :n_slow]),

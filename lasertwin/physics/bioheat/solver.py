@@ -56,7 +56,7 @@ class BioheatSolver:
         """Eigenbases, source profile and ledger weights for ``tissue`` (state left untouched)."""
         m = modal_basis(tissue, self._grid, self._boundary, self._ambient_c, self._t_ref_c)
         g, cv, px, py, pz, frac = self._grid, m.cv, m.px, m.py, m.pz, m.frac
-        self._tissue, self._cv, self._lam = tissue, cv, m.lam
+        self._tissue, self._cv, self._lam, self._rates = tissue, cv, m.lam, m.rates
         self._px, self._py, self._pz = px, py, pz
         self._pxT, self._pyT = np.ascontiguousarray(px.T), np.ascontiguousarray(py.T)
         self._frac = frac
@@ -78,7 +78,7 @@ class BioheatSolver:
         hit = self._cache.get(dt)
         if hit is not None:
             return hit
-        entry = step_coefficients(self._lam, self._pz_top, self._gz, self._ez, self._bm, dt)
+        entry = step_coefficients(self._lam, self._pz_top, self._gz, self._ez, self._bm, dt, self._rates)
         if len(self._cache) >= 4:
             self._cache.pop(next(iter(self._cache)))
         self._cache[dt] = entry
@@ -204,7 +204,7 @@ class BioheatSolver:
         top = np.empty(qm.shape)
         # One pass updates the modes with both sources and contracts them to the top-cell map
         # (read out every step by the camera), instead of two passes to step and one to read.
-        step_and_top(self._y, co.decay_slow, qm, self._gz[:k], self._zeros if me is None else me, self._ez[:k],
+        step_and_top(self._y, co.decay_xy, co.decay_z, qm, self._gz[:k], self._zeros if me is None else me, self._ez[:k],
                      co.w_top_slow, top)
         self._top_slow = top
         self._qm_last = qm
