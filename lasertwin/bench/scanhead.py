@@ -35,7 +35,8 @@ from typing import Any
 import numpy as np
 
 from lasertwin.physics.camera import lag_coefficients, lag_step
-from lasertwin.physics.optics import gaussian_cell_average
+from lasertwin.physics.optics import SeparableIrradiance, gaussian_cell_average
+from lasertwin.physics.optics.cells import separable_factors
 from lasertwin.physics.scanner import (REASON, ScannerConfig, deflected_poses, held_references, mirror_angles_rad, servo_track,
                                        watchdog_scan)
 
@@ -169,8 +170,19 @@ class ScanHead:
         fps = [self.beam.footprint(poses[k], rots[k], self.plane) for k in range(n_heat + 1)]
         scales = scale_start + (scale_end - scale_start) * np.arange(n_heat + 1) / n_heat
         weights = np.repeat(np.asarray(fractions, dtype=np.float64), per) * on
-        maps = [self._cell_average(fp) * scales[k] for k, fp in enumerate(fps)]
         lag = self.tau_s > 0.0 and self._reading is not None
+        self.substeps = n_heat
+        self.last_footprint = fps[-1]
+        self.last_scale = float(scales[-1] * (weights[-1] if n_heat else 1.0))
+        if n_heat > 1 and trip_sub < 0:  # one modal update for the frame; a trip's sub-step splits below
+            maps = [self._cell_average(fp, separable=True) * float(scales[k]) for k, fp in enumerate(fps)]
+            lagged = solver.step_path(h, [(maps[k] + maps[k + 1]) * float(0.5 * weights[k]) for k in range(n_heat)],
+                                      self.tau_s if lag else 0.0)
+            if lag:
+                self._reading = math.exp(-n_heat * h / self.tau_s) * self._reading + lagged
+                self._scene = solver.surface_temperature_c()
+            return fps[-1]
+        maps = [self._cell_average(fp) * scales[k] for k, fp in enumerate(fps)]
         if lag:
             a_, b0, b1 = lag_coefficients(h, self.tau_s)
         for k in range(n_heat):
@@ -188,14 +200,18 @@ class ScanHead:
                 s = solver.surface_temperature_c()
                 self._reading = lag_step(self._reading, self._scene, s, a_, b0, b1)
                 self._scene = s
-        self.substeps = n_heat
-        self.last_footprint = fps[-1]
-        self.last_scale = float(scales[-1] * (weights[-1] if n_heat else 1.0))
         return fps[-1]
 
-    def _cell_average(self, fp: Any) -> np.ndarray:
+    def _cell_average(self, fp: Any, separable: bool = False) -> Any:
+        """The cell average of ``fp`` by the spot model (``separable``: as a
+        :class:`lasertwin.physics.optics.SeparableIrradiance` where it is one outer product, the
+        circular spot and an untilted footprint; a tilted footprint stays a map)."""
         if self.config.spot_model == "circular":
             e = self.edges
-            return gaussian_cell_average(e.x_edges_m, e.y_edges_m, (float(fp.centre_m[0]), float(fp.centre_m[1])),
-                                         fp.spot_radius_m, fp.transmitted_power_w)
-        return fp.cell_average_on(self.edges)
+            centre = (float(fp.centre_m[0]), float(fp.centre_m[1]))
+            if separable:
+                fx, fy = separable_factors(e.x_edges_m, e.y_edges_m, e.x_widths_m, e.y_widths_m, centre,
+                                           fp.spot_radius_m, fp.transmitted_power_w)
+                return SeparableIrradiance(fx[None, :], fy[None, :])
+            return gaussian_cell_average(e.x_edges_m, e.y_edges_m, centre, fp.spot_radius_m, fp.transmitted_power_w)
+        return fp.cell_average_on(self.edges, separable=separable)

@@ -17,8 +17,10 @@ from .grid import FACE_NAMES, Boundary, Grid
 from .corrections import exchange_modal_source, kirchhoff_modal_source
 from .kernel import step_and_top
 from .ledger import EnergyLedger
+from .moving import moving_sources
 from .modes import StepCoefficients, check_grid, modal_basis, step_coefficients
-from .source import modal_source
+from .path import PathKernel
+from .source import modal_source, modal_sources
 
 __all__ = ["EnergyLedger", "BioheatSolver"]
 
@@ -72,6 +74,7 @@ class BioheatSolver:
         # Per-face loss weights divided by Lambda (evaluated lazily, when the ledger is read).
         self._face_w_over_lam: dict[str, np.ndarray] | None = None
         self._half_beta = 0.5 * tissue.conductivity_per_k
+        self._path = PathKernel(m.lam, self._gz, self._ez, self._pz_top)
 
     def _coeffs(self, dt: float) -> StepCoefficients:
         """Step coefficients for ``dt`` (the last few step sizes are cached)."""
@@ -191,15 +194,7 @@ class BioheatSolver:
         """The state update of :meth:`step` with validated ``dt`` [s], the cell powers' lateral
         modal transform ``qm`` [W] and their sum ``power_w`` [W]."""
         me, extra = self._correction(dt)
-        co = self._coeffs(dt)
-        if self._y_dt != dt:
-            y_full = self._y_full()
-            if self._y_dt is not None:
-                y_full *= self._coeffs(self._y_dt).gain / co.gain
-                co = self._coeffs(dt)  # the lookup above may have evicted dt
-            self._y = np.ascontiguousarray(y_full[:, :, :co.n_slow])
-            self._y_dt = dt
-            self._top_slow = None
+        co = self._scaled_for(dt)
         k = co.n_slow
         top = np.empty(qm.shape)
         # One pass updates the modes with both sources and contracts them to the top-cell map
@@ -211,6 +206,27 @@ class BioheatSolver:
         self._me_last = self._zeros if me is None else me
         if me is not None:
             self._mint += dt * me
+        self._step_other(co, extra, dt)
+        self._qint += dt * qm
+        self._absorbed_j += dt * power_w * self._absorbed_fraction
+        self._time_s += dt
+        self._surface = None
+
+    def _scaled_for(self, dt: float) -> StepCoefficients:
+        """The coefficients of ``dt``, with y rescaled for it first if it was scaled for another."""
+        co = self._coeffs(dt)
+        if self._y_dt != dt:
+            y_full = self._y_full()
+            if self._y_dt is not None:
+                y_full *= self._coeffs(self._y_dt).gain / co.gain
+                co = self._coeffs(dt)  # the lookup above may have evicted dt
+            self._y = np.ascontiguousarray(y_full[:, :, :co.n_slow])
+            self._y_dt = dt
+            self._top_slow = None
+        return co
+
+    def _step_other(self, co: StepCoefficients, extra: np.ndarray | None, dt: float) -> None:
+        """Step the other modal part c_h over ``dt`` (its coefficients ``co``) with kappa(T)'s source ``extra``."""
         if self._ch is not None or self._bm is not None or extra is not None:
             if self._ch is None:
                 self._ch = np.zeros(self._lam.shape)
@@ -220,81 +236,64 @@ class BioheatSolver:
             if extra is not None:
                 self._ch += co.gain * extra
                 self._sint = dt * extra if self._sint is None else self._sint + dt * extra
-        self._qint += dt * qm
-        self._absorbed_j += dt * power_w * self._absorbed_fraction
-        self._time_s += dt
-        self._surface = None
 
-    def step_moving(
-        self,
-        dt_s: float,
-        start: Any,
-        end: Any,
-        *,
-        max_shift_fraction: float = 0.25,
-        max_substeps: int = 64,
-    ) -> int:
-        """Advance by ``dt_s`` [s] while a circular Gaussian spot moves from ``start`` to ``end``.
+    def step_path(self, substep_s: float, sources: Any, detector_time_constant_s: float = 0.0) -> np.ndarray | None:
+        """Advance by n = len(``sources``) sub-steps of ``substep_s`` [s], sub-step k with
+        ``sources[k]`` (anything :meth:`step` takes) held over it, in one modal update
+        (:mod:`.path`): the state and the ledger of n calls of :meth:`step`, to rounding, except
+        that the explicit corrections (the exchange, kappa(T)) are evaluated once, from the state
+        at the start, and held over the path, as one :meth:`step` of n h holds them.
 
-        The spot's centre, 1/e^2 radius and transmitted power are interpolated linearly in time
-        between the two ends.  When the centre moves by more than ``max_shift_fraction`` of the
-        smaller radius within the step, the step is split into n equal sub-steps (the fewest that
-        keep each sub-step's shift within the fraction, at most ``max_substeps``), each with the
-        trapezoidal mean of the spot at its two ends.  Every sub-step source carries the full
-        transmitted power (cell averages are exact), so the energy delivered is
-        int P dt whatever the speed, and the heat lands along the path instead of in two lumps
-        at its ends (second order in the sub-step shift).
-
-        Args:
-            dt_s: step [s].
-            start, end: the spot at the start and the end of the step: objects with ``centre_m``
-                ((2,) specimen x, y [m]), ``spot_radius_m`` [m] and ``transmitted_power_w`` [W],
-                e.g. :class:`lasertwin.physics.optics.Footprint` (at normal incidence; a tilted footprint
-                is treated as the circular spot of its centre radius).
-            max_shift_fraction: largest shift per sub-step as a fraction of the radius, in
-                (0, 4].
-            max_substeps: cap on the number of sub-steps (1-4096).
-
-        Returns:
-            The number of sub-steps taken.
+        Returns, for ``detector_time_constant_s`` tau > 0, the top map seen through the
+        first-order lag over the path [degC]: a reading R of the top map at the start is
+        e^(-n h / tau) R + this map at the end (exact for the modes' exponentials); else None.
 
         Raises:
             ParameterError: bad arguments; the state is then unchanged.
         """
-        from lasertwin.physics.optics import gaussian_cell_average
+        h = check.positive("substep_s", substep_s, "s")
+        tau = check.non_negative("detector_time_constant_s", detector_time_constant_s, "s")
+        qm, power_w = modal_sources(sources, self._grid, self._cell_area, self._pxT, self._py)
+        n, path = qm.shape[0], self._path
+        dt = n * h
+        c0 = self._modal_state() if tau > 0.0 else None
+        me, extra = self._correction(dt)
+        k = self._scaled_for(h).n_slow
+        co_h, co_t = self._coeffs(h), self._coeffs(dt)
+        pc = path.coefficients(h, n, k, co_h.gain, co_t.gain, co_t.decay)
+        laser = path.advance(self._y, pc, qm, me)
+        lag = None
+        if c0 is not None:
+            w = path.lag_weights(h, n, k, tau, co_h.gain, co_t.gain, pc.geometric)
+            held = None if (self._bm is None and extra is None) else \
+                (0.0 if self._bm is None else self._bm) + (0.0 if extra is None else extra)
+            top = path.lagged_top(w, c0, laser, qm, me, held)
+            lag = self._px @ top @ self._pyT + self._t_ref_c * (1.0 - w.fade)
+        self._top_slow = None
+        self._qm_last, self._me_last = qm[-1], (self._zeros if me is None else me)
+        if me is not None:
+            self._mint += dt * me
+        self._step_other(co_t, extra, dt)
+        self._qint += h * qm.sum(axis=0)
+        self._absorbed_j += h * power_w * self._absorbed_fraction
+        self._time_s += dt
+        self._surface = None
+        return lag
 
-        dt = check.positive("dt_s", dt_s, "s")
-        frac = check.in_range("max_shift_fraction", max_shift_fraction, 0.0, 4.0, lo_open=True)
-        if isinstance(max_substeps, bool) or not isinstance(max_substeps, (int, np.integer)) \
-                or not 1 <= max_substeps <= 4096:
-            raise ParameterError("max_substeps", max_substeps, "an integer in [1, 4096]")
-        ends = []
-        for name, spot in (("start", start), ("end", end)):
-            try:
-                c = check.array(f"{name}.centre_m", spot.centre_m, (2,), unit="m")
-                w = check.positive(f"{name}.spot_radius_m", spot.spot_radius_m, "m")
-                p = check.non_negative(f"{name}.transmitted_power_w", spot.transmitted_power_w, "W")
-            except AttributeError:
-                raise ParameterError(name, spot, "a spot with centre_m, spot_radius_m, transmitted_power_w") from None
-            ends.append((c, w, p))
-        (c0, w0, p0), (c1, w1, p1) = ends
-        shift = float(np.hypot(*(c1 - c0)))
-        need = max(1, min(int(max_substeps), int(math.ceil(shift / (frac * min(w0, w1)) - 1e-12))))
-        # Hysteresis: a change of sub-step size rescales the whole modal state (a pass as costly
-        # as a step), so the last count is kept while it suffices and is at most 4x the need.
-        last = self._moving_n
-        n = last if (last is not None and need <= last <= min(4 * need, int(max_substeps))) else need
-        g = self._grid
-        maps = []
-        for s in np.linspace(0.0, 1.0, n + 1):
-            c = (1.0 - s) * c0 + s * c1
-            m = gaussian_cell_average(g.x_edges_m, g.y_edges_m, (float(c[0]), float(c[1])),
-                                      (1.0 - s) * w0 + s * w1, (1.0 - s) * p0 + s * p1)
-            maps.append(m)
-        # --- validated: mutate from here on
-        h = dt / n
-        for k in range(n):
-            self.step(h, 0.5 * (maps[k] + maps[k + 1]))
+    def step_moving(self, dt_s: float, start: Any, end: Any, *, max_shift_fraction: float = 0.25,
+                    max_substeps: int = 64) -> int:
+        """Advance by ``dt_s`` [s] while a circular Gaussian spot moves from ``start`` to ``end``
+        (objects with ``centre_m``, ``spot_radius_m``, ``transmitted_power_w``, e.g. a
+        :class:`lasertwin.physics.optics.Footprint`), in the sub-steps of
+        :func:`lasertwin.physics.bioheat.moving.moving_sources` (their rule, the arguments and the
+        limits are there); returns the number of sub-steps taken.
+
+        Raises:
+            ParameterError: bad arguments; the state is then unchanged.
+        """
+        n, h, sources = moving_sources(self._grid, dt_s, start, end, max_shift_fraction, max_substeps, self._moving_n)
+        for q in sources:
+            self.step(h, q)
         self._moving_n = n
         return n
 

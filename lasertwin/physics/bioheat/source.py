@@ -13,7 +13,7 @@ from lasertwin.exceptions import ParameterError
 from lasertwin.physics.optics import SeparableIrradiance
 from .grid import Grid
 
-__all__ = ["modal_source"]
+__all__ = ["modal_source", "modal_sources"]
 
 
 def modal_source(irradiance: Any, grid: Grid, cell_area_m2: np.ndarray, px_t: np.ndarray,
@@ -42,3 +42,22 @@ def modal_source(irradiance: Any, grid: Grid, cell_area_m2: np.ndarray, px_t: np
         a = check.array("irradiance", a, shape, min_value=0.0, unit="W/m^2")
     q = a * cell_area_m2
     return px_t @ q @ py, float(q.sum())
+
+
+def modal_sources(sources: Any, grid: Grid, cell_area_m2: np.ndarray, px_t: np.ndarray,
+                  py: np.ndarray) -> tuple[np.ndarray, float]:
+    """(the (n, nx, ny) stack of :func:`modal_source` of each of ``sources``, the sum of their
+    powers [W]); separable maps of one rank are transformed together in batched products (the
+    same numbers up to rounding).  ParameterError on a bad source or none."""
+    items = list(sources)
+    if not items:
+        raise ParameterError("sources", "none", "one source per sub-step, at least one")
+    shape = grid.shape[:2]
+    if all(type(a) is SeparableIrradiance and a.shape == shape for a in items) \
+            and len({a.x_factors.shape[0] for a in items}) == 1:
+        fx = np.stack([a.x_factors for a in items]) * grid.dx_m  # (n, r, nx) cell powers' factors
+        fy = np.stack([a.y_factors for a in items]) * grid.dy_m
+        qm = np.matmul(np.matmul(fx, px_t.T).transpose(0, 2, 1), np.matmul(fy, py))
+        return qm, float(np.einsum("nr,nr->", fx.sum(axis=2), fy.sum(axis=2)))
+    out = [modal_source(a, grid, cell_area_m2, px_t, py) for a in items]
+    return np.stack([q for q, _ in out]), float(sum(p for _, p in out))
