@@ -20,10 +20,19 @@ Each tick (one camera frame, ``dt``) with ``BenchConfig.scanner`` set, :meth:`Sc
    keep the spot's power, so the energy delivered is the sum of P h over the sub-steps; the
    heat converges to the exact time integral of the moving spot at second order in h
    (tests/bench/test_scanhead.py measures the order);
-4. with the camera's detector lag on, advances the lag at every sub-step on the surface the
-   solver has then (the exact first-order filter of the sub-step sequence, each sub-step's surface
-   taken linear within it), and :meth:`scene` hands the lagged map to the camera, whose own
-   once-a-frame lag the bench then turns off.
+4. with the camera's detector lag on, advances the lag over the sub-steps, and :meth:`scene`
+   hands the lagged map to the camera, whose own once-a-frame lag the bench then turns off.
+
+A frame's N sub-steps go to the solver in one modal update
+(:meth:`lasertwin.physics.bioheat.BioheatSolver.step_path`: the same state as N steps to
+rounding, and the lag in closed form, exact for the modes' exponentials), unless the watchdog
+trips within the frame (the sub-step of the trip is split where the light goes off) or the solver
+evaluates explicit corrections (the exchange with the room, kappa(T)), which N steps re-evaluate
+at every sub-step and one update would hold from the frame's start, misplacing the evaporation's
+sink of a moving spot.  Then each sub-step is one solver step, and the lag advances at every
+sub-step on the surface the solver has then (the exact first-order filter of the sub-step
+sequence, each sub-step's surface taken linear within it; it converges to the closed form at
+second order in h).
 """
 
 from __future__ import annotations
@@ -35,8 +44,9 @@ from typing import Any
 import numpy as np
 
 from lasertwin.physics.camera import lag_coefficients, lag_step
-from lasertwin.physics.optics import SeparableIrradiance, gaussian_cell_average
-from lasertwin.physics.optics.cells import separable_factors
+from lasertwin.physics.optics import gaussian_cell_average
+from lasertwin.physics.optics.separable import SeparableStack
+from lasertwin.physics.optics.spots import circular_factors, circular_spots
 from lasertwin.physics.scanner import (REASON, ScannerConfig, deflected_poses, held_references, mirror_angles_rad, servo_track,
                                        watchdog_scan)
 
@@ -167,21 +177,19 @@ class ScanHead:
         # the deflected spot at each heat sub-step's boundary
         idx = np.arange(n_heat + 1) * m
         poses, rots = deflected_poses(tip_position_m, tip_rotation, samples[0, idx], samples[1, idx], cfg)
-        fps = [self.beam.footprint(poses[k], rots[k], self.plane) for k in range(n_heat + 1)]
         scales = scale_start + (scale_end - scale_start) * np.arange(n_heat + 1) / n_heat
         weights = np.repeat(np.asarray(fractions, dtype=np.float64), per) * on
         lag = self.tau_s > 0.0 and self._reading is not None
         self.substeps = n_heat
-        self.last_footprint = fps[-1]
+        self.last_footprint = self.beam.footprint(poses[-1], rots[-1], self.plane)
         self.last_scale = float(scales[-1] * (weights[-1] if n_heat else 1.0))
-        if n_heat > 1 and trip_sub < 0:  # one modal update for the frame; a trip's sub-step splits below
-            maps = [self._cell_average(fp, separable=True) * float(scales[k]) for k, fp in enumerate(fps)]
-            lagged = solver.step_path(h, [(maps[k] + maps[k + 1]) * float(0.5 * weights[k]) for k in range(n_heat)],
-                                      self.tau_s if lag else 0.0)
+        if n_heat > 1 and trip_sub < 0 and not solver.explicit_corrections:  # the frame in one modal update
+            lagged = solver.step_path(h, self._path_sources(poses, rots, scales, weights), self.tau_s if lag else 0.0)
             if lag:
                 self._reading = math.exp(-n_heat * h / self.tau_s) * self._reading + lagged
                 self._scene = solver.surface_temperature_c()
-            return fps[-1]
+            return self.last_footprint
+        fps = [self.beam.footprint(poses[k], rots[k], self.plane) for k in range(n_heat)] + [self.last_footprint]
         maps = [self._cell_average(fp) * scales[k] for k, fp in enumerate(fps)]
         if lag:
             a_, b0, b1 = lag_coefficients(h, self.tau_s)
@@ -202,16 +210,24 @@ class ScanHead:
                 self._scene = s
         return fps[-1]
 
-    def _cell_average(self, fp: Any, separable: bool = False) -> Any:
-        """The cell average of ``fp`` by the spot model (``separable``: as a
-        :class:`lasertwin.physics.optics.SeparableIrradiance` where it is one outer product, the
-        circular spot and an untilted footprint; a tilted footprint stays a map)."""
+    def _path_sources(self, poses: np.ndarray, rots: np.ndarray, scales: np.ndarray, weights: np.ndarray) -> Any:
+        """The frame's sub-step sources for :meth:`BioheatSolver.step_path`: sub-step k the
+        trapezoidal mean of the spots at its two ends (``poses``, ``rots``: the n + 1 deflected
+        beams) scaled by ``scales`` at the ends and ``weights[k]``.  The circular spot model gives
+        them as one separable stack of rank 2; the footprint model as maps (a tilted footprint's
+        cell average is not an outer product)."""
+        c0, c1 = 0.5 * weights * scales[:-1], 0.5 * weights * scales[1:]
+        if self.config.spot_model == "circular":
+            fx, fy = circular_factors(self.edges, *circular_spots(self.beam, poses, rots, self.plane))
+            return SeparableStack(np.stack((fx[:-1], fx[1:]), axis=1),
+                                  np.stack((fy[:-1] * c0[:, None], fy[1:] * c1[:, None]), axis=1))
+        maps = [self.beam.footprint(poses[k], rots[k], self.plane).cell_average_on(self.edges, separable=True)
+                for k in range(len(poses))]
+        return [maps[k] * float(c0[k]) + maps[k + 1] * float(c1[k]) for k in range(len(weights))]
+
+    def _cell_average(self, fp: Any) -> np.ndarray:
         if self.config.spot_model == "circular":
             e = self.edges
-            centre = (float(fp.centre_m[0]), float(fp.centre_m[1]))
-            if separable:
-                fx, fy = separable_factors(e.x_edges_m, e.y_edges_m, e.x_widths_m, e.y_widths_m, centre,
-                                           fp.spot_radius_m, fp.transmitted_power_w)
-                return SeparableIrradiance(fx[None, :], fy[None, :])
-            return gaussian_cell_average(e.x_edges_m, e.y_edges_m, centre, fp.spot_radius_m, fp.transmitted_power_w)
-        return fp.cell_average_on(self.edges, separable=separable)
+            return gaussian_cell_average(e.x_edges_m, e.y_edges_m, (float(fp.centre_m[0]), float(fp.centre_m[1])),
+                                         fp.spot_radius_m, fp.transmitted_power_w)
+        return fp.cell_average_on(self.edges)

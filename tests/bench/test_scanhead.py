@@ -1,8 +1,10 @@
 """The scanner on the bench: a frame's sub-stepped heat against its limits (a still spot is
 today's step bit for bit, the energy is int P dt, the ledger closes, the sub-stepping converges
 at its stated order), the camera's sub-step lag (a 100 Hz orbit looks still at 100 fps, a 101 Hz
-one beats at 1 Hz), and the mirrors' watchdog (a stuck mirror: light off within the stated time,
-the interlock latched)."""
+one beats at 1 Hz), the frame in one modal update against the frame sub-step by sub-step (the
+state to rounding, the lag within the per-sub-step filter's error; the exchange with the room and
+a watchdog trip keep the per-sub-step path), and the mirrors' watchdog (a stuck mirror: light off
+within the stated time, the interlock latched)."""
 
 from __future__ import annotations
 
@@ -122,16 +124,76 @@ def test_an_orbit_at_the_frame_rate_looks_still_and_one_hertz_off_beats():
     assert np.abs(np.diff(still[30:])).max() < 0.02 * amplitude  # still: < 2 % of the beat a frame
 
 
+class _Spy:
+    """The solver, counting its step_path calls; ``corrections``: say it has explicit corrections,
+    which makes the scan head step every sub-step (the per-sub-step path, for comparison)."""
+
+    def __init__(self, solver, corrections=False):
+        self._solver, self.paths = solver, 0
+        self.explicit_corrections = corrections or solver.explicit_corrections
+
+    def step_path(self, *args):
+        self.paths += 1
+        return self._solver.step_path(*args)
+
+    def __getattr__(self, name):
+        return getattr(self._solver, name)
+
+
+@pytest.mark.parametrize("spot_model", ["circular", "footprint"])
+def test_a_frame_in_one_update_is_the_frame_sub_step_by_sub_step(spot_model):
+    """Four frames of a 100 Hz orbit, 16 samples x 2 sub-steps, the detector lag on (10 ms): one
+    modal update a frame gives the per-sub-step frames' state and ledger to 1e-12 of the rise
+    (rounding), and the lagged reading within the per-sub-step filter's own second-order error
+    (0.3 % of the rise at 10 sub-steps a frame, tests/physics/test_bioheat_path.py): 1 %."""
+    cfg = ScannerConfig(spot_model=spot_model, substeps_per_sample=2)
+    runs = []
+    for corrections in (False, True):
+        solver, head, faults, lock = _rig(cfg, tau_s=0.010)
+        spy = _Spy(solver, corrections)
+        head.scene(solver.surface_temperature_c())
+        for k in range(4):
+            head.frame(spy, k * DT, TIP, DOWN, _orbit(k, 16), 1.0, 1.0, faults, lock)
+        runs.append((solver, head.scene(solver.surface_temperature_c()), spy.paths))
+    (fast, seen_fast, paths), (slow, seen_slow, none) = runs
+    assert (paths, none) == (4, 0)
+    rise = float(slow.surface_temperature_c().max() - 20.0)
+    assert rise > 20.0
+    assert np.abs(fast.temperature_c() - slow.temperature_c()).max() <= 1e-12 * rise
+    led_f, led_s = fast.energy, slow.energy
+    assert led_f.absorbed_j == pytest.approx(led_s.absorbed_j, rel=1e-12)
+    assert abs(led_f.residual_j) <= 1e-12 * led_f.absorbed_j
+    assert np.abs(seen_fast - seen_slow).max() <= 0.01 * rise
+
+
+def test_a_solver_with_the_exchange_is_stepped_sub_step_by_sub_step():
+    """With the room's exchange on (evaporation, the air's fluctuation) a frame is n solver steps:
+    one update would hold the evaporation's sink where the spot was at the frame's start."""
+    from lasertwin.physics.air import AirConfig
+    from lasertwin.physics.evaporation import EvaporationConfig
+    from lasertwin.physics.exchange import exchange_parameters
+
+    solver, head, faults, lock = _rig(ScannerConfig(spot_model="circular"))
+    solver.set_exchange(exchange_parameters(EvaporationConfig(enabled=True), AirConfig(h_rms_w_per_m2_k=4.0), 1.0, 20.0))
+    spy = _Spy(solver)
+    assert spy.explicit_corrections
+    head.frame(spy, 0.0, TIP, DOWN, _orbit(0, 8), 1.0, 1.0, faults, lock)
+    assert spy.paths == 0 and solver.energy.lost_j["evaporation"] > 0.0
+
+
 def test_the_watchdog_stops_a_stuck_mirror_within_the_stated_time():
     start = 0.0153
     cfg = ScannerConfig()
     solver, head, faults, lock = _rig(cfg, FaultConfig(mirror_stuck_start_s=start, mirror_stuck_axis="both"))
     n = 50
-    absorbed = [0.0]
+    absorbed, paths = [0.0], []
+    spy = _Spy(solver)
     for k in range(3):
-        head.frame(solver, k * DT, TIP, DOWN, _orbit(k, n), 1.0, 1.0, faults, lock)
+        head.frame(spy, k * DT, TIP, DOWN, _orbit(k, n), 1.0, 1.0, faults, lock)
         absorbed.append(solver.energy.absorbed_j)
+        paths.append(spy.paths)
     assert lock.tripped and lock.event.reason == REASON
+    assert paths == [1, 1, 2]  # the frame of the trip goes sub-step by sub-step, the others in one update
     # the stated bound: the nominal angle leaves the stuck one by the tolerance at the orbit's
     # angular speed (the slower axis at worst sees 1/sqrt 2 of it), then the hold, then a sample
     amplitude = float(np.abs(head.references_rad).max())

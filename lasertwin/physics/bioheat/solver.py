@@ -144,6 +144,13 @@ class BioheatSolver:
         return me, extra
 
     @property
+    def explicit_corrections(self) -> bool:
+        """Whether a step evaluates explicit corrections from the state at its start (the
+        exchange of :meth:`set_exchange`, kappa(T)): :meth:`step_path` holds them over its whole
+        path, so it is n steps only while this is False."""
+        return bool(self._exchange[0] != 0.0 or self._exchange[5] != 0.0 or self._half_beta != 0.0)
+
+    @property
     def grid(self) -> Grid:
         return self._grid
 

@@ -11,6 +11,7 @@ import numpy as np
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.optics import SeparableIrradiance
+from lasertwin.physics.optics.separable import SeparableStack
 from .grid import Grid
 
 __all__ = ["modal_source", "modal_sources"]
@@ -47,17 +48,23 @@ def modal_source(irradiance: Any, grid: Grid, cell_area_m2: np.ndarray, px_t: np
 def modal_sources(sources: Any, grid: Grid, cell_area_m2: np.ndarray, px_t: np.ndarray,
                   py: np.ndarray) -> tuple[np.ndarray, float]:
     """(the (n, nx, ny) stack of :func:`modal_source` of each of ``sources``, the sum of their
-    powers [W]); separable maps of one rank are transformed together in batched products (the
-    same numbers up to rounding).  ParameterError on a bad source or none."""
-    items = list(sources)
-    if not items:
-        raise ParameterError("sources", "none", "one source per sub-step, at least one")
+    powers [W]); a :class:`lasertwin.physics.optics.separable.SeparableStack`, or separable maps of
+    one rank, are transformed together in batched products (the same numbers up to rounding).
+    ParameterError on a bad source or none."""
     shape = grid.shape[:2]
-    if all(type(a) is SeparableIrradiance and a.shape == shape for a in items) \
-            and len({a.x_factors.shape[0] for a in items}) == 1:
+    if type(sources) is SeparableStack:
+        if sources.shape != shape:
+            raise ParameterError("sources", f"separable maps of shape {sources.shape}", f"shape {shape}")
+        fx, fy = sources.x_factors * grid.dx_m, sources.y_factors * grid.dy_m
+    else:
+        items = list(sources)
+        if not items:
+            raise ParameterError("sources", "none", "one source per sub-step, at least one")
+        if not (all(type(a) is SeparableIrradiance and a.shape == shape for a in items)
+                and len({a.x_factors.shape[0] for a in items}) == 1):
+            out = [modal_source(a, grid, cell_area_m2, px_t, py) for a in items]
+            return np.stack([q for q, _ in out]), float(sum(p for _, p in out))
         fx = np.stack([a.x_factors for a in items]) * grid.dx_m  # (n, r, nx) cell powers' factors
         fy = np.stack([a.y_factors for a in items]) * grid.dy_m
-        qm = np.matmul(np.matmul(fx, px_t.T).transpose(0, 2, 1), np.matmul(fy, py))
-        return qm, float(np.einsum("nr,nr->", fx.sum(axis=2), fy.sum(axis=2)))
-    out = [modal_source(a, grid, cell_area_m2, px_t, py) for a in items]
-    return np.stack([q for q, _ in out]), float(sum(p for _, p in out))
+    qm = np.matmul(np.matmul(fx, px_t.T).transpose(0, 2, 1), np.matmul(fy, py))
+    return qm, float(np.einsum("nr,nr->", fx.sum(axis=2), fy.sum(axis=2)))

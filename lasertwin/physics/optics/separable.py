@@ -15,7 +15,7 @@ import numpy as np
 
 from lasertwin.exceptions import ParameterError
 
-__all__ = ["SeparableIrradiance"]
+__all__ = ["SeparableIrradiance", "SeparableStack"]
 
 
 class SeparableIrradiance:
@@ -77,3 +77,33 @@ class SeparableIrradiance:
         return NotImplemented
 
     __rmul__ = __mul__
+
+
+class SeparableStack:
+    """n cell-averaged maps, map k = sum_r x_kr (x) y_kr [W/m^2]: ``x_factors`` (n, r, nx),
+    ``y_factors`` (n, r, ny), finite and >= 0, checked once for the whole stack (a path of
+    sub-steps' sources, transformed in batched products).  Item k is map k as a
+    :class:`SeparableIrradiance`.  Treat as read-only."""
+
+    __slots__ = ("x_factors", "y_factors")
+
+    def __init__(self, x_factors: Any, y_factors: Any) -> None:
+        x = np.asarray(x_factors, dtype=np.float64)
+        y = np.asarray(y_factors, dtype=np.float64)
+        if x.ndim != 3 or y.ndim != 3 or x.shape[:2] != y.shape[:2] or x.shape[0] < 1 or x.shape[1] < 1:
+            raise ParameterError("factors", f"shapes {x.shape} and {y.shape}", "(n, r, nx) and (n, r, ny) with n, r >= 1")
+        for name, f in (("x_factors", x), ("y_factors", y)):
+            if not (float(f.min()) >= 0.0 and float(f.max()) < np.inf):
+                raise ParameterError(name, "factors with a negative or non-finite value", "finite values >= 0")
+        self.x_factors, self.y_factors = x, y
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """The maps' (nx, ny)."""
+        return (self.x_factors.shape[2], self.y_factors.shape[2])
+
+    def __len__(self) -> int:
+        return self.x_factors.shape[0]
+
+    def __getitem__(self, k: int) -> SeparableIrradiance:
+        return SeparableIrradiance._trusted(self.x_factors[k], self.y_factors[k])
