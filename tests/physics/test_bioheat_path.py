@@ -182,3 +182,35 @@ def test_bad_arguments_are_refused_and_leave_the_state_unchanged():
             s.step_path(h, sources, tau)
     assert np.array_equal(s.surface_temperature_c(), before)
     assert s.time_s == FRAME_S
+
+
+def test_the_lag_reads_the_start_in_its_stored_form_as_the_built_state():
+    """The lag's part from the state at the start, read from the solver's stored form (the slow
+    modes scaled for h, the memoryless ones the last sources, the rest of the state apart) is
+    the one from the state built mode by mode, K(T) c_0, to rounding (1e-12 of its size),
+    including the modes integrated directly (tau = 1 / Lambda of one slow mode) and the exchange's
+    last source; without the exchange and the rest, the same."""
+    from lasertwin.physics.bioheat.path import PathKernel
+
+    rng = np.random.default_rng(7)
+    nx, ny, nz, k = 6, 5, 9, 6
+    lam = (np.linspace(0.0, 40.0, nx)[:, None, None] + np.linspace(0.0, 30.0, ny)[None, :, None]
+           + np.geomspace(20.0, 1e6, nz)[None, None, :])
+    gz, ez, pz = rng.normal(size=nz), rng.normal(size=nz), rng.normal(size=nz)
+    kernel = PathKernel(lam, gz, ez, pz)
+    h, n = 1e-3, 10
+    gain = lambda dt: -np.expm1(-lam * dt) / lam
+    tau = 1.0 / float(lam[1, 2, 1])
+    w = kernel.lag_weights(h, n, k, tau, gain(h), gain(n * h), gain(n * h)[:, :, :k] / gain(h)[:, :, :k])
+    assert w.degenerate[0].size >= 1 and np.any(w.degenerate[2] < k)
+    y, q, me, other = rng.normal(size=(nx, ny, k)), rng.normal(size=(nx, ny)), rng.normal(size=(nx, ny)), \
+        rng.normal(size=(nx, ny, nz))
+    for me_last, rest in ((me, other), (None, None)):
+        full = np.concatenate([y, q[:, :, None] * gz[k:] + (0.0 if me_last is None else me_last[:, :, None] * ez[k:])], axis=2)
+        c0 = gain(h) * full + (0.0 if rest is None else rest)
+        want = kernel.initial_top(w, c0)
+        got = kernel.initial_top_stored(w, y, q, me_last, rest)
+        assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
+        # and the modes integrated directly count: dropping their part moves it beyond rounding
+        i, j, c = w.degenerate
+        assert np.abs(w.direct_initial * c0[i, j, c]).max() > 1e-6 * np.abs(want).max()

@@ -65,7 +65,11 @@ class LagWeights:
     source); ``exchange`` (nx, ny) the exchange's D^p and alpha^p weights; ``alpha_powers`` (n,)
     alpha^p_k; ``alpha_laser`` (nx, ny) sum_c pz_top c2 g_z; ``held`` (nx, ny, nz) pz_top int_0^T K
     on a source held over the path; ``degenerate`` (I, J, C) of the modes integrated directly and
-    their weights ``direct`` (m, n) per sub-step, ``direct_initial`` (m,) K(T)."""
+    their weights ``direct`` (m, n) per sub-step, ``direct_initial`` (m,) K(T); the same weights on
+    c_0 = G_h y + c_h read in the solver's stored form (:meth:`PathKernel.initial_top_stored`):
+    ``initial_slow`` (nx, ny, k) pz_top K(T) G_h of the stored modes, ``initial_laser`` and
+    ``initial_exchange`` (nx, ny) their sums over the memoryless modes times G_h g_z and G_h e_z,
+    ``direct_gain`` (m,) G_h of the modes integrated directly."""
 
     fade: float
     initial: np.ndarray
@@ -78,6 +82,10 @@ class LagWeights:
     degenerate: tuple[np.ndarray, np.ndarray, np.ndarray]
     direct: np.ndarray
     direct_initial: np.ndarray
+    initial_slow: np.ndarray
+    initial_laser: np.ndarray
+    initial_exchange: np.ndarray
+    direct_gain: np.ndarray
 
 
 def _kernel(a: float, lam: np.ndarray, length: np.ndarray) -> np.ndarray:
@@ -181,20 +189,54 @@ class PathKernel:
         idx = np.nonzero(deg)
         direct = _direct(a, lam[idx], h, n) * pz[idx[2]][:, None]
         direct_initial = _kernel(a, lam[idx], np.full(idx[0].size, t)) * pz[idx[2]]
+        on_gain = initial * gain_h
         hit = LagWeights(math.exp(-a * t), initial, np.ascontiguousarray(c1[:, :, :k]), c1[:, :, k:] @ gz[k:],
-                         exchange, powers, c2 @ gz, held, idx, direct, direct_initial)
+                         exchange, powers, c2 @ gz, held, idx, direct, direct_initial,
+                         np.ascontiguousarray(on_gain[:, :, :k]), on_gain[:, :, k:] @ gz[k:], on_gain[:, :, k:] @ ez[k:],
+                         gain_h[idx])
         if len(self._lags) >= _CACHE:
             self._lags.pop(next(iter(self._lags)))
         self._lags[key] = hit
         return hit
 
-    def lagged_top(self, w: LagWeights, c0: np.ndarray, laser_sum: np.ndarray, qm: np.ndarray, me: np.ndarray | None,
+    def initial_top(self, w: LagWeights, c0: np.ndarray) -> np.ndarray:
+        """The lag's part from the modal state at the start ``c0`` (nx, ny, nz), in the lateral
+        modes (nx, ny): the top cell's K(T) c_0 (the quadrature's K(T) on the modes integrated
+        directly)."""
+        top = np.einsum("ijc,ijc->ij", w.initial, c0)
+        i, j, c = w.degenerate
+        if i.size:
+            np.add.at(top, (i, j), w.direct_initial * c0[i, j, c])
+        return top
+
+    def initial_top_stored(self, w: LagWeights, y: np.ndarray, q_last: np.ndarray, me_last: np.ndarray | None,
+                           other: np.ndarray | None) -> np.ndarray:
+        """:meth:`initial_top` of c_0 = G_h y_full + ``other`` read in the solver's stored form
+        (the same to rounding, without building c_0): ``y`` (nx, ny, k) the stored modes scaled
+        for h, the memoryless ones being ``q_last`` g_z + ``me_last`` e_z (the last sources;
+        ``me_last`` None: none), ``other`` the rest of the state (None: none)."""
+        top = np.einsum("ijc,ijc->ij", w.initial_slow, y) + w.initial_laser * q_last
+        if me_last is not None:
+            top += w.initial_exchange * me_last
+        if other is not None:
+            top += np.einsum("ijc,ijc->ij", w.initial, other)
+        i, j, c = w.degenerate
+        if i.size:
+            k = y.shape[2]
+            slow = c < k
+            yf = np.where(slow, y[i, j, np.minimum(c, k - 1)], q_last[i, j] * self.gz[c]
+                          + (0.0 if me_last is None else me_last[i, j] * self.ez[c]))
+            c0 = w.direct_gain * yf + (0.0 if other is None else other[i, j, c])
+            np.add.at(top, (i, j), w.direct_initial * c0)
+        return top
+
+    def lagged_top(self, w: LagWeights, start: np.ndarray, laser_sum: np.ndarray, qm: np.ndarray, me: np.ndarray | None,
                    held: np.ndarray | None) -> np.ndarray:
         """The lag's part from the path in the lateral modes (nx, ny): what R(T) - e^(-aT) R(0)
-        contracts to at the top cell, from the modal state at the start ``c0`` (nx, ny, nz), the
+        contracts to at the top cell, from the start's part ``start`` (:meth:`initial_top`), the
         laser's D^p sum (:meth:`advance`), the sub-steps' sources ``qm`` (n, nx, ny), the
         exchange's ``me`` and a source ``held`` (nx, ny, nz) over the path (None: none)."""
-        top = np.einsum("ijc,ijc->ij", w.initial, c0) + np.einsum("ijc,ijc->ij", w.slow, laser_sum)
+        top = start + np.einsum("ijc,ijc->ij", w.slow, laser_sum)
         top += w.fast_laser * qm[-1] + w.alpha_laser * np.tensordot(w.alpha_powers, qm, axes=1)
         if me is not None:
             top += w.exchange * me
@@ -206,6 +248,6 @@ class PathKernel:
             extra = np.zeros(i.size) if me is None else me[i, j] * self.ez[c]
             if held is not None:
                 extra = extra + held[i, j, c]
-            part = w.direct_initial * c0[i, j, c] + (w.direct * src).sum(axis=1) + w.direct.sum(axis=1) * extra
+            part = (w.direct * src).sum(axis=1) + w.direct.sum(axis=1) * extra
             np.add.at(top, (i, j), part)
         return top

@@ -263,18 +263,22 @@ class BioheatSolver:
         qm, power_w = modal_sources(sources, self._grid, self._cell_area, self._pxT, self._py)
         n, path = qm.shape[0], self._path
         dt = n * h
-        c0 = self._modal_state() if tau > 0.0 else None
+        lag = None
+        # the state at the start: read in its stored form when it is scaled for h already, else built
+        c0 = self._modal_state() if tau > 0.0 and self._y_dt != h else None
         me, extra = self._correction(dt)
         k = self._scaled_for(h).n_slow
         co_h, co_t = self._coeffs(h), self._coeffs(dt)
         pc = path.coefficients(h, n, k, co_h.gain, co_t.gain, co_t.decay)
-        laser = path.advance(self._y, pc, qm, me)
-        lag = None
-        if c0 is not None:
+        if tau > 0.0:
             w = path.lag_weights(h, n, k, tau, co_h.gain, co_t.gain, pc.geometric)
+            start = path.initial_top(w, c0) if c0 is not None else path.initial_top_stored(
+                w, self._y, self._qm_last, None if self._me_last is self._zeros else self._me_last, self._ch)
+        laser = path.advance(self._y, pc, qm, me)
+        if tau > 0.0:
             held = None if (self._bm is None and extra is None) else \
                 (0.0 if self._bm is None else self._bm) + (0.0 if extra is None else extra)
-            top = path.lagged_top(w, c0, laser, qm, me, held)
+            top = path.lagged_top(w, start, laser, qm, me, held)
             lag = self._px @ top @ self._pyT + self._t_ref_c * (1.0 - w.fade)
         self._top_slow = None
         self._qm_last, self._me_last = qm[-1], (self._zeros if me is None else me)
