@@ -180,6 +180,35 @@ def test_the_inverse_map_round_trips_on_a_tilted_pose():
     assert np.abs(clipped).max() == CFG.x_axis.max_angle_rad
 
 
+
+def test_a_newton_step_of_the_inverse_map_is_one_forward_map():
+    """A frame's 16 offsets on a 2.5 mm orbit (the bench's case): each Newton step evaluates the
+    point and its four central-difference neighbours in one forward map, and the converged
+    point's residual is the last evaluation's, not evaluated again: with the undeflected spot,
+    at most 5 maps for up to 3 steps (5 a step and 2 more were 18).  The round trip holds to
+    1e-11 m."""
+    import lasertwin.physics.scanner.geometry as geometry
+
+    phase = np.linspace(0.0, 2 * np.pi, 16, endpoint=False)
+    offsets = 2.5e-3 * np.stack([np.cos(phase), np.sin(phase)], axis=1)
+    calls = []
+    real = geometry.spot_centres_m
+
+    def counted(*args, **kwargs):
+        calls.append(np.size(args[2]))
+        return real(*args, **kwargs)
+
+    geometry.spot_centres_m = counted
+    try:
+        angles = mirror_angles_rad(TIP, DOWN, offsets, CFG, PLANE)
+    finally:
+        geometry.spot_centres_m = real
+    assert 3 <= len(calls) <= 5, calls
+    assert calls[0] == 1 and all(c == 5 * len(offsets) for c in calls[1:])
+    base = spot_centres_m(TIP, DOWN, np.zeros(1), np.zeros(1), CFG, PLANE)[0]
+    got = spot_centres_m(TIP, DOWN, angles[:, 0], angles[:, 1], CFG, PLANE) - base
+    np.testing.assert_allclose(got, offsets, rtol=0, atol=1e-11)
+
 # -- watchdog ------------------------------------------------------------------------------
 def test_the_watchdog_trips_after_the_hold_and_not_before():
     h, tol, hold = 1e-5, 1e-3, 1e-4

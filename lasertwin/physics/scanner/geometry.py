@@ -114,25 +114,29 @@ def mirror_angles_rad(tip_position_m: np.ndarray, tip_rotation: np.ndarray, offs
     goal = base[None, :] + target
     n = target.shape[0]
     theta = np.zeros((n, 2))
-    h = _JACOBIAN_STEP_RAD
+    # theta and its four central-difference neighbours, stacked: one forward map a Newton step
+    probe = np.zeros((5, 1, 2))
+    probe[1, 0, 0], probe[2, 0, 0], probe[3, 0, 1], probe[4, 0, 1] = _JACOBIAN_STEP_RAD, -_JACOBIAN_STEP_RAD, \
+        _JACOBIAN_STEP_RAD, -_JACOBIAN_STEP_RAD
+    goal5 = np.tile(goal, (5, 1))
 
-    def residual(th: np.ndarray) -> np.ndarray:
-        return spot_centres_m(tip_position_m, tip_rotation, th[:, 0], th[:, 1], config, plane) - goal
+    def residual(th: np.ndarray, target_m: np.ndarray = goal) -> np.ndarray:
+        return spot_centres_m(tip_position_m, tip_rotation, th[:, 0], th[:, 1], config, plane) - target_m
 
+    converged = False
     for _ in range(_NEWTON_STEPS):
-        f = residual(theta)
+        r = residual((theta[None] + probe).reshape(5 * n, 2), goal5).reshape(5, n, 2)
+        f = r[0]
         if np.all(np.abs(f) < _NEWTON_TOLERANCE_M):
+            converged = True
             break
-        jac = np.empty((n, 2, 2))
-        for j in range(2):
-            d = np.zeros(2)
-            d[j] = h
-            jac[:, :, j] = (residual(theta + d) - residual(theta - d)) / (2.0 * h)
+        jac = np.stack(((r[1] - r[2]) / (2.0 * _JACOBIAN_STEP_RAD), (r[3] - r[4]) / (2.0 * _JACOBIAN_STEP_RAD)), axis=2)
         step = np.linalg.solve(jac, f[:, :, None])[:, :, 0]
         theta = theta - np.clip(step, -_MAX_NEWTON_STEP_RAD, _MAX_NEWTON_STEP_RAD)  # tan's convexity overshoots
         if not np.all(np.abs(theta) < np.pi / 4.0):
             break
-    f = residual(theta)
+    if not converged:
+        f = residual(theta)
     if not np.all(np.abs(f) < _NEWTON_TOLERANCE_M) or not np.all(np.abs(theta) < np.pi / 4.0):
         worst = int(np.nanargmax(np.where(np.isfinite(f).all(axis=1), np.abs(f).max(axis=1), np.inf)))
         raise ParameterError("offsets_m", target[worst].tolist(), "offsets the scan head reaches within +-45 deg mechanical")
