@@ -4,7 +4,9 @@ rows of the fault matrix.
 Cost: the full bench (MuJoCo arm, 85 x 85 x 35 solver, camera) holding the fibre while the
 scanner runs a circular orbit of 2 mm radius at 30, 100 and 200 Hz around the aim, with as many
 samples a frame as keep each sample's move within half the spot's radius; it prints the CPU time
-per simulated second, for both spot models, and where it goes (robot, optics, solver, camera).
+per simulated second, for both spot models, and where it goes (robot, optics, solver, camera:
+the bench's wall-clock split, the scan head's frame counted in the solver), with the CPU model
+and the load average before and after (CPU time is the figure that survives a loaded machine).
 
 Faults: each scanner fault of :data:`lasertwin.physics.faults.SCANNER_FAULT_SCENARIOS` injected
 into the same bench under a 100 Hz orbit (no task: the region task's scanned form is built on
@@ -16,13 +18,14 @@ and at the tick the shutter was closed.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-__all__ = ["ORBIT_RADIUS_M", "orbit_reference", "samples_for", "scanner_run", "scanner_fault_rows", "run_benchmark"]
+__all__ = ["ORBIT_RADIUS_M", "orbit_reference", "samples_for", "machine", "scanner_run", "scanner_fault_rows", "run_benchmark"]
 
 #: [m] The benchmark's orbit radius around the aim.
 ORBIT_RADIUS_M = 2e-3
@@ -43,6 +46,15 @@ def orbit_reference(k: int, n_sub: int, f_hz: float, radius_m: float, frame_peri
 def samples_for(f_hz: float, radius_m: float, spot_radius_m: float, frame_period_s: float) -> int:
     """Samples a frame so that the spot moves at most half its radius per sample."""
     return max(1, int(math.ceil(2.0 * np.pi * radius_m * f_hz * frame_period_s / (0.5 * spot_radius_m))))
+
+
+def machine() -> dict[str, Any]:
+    """The machine the figures come from: the CPU model, the cores and the load average now (1,
+    5, 15 min; NaN where the platform has none)."""
+    from .report import cpu_model
+
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (math.nan,) * 3
+    return {"cpu": cpu_model(), "cores": os.cpu_count(), "load_average": [float(v) for v in load]}
 
 
 def scanner_run(duration_s: float, f_hz: float, faults: Any = None, spot_model: str = "footprint",
@@ -112,8 +124,10 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     from lasertwin.bench.full import one_blas_thread
 
     duration = 0.2 if quick else 1.0
-    figures: dict[str, Any] = {"cost": {}}
-    print(f"scanner benchmark: full bench, 2 mm orbit, {duration:g} s runs, CPU per simulated second")
+    before = machine()
+    figures: dict[str, Any] = {"cost": {}, "machine": before}
+    print(f"scanner benchmark: full bench, 2 mm orbit, {duration:g} s runs, CPU per simulated second at each pattern "
+          f"rate; {before['cpu']}, {before['cores']} cores, load average {before['load_average'][0]:.2f}")
     with one_blas_thread():
         for model in ("circular", "footprint"):
             for f in ((30.0, 100.0, 200.0) if (model == "circular" or not quick) else (100.0,)):
@@ -121,7 +135,10 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
                 t = r["wall_s_per_simulated_s"]
                 figures["cost"][f"{model}_{f:g}hz"] = r
                 print(f"  {model:<9} {f:>5g} Hz  {r['samples_per_frame']:>4d} samples/frame  "
-                      f"{r['cpu_s_per_simulated_s']:>6.2f} s/s  (wall: solver {t['solver']:.2f}, optics {t['optics']:.2f}, "
+                      f"{r['cpu_s_per_simulated_s']:>6.2f} s CPU/s  (wall: solver and scan head {t['solver']:.2f}, "
+                      f"optics {t['optics']:.2f}, "
                       f"robot {t['robot']:.2f}, camera {t['camera']:.2f})")
         figures["faults"] = scanner_fault_rows(0.1 if quick else 0.3, 0.0503 if quick else 0.1503)
+    figures["load_average_after"] = machine()["load_average"]
+    print(f"load average after: {figures['load_average_after'][0]:.2f}")
     return figures
