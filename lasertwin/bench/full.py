@@ -41,8 +41,8 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from threadpoolctl import ThreadpoolController
 
+from lasertwin.common.blas import one_blas_thread
 from lasertwin.physics.bioheat import BioheatSolver
 from lasertwin.physics.camera import SurfaceProbe, ThermalCamera, hottest_pixel, peak_temperature
 from lasertwin.exceptions import ParameterError
@@ -58,51 +58,10 @@ from .gate import gate_command, start_distance_m
 from .scanhead import ScanHead
 from .signals import Command, FrameQueue, Observation, TickTruth
 
-__all__ = ["PICTURE_SIZE_PX", "Bench", "Snapshot", "gate_command", "one_blas_thread"]
+__all__ = ["PICTURE_SIZE_PX", "Bench", "Snapshot", "gate_command"]
 
 #: [px] Side of the camera pictures' square around the aim point (~24 mm: a 10 mm disc and its margins fit).
 PICTURE_SIZE_PX = 96
-
-
-@functools.cache
-def _blas_controller() -> ThreadpoolController:
-    """The process's BLAS libraries, found once (finding them costs milliseconds; a limit then
-    costs microseconds)."""
-    return ThreadpoolController()
-
-
-@functools.cache
-def _blas_libraries() -> tuple:
-    return tuple(lib for lib in _blas_controller().lib_controllers if lib.user_api == "blas")
-
-
-class _OneBlasThread:
-    """The context of :func:`one_blas_thread`: each BLAS library's thread count is read, set to
-    one where it is not, and put back on exit (a few foreign calls, where threadpoolctl's
-    general ``limit`` re-reads every library's whole description each time)."""
-
-    __slots__ = ("_restore",)
-
-    def __enter__(self) -> "_OneBlasThread":
-        restore = []
-        for lib in _blas_libraries():
-            n = lib.num_threads
-            if n is not None and n != 1:
-                lib.set_num_threads(1)
-                restore.append((lib, n))
-        self._restore = restore
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        for lib, n in reversed(self._restore):
-            lib.set_num_threads(n)
-
-
-def one_blas_thread() -> Any:
-    """A context in which BLAS runs on one thread: a tick's matrix products are small, and a
-    threaded product only contends for the cores (several times slower on a loaded machine,
-    and with workers of a pool side by side)."""
-    return _OneBlasThread()
 
 
 @dataclass(frozen=True)

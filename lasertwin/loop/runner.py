@@ -30,6 +30,7 @@ import numpy as np
 
 from lasertwin.bench.signals import runaway
 from lasertwin.common import validate as check
+from lasertwin.common.blas import one_blas_thread
 from lasertwin.common.watchdog import watchdog
 from lasertwin.exceptions import ControllerFailure, ParameterError, TrialTimeout
 from .compiled import run as compiled_loop
@@ -152,7 +153,9 @@ def run(
     wall0 = time.perf_counter()
     k = 0
     try:
-        with watchdog(wall_limit_s) as dog:
+        # BLAS held to one thread over the loop, as each tick holds it (Bench.step): the ticks'
+        # own contexts then cost nothing
+        with watchdog(wall_limit_s) as dog, one_blas_thread():
             if not why:
                 s, status = compiled_loop.run_compiled(bench, task, controller, n, progress, snap_every, at_tick)
             for k in range(n if why else 0):

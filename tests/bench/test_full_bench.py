@@ -238,21 +238,3 @@ def test_the_full_bench_hands_the_arm_a_d_f_step_its_command_latency_later():
         assert bench.last_truth.delivered_power_w == pytest.approx(p0 * scales[-1], rel=1e-3)  # d_f barely moves
     assert targets.index(0.31) == 2 + 3
 
-
-def test_one_blas_thread_holds_blas_to_one_thread_and_puts_the_count_back():
-    from threadpoolctl import threadpool_info, threadpool_limits
-
-    from lasertwin.bench.full import one_blas_thread
-
-    def blas_threads():
-        return [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
-
-    with threadpool_limits(limits=2, user_api="blas"):
-        before = blas_threads()
-        assert before and all(n == 2 for n in before)
-        with one_blas_thread():
-            assert all(n == 1 for n in blas_threads())
-            with one_blas_thread():  # nested: still one, and the outer count survives the inner exit
-                assert all(n == 1 for n in blas_threads())
-            assert all(n == 1 for n in blas_threads())
-        assert blas_threads() == before

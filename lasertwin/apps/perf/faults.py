@@ -69,7 +69,7 @@ def spot_fault_trial(name: str, faults: FaultConfig, ramp_s: float, hold_s: floa
     """One spot trial of the matrix: (name, its TrialResult, the hottest true surface [degC])."""
     from lasertwin.apps.trial import SpotTaskConfig, Trial, TrialConfig
     from lasertwin.bench.config import BenchConfig
-    from lasertwin.bench.full import one_blas_thread
+    from lasertwin.common.blas import one_blas_thread
     from lasertwin.physics.tissue import get_tissue
     from lasertwin.tasks.spot import Profile
 
@@ -86,7 +86,7 @@ def spot_fault_trial(name: str, faults: FaultConfig, ramp_s: float, hold_s: floa
 def region_fault_trial(name: str, faults: FaultConfig, ramp_s: float, hold_s: float) -> tuple[str, Any, float]:
     """One region trial of the matrix: (name, its RegionResult, the hottest true surface [degC])."""
     from lasertwin.apps.region.trial import REGION_BENCH, RegionConfig, RegionTaskConfig, run_region_trial
-    from lasertwin.bench.full import one_blas_thread
+    from lasertwin.common.blas import one_blas_thread
     from lasertwin.physics.tissue import get_tissue
     from lasertwin.tasks.spot import Profile
 

@@ -109,7 +109,7 @@ def scanner_fault_rows(duration_s: float, start_s: float) -> dict[str, Any]:
 def run_benchmark(quick: bool = False) -> dict[str, Any]:
     """The cost at 30, 100 and 200 Hz (both spot models; ``quick``: 0.2 s runs, 100 Hz only for
     the exact model) and the scanner's fault rows."""
-    from lasertwin.bench.full import one_blas_thread
+    from lasertwin.common.blas import one_blas_thread
 
     duration = 0.2 if quick else 1.0
     figures: dict[str, Any] = {"cost": {}}

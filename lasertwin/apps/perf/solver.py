@@ -14,7 +14,7 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     """90 s trial-like heating on the default grid: a Gaussian spot whose 1/e^2 radius changes
     every 10 ms step (1 mm -> 8 mm -> 1 mm), with the source built from the spot (exact cell
     averages) and the surface map read every step.  Prints and returns the figures."""
-    from lasertwin.bench.full import one_blas_thread
+    from lasertwin.common.blas import one_blas_thread
     from lasertwin.physics.optics import gaussian_cell_average
     from lasertwin.physics.tissue import get_tissue
 
@@ -38,7 +38,7 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     _, mem_peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     # Time again without tracemalloc (it slows numpy allocation down), BLAS on one thread as the
-    # bench holds it for a tick (lasertwin.bench.full.one_blas_thread).
+    # bench holds it for a tick (lasertwin.common.blas.one_blas_thread).
     solver.reset()
     with one_blas_thread():
         t0 = time.perf_counter()

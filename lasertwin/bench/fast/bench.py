@@ -38,7 +38,8 @@ from .axisym import AxisymSolver
 from .rings import AxisymGrid, RadialSampler, gaussian_peak_w_per_m2, normal_spot, ring_mean
 from lasertwin.bench.config import BenchConfig
 from lasertwin.bench.exchange import air_process, set_exchange
-from lasertwin.bench.full import PICTURE_SIZE_PX, Snapshot, one_blas_thread
+from lasertwin.bench.full import PICTURE_SIZE_PX, Snapshot
+from lasertwin.common.blas import one_blas_thread
 from lasertwin.bench.gate import gate_command, start_distance_m
 from lasertwin.physics.bioheat import Grid
 from lasertwin.physics.camera import WINDOW_MODES, ThermalCamera, hottest_pixel, peak_temperature

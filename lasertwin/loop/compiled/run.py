@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from lasertwin.bench.fast.bench import FastBench
-from lasertwin.bench.full import one_blas_thread
+from lasertwin.common.blas import one_blas_thread
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError, UnreachableError
 from lasertwin.tasks.spot import SpotTask
