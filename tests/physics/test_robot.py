@@ -382,3 +382,42 @@ def test_contacts_are_detected_only_when_switched_on(touching_twin, twin):
         arm.reset()
     with pytest.raises(ParameterError, match="contacts"):
         RobotConfig(contacts=1)
+
+
+def test_a_lateral_command_after_the_reference_came_to_rest_moves_it_again():
+    # The reference skips its rest test once it has come to rest on a command; the next command
+    # must wake it (a second jump from rest is followed like the first, and back again).
+    twin = PandaTwin()
+    cfg = twin.config
+    c = cfg.target_xy
+    for goal in (c + np.array([0.003, 0.0]), c + np.array([0.003, 0.002]), c):
+        twin.command_tip_xy(goal)
+        twin.step(0.4)
+        np.testing.assert_array_equal(twin.tip_xy_reference_m, goal)  # the reference ends on the point exactly
+        np.testing.assert_array_equal(twin.tip_xy_velocity_m_per_s, 0.0)
+        np.testing.assert_allclose(twin.spot_position_m()[:2], goal, atol=2e-5)
+
+
+def test_the_ik_steps_q_is_next_q_and_its_errors_are_the_residual_at_q(twin):
+    from lasertwin.physics.robot.ik import IK, beam_rotation
+
+    ik, q_home = IK(twin.config), twin.home_posture
+
+    r_des = beam_rotation()
+    p0, _ = ik.pose(q_home)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q = q_home + rng.normal(0.0, 0.05, 7)
+        p_des = p0 + rng.normal(0.0, 0.01, 3)
+        q_new, ep, er = ik.step(q, p_des, r_des, q_home, 0.02)
+        np.testing.assert_array_equal(ik.next_q(q, p_des, r_des, q_home, 0.02), q_new)
+        p, r = ik.pose(q)
+        assert ep == pytest.approx(np.linalg.norm(p_des - p), rel=1e-12)
+        assert er == pytest.approx(np.linalg.norm(pin.log3(r_des @ r.T)), rel=1e-9)
+        # the Newton step cuts the residual by far more than half (quadratic convergence)
+        p1, r1 = ik.pose(q_new)
+        assert np.linalg.norm(p_des - p1) < 0.1 * ep
+    # a target out of reach: the step stops at the joints' limits (with their margin), never beyond
+    far = ik.next_q(q_home, p0 + np.array([2.0, 0.0, 0.0]), r_des, q_home, 0.0)
+    assert np.all(far >= ik.lo) and np.all(far <= ik.hi)
+    assert np.any((far == ik.lo) | (far == ik.hi))

@@ -9,6 +9,7 @@ maximum speed would need more than 80 % of a joint's velocity limit.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -46,6 +47,7 @@ class IK:
         # manipulability with the hand down over the specimen is about 0.1.
         self.w0 = 0.01
         self.lam_max = 0.05
+        self._err = np.empty(6)  # the step's error, filled in place
 
     def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pin = self.pin
@@ -62,10 +64,25 @@ class IK:
     ) -> tuple[np.ndarray, float, float]:
         """One damped Newton step toward (p_des, r_des) with a nullspace pull toward q_post;
         returns (q_new, position error [m], orientation error [rad]) at q (before the step)."""
+        q_new, err = self._newton(q, p_des, r_des, q_post, null_gain)
+        e = err.tolist()
+        return q_new, math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2), math.sqrt(e[3] ** 2 + e[4] ** 2 + e[5] ** 2)
+
+    def next_q(self, q: np.ndarray, p_des: np.ndarray, r_des: np.ndarray, q_post: np.ndarray,
+               null_gain: float) -> np.ndarray:
+        """:meth:`step`'s q_new alone (the arm's per-segment step, which reads no error)."""
+        return self._newton(q, p_des, r_des, q_post, null_gain)[0]
+
+    def _newton(self, q: np.ndarray, p_des: np.ndarray, r_des: np.ndarray, q_post: np.ndarray,
+                null_gain: float) -> tuple[np.ndarray, np.ndarray]:
+        """The step's q_new and its 6-vector error (position, orientation) at q (a buffer of the
+        IK's, overwritten by the next step)."""
         pin = self.pin
         jac = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.LOCAL_WORLD_ALIGNED)
         oMf = self.data.oMf[self.fid]
-        err = np.concatenate((p_des - oMf.translation, pin.log3(r_des @ oMf.rotation.T)))
+        err = self._err
+        err[:3] = p_des - oMf.translation
+        err[3:] = pin.log3(r_des @ oMf.rotation.T)
         jjt = jac @ jac.T
         z = null_gain * (q_post - q)
         rhs = err - jac @ z
@@ -73,14 +90,21 @@ class IK:
         # w = sqrt(det(J J^T)) (the product of the Cholesky diagonal) falls under w0; away from it
         # the step is the exact pseudo-inverse.
         chol, info = _dpotrf(jjt, lower=1, clean=0)
-        w = chol[0, 0] * chol[1, 1] * chol[2, 2] * chol[3, 3] * chol[4, 4] * chol[5, 5] if info == 0 else 0.0
+        if info == 0:
+            c0, c1, c2, c3, c4, c5 = chol.diagonal().tolist()
+            w = c0 * c1 * c2 * c3 * c4 * c5
+        else:
+            w = 0.0
         if w < self.w0:
             jjt[np.diag_indices(6)] += self.lam_max**2 * (1.0 - w / self.w0) ** 2 + 1e-12
             chol, info = _dpotrf(jjt, lower=1, clean=0)
         y, _ = _dpotrs(chol, rhs, lower=1)
         dq = z + jac.T @ y
-        np.clip(q + dq, self.lo, self.hi, out=dq)
-        return dq, float(np.sqrt(err[0] ** 2 + err[1] ** 2 + err[2] ** 2)), float(np.sqrt(err[3] ** 2 + err[4] ** 2 + err[5] ** 2))
+        dq += q
+        # np.clip's law (max with lo, then min with hi) without its wrapper's dispatch
+        np.maximum(dq, self.lo, out=dq)
+        np.minimum(dq, self.hi, out=dq)
+        return dq, err
 
     def solve(
         self, q0: np.ndarray, p_des: np.ndarray, r_des: np.ndarray, q_post: np.ndarray,

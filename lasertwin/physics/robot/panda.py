@@ -114,6 +114,7 @@ class PandaTwin:
         self._xy_cmd = self._xy.copy()
         self._vxy_cmd = np.zeros(2)
         self._spot = np.array([self._xy[0], self._xy[1], self._plane_z])
+        self._lateral_still = True  # at rest on the command (the reference then keeps its bits)
         self.lateral_limited_periods = 0
 
     @property
@@ -172,6 +173,7 @@ class PandaTwin:
             raise UnreachableError(f"tip xy {xy.tolist()} m is beyond the specimen's top face")
         self._xy_cmd = accepted
         self._vxy_cmd = vel
+        self._lateral_still = False
         return LateralCommand((float(xy[0]), float(xy[1])), (float(accepted[0]), float(accepted[1])),
                               (float(vel[0]), float(vel[1])), saturated)
 
@@ -186,9 +188,12 @@ class PandaTwin:
         return self._vxy.copy()
 
     def _advance_lateral(self, period: float) -> None:
+        if self._lateral_still:
+            return  # at rest on the command since the last look: nothing to test again
         a, vmax = self.config.max_accel_m_per_s2, self.config.max_speed_m_per_s
-        # ndarray.any, not np.any: the same test without the dispatch (this runs every segment)
+        # ndarray.any, not np.any: the same test without the dispatch
         if not (self._vxy.any() or self._vxy_cmd.any() or (self._xy_cmd != self._xy).any()):
+            self._lateral_still = True
             return  # at rest on the command: keep the reference bit for bit
         e = self._xy_cmd - self._xy - self._vxy_cmd * period
         dist = float(np.hypot(*e))
@@ -253,7 +258,7 @@ class PandaTwin:
         q_prev = self._q_des
         # One Newton step per segment from the last solution: its residual is second order in the
         # 3 mm step and is corrected at the next segment, so it never accumulates.
-        q, _, _ = self._ik.step(q_prev, p_des, self._r_des, self._q_home, self._null_gain)
+        q = self._ik.next_q(q_prev, p_des, self._r_des, self._q_home, self._null_gain)
         qdot = (q - q_prev) / period
         qddot = (qdot - self._qdot_des) / period
         self._q_des, self._qdot_des = q, qdot
