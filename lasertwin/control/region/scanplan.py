@@ -46,11 +46,12 @@ from lasertwin.tasks.region.measurement import RegionZones
 from lasertwin.tasks.spot import Profile
 from .bank import ResponseBank
 from .design import Design, design_plan
-from .patterns import PATTERNS, RingsPattern, ScanPattern, swing_k, zone_duty, zone_maps, zone_of
+from .patterns import PATTERNS, CirclePattern, RingsPattern, ScanPattern, SpiralPattern, swing_k, zone_duty, zone_maps, zone_of
 from .planconfig import PlannerConfig
 
-__all__ = ["ScanPlanConfig", "ScanCandidate", "ScanPlan", "make_pattern", "pattern_zone_edges_m", "plan_scan",
-           "disc_points_m", "SCAN_PLANNER"]
+__all__ = ["ScanPlanConfig", "ScanCandidate", "ScanPlan", "make_pattern", "candidate_patterns", "pattern_zone_edges_m",
+           "plan_scan",
+           "disc_points_m", "SCAN_PLANNER", "WIDE_SCAN_PLAN"]
 
 #: The receding horizon's settings for the scanner: the planned method's (0.5 s re-plans over a
 #: 6 s horizon, its ceilings at 45 degC on the bands beyond the margin and on the margin's line),
@@ -75,6 +76,16 @@ class ScanPlanConfig:
         swing_budget_k: the largest swing about the time average the rate is chosen for [K].
         planner: the receding horizon's settings (:data:`SCAN_PLANNER`).
         samples_per_period: samples of one period for the zone maps and the swing.
+        ring_counts: the rings' candidate counts, one candidate each (empty: one ring per zone,
+            ``n_zones``, named "rings"; else named "rings<n>").
+        circle_s: the circle's candidate radii as fractions of R, one candidate each ("circle<s>").
+        spiral_turns: the spiral's candidate turns, one candidate each (empty: its default,
+            named "spiral"; else "spiral<turns>").
+        rank_by_swing: False: the candidates are ranked by their cost on the model and the rate
+            is chosen for the winner alone.  True: every candidate gets its rate first, and its
+            closed-form swing at that rate beyond ``swing_budget_k`` is added to its cost, so a
+            pattern that is flat on average but that the mirrors can only draw slowly loses to
+            one a little less flat that they draw fast enough.
     """
 
     patterns: tuple[str, ...] = ("rings", "spiral", "raster", "lissajous")
@@ -84,6 +95,10 @@ class ScanPlanConfig:
     swing_budget_k: float = 0.4
     planner: PlannerConfig = SCAN_PLANNER
     samples_per_period: int = 2048
+    ring_counts: tuple[int, ...] = ()
+    circle_s: tuple[float, ...] = (0.5,)
+    spiral_turns: tuple[float, ...] = ()
+    rank_by_swing: bool = False
 
     def __post_init__(self) -> None:
         if not self.patterns or any(p not in PATTERNS for p in self.patterns):
@@ -105,6 +120,30 @@ class ScanPlanConfig:
         if not isinstance(self.planner, PlannerConfig):
             raise ParameterError("planner", self.planner, "a lasertwin.control.region.planconfig.PlannerConfig")
         check.integer("samples_per_period", self.samples_per_period, 64)
+        for k in self.ring_counts:
+            if check.integer("ring_counts", k, 1, "integers in [1, 16]") > 16:
+                raise ParameterError("ring_counts", list(self.ring_counts), "integers in [1, 16]")
+        for v in self.circle_s:
+            check.in_range("circle_s", v, 0.0, 1.0)
+        for v in self.spiral_turns:
+            check.in_range("spiral_turns", v, 1.0, 64.0)
+        if not isinstance(self.rank_by_swing, bool):
+            raise ParameterError("rank_by_swing", self.rank_by_swing, "True or False")
+
+
+#: The wide candidates: spot radii of 1-4 mm (d_f 0.05-0.20 m on the paper's beam, well inside the
+#: arm's reach of 0.01-0.55 m), few rings, one circle (an offset spot turning, or at s = 0 a still
+#: spot), spirals of few turns, and rates up to 1 kHz, ranked with their swing at the rate the
+#: mirrors follow (``rank_by_swing``).  Why: a point's swing per pass scales like the zone power
+#: / (w f L) (w the spot radius, f the figure's rate, L the path's length per figure), and the
+#: mirrors' tracking error is judged against a quarter of w; a wider spot needs fewer rings and a
+#: lower rate, which the mirrors can follow, at the cost of the disc's edge and the 2 mm margin
+#: (docs/region.md, "A wider spot").
+WIDE_SCAN_PLAN = ScanPlanConfig(
+    patterns=("rings", "circle", "spiral"),
+    spot_radii_m=(1.0e-3, 1.5e-3, 2.0e-3, 2.5e-3, 3.0e-3, 3.5e-3, 4.0e-3),
+    rates_hz=(10.0, 20.0, 25.0, 50.0, 100.0, 200.0, 300.0, 500.0, 1000.0),
+    ring_counts=(1, 2, 3, 4, 8), circle_s=(0.0, 0.25, 0.5, 0.7), spiral_turns=(1.0, 2.0, 3.0), rank_by_swing=True)
 
 
 def make_pattern(name: str, radius_m: float, rate_hz: float, n_zones: int) -> ScanPattern:
@@ -116,12 +155,30 @@ def make_pattern(name: str, radius_m: float, rate_hz: float, n_zones: int) -> Sc
     return cls(radius_m=radius_m, rate_hz=rate_hz)
 
 
+def candidate_patterns(config: ScanPlanConfig, radius_m: float, rate_hz: float) -> list[tuple[str, ScanPattern]]:
+    """(name, pattern) of every candidate pattern of ``config`` over the disc of ``radius_m`` [m]
+    at ``rate_hz``: each of ``patterns``, the rings once per ``ring_counts``, the circle once per
+    ``circle_s``, the spiral once per ``spiral_turns`` (:class:`ScanPlanConfig`)."""
+    out: list[tuple[str, ScanPattern]] = []
+    for name in config.patterns:
+        if name == "rings" and config.ring_counts:
+            out += [(f"rings{n}", RingsPattern(radius_m=radius_m, rate_hz=rate_hz, n_rings=int(n))) for n in config.ring_counts]
+        elif name == "circle":
+            out += [(f"circle{s:g}", CirclePattern(radius_m=radius_m, rate_hz=rate_hz, ring_s=float(s))) for s in config.circle_s]
+        elif name == "spiral" and config.spiral_turns:
+            out += [(f"spiral{n:g}", SpiralPattern(radius_m=radius_m, rate_hz=rate_hz, turns=float(n)))
+                    for n in config.spiral_turns]
+        else:
+            out.append((name, make_pattern(name, radius_m, rate_hz, config.n_zones)))
+    return out
+
+
 def pattern_zone_edges_m(pattern: ScanPattern, n_zones: int) -> np.ndarray:
-    """The radial zones of a pattern's path [m]: the rings' own annuli, or ``n_zones`` annuli of
-    equal area out to the disc's radius (a lit spot never lies beyond it), which are narrower
-    towards the rim, where a disc held at one temperature needs its flux to rise (the lateral
-    loss outward), and which a uniform pattern lights for equal times."""
-    if isinstance(pattern, RingsPattern):
+    """The radial zones of a pattern's path [m]: the rings' own annuli (the circle's one zone),
+    or ``n_zones`` annuli of equal area out to the disc's radius (a lit spot never lies beyond
+    it), which are narrower towards the rim, where a disc held at one temperature needs its flux
+    to rise (the lateral loss outward), and which a uniform pattern lights for equal times."""
+    if isinstance(pattern, (RingsPattern, CirclePattern)):
         return pattern.annulus_edges_m
     return pattern.radius_m * np.sqrt(np.arange(n_zones + 1) / n_zones)
 
@@ -148,6 +205,14 @@ class ScanCandidate:
     design: Design
     #: the spatial SD [K] of the model's disc at the end of the profile under the design
     final_sd_k: float = float("nan")
+    #: the model's surface [degC] on the bank's grid at the end of the profile under the design
+    final_surface_c: np.ndarray | None = None
+    #: the largest closed-form swing [K] at the hold's zone powers, per candidate rate
+    swing_by_rate_k: dict[float, float] = field(default_factory=dict)
+    #: the rate [Hz] chosen for this candidate (NaN: not yet, or none that the mirrors follow)
+    rate_hz: float = float("nan")
+    #: the hold's zone powers [W] the swing is taken at
+    hold_zone_power_w: np.ndarray | None = None
 
     @property
     def cost_k(self) -> float:
@@ -156,6 +221,13 @@ class ScanCandidate:
         means cannot see a pattern that is not round, such as a raster's hot first and last
         lines)."""
         return float(self.design.cost_k) + float(self.final_sd_k)
+
+    def swing_excess_k(self, budget_k: float) -> float:
+        """How far the swing at the chosen rate exceeds ``budget_k`` [K] (0 within it; infinite
+        if the mirrors follow the pattern at no candidate rate)."""
+        if not math.isfinite(self.rate_hz):
+            return math.inf
+        return max(0.0, self.swing_by_rate_k[self.rate_hz] - float(budget_k))
 
 
 @dataclass
@@ -178,13 +250,14 @@ class ScanPlan:
     wall_s: float = 0.0
     cpu_s: float = 0.0
     notes: dict[str, Any] = field(default_factory=dict)
+    #: every candidate, in the order tried (their swings and rates only with ``rank_by_swing``)
+    candidates: list[ScanCandidate] = field(default_factory=list)
 
 
-def _candidate(name: str, w: float, region: Region, zones: RegionZones, config: ScanPlanConfig, tissue: Tissue,
-               n_intervals: int, boundary: Boundary | None, profile: Profile, initial_c: float, max_power_w: float,
-               transmission: float) -> ScanCandidate:
+def _candidate(name: str, pat: ScanPattern, w: float, region: Region, zones: RegionZones, config: ScanPlanConfig,
+               tissue: Tissue, n_intervals: int, boundary: Boundary | None, profile: Profile, initial_c: float,
+               max_power_w: float, transmission: float) -> ScanCandidate:
     pc = config.planner
-    pat = make_pattern(name, region.radius_m, config.rates_hz[0], config.n_zones)
     edges = pattern_zone_edges_m(pat, config.n_zones)
     duty = zone_duty(pat, edges, config.samples_per_period)
     lit = duty > 1e-9
@@ -200,14 +273,15 @@ def _candidate(name: str, w: float, region: Region, zones: RegionZones, config: 
     bank = ResponseBank(tissue, region, zones, labels, w, pc.interval_s, n_intervals, pc.cell_m, boundary, None, 0.0,
                         sources=sources)
     design = design_plan([bank], profile, initial_c, pc, max_power_w, transmission, lambda _shares: duty, passes=1)
-    return ScanCandidate(name, pat, w, edges, duty, bank, design, _final_sd_k(bank, sources, design, region, tissue, boundary))
+    sd, surface = _final_surface(bank, sources, design, region, tissue, boundary)
+    return ScanCandidate(name, pat, w, edges, duty, bank, design, sd, surface)
 
 
-def _final_sd_k(bank: ResponseBank, sources: Callable[[Grid], np.ndarray], design: Design, region: Region,
-                tissue: Tissue, boundary: Boundary | None) -> float:
-    """The area-weighted spatial SD [K] of the model's surface over the disc at the end of the
-    design's plan (the zones' maps times their planned powers, interval by interval, on the
-    model's own solver)."""
+def _final_surface(bank: ResponseBank, sources: Callable[[Grid], np.ndarray], design: Design, region: Region,
+                   tissue: Tissue, boundary: Boundary | None) -> tuple[float, np.ndarray]:
+    """(the area-weighted spatial SD [K] over the disc, the surface [degC]) of the model at the
+    end of the design's plan (the zones' maps times their planned powers, interval by interval,
+    on the model's own solver)."""
     g = bank.grid
     maps = sources(g)
     solver = BioheatSolver(tissue, g, boundary)
@@ -216,9 +290,44 @@ def _final_sd_k(bank: ResponseBank, sources: Callable[[Grid], np.ndarray], desig
     X, Y = np.meshgrid(g.x_centres_m, g.y_centres_m, indexing="ij")
     inside = region.contains(X, Y)
     a = np.outer(g.dx_m, g.dy_m)[inside]
-    v = solver.surface_temperature_c()[inside]
+    surface = solver.surface_temperature_c()
+    v = surface[inside]
     m = float(np.sum(a * v) / a.sum())
-    return float(np.sqrt(np.sum(a * (v - m) ** 2) / a.sum()))
+    return float(np.sqrt(np.sum(a * (v - m) ** 2) / a.sum())), surface
+
+
+def _hold_zone_power_w(cand: ScanCandidate, profile: Profile, transmission: float, max_power_w: float) -> np.ndarray:
+    """The largest planned zone powers [W] of the hold (peak, before the pattern's fraction)."""
+    d = cand.design
+    dt = cand.bank.interval_s
+    t_mid = dt * (np.arange(d.plan_w.shape[0]) + 0.5)
+    hold = (t_mid >= profile.ramp_s) & (t_mid <= profile.duration_s)
+    q_hold = d.plan_w[hold].max(axis=0) if hold.any() else d.plan_w.max(axis=0)
+    return np.minimum(q_hold / (cand.duty * transmission), max_power_w)
+
+
+def _choose_rate(cand: ScanCandidate, config: ScanPlanConfig, region: Region, tissue: Tissue, h_w_per_m2_k: float,
+                 transmission: float, p_zone: np.ndarray,
+                 feasible: Callable[[ScanPattern, float], bool]) -> tuple[dict[float, float], ScanPattern | None, ScanPattern | None]:
+    """(the largest swing [K] per candidate rate, the slowest followed rate's pattern within the
+    budget or None, the fastest followed one or None) of one candidate at its hold powers."""
+    pts = disc_points_m(region.radius_m)
+    swings: dict[float, float] = {}
+    chosen = None
+    fastest_ok = None
+    for f in config.rates_hz:
+        pat = replace(cand.pattern, rate_hz=float(f))
+        n = config.samples_per_period
+        t = (np.arange(n) + 0.5) * (pat.period_s / n)
+        p_t = p_zone[zone_of(pat.offset_m(t), cand.zone_edges_m)]
+        up, down = swing_k(tissue, h_w_per_m2_k, pat, pts, cand.spot_radius_m, p_t, transmission, n)
+        swings[float(f)] = float(max(up.max(), down.max()))
+        if not feasible(pat, cand.spot_radius_m):
+            continue
+        fastest_ok = pat
+        if chosen is None and swings[float(f)] <= config.swing_budget_k:
+            chosen = pat
+    return swings, chosen, fastest_ok
 
 
 def plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue: Tissue, n_intervals: int,
@@ -245,36 +354,38 @@ def plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue
     c0 = time.process_time()
     if region.kind != "disc":
         raise ParameterError("region", region.as_dict(), "a disc (the scan patterns are round)")
-    cands = [_candidate(n, float(w), region, zones, config, tissue, n_intervals, boundary, profile, initial_c, max_power_w,
-                        transmission) for n in config.patterns for w in config.spot_radii_m]
-    best = min(cands, key=lambda c: c.cost_k)
+    cands = [_candidate(n, pat, float(w), region, zones, config, tissue, n_intervals, boundary, profile, initial_c,
+                        max_power_w, transmission)
+             for n, pat in candidate_patterns(config, region.radius_m, config.rates_hz[0]) for w in config.spot_radii_m]
+    picks: dict[int, tuple[ScanPattern | None, ScanPattern | None]] = {}
+    if config.rank_by_swing:
+        for i, c in enumerate(cands):
+            c.hold_zone_power_w = _hold_zone_power_w(c, profile, transmission, max_power_w)
+            c.swing_by_rate_k, chosen, fastest = _choose_rate(c, config, region, tissue, h_w_per_m2_k, transmission,
+                                                              c.hold_zone_power_w, feasible)
+            pick = chosen if chosen is not None else fastest
+            c.rate_hz = float(pick.rate_hz) if pick is not None else float("nan")
+            picks[i] = (chosen, fastest)
+        i_best = min(range(len(cands)), key=lambda i: cands[i].cost_k + cands[i].swing_excess_k(config.swing_budget_k))
+    else:
+        i_best = min(range(len(cands)), key=lambda i: cands[i].cost_k)
+    best = cands[i_best]
     d = best.design
-    dt = best.bank.interval_s
-    t_mid = dt * (np.arange(d.plan_w.shape[0]) + 0.5)
-    hold = (t_mid >= profile.ramp_s) & (t_mid <= profile.duration_s)
-    q_hold = d.plan_w[hold].max(axis=0) if hold.any() else d.plan_w.max(axis=0)
-    p_zone = np.minimum(q_hold / (best.duty * transmission), max_power_w)
-    pts = disc_points_m(region.radius_m)
-    swings: dict[float, float] = {}
-    chosen = None
-    fastest_ok = None
-    for f in config.rates_hz:
-        pat = replace(best.pattern, rate_hz=float(f))
-        n = config.samples_per_period
-        t = (np.arange(n) + 0.5) * (pat.period_s / n)
-        p_t = p_zone[zone_of(pat.offset_m(t), best.zone_edges_m)]
-        up, down = swing_k(tissue, h_w_per_m2_k, pat, pts, best.spot_radius_m, p_t, transmission, n)
-        swings[float(f)] = float(max(up.max(), down.max()))
-        if not feasible(pat, best.spot_radius_m):
-            continue
-        fastest_ok = pat
-        if chosen is None and swings[float(f)] <= config.swing_budget_k:
-            chosen = pat
+    if i_best in picks:
+        p_zone = best.hold_zone_power_w
+        swings = best.swing_by_rate_k
+        chosen, fastest_ok = picks[i_best]
+    else:
+        p_zone = _hold_zone_power_w(best, profile, transmission, max_power_w)
+        swings, chosen, fastest_ok = _choose_rate(best, config, region, tissue, h_w_per_m2_k, transmission, p_zone, feasible)
+        best.swing_by_rate_k, best.hold_zone_power_w = swings, p_zone
     if fastest_ok is None:
         raise ParameterError("rates_hz", list(config.rates_hz), f"a rate at which the scanner follows the {best.name} pattern")
     pattern = chosen if chosen is not None else fastest_ok
+    best.rate_hz = float(pattern.rate_hz)
     return ScanPlan(pattern=pattern, name=best.name, spot_radius_m=best.spot_radius_m, zone_edges_m=best.zone_edges_m,
                     duty=best.duty, bank=best.bank, design=d, swing_by_rate_k=swings,
                     costs_k={f"{c.name}@{c.spot_radius_m * 1e3:g}mm": c.cost_k for c in cands},
                     final_sd_k={f"{c.name}@{c.spot_radius_m * 1e3:g}mm": c.final_sd_k for c in cands}, hold_zone_power_w=p_zone,
-                    wall_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0, notes={"within_budget": chosen is not None})
+                    wall_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0, notes={"within_budget": chosen is not None},
+                    candidates=cands)

@@ -3,6 +3,7 @@
 * :mod:`.base`: what a pattern is (:class:`ScanPattern`: ``offset_m(t)``, ``power_fraction(t)``,
   ``rate_hz``), and the checks all share;
 * :mod:`.rings`: :class:`RingsPattern`, concentric rings, power grown with their annuli's areas;
+* :mod:`.circle`: :class:`CirclePattern`, one offset spot turning about the aim, never blanked;
 * :mod:`.spiral`: :class:`SpiralPattern`, an out-and-back Archimedean spiral at constant power;
 * :mod:`.raster`: :class:`RasterPattern`, a blanked raster of constant-speed lines;
 * :mod:`.lissajous`: :class:`LissajousPattern`, a Lissajous figure with the arcsine dwell undone;
@@ -15,6 +16,7 @@
 from __future__ import annotations
 
 from .base import ScanPattern, cycle_phase, triangle
+from .circle import CirclePattern
 from .coverage import average_irradiance, period_samples, zone_duty, zone_maps, zone_of
 from .lissajous import LissajousPattern
 from .raster import RasterPattern
@@ -23,8 +25,9 @@ from .spiral import SpiralPattern
 from .swing import point_irradiance, surface_transfer, swing_k
 
 #: the patterns by name
-PATTERNS = {"rings": RingsPattern, "spiral": SpiralPattern, "raster": RasterPattern, "lissajous": LissajousPattern}
+PATTERNS = {"rings": RingsPattern, "spiral": SpiralPattern, "raster": RasterPattern, "lissajous": LissajousPattern,
+            "circle": CirclePattern}
 
-__all__ = ["ScanPattern", "cycle_phase", "triangle", "RingsPattern", "SpiralPattern", "RasterPattern",
+__all__ = ["ScanPattern", "cycle_phase", "triangle", "RingsPattern", "CirclePattern", "SpiralPattern", "RasterPattern",
            "LissajousPattern", "PATTERNS", "rms_ring_s", "ring_average_irradiance", "period_samples", "zone_of",
            "zone_duty", "zone_maps", "average_irradiance", "point_irradiance", "surface_transfer", "swing_k"]

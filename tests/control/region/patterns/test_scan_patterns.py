@@ -129,6 +129,6 @@ def test_bad_patterns_raise() -> None:
         LissajousPattern(a=4, b=6)
     with pytest.raises(ParameterError, match="turns"):
         SpiralPattern(turns=0.5)
-    assert set(PATTERNS) == {"rings", "spiral", "raster", "lissajous"}
+    assert set(PATTERNS) == {"rings", "spiral", "raster", "lissajous", "circle"}
     assert replace(RingsPattern(), rate_hz=50.0).period_s == pytest.approx(0.02)
     assert math.isclose(SpiralPattern(rate_hz=40.0).period_s, 0.025)
