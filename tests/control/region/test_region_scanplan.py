@@ -11,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from lasertwin.exceptions import ParameterError
 from lasertwin.physics.optics import normal_reflectance
 from lasertwin.physics.scanner import ScannerConfig, servo_track
 from lasertwin.physics.tissue import get_tissue
@@ -148,3 +149,23 @@ def test_the_sampled_drive_converges_to_the_continuous_one_and_coarse_samples_co
     for hold in ("zero", "linear"):
         assert abs(tracking_error_m(pat, sc, throw, lead, sample_period_s=fine, hold=hold) - cont) < 0.05e-3
         assert tracking_error_m(pat, sc, throw, lead, sample_period_s=0.01 / 16, hold=hold) > 2.0 * cont
+
+
+def test_candidates_expand_counts_radii_and_turns_and_the_default_is_todays() -> None:
+    from lasertwin.control.region.patterns import CirclePattern
+    from lasertwin.control.region.scanplan import WIDE_SCAN_PLAN, candidate_patterns
+
+    today = candidate_patterns(ScanPlanConfig(), 5e-3, 10.0)
+    assert [n for n, _ in today] == ["rings", "spiral", "raster", "lissajous"]
+    assert today[0][1] == RingsPattern(radius_m=5e-3, rate_hz=10.0, n_rings=8)
+    cfg = ScanPlanConfig(patterns=("rings", "circle", "spiral"), ring_counts=(1, 3), circle_s=(0.0, 0.5), spiral_turns=(2.0,))
+    got = dict(candidate_patterns(cfg, 5e-3, 20.0))
+    assert list(got) == ["rings1", "rings3", "circle0", "circle0.5", "spiral2"]
+    assert got["rings3"].n_rings == 3 and got["spiral2"].turns == 2.0
+    assert got["circle0.5"] == CirclePattern(radius_m=5e-3, rate_hz=20.0, ring_s=0.5)
+    # the circle is one zone, the whole disc
+    assert pattern_zone_edges_m(got["circle0"], 8).tolist() == [0.0, 5e-3]
+    assert WIDE_SCAN_PLAN.rank_by_swing and max(WIDE_SCAN_PLAN.spot_radii_m) >= 3e-3
+    for bad in (dict(ring_counts=(0,)), dict(circle_s=(1.5,)), dict(spiral_turns=(0.5,)), dict(rank_by_swing=1)):
+        with pytest.raises(ParameterError, match=next(iter(bad))):
+            ScanPlanConfig(**bad)
