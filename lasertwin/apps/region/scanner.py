@@ -3,7 +3,7 @@ for a ring scan that the task and the result read (:mod:`lasertwin.apps.region.t
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -14,37 +14,52 @@ from lasertwin.physics.scanner import ScannerConfig
 from lasertwin.physics.tissue import TISSUE_NAMES, get_tissue
 from lasertwin.tasks.region.measurement import RegionZones
 
-__all__ = ["scanner_plan", "ScanFigures"]
+__all__ = ["scanner_plan", "bench_feasible", "ScanFigures"]
 
 
 _PLANS: dict[str, ScanPlan] = {}
 
 
+def bench_feasible(scanner: ScannerConfig, beam: Any, sample_period_s: float | None) -> Callable[[Any, float], bool]:
+    """The planner's check of the mirrors: whether ``scanner``'s mirrors follow a pattern under a
+    spot radius [m] with the head at that spot's distance on ``beam``, fed one sample per
+    ``sample_period_s`` [s] held as ``scanner.reference_hold`` says (None: the pattern at every
+    servo step; :func:`lasertwin.control.region.scancontrol.scanner_feasible`)."""
+
+    def feasible(pattern: Any, spot_radius_m: float) -> bool:
+        # the first mirror stands x_mirror_position_m along the beam from the tip (upstream: < 0)
+        return scanner_feasible(pattern, scanner, spot_distance_m(beam, spot_radius_m) - scanner.x_mirror_position_m,
+                                spot_radius_m, sample_period_s=sample_period_s)
+
+    return feasible
+
+
 def scanner_plan(config: Any, zones: RegionZones, n_intervals: int, scanner: ScannerConfig,
-                 transmission: float, max_power_w: float) -> ScanPlan:
+                 transmission: float, max_power_w: float, frame_period_s: float) -> ScanPlan:
     """The scanner's plan (:func:`lasertwin.control.region.scanplan.plan_scan`) for ``config`` (a
     :class:`lasertwin.apps.region.trial.RegionConfig`), on
-    its model tissue (the specimen type's nominal one), kept for the process."""
+    its model tissue (the specimen type's nominal one), kept for the process.
+
+    The mirrors are checked on the drive the bench gives them: ``samples_per_frame`` samples
+    per ``frame_period_s`` [s], held as ``scanner.reference_hold`` says
+    (:func:`lasertwin.control.region.scancontrol.scanner_feasible` with ``sample_period_s``), not
+    the pattern at every servo step, which no bench feeds."""
     ctrl, task, bench = config.controller, config.task, config.bench
     specimen = bench.specimen
     tissue = ctrl.planner_tissue
     if tissue is None:
         tissue = get_tissue(specimen.name) if specimen.name in TISSUE_NAMES else specimen
     boundary = bench.boundary
+    sample_period_s = float(frame_period_s) / ctrl.samples_per_frame
     key = repr((tissue, task.region.as_dict(), task.profile, ctrl.scan_plan, n_intervals, boundary, scanner, max_power_w,
-                bench.beam, specimen.initial_temperature_c))
+                bench.beam, specimen.initial_temperature_c, sample_period_s))
     hit = _PLANS.get(key)
     if hit is None:
         from lasertwin.physics.bioheat import Boundary
 
         top = (boundary or Boundary()).top
-        beam = bench.beam
 
-        def feasible(pattern: Any, spot_radius_m: float) -> bool:
-            # the first mirror stands x_mirror_position_m along the beam from the tip (upstream: < 0)
-            return scanner_feasible(pattern, scanner, spot_distance_m(beam, spot_radius_m) - scanner.x_mirror_position_m,
-                                    spot_radius_m)
-
+        feasible = bench_feasible(scanner, bench.beam, sample_period_s)
         hit = plan_scan(ctrl.scan_plan, task.region, zones, tissue, n_intervals, boundary, task.profile,
                         specimen.initial_temperature_c, max_power_w, transmission, top.h_w_per_m2_k, feasible)
         if len(_PLANS) >= 8:

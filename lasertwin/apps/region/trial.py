@@ -322,7 +322,7 @@ class RegionTrial:
             laser_max = bench_cfg.laser.max_power_w
             p_max = laser_max if pc.max_power_w is None else min(pc.max_power_w, laser_max)
             transmission = 1.0 - float(normal_reflectance())
-            plan = scanner_plan(config, zones, n_int, bench_cfg.scanner, transmission, p_max)
+            plan = scanner_plan(config, zones, n_int, bench_cfg.scanner, transmission, p_max, dt)
             design = plan.design
             planner = RegionPlanner(pc, plan.bank, plan.duty, transmission, p_max, profile, initial_c, design.plan_w)
             c = region.centroid_m
