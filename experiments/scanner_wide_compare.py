@@ -4,13 +4,14 @@ the scanner on WIDE_SCAN_PLAN (1-4 mm spots), today's defocus ring scan and the 
 method, on the region study's bench (interlock on) and its camera seeds, so that every method
 sees the same specimen and the same camera noise (lasertwin.apps.region.cli).
 
-    python experiments/scanner_wide_compare.py [--tissue gelatin ...] [--specimens 1] [--seed 0] \\
-        [--workers 2] [--ring-power 2.0] [--out results/scanwide/compare]
+    python experiments/scanner_wide_compare.py [--tissue gelatin ...] [--method scanner ...] \\
+        [--specimens 1] [--seed 0] [--workers 2] [--ring-power 2.0] [--out results/scanwide/compare] \\
+        [--merge OTHER_OUT ...] [--no-run]
 
 Writes ``compare.json`` (one row per trial: its figures and the scanner goal's terms) and
 ``compare.md`` (one line per trial and the goal's thresholds), both atomically after every
 trial.  A re-run keeps the rows already in ``compare.json`` and runs only the missing trials, so
-an interrupted run continues.  The figures are the scanner goal's, during the hold
+an interrupted run continues; ``--merge`` joins the rows of runs split over several folders.  The figures are the scanner goal's, during the hold
 (lasertwin.tasks.region.metrics.scanner_goal): the camera's disc mean offset from r (its mean over
 the hold, and its cycle-averaged largest) and the true mean's, the cycle-averaged disc's spatial
 SD (its mean and largest over the hold), the share of the hold with >= 90 % of the disc within
@@ -138,18 +139,27 @@ def main() -> None:
     ap.add_argument("--ring-power", type=float, default=2.0, help="the ring scan's power [W] (docs/region.md)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="results/scanwide/compare")
+    ap.add_argument("--merge", action="append", default=[],
+                    help="another run's folder whose rows (same seed and ring power) join this one's")
+    ap.add_argument("--no-run", action="store_true", help="only merge and rewrite the JSON and the table")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {"seed": args.seed, "ring_power_w": args.ring_power, "scan_plan": "WIDE_SCAN_PLAN"}
     rows: list[dict] = []
-    if (out / "compare.json").exists():
-        import json
+    for folder in [out] + [Path(m) for m in args.merge]:
+        if (folder / "compare.json").exists():
+            import json
 
-        old = json.loads((out / "compare.json").read_text())
-        if {k: old.get(k) for k in meta} == meta:
-            rows = old["rows"]
+            old = json.loads((folder / "compare.json").read_text())
+            have = {(r["tissue"], r["specimen_index"], r["method"]) for r in rows}
+            if {k: old.get(k) for k in meta} == meta:
+                rows += [r for r in old["rows"] if (r["tissue"], r["specimen_index"], r["method"]) not in have]
     done = {(r["tissue"], r["specimen_index"], r["method"]) for r in rows}
+    if args.no_run:
+        write(out, rows, meta)
+        print(markdown(rows))
+        return
     tissues, methods = args.tissue or list(TISSUE_NAMES), args.method or list(METHODS)
     # specimen-major, each tissue's scanner trial first (its plan, once per tissue, is the long part)
     todo = [(t, i, m) for i in range(args.specimens) for t in tissues for m in methods if (t, i, m) not in done]
