@@ -107,7 +107,7 @@ def markdown(rows: list[dict]) -> str:
         p = r.get("plan")
         plan = f"{p['pattern']}, {p['spot_radius_m'] * 1e3:g} mm, {p['rate_hz']:g} Hz" if p else "–"
         il = r["interlock"]
-        trip = "none" if not il else f"{il.get('time_s', float('nan')):.1f} s"
+        trip = "none" if not il else f"{il.get('time_s', float('nan')):.2f} s"
         met = [k for k, v in r["goal_scanner"].items() if v]
         cells = [_fmt(r["figures"].get(k), f) for k, _, f in COLUMNS]
         out.append(f"| {r['tissue']} | {r['specimen_index']} | {r['method']} | {plan} | {trip} | " + " | ".join(cells)
