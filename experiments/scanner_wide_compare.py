@@ -5,7 +5,7 @@ method, on the region study's bench (interlock on unless ``--interlock off``) an
 sees the same specimen and the same camera noise (lasertwin.apps.region.cli).
 
     python experiments/scanner_wide_compare.py [--tissue gelatin ...] [--method scanner ...] \\
-        [--specimens 1] [--seed 0] [--workers 2] [--ring-power 2.0] [--interlock on] [--out results/scanwide/compare] \\
+        [--specimens 1] [--seed 0] [--workers 2] [--ring-power 2.0] [--interlock on] [--ramp 20 --hold 70] [--out results/scanwide/compare] \\
         [--merge OTHER_OUT ...] [--no-run]
 
 Writes ``compare.json`` (one row per trial: its figures and the scanner goal's terms) and
@@ -53,10 +53,12 @@ COLUMNS = (
 )
 
 
-def trial_config(tissue: str, index: int, method: str, seed: int, ring_power_w: float, interlock: bool = True) -> object:
+def trial_config(tissue: str, index: int, method: str, seed: int, ring_power_w: float, interlock: bool = True,
+                 ramp_s: float = 20.0, hold_s: float = 70.0) -> object:
     """The region study's trial (lasertwin.apps.region.cli: its specimen draw and camera seed) for
     one method; the scanner's plan is WIDE_SCAN_PLAN, the ring scan's power ``ring_power_w``;
-    ``interlock`` False: the bench's interlock off (the figures of a law the interlock stops)."""
+    ``interlock`` False: the bench's interlock off (the figures of a law the interlock stops);
+    ``ramp_s``, ``hold_s``: the profile (the study's 20 s and 70 s by default)."""
     from lasertwin.apps.region.cli import specimens
     from lasertwin.apps.region.trial import RegionConfig, RegionControllerConfig
     from lasertwin.control.region.scanplan import WIDE_SCAN_PLAN
@@ -68,15 +70,18 @@ def trial_config(tissue: str, index: int, method: str, seed: int, ring_power_w: 
     beam = base.bench.beam if method != "ring" else replace(base.bench.beam, power_w=float(ring_power_w))
     ctrl = RegionControllerConfig(method=method, scan_plan=WIDE_SCAN_PLAN)
     safety = base.bench.safety if interlock else replace(base.bench.safety, enabled=False)
-    return replace(base, bench=replace(base.bench, specimen=sp, beam=beam, seed=camera_seed, safety=safety), controller=ctrl)
+    task = replace(base.task, profile=replace(base.task.profile, ramp_s=float(ramp_s), hold_s=float(hold_s)))
+    return replace(base, bench=replace(base.bench, specimen=sp, beam=beam, seed=camera_seed, safety=safety), task=task,
+                   controller=ctrl)
 
 
-def run_one(tissue: str, index: int, method: str, seed: int, ring_power_w: float, interlock: bool = True) -> dict:
+def run_one(tissue: str, index: int, method: str, seed: int, ring_power_w: float, interlock: bool = True,
+            ramp_s: float = 20.0, hold_s: float = 70.0) -> dict:
     """One trial's row: its figures (:data:`COLUMNS`, the scanner goal's terms), its CPU time."""
     from lasertwin.apps.region.trial import run_region_trial
 
     c0 = time.process_time()
-    res = run_region_trial(trial_config(tissue, index, method, seed, ring_power_w, interlock))
+    res = run_region_trial(trial_config(tissue, index, method, seed, ring_power_w, interlock, ramp_s, hold_s))
     cpu = time.process_time() - c0
     s, m = res.series, dict(res.metrics)
     hold = s["time_s"] >= res.config.task.profile.ramp_s
@@ -140,6 +145,8 @@ def main() -> None:
     ap.add_argument("--method", action="append", choices=METHODS)
     ap.add_argument("--ring-power", type=float, default=2.0, help="the ring scan's power [W] (docs/region.md)")
     ap.add_argument("--interlock", choices=("on", "off"), default="on", help="the bench's interlock (default on)")
+    ap.add_argument("--ramp", type=float, default=20.0, help="the ramp [s] (the study's 20 s)")
+    ap.add_argument("--hold", type=float, default=70.0, help="the hold [s] (the study's 70 s)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="results/scanwide/compare")
     ap.add_argument("--merge", action="append", default=[],
@@ -148,13 +155,15 @@ def main() -> None:
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    meta = {"seed": args.seed, "ring_power_w": args.ring_power, "scan_plan": "WIDE_SCAN_PLAN", "interlock": args.interlock}
+    meta = {"seed": args.seed, "ring_power_w": args.ring_power, "scan_plan": "WIDE_SCAN_PLAN", "interlock": args.interlock,
+            "ramp_s": args.ramp, "hold_s": args.hold}
     rows: list[dict] = []
     for folder in [out] + [Path(m) for m in args.merge]:
         if (folder / "compare.json").exists():
             import json
 
-            old = {"interlock": "on", **json.loads((folder / "compare.json").read_text())}  # on before the flag
+            # the flags' defaults before the flags
+            old = {"interlock": "on", "ramp_s": 20.0, "hold_s": 70.0, **json.loads((folder / "compare.json").read_text())}
             have = {(r["tissue"], r["specimen_index"], r["method"]) for r in rows}
             if {k: old.get(k) for k in meta} == meta:
                 rows += [r for r in old["rows"] if (r["tissue"], r["specimen_index"], r["method"]) not in have]
@@ -168,7 +177,8 @@ def main() -> None:
     todo = [(t, i, m) for i in range(args.specimens) for t in tissues for m in methods if (t, i, m) not in done]
     print(f"{len(done)} trials kept, {len(todo)} to run on {args.workers} workers", flush=True)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        jobs = {pool.submit(run_one, t, i, m, args.seed, args.ring_power, args.interlock == "on"): (t, i, m) for t, i, m in todo}
+        jobs = {pool.submit(run_one, t, i, m, args.seed, args.ring_power, args.interlock == "on", args.ramp, args.hold): (t, i, m)
+                for t, i, m in todo}
         for job in as_completed(jobs):
             try:
                 row = job.result()
