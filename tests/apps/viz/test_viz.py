@@ -683,7 +683,8 @@ def test_roi_recording_holds_region_path_heat_and_series(tmp_path):
 
 def test_scanner_recording_draws_the_path_within_frames(tmp_path):
     """The scanner method's recording holds its reference path within a frame every tenth tick,
-    each the frame's samples, on the tissue plane."""
+    each the frame's samples, on the tissue plane (16 samples a frame: the fewest at which the
+    planner's mirror check finds these rings followed under a 1 mm spot)."""
     from lasertwin.apps.region.trial import (REGION_BENCH, RegionConfig, RegionControllerConfig, RegionTaskConfig,
                                              run_region_trial)
     from lasertwin.apps.viz.region import SCAN_PATH_EVERY
@@ -693,13 +694,13 @@ def test_scanner_recording_draws_the_path_within_frames(tmp_path):
     bench = dataclasses.replace(REGION_BENCH, safety=dataclasses.replace(REGION_BENCH.safety, enabled=False))
     cfg = RegionConfig(bench=bench, task=RegionTaskConfig(profile=Profile(target_c=30.0, ramp_s=0.3, hold_s=0.2),
                                                           snapshot_period_s=0.25),
-                       controller=RegionControllerConfig(method="scanner", samples_per_frame=4, scan_plan=ScanPlanConfig(
+                       controller=RegionControllerConfig(method="scanner", samples_per_frame=16, scan_plan=ScanPlanConfig(
                            patterns=("rings",), spot_radii_m=(1e-3,), rates_hz=(10.0,))))
     res = run_region_trial(cfg)
     got = read(viz.record_region_trial(res, tmp_path / "scan.rrd", recording_id="scan-under-test"))
     n = len(res.series["time_s"])
     assert times_s(got[("/world/scan", False)]).size == len(range(0, n, SCAN_PATH_EVERY))
-    assert res.scan_path_m.shape == (n, 4, 2)
+    assert res.scan_path_m.shape == (n, 16, 2)
 
 
 def test_the_recording_carries_its_version_and_full_config(recorded):
