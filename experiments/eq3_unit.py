@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from lasertwin.apps.study import PAPER_RIG, PAPER_RMSE_K, load_rig
+from lasertwin.common.files import atomic_write, write_json
 
 TISSUES = ("gelatin", "liver", "bone", "muscle")
 
@@ -53,7 +54,7 @@ def main() -> None:
         tissues = summary["tissues"]
         rows.append({"scale": s, **{t: tissues[t]["rmse_measured_k"]["mean"] for t in TISSUES},
                      **{f"{t}_overshoot_k": tissues[t]["error_structure"]["initial_overshoot_k"]["mean"] for t in TISSUES}})
-    (out / "table.json").write_text(json.dumps(rows, indent=1))
+    write_json(out / "table.json", rows)
     lines = ["| unit of I_peak | " + " | ".join(TISSUES) + " | gelatin / bone | gelatin's overshoot [K] |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
@@ -61,7 +62,7 @@ def main() -> None:
                      + f" | {r['gelatin'] / r['bone']:.2f} | {r['gelatin_overshoot_k']:.1f} |")
     lines.append("| paper | " + " | ".join(f"{PAPER_RMSE_K[t][0]:.2f}" for t in TISSUES)
                  + f" | {PAPER_RMSE_K['gelatin'][0] / PAPER_RMSE_K['bone'][0]:.2f} | |")
-    (out / "table.md").write_text("\n".join(lines) + "\n")
+    atomic_write(out / "table.md", lambda tmp: Path(tmp).write_text("\n".join(lines) + "\n"))
     print("\n".join(lines))
     _plot(rows, out / "eq3_unit.png")
     if a.docs:
