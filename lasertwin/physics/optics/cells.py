@@ -64,12 +64,14 @@ def separable_factors(
     centre_m: Any, radius_m: float, power_w: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The two factors of :func:`separable_average`: (power per x strip / strip width [W/m],
-    fraction per y strip / strip width [1/m]); their outer product is the cell-averaged map."""
+    fraction per y strip / strip width [1/m]); their outer product is the cell-averaged map.
+    Also for n spots at once: ``centre_m`` a pair of (n, 1) columns, ``radius_m`` and
+    ``power_w`` (n, 1), giving (n, nx) and (n, ny) factors (the scan head's sub-steps)."""
     s = math.sqrt(2.0) / radius_m
     fx = erf(s * (xe - centre_m[0]))
     fy = erf(s * (ye - centre_m[1]))
-    px = (fx[1:] - fx[:-1]) * (0.5 * power_w) / hx  # power per x strip / strip width
-    py = (fy[1:] - fy[:-1]) * 0.5 / hy
+    px = (fx[..., 1:] - fx[..., :-1]) * (0.5 * power_w) / hx  # power per x strip / strip width
+    py = (fy[..., 1:] - fy[..., :-1]) * 0.5 / hy
     return px, py
 
 

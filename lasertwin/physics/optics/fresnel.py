@@ -13,6 +13,8 @@ import cmath
 import math
 from typing import Any
 
+import numpy as np
+
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError
 
@@ -45,12 +47,14 @@ def normal_reflectance(refractive_index: complex = WATER_REFRACTIVE_INDEX) -> fl
     return ((n.real - 1.0) ** 2 + n.imag**2) / ((n.real + 1.0) ** 2 + n.imag**2)
 
 
-def fresnel(cos_t: float, sin_t: float, n: complex) -> float:
+def fresnel(cos_t: Any, sin_t: Any, n: complex) -> Any:
     """Unpolarised reflectance at the incidence angle of cosine ``cos_t`` and sine ``sin_t``, index
-    ``n`` + ik (unchecked: the footprint's hot path)."""
+    ``n`` + ik (unchecked: the footprint's hot path); scalars, or arrays of angles (the scan
+    head's sub-step poses)."""
     # q = N cos(theta_t) = sqrt(N^2 - sin^2): the principal root has Im >= 0, the decaying wave.
     n2 = n * n
-    q = cmath.sqrt(n2 - sin_t * sin_t)
+    d = n2 - sin_t * sin_t
+    q = cmath.sqrt(d) if isinstance(d, complex) else np.sqrt(d)
     rs = (cos_t - q) / (cos_t + q)
     rp = (n2 * cos_t - q) / (n2 * cos_t + q)
     return 0.5 * (abs(rs) ** 2 + abs(rp) ** 2)

@@ -1,18 +1,20 @@
 """The circular spots of many beam poses at once (:func:`circular_spots`) and their exact cell
-averages' separable factors (:func:`circular_factors`): the arithmetic of
-:meth:`lasertwin.physics.optics.GaussianBeam.footprint` (centre, 1/e^2 radius, Fresnel-transmitted
-power) and of :func:`lasertwin.physics.optics.cells.separable_factors`, on arrays, for the scan
-head's sub-step boundaries (a hundred poses a frame)."""
+averages' separable factors (:func:`circular_factors`): the geometry of
+:meth:`lasertwin.physics.optics.GaussianBeam.footprint` (centre, incidence) on arrays, with the
+beam's own radius law (:meth:`GaussianBeam.radius_m`), Fresnel's law
+(:func:`lasertwin.physics.optics.fresnel.fresnel`) and the cell averages
+(:func:`lasertwin.physics.optics.cells.separable_factors`) applied to all poses at once, for the
+scan head's sub-step boundaries (a hundred poses a frame)."""
 
 from __future__ import annotations
 
 from typing import Any
 
 import numpy as np
-from scipy.special import erf
 
 from .beam import MAX_INCIDENCE_ANGLE_RAD, GaussianBeam
-from .fresnel import WATER_REFRACTIVE_INDEX
+from .cells import separable_factors
+from .fresnel import WATER_REFRACTIVE_INDEX, fresnel
 
 __all__ = ["circular_spots", "circular_factors"]
 
@@ -38,14 +40,8 @@ def circular_spots(beam: GaussianBeam, positions_m: np.ndarray, rotations: np.nd
         beam.footprint(positions_m[k], rotations[k], plane)  # raises its BeamMissError
     t = p[:, 2] / cos_t
     centres = p[:, :2] + t[:, None] * u[:, :2]
-    d = t - beam.focal_distance_m
-    radii = beam.waist_m * np.sqrt(1.0 + (d / beam.rayleigh_range_m) ** 2)
-    n2 = complex(WATER_REFRACTIVE_INDEX) ** 2
-    q = np.sqrt(n2 - (sin_t * sin_t).astype(np.complex128))  # the principal root: Im >= 0
-    rs = (cos_t - q) / (cos_t + q)
-    rp = (n2 * cos_t - q) / (n2 * cos_t + q)
-    reflectance = 0.5 * (np.abs(rs) ** 2 + np.abs(rp) ** 2)
-    return centres, radii, beam.power_w * (1.0 - reflectance)
+    radii = beam.radius_m(t - beam.focal_distance_m)
+    return centres, radii, beam.power_w * (1.0 - fresnel(cos_t, sin_t, WATER_REFRACTIVE_INDEX))
 
 
 def circular_factors(edges: Any, centres_m: np.ndarray, radii_m: np.ndarray,
@@ -53,9 +49,5 @@ def circular_factors(edges: Any, centres_m: np.ndarray, radii_m: np.ndarray,
     """The exact cell averages of n circular spots on :class:`lasertwin.physics.optics.CellEdges`
     as factors: ((n, nx) power per x strip / strip width [W/m], (n, ny) fraction per y strip /
     strip width [1/m]), spot k's map the outer product of row k of each."""
-    s = np.sqrt(2.0) / radii_m[:, None]
-    fx = erf(s * (edges.x_edges_m[None, :] - centres_m[:, :1]))
-    fy = erf(s * (edges.y_edges_m[None, :] - centres_m[:, 1:2]))
-    px = (fx[:, 1:] - fx[:, :-1]) * (0.5 * powers_w[:, None]) / edges.x_widths_m
-    py = (fy[:, 1:] - fy[:, :-1]) * 0.5 / edges.y_widths_m
-    return px, py
+    return separable_factors(edges.x_edges_m, edges.y_edges_m, edges.x_widths_m, edges.y_widths_m,
+                             (centres_m[:, :1], centres_m[:, 1:2]), radii_m[:, None], powers_w[:, None])
