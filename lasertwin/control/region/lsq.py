@@ -98,33 +98,86 @@ def solve_bounded(a_in: np.ndarray, y_in: np.ndarray, a_out: np.ndarray, y_out: 
     rows and the ceiling ``a_out x <= y_out`` as the one-sided penalty
     ``w_out * sum(max(a_out x - y_out, 0)^2)``.
 
-    The hinge is exact: each ceiling row in the working set gets a slack s >= 0 and the row
-    a x + s = y (so a row under its limit costs nothing and is never pulled up to it), and the
-    working set is the rows that any pass broke by more than ``tol_k`` (constraint generation: it
-    only grows, at most ``n_passes`` passes).  With ``w_out`` large against the inside rows'
+    The working set is the ceiling rows that any pass broke by more than ``tol_k`` (constraint
+    generation: it only grows, at most ``n_passes`` passes); a row outside it costs nothing.  On
+    the working set the hinge is exact (:func:`_hinge_least_squares`: a row under its limit costs
+    nothing and is never pulled up to it).  With ``w_out`` large against the inside rows'
     weights, the ceiling is broken by about (inside residual) / w_out at most: it acts as a
     constraint, not as a trade against the inside rows."""
-    nv = ub.size
     on = np.zeros(a_out.shape[0], bool)
     sw = math.sqrt(w_out)
-
-    def solve() -> np.ndarray:
-        n_s = int(on.sum())
-        a = np.block([[a_in, np.zeros((a_in.shape[0], n_s))], [sw * a_out[on], sw * np.eye(n_s)],
-                      [smooth, np.zeros((smooth.shape[0], n_s))]])
-        y = np.concatenate([y_in, sw * y_out[on], y_smooth])
-        lb = np.zeros(nv + n_s)
-        hi = np.concatenate([ub, np.full(n_s, np.inf)])
-        return lsq_linear(a, y, bounds=(lb, hi), method="bvls").x[:nv]
-
-    x = solve()
+    a0 = np.vstack([a_in, smooth])
+    y0 = np.concatenate([y_in, y_smooth])
+    r0, z0 = _triangular(a0, y0)
+    x = _bvls(r0, z0, ub)
     for _ in range(n_passes if a_out.shape[0] else 0):
         new = (a_out @ x > y_out + tol_k) & ~on
         if not new.any():
             break
         on |= new
-        x = solve()
+        x = _hinge_least_squares(a0, y0, r0, z0, sw * a_out[on], sw * y_out[on], ub, x)
     return x
+
+
+def _triangular(a: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R, Q^T y) of the reduced QR of ``a``: ||a x - y||^2 = ||R x - Q^T y||^2 + a constant, so
+    BVLS on the square R has the same minimiser as on the tall ``a`` at a fraction of the work
+    (each of its least-squares steps costs n^3 instead of m n^2)."""
+    if a.shape[0] <= a.shape[1]:
+        return a, y
+    q, r = np.linalg.qr(a, mode="reduced")
+    return r, q.T @ y
+
+
+def _bvls(r: np.ndarray, z: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    return lsq_linear(r, z, bounds=(np.zeros(ub.size), ub), method="bvls").x
+
+
+def _hinge_least_squares(a0: np.ndarray, y0: np.ndarray, r0: np.ndarray, z0: np.ndarray, c: np.ndarray,
+                         d: np.ndarray, ub: np.ndarray, x: np.ndarray, max_steps: int = 60) -> np.ndarray:
+    """The minimiser over 0 <= x <= ``ub`` of f(x) = ||a0 x - y0||^2 + sum(max(c x - d, 0)^2)
+    (``r0``, ``z0``: :func:`_triangular` of ``a0``, ``y0``), from ``x``.
+
+    A finite Newton method for the squared hinge (Keerthi & DeCoste 2005, JMLR 6:341, here with
+    the box): the rows broken at x are taken as plain least-squares rows, BVLS gives that
+    quadratic's minimiser over the box, and an exact line search on f moves towards it.  The
+    quadratic agrees with f in value and gradient at x, so the step descends; when the rows
+    broken at the quadratic's minimiser are the ones it was built on, that point satisfies f's
+    own optimality conditions and is the answer (f is convex).  It replaces a slack column per
+    working-set row (a x + s = d, s >= 0, the same minimiser), whose BVLS grew with the working
+    set: thousands of columns once a wide spot heats the margin."""
+    broken = c @ x > d
+    for _ in range(max_steps):
+        r, z = _triangular(np.vstack([r0, c[broken]]), np.concatenate([z0, d[broken]]))
+        x_new = _bvls(r, z, ub)
+        now = c @ x_new > d
+        if np.array_equal(now, broken):
+            return x_new
+        x = x + _line_step(a0 @ x - y0, a0 @ (x_new - x), c @ x - d, c @ (x_new - x)) * (x_new - x)
+        broken = c @ x > d
+    return x
+
+
+def _line_step(res: np.ndarray, dres: np.ndarray, gap: np.ndarray, dgap: np.ndarray) -> float:
+    """The t in [0, 1] that minimises ||res + t dres||^2 + sum(max(gap + t dgap, 0)^2): the root
+    of its derivative, which is piecewise linear and non-decreasing in t (bisection; t = 1 when
+    the derivative is still <= 0 there)."""
+    uu = float(dres @ dres)
+    ru = float(res @ dres)
+
+    def slope(t: float) -> float:
+        return ru + t * uu + float(dgap @ np.maximum(gap + t * dgap, 0.0))
+
+    if slope(1.0) <= 0.0:
+        return 1.0
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if slope(mid) <= 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 def smoothing_rows(n_blocks: int, n_rings: int, weight: float, first: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:

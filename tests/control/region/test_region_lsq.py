@@ -106,3 +106,74 @@ def test_line_rows_scale_the_ripple_point_by_point() -> None:
     np.testing.assert_array_equal(a0, f.reshape(-1, 4))
     a_nan, _ = line_rows(f, room, blocks, 2, np.full(2, np.nan), scale)  # a bank without its ripple (nan)
     np.testing.assert_array_equal(a_nan, f.reshape(-1, 4))
+
+
+def _slack_reference(a0: np.ndarray, y0: np.ndarray, c: np.ndarray, d: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    """The squared hinge on every row of ``c`` as a slack column per row (c x + s = d, s >= 0),
+    one BVLS: an independent formulation of the same minimiser."""
+    from scipy.optimize import lsq_linear
+
+    n_s = c.shape[0]
+    a = np.block([[a0, np.zeros((a0.shape[0], n_s))], [c, np.eye(n_s)]])
+    y = np.concatenate([y0, d])
+    hi = np.concatenate([ub, np.full(n_s, np.inf)])
+    return lsq_linear(a, y, bounds=(np.zeros(a.shape[1]), hi), method="bvls", tol=1e-14).x[: ub.size]
+
+
+def test_the_hinge_solve_is_the_slack_formulations_minimiser() -> None:
+    # many ceiling rows, a good share of them broken by the unconstrained fit, some bounds active:
+    # every row enters the working set in the first pass (tol_k = 0 and rows that all break), and
+    # the answer must be the one BVLS gives with a slack column per row
+    rng = np.random.default_rng(7)
+    n_v = 12
+    a_in = rng.normal(size=(80, n_v))
+    y_in = a_in @ rng.uniform(0.0, 2.0, n_v) + 0.1 * rng.normal(size=80)
+    a_out = rng.uniform(0.0, 1.0, size=(60, n_v))
+    ub = np.full(n_v, 1.5)
+    x_fit = solve_bounded(a_in, y_in, np.zeros((0, n_v)), np.zeros(0), 0.0, np.zeros((0, n_v)), np.zeros(0), ub)
+    y_out = a_out @ x_fit - rng.uniform(0.05, 0.5, 60)  # every row broken at the fit
+    w = 50.0
+    x = solve_bounded(a_in, y_in, a_out, y_out, w, np.zeros((0, n_v)), np.zeros(0), ub, n_passes=1, tol_k=0.0)
+    ref = _slack_reference(a_in, y_in, np.sqrt(w) * a_out, np.sqrt(w) * y_out, ub)
+    np.testing.assert_allclose(x, ref, atol=1e-8)
+    assert np.any(a_out @ x < y_out - 1e-6)  # some rows end under their limit: the hinge is one-sided here
+    assert np.any((x <= 1e-12) | (x >= ub - 1e-12))  # and some bounds bind
+
+
+def test_the_hinge_solve_meets_its_optimality_conditions() -> None:
+    # at the answer the projected gradient of ||A x - y||^2 + w sum max(C x - d, 0)^2 vanishes:
+    # g_i = 0 where x_i is strictly inside its bounds, g_i >= 0 at 0, g_i <= 0 at ub
+    rng = np.random.default_rng(8)
+    n_v = 20
+    a_in = rng.normal(size=(60, n_v))
+    y_in = rng.normal(size=60) + 3.0
+    a_out = rng.normal(size=(300, n_v))
+    y_out = rng.uniform(0.1, 0.5, 300)  # x = 0 meets every row: the ceiling is feasible
+    ub = np.full(n_v, 0.8)
+    w = 400.0
+    x = solve_bounded(a_in, y_in, a_out, y_out, w, np.zeros((0, n_v)), np.zeros(0), ub, n_passes=50, tol_k=0.0)
+    assert np.all(a_out @ x <= y_out + 0.05)  # the ceiling holds to about residual / w
+    g = 2.0 * a_in.T @ (a_in @ x - y_in) + 2.0 * w * a_out.T @ np.maximum(a_out @ x - y_out, 0.0)
+    scale = float(np.abs(2.0 * a_in.T @ y_in).max())
+    free = (x > 1e-9) & (x < ub - 1e-9)
+    assert free.any()
+    assert np.all(np.abs(g[free]) < 1e-7 * scale)
+    assert np.all(g[x <= 1e-9] > -1e-7 * scale) and np.all(g[x >= ub - 1e-9] < 1e-7 * scale)
+
+
+def test_the_line_step_minimises_the_piecewise_quadratic() -> None:
+    from lasertwin.control.region.lsq import _line_step
+
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        res, dres = rng.normal(size=5), rng.normal(size=5)
+        gap, dgap = rng.normal(size=40), rng.normal(size=40)
+        if float(res @ dres + dgap @ np.maximum(gap, 0.0)) >= 0.0:  # only descent directions are asked
+            dres = -dres
+            dgap = -dgap
+        t = _line_step(res, dres, gap, dgap)
+        grid = np.linspace(0.0, 1.0, 20001)
+        phi = np.sum((res + grid[:, None] * dres) ** 2, axis=1) + np.sum(np.maximum(gap + grid[:, None] * dgap, 0.0) ** 2, axis=1)
+        phi_t = float(np.sum((res + t * dres) ** 2) + np.sum(np.maximum(gap + t * dgap, 0.0) ** 2))
+        assert 0.0 <= t <= 1.0
+        assert phi_t <= float(phi.min()) + 1e-9
