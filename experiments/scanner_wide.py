@@ -191,6 +191,7 @@ def figure(rows: list[dict], out: str, budget_k: float, tissue: str, samples_per
         ax.set_yscale("log")
         ax.set_xscale("log")
         ax.set_ylim(1e-2, 100.0)
+        ax.set_xlim(0.3, 50.0)  # the goal's corner (SD <= 0.5 K) in view on every panel
         ax.set_xlabel("model: disc SD at the end of the design [K]")
         ax.set_title(f"mirrors fed: {title}", fontsize=9)
     axes[0].set_ylabel("largest swing at the fastest followed rate >= 30 Hz [K]\n(hollow at 60: none followed)")
