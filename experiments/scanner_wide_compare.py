@@ -93,6 +93,9 @@ def run_one(tissue: str, index: int, method: str, seed: int, ring_power_w: float
         d = res.design
         row["plan"] = {"pattern": d["pattern"], "spot_radius_m": d["spot_radius_m"], "rate_hz": d["rate_hz"],
                        "plan_cpu_s": m.get("scan_plan_cpu_s", float("nan"))}
+    # the receding horizon's re-plans (every method that plans: the scanner and the planned arm)
+    row["replan_cpu_s"] = {"mean": m.get("replan_cpu_mean_s", float("nan")), "max": m.get("replan_cpu_max_s", float("nan"))}
+    row["cpu_per_simulated_s"] = cpu / float(s["time_s"][-1]) if len(s["time_s"]) else float("nan")
     return row
 
 
