@@ -3,6 +3,7 @@ for a ring scan that the task and the result read (:mod:`lasertwin.apps.region.t
 
 from __future__ import annotations
 
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
@@ -10,13 +11,20 @@ import numpy as np
 from lasertwin.control.region.scancontrol import bench_feasible
 from lasertwin.control.region.scanplan import ScanPlan, plan_scan
 from lasertwin.physics.scanner import ScannerConfig
-from lasertwin.physics.tissue import TISSUE_NAMES, get_tissue
+from lasertwin.physics.tissue import TISSUE_NAMES, Tissue, get_tissue
 from lasertwin.tasks.region.measurement import RegionZones
 
 __all__ = ["scanner_plan", "bench_feasible", "ScanFigures"]  # bench_feasible: lasertwin.control.region.scancontrol
 
 
 _PLANS: dict[str, ScanPlan] = {}
+#: the candidate each model's screen chose, (name, spot radius [m]), by the key without the start
+_CHOICES: dict[str, tuple[str, float]] = {}
+
+#: The start [degC] the candidates are screened from: a tissue's default start
+#: (:attr:`lasertwin.physics.tissue.Tissue.initial_temperature_c`), so that the choice is the
+#: model's and not the order in which a process meets its specimens.
+SCREEN_START_C = float(next(f.default for f in fields(Tissue) if f.name == "initial_temperature_c"))
 
 
 def scanner_plan(config: Any, zones: RegionZones, n_intervals: int, scanner: ScannerConfig,
@@ -24,6 +32,12 @@ def scanner_plan(config: Any, zones: RegionZones, n_intervals: int, scanner: Sca
     """The scanner's plan (:func:`lasertwin.control.region.scanplan.plan_scan`) for ``config`` (a
     :class:`lasertwin.apps.region.trial.RegionConfig`), on
     its model tissue (the specimen type's nominal one), kept for the process.
+
+    Two stages, since screening every candidate of a wide plan is the long part (minutes of CPU)
+    and a specimen's start moves only the first seconds of its ramp: the pattern and spot are
+    chosen once per model (tissue, region, profile, plan, scanner, beam) from
+    :data:`SCREEN_START_C`, and each specimen's own start gets that candidate's design and rate
+    (``plan_scan(..., only=)``).
 
     The mirrors are checked on the drive the bench gives them: ``samples_per_frame`` samples
     per ``frame_period_s`` [s], held as ``scanner.reference_hold`` says
@@ -36,21 +50,37 @@ def scanner_plan(config: Any, zones: RegionZones, n_intervals: int, scanner: Sca
         tissue = get_tissue(specimen.name) if specimen.name in TISSUE_NAMES else specimen
     boundary = bench.boundary
     sample_period_s = float(frame_period_s) / ctrl.samples_per_frame
-    key = repr((tissue, task.region.as_dict(), task.profile, ctrl.scan_plan, n_intervals, boundary, scanner, max_power_w,
-                bench.beam, specimen.initial_temperature_c, sample_period_s))
+    model = repr((tissue, task.region.as_dict(), task.profile, ctrl.scan_plan, n_intervals, boundary, scanner, max_power_w,
+                  bench.beam, sample_period_s))
+    key = repr((model, specimen.initial_temperature_c))
     hit = _PLANS.get(key)
     if hit is None:
         from lasertwin.physics.bioheat import Boundary
 
         top = (boundary or Boundary()).top
-
         feasible = bench_feasible(scanner, bench.beam, sample_period_s)
-        hit = plan_scan(ctrl.scan_plan, task.region, zones, tissue, n_intervals, boundary, task.profile,
-                        specimen.initial_temperature_c, max_power_w, transmission, top.h_w_per_m2_k, feasible)
-        if len(_PLANS) >= 8:
-            _PLANS.pop(next(iter(_PLANS)))
-        _PLANS[key] = hit
+
+        def plan(start_c: float, only: tuple[str, float] | None) -> ScanPlan:
+            return plan_scan(ctrl.scan_plan, task.region, zones, tissue, n_intervals, boundary, task.profile, start_c,
+                             max_power_w, transmission, top.h_w_per_m2_k, feasible, only=only)
+
+        choice = _CHOICES.get(model)
+        if choice is None:
+            screen = plan(SCREEN_START_C, None)
+            choice = _CHOICES[model] = (screen.name, screen.spot_radius_m)
+            _remember(_PLANS, repr((model, SCREEN_START_C)), screen)
+            if specimen.initial_temperature_c == SCREEN_START_C:
+                return screen
+        hit = plan(specimen.initial_temperature_c, choice)
+        hit.notes["screened_from_c"] = SCREEN_START_C
+        _remember(_PLANS, key, hit)
     return hit
+
+
+def _remember(cache: dict, key: str, value: Any) -> None:
+    if len(cache) >= 8:
+        cache.pop(next(iter(cache)))
+    cache[key] = value
 
 
 

@@ -333,7 +333,8 @@ def _choose_rate(cand: ScanCandidate, config: ScanPlanConfig, region: Region, ti
 def plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue: Tissue, n_intervals: int,
               boundary: Boundary | None, profile: Profile, initial_c: float, max_power_w: float, transmission: float,
               h_w_per_m2_k: float,
-              feasible: Callable[[ScanPattern, float], bool] = lambda _p, _w: True) -> ScanPlan:
+              feasible: Callable[[ScanPattern, float], bool] = lambda _p, _w: True,
+              only: tuple[str, float] | None = None) -> ScanPlan:
     """Choose the pattern, its spot, its rate and its zone powers (module docstring).
 
     Args:
@@ -349,14 +350,23 @@ def plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue
         h_w_per_m2_k: the surface loss the swing's closed form takes [W/(m^2 K)].
         feasible: whether the scanner's mirrors follow a pattern under a spot radius [m] (the
             spot sets the head's distance from the tissue, hence the angles and rates).
+        only: (candidate name, spot radius [m]) of an earlier plan's choice: that one candidate
+            alone is designed and given its rate (the choice made once, on another start, and
+            the powers and rate made for this one); None: every candidate of ``config``.
     """
     t0 = time.perf_counter()
     c0 = time.process_time()
     if region.kind != "disc":
         raise ParameterError("region", region.as_dict(), "a disc (the scan patterns are round)")
-    cands = [_candidate(n, pat, float(w), region, zones, config, tissue, n_intervals, boundary, profile, initial_c,
+    pairs = [(n, pat, float(w)) for n, pat in candidate_patterns(config, region.radius_m, config.rates_hz[0])
+             for w in config.spot_radii_m]
+    if only is not None:
+        pairs = [(n, pat, w) for n, pat, w in pairs if n == only[0] and abs(w - float(only[1])) <= 1e-12]
+        if not pairs:
+            raise ParameterError("only", only, "a (name, spot radius [m]) among the config's candidates")
+    cands = [_candidate(n, pat, w, region, zones, config, tissue, n_intervals, boundary, profile, initial_c,
                         max_power_w, transmission)
-             for n, pat in candidate_patterns(config, region.radius_m, config.rates_hz[0]) for w in config.spot_radii_m]
+             for n, pat, w in pairs]
     picks: dict[int, tuple[ScanPattern | None, ScanPattern | None]] = {}
     if config.rank_by_swing:
         for i, c in enumerate(cands):

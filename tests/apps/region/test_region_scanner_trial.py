@@ -7,6 +7,7 @@ from __future__ import annotations
 import cmath
 import math
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -147,9 +148,9 @@ def test_the_trials_plan_checks_the_mirrors_at_its_samples_per_frame(monkeypatch
 
     checks = []
 
-    def fake_plan_scan(*args):
+    def fake_plan_scan(*args, only=None):
         checks.append(args[-1])
-        return object()
+        return SimpleNamespace(name="circle0.7", spot_radius_m=1e-3, notes={})
 
     monkeypatch.setattr(scanner_mod, "plan_scan", fake_plan_scan)
     monkeypatch.setattr(scanner_mod, "_PLANS", {})
@@ -162,3 +163,41 @@ def test_the_trials_plan_checks_the_mirrors_at_its_samples_per_frame(monkeypatch
         scanner_mod.scanner_plan(cfg, zones, 10, SCANNER_HEAD, 0.9, 30.0, 0.01)  # kept: no second plan
     assert len(checks) == 2
     assert not checks[0](circle, 1e-3) and checks[1](circle, 1e-3)
+
+
+def test_the_candidates_are_screened_once_per_model_and_each_start_gets_the_choices_design(monkeypatch) -> None:
+    """A wide plan's screen of every candidate is the long part: scanner_plan screens once per
+    model, from the tissues' default start, and gives a specimen that starts elsewhere the chosen
+    candidate's own design (plan_scan's ``only``); a specimen at the default start takes the
+    screen itself, and a start met again is kept."""
+    from lasertwin.apps.region import scanner as scanner_mod
+    from lasertwin.apps.region.trial import SCANNER_HEAD
+    from lasertwin.tasks.region.measurement import RegionZones
+
+    calls = []
+
+    def fake_plan_scan(config, region, zones, tissue, n, boundary, profile, start_c, *rest, only=None):
+        calls.append((start_c, only))
+        return SimpleNamespace(name="rings4", spot_radius_m=4e-3, notes={})
+
+    monkeypatch.setattr(scanner_mod, "plan_scan", fake_plan_scan)
+    monkeypatch.setattr(scanner_mod, "_PLANS", {})
+    monkeypatch.setattr(scanner_mod, "_CHOICES", {})
+    base = RegionConfig(controller=RegionControllerConfig(method="scanner"))
+    pc = base.controller.scan_plan.planner
+    zones = RegionZones(base.task.region, pc.n_inside_bands, pc.outside_edges_m, base.task.margin_m)
+    start0 = scanner_mod.SCREEN_START_C
+    assert start0 == base.bench.specimen.initial_temperature_c
+    plans = []
+    for start in (19.5, 22.25, 19.5, start0):
+        sp = replace(base.bench.specimen, initial_temperature_c=start)
+        cfg = replace(base, bench=replace(base.bench, specimen=sp))
+        plans.append(scanner_mod.scanner_plan(cfg, zones, 10, SCANNER_HEAD, 0.9, 30.0, 0.01))
+    choice = ("rings4", 4e-3)
+    assert calls == [(start0, None), (19.5, choice), (22.25, choice)]
+    assert plans[0] is plans[2] and plans[0] is not plans[1]
+    assert plans[0].notes["screened_from_c"] == start0
+    # another tissue is another model: screened afresh
+    other = replace(base, bench=replace(base.bench, specimen=replace(base.bench.specimen, name="bone")))
+    scanner_mod.scanner_plan(other, zones, 10, SCANNER_HEAD, 0.9, 30.0, 0.01)
+    assert calls[-1] == (start0, None)

@@ -169,3 +169,22 @@ def test_candidates_expand_counts_radii_and_turns_and_the_default_is_todays() ->
     for bad in (dict(ring_counts=(0,)), dict(circle_s=(1.5,)), dict(spiral_turns=(0.5,)), dict(rank_by_swing=1)):
         with pytest.raises(ParameterError, match=next(iter(bad))):
             ScanPlanConfig(**bad)
+
+
+def test_only_designs_the_one_candidate_and_it_is_the_full_plans_own() -> None:
+    """``only`` (an earlier screen's choice) designs that candidate alone: the same design, cost
+    and rate as the candidate has in the full plan, from the same start."""
+    reg = Region.disc()
+    cfg = ScanPlanConfig(patterns=("rings", "raster"), spot_radii_m=(1e-3,), planner=replace(SCAN_PLANNER, design_block_s=1.0))
+    pc = cfg.planner
+    zones = RegionZones(reg, pc.n_inside_bands, pc.outside_edges_m, 2e-3)
+    n_int = int(math.ceil(PROFILE.duration_s / pc.interval_s)) + pc.horizon_intervals + 1
+    args = (cfg, reg, zones, get_tissue("gelatin"), n_int, None, PROFILE, 21.0, 30.0, TR, 200.0)
+    full = plan_scan(*args)
+    one = plan_scan(*args, only=("raster", 1e-3))
+    assert one.name == "raster" and len(one.candidates) == 1 and list(one.costs_k) == ["raster@1mm"]
+    np.testing.assert_allclose(one.design.plan_w, next(c for c in full.candidates if c.name == "raster").design.plan_w,
+                               rtol=0, atol=1e-12)
+    assert one.costs_k["raster@1mm"] == pytest.approx(full.costs_k["raster@1mm"], abs=1e-12)
+    with pytest.raises(ParameterError, match="only"):
+        plan_scan(*args, only=("raster", 2e-3))
