@@ -1,12 +1,14 @@
 """The scanner method's picture: one short trial on nominal gelatin, the true surface at its end
 and the disc's temperature histogram over time.
 
-    python experiments/scanner_figure.py [--ramp 6] [--hold 6] [--interlock on|off] \\
+    python experiments/scanner_figure.py [--ramp 6] [--hold 6] [--interlock on|off] [--plan default|wide] \\
         [--out docs/img/region_scanner.png] [--rerun results/scanner.rrd]
 
 The plan's choice (pattern, spot, rate, swing per rate), the trial's CPU time and its metrics
 are printed; ``--interlock off`` shows what the pattern does to the surface past the point where
 the interlock would stop it (the trial then ends at the model's 100 degC validity limit).
+``--plan wide`` plans on WIDE_SCAN_PLAN (1-4 mm spots, lasertwin.control.region.scanplan), whose
+screen of 84 candidates takes minutes of CPU.
 """
 
 from __future__ import annotations
@@ -30,10 +32,14 @@ def main() -> None:
     ap.add_argument("--interlock", choices=("on", "off"), default="on")
     ap.add_argument("--out", default="docs/img/region_scanner.png")
     ap.add_argument("--rerun", default=None)
+    ap.add_argument("--plan", choices=("default", "wide"), default="default", help="the scan plan's candidates")
     args = ap.parse_args()
+    from lasertwin.control.region.scanplan import WIDE_SCAN_PLAN, ScanPlanConfig
+
+    scan_plan = WIDE_SCAN_PLAN if args.plan == "wide" else ScanPlanConfig()
     bench = replace(REGION_BENCH, safety=replace(REGION_BENCH.safety, enabled=args.interlock == "on"))
     cfg = RegionConfig(bench=bench, task=RegionTaskConfig(profile=Profile(ramp_s=args.ramp, hold_s=args.hold)),
-                       controller=RegionControllerConfig(method="scanner"))
+                       controller=RegionControllerConfig(method="scanner", scan_plan=scan_plan))
     c0 = time.process_time()
     res = run_region_trial(cfg)
     cpu = time.process_time() - c0
