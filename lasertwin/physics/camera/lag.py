@@ -64,22 +64,28 @@ class DetectorLag:
         self.scene: np.ndarray | None = None
 
     def __call__(self, scene: np.ndarray) -> np.ndarray:
-        """The lagged scene after one more frame period of ``scene`` (the first call: ``scene``)."""
-        s = np.array(scene, dtype=np.float64)
+        """The lagged scene after one more frame period of ``scene`` (the first call: ``scene``); a new array."""
+        return self.step(scene).copy()
+
+    def step(self, scene: np.ndarray) -> np.ndarray:
+        """:meth:`__call__` without the copy: the lagged scene is the lag's own state, which the
+        next step overwrites (read it, never write it)."""
+        s = np.asarray(scene, dtype=np.float64)
         if self.reading is None or self.reading.shape != s.shape:
-            self.reading, self.scene = s.copy(), s
-            return s
+            self.reading, self.scene = s.copy(), s.copy()
+            return self.reading
+        if s is self.reading or s is self.scene:
+            s = s.copy()  # the pass overwrites them
         a, b0, b1 = self.coefficients
-        reading = np.empty(s.shape)
-        _lag_pass(self.reading.reshape(-1), self.scene.reshape(-1), s.reshape(-1), a, b0, b1, reading.reshape(-1))
-        self.reading = reading
-        self.scene = s
-        return reading.copy()
+        _lag_pass(self.reading.reshape(-1), self.scene.reshape(-1), np.ascontiguousarray(s).reshape(-1), a, b0, b1)
+        return self.reading
 
 
 @njit(cache=True, nogil=True)
-def _lag_pass(y, scene_prev, scene, a, b0, b1, out):  # pragma: no cover - compiled
-    """:func:`lag_step` pixel by pixel into ``out``, in one pass over flat arrays (the array
-    form's five temporaries cost more than the arithmetic)."""
+def _lag_pass(y, scene_prev, scene, a, b0, b1):  # pragma: no cover - compiled
+    """:func:`lag_step` pixel by pixel, in place, in one pass over flat arrays (the array form's
+    five temporaries cost more than the arithmetic): ``y`` becomes the new reading and
+    ``scene_prev`` the scene."""
     for i in range(y.size):
-        out[i] = lag_step(y[i], scene_prev[i], scene[i], a, b0, b1)
+        y[i] = lag_step(y[i], scene_prev[i], scene[i], a, b0, b1)
+        scene_prev[i] = scene[i]

@@ -46,12 +46,11 @@ camera`` prints both; the README keeps the figures).
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from typing import Any
 
 import numpy as np
-from scipy import sparse
-
 from lasertwin.common import validate as check
 from lasertwin.exceptions import CameraError, ParameterError
 from lasertwin.physics.layout import TissuePlane
@@ -60,7 +59,8 @@ from .lag import DetectorLag
 from .blur import blur_kernel, blur_matrix, convolve_separable
 from .pixelmap import PRINCIPAL_POINT_PX, shared_pixel_map
 from .radiometry import UniformTable, band_radiance, radiance_table
-from .sampling import check_grid, csr_gather
+from .render import EMPTY as _EMPTY, gather_pass, readout_pass, table_args as _table_args
+from .sampling import check_grid
 
 __all__ = ["ThermalCamera"]
 
@@ -165,6 +165,7 @@ class ThermalCamera:
         self._roi_cache: OrderedDict[tuple, tuple] = OrderedDict()
         self._fit_cache: OrderedDict[tuple, tuple] = OrderedDict()
         self._pending: list[Frame] = []
+        self._noise: dict[tuple, np.ndarray] = {}  # a buffer per frame shape the noise is drawn into
         self._spot_key: tuple[float, float] | None = None
         self._spot_value: tuple[np.ndarray, float, float] = (np.zeros(2), 0.0, 0.0)
 
@@ -248,7 +249,8 @@ class ThermalCamera:
     # -- rendering -----------------------------------------------------------------------------
 
     def _block(self, row0: int, col0: int, n_rows: int, n_cols: int) -> tuple:
-        """Cached gather arrays of a block plus the blur margin (clipped to the detector)."""
+        """Cached gather arrays of a block plus the blur margin (clipped to the detector), its
+        blur and the buffers its frames are rendered in."""
         key = (row0, col0, n_rows, n_cols)
         hit = self._roi_cache.get(key)
         if hit is not None:
@@ -261,61 +263,67 @@ class ThermalCamera:
         k = self._idx.shape[0]
         ma, mb = ra - self._map_row0, rb - self._map_row0
         small = n_rows * n_cols <= 64 * 64
-        idx = self._idx[:, ma:mb, ca:cb].reshape(k, -1)
-        w = self._w[:, ma:mb, ca:cb].reshape(k, -1)
-        # A CSR matrix (pixels x cells) is the fastest gather, for a ROI and a full frame alike
-        # (a full 640 x 240 window with the cubic rule: 2.5 M entries, 30 MB, ~1.5 ms per frame).
-        n_px = idx.shape[1]
-        gather = sparse.csr_matrix(
-            (w.T.astype(np.float64).ravel(), idx.T.ravel(), np.arange(0, k * n_px + 1, k)),
-            shape=(n_px, self.x_centres_m.size * self.y_centres_m.size),
-        )
+        # Each pixel's k stencil entries, pixel by pixel (a full 640 x 240 window with the cubic
+        # rule: 2.5 M entries, 30 MB); render.gather_pass sums them as a CSR product would.
+        indices = np.ascontiguousarray(self._idx[:, ma:mb, ca:cb].reshape(k, -1).T, dtype=np.uintp).ravel()
+        weights = np.ascontiguousarray(self._w[:, ma:mb, ca:cb].reshape(k, -1).T, dtype=np.float64).ravel()
         bg = np.ascontiguousarray(self._bg_w[ma:mb, ca:cb].ravel())
-        bg_term = bg * self.config.background_c if np.any(bg > 0) else None
+        bg_term = bg * self.config.background_c if np.any(bg > 0) else _EMPTY
+        shape = (rb - ra, cb - ca)
+        scene = np.empty(shape)
         if m == 0:
             blur = None
-        elif small:  # small blocks: two tiny matrix products are fastest
-            blur = (blur_matrix(self._kernel, row0, n_rows, ra, rb), blur_matrix(self._kernel, col0, n_cols, ca, cb).T.copy())
+        elif small:  # small blocks: two tiny matrix products (into kept buffers) are fastest
+            br = blur_matrix(self._kernel, row0, n_rows, ra, rb)
+            bc = blur_matrix(self._kernel, col0, n_cols, ca, cb).T.copy()
+            blur = (br, bc, np.empty((n_rows, shape[1])), np.empty((n_rows, n_cols)))
         else:  # large blocks: separable convolution, edge-replicated beyond the detector
             pad = ((ra - (row0 - m), (row0 + n_rows + m) - rb), (ca - (col0 - m), (col0 + n_cols + m) - cb))
             blur = (pad, n_rows, n_cols)
-        entry = (gather, bg_term, (rb - ra, cb - ca), blur)
+        views = (self.plane_xy_m[row0 : row0 + n_rows, col0 : col0 + n_cols],
+                 self.on_specimen[row0 : row0 + n_rows, col0 : col0 + n_cols])
+        entry = (indices, weights, k, bg_term, scene, blur, views)
         self._roi_cache[key] = entry
         if len(self._roi_cache) > 8:
             self._roi_cache.popitem(last=False)
         return entry
 
-    def _render(self, surf_flat: np.ndarray, row0: int, col0: int, n_rows: int, n_cols: int) -> np.ndarray:
-        """Noise-free, unquantised reading [degC] of a block (blur and radiometry applied)."""
-        gather, bg_term, shape, blur = self._block(row0, col0, n_rows, n_cols)
-        t = csr_gather(gather, surf_flat)
-        if bg_term is not None:
-            t += bg_term
-        if not np.isfinite(t.sum()):
+    def _prepare(self, surf_flat: np.ndarray, row0: int, col0: int, n_rows: int, n_cols: int) -> tuple:
+        """A block's values before the last table and the readout: (values (n_rows, n_cols), the
+        table that turns them into the noise-free reading [degC] or None, the block's plane views).
+        The values may be a buffer the next frame overwrites."""
+        indices, weights, k, bg_term, scene, blur, views = self._block(row0, col0, n_rows, n_cols)
+        table = self._to_detector if blur is not None else None
+        total = gather_pass(indices, weights, k, surf_flat, bg_term, *_table_args(table), scene.reshape(-1))
+        if not math.isfinite(total):
             raise ParameterError("surface_c", "array with non-finite values in view", "finite values [degC]")
-        t = t.reshape(shape)
-        if blur is not None:  # the PSF spreads radiance, not temperature
-            if len(blur) == 2:
-                return self._from_detector(blur[0] @ self._to_detector(t) @ blur[1])
-            return self._from_detector(convolve_separable(self._kernel, self._to_detector(t), *blur))
-        if self._reading is not None:
-            return self._reading(t)
-        return t
+        if blur is None:
+            return scene, self._reading, views
+        # the PSF spreads radiance, not temperature
+        if len(blur) == 4:
+            br, bc, tmp, out = blur
+            np.matmul(br, scene, out=tmp)
+            np.matmul(tmp, bc, out=out)
+            return out, self._from_detector, views
+        return convolve_separable(self._kernel, scene, *blur), self._from_detector, views
+
+    def _render(self, surf_flat: np.ndarray, row0: int, col0: int, n_rows: int, n_cols: int) -> np.ndarray:
+        """Noise-free, unquantised reading [degC] of a block (blur and radiometry applied; a new array)."""
+        values, table, _ = self._prepare(surf_flat, row0, col0, n_rows, n_cols)
+        image = np.empty((n_rows, n_cols))
+        readout_pass(values.reshape(-1), *_table_args(table), _EMPTY, 0.0, 0.0, 0.0, image.reshape(-1))
+        return image
 
     def apply_readout(self, image: np.ndarray, noise: np.ndarray | None) -> None:
         """The detector's readout on a noise-free reading [degC], in place: + NETD x ``noise``
         (standard normals of the image's shape; None when NETD is 0), + the bias, then the
-        quantisation step."""
+        quantisation step (:func:`lasertwin.physics.camera.render.readout_value`)."""
         cfg = self.config
+        flat = image.reshape(-1)
         if noise is not None and cfg.netd_k > 0.0:
-            noise *= cfg.netd_k
-            image += noise
-        if self.bias_k != 0.0:
-            image += self.bias_k
-        if cfg.quantisation_k > 0.0:
-            image *= 1.0 / cfg.quantisation_k
-            np.rint(image, out=image)
-            image *= cfg.quantisation_k
+            readout_pass(flat, *_table_args(None), noise.reshape(-1), cfg.netd_k, self.bias_k, cfg.quantisation_k, flat)
+        else:
+            readout_pass(flat, *_table_args(None), _EMPTY, 0.0, self.bias_k, cfg.quantisation_k, flat)
 
     def expose(
         self, time_s: float, surface_c: Any, spot_xy_m: Any = None, full: bool = False
@@ -345,15 +353,25 @@ class ThermalCamera:
             row0, col0 = self._roi_origin_px(u, v)
             n_rows = n_cols = self.config.roi_size_px
         if self.lag is not None:
-            surface_c = self.lag(surface_c)
+            surface_c = self.lag.step(surface_c)
         surf_flat = np.ascontiguousarray(surface_c, dtype=np.float64).reshape(-1)
-        image = self._render(surf_flat, row0, col0, n_rows, n_cols)  # validates the values it reads
+        values, table, (plane_xy, on_specimen) = self._prepare(surf_flat, row0, col0, n_rows, n_cols)  # validates
 
         cfg = self.config
         rng = self.rng
         if cfg.drop_probability > 0.0 and rng.random() < cfg.drop_probability:
             return None
-        self.apply_readout(image, rng.standard_normal(image.shape) if cfg.netd_k > 0.0 else None)
+        image = np.empty((n_rows, n_cols))
+        if cfg.netd_k > 0.0:
+            noise = self._noise.get(image.shape)
+            if noise is None:
+                noise = self._noise[image.shape] = np.empty(image.shape)
+            rng.standard_normal(out=noise)
+            readout_pass(values.reshape(-1), *_table_args(table), noise.reshape(-1), cfg.netd_k, self.bias_k,
+                         cfg.quantisation_k, image.reshape(-1))
+        else:
+            readout_pass(values.reshape(-1), *_table_args(table), _EMPTY, 0.0, self.bias_k, cfg.quantisation_k,
+                         image.reshape(-1))
         image.flags.writeable = False
         frame = Frame(
             image_c=image,
@@ -361,8 +379,8 @@ class ThermalCamera:
             arrival_time_s=t_s + cfg.latency_s,
             row0=row0,
             col0=col0,
-            plane_xy_m=self.plane_xy_m[row0 : row0 + n_rows, col0 : col0 + n_cols],
-            on_specimen=self.on_specimen[row0 : row0 + n_rows, col0 : col0 + n_cols],
+            plane_xy_m=plane_xy,
+            on_specimen=on_specimen,
         )
         self._pending.append(frame)
         if len(self._pending) > 64:
