@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from lasertwin.common import validate as check
 from lasertwin.common.jit import law
@@ -97,6 +98,11 @@ def repeats_image(check_stale: bool, have_last: bool, image_c: np.ndarray, last_
     """A frame whose image is bit for bit the last fresh one (same shape, same values) is a frozen
     camera's, not a fresh frame: only judged when ``check_stale`` and there is a last image."""
     return check_stale and have_last and np.array_equal(image_c, last_image_c)
+
+
+#: :func:`repeats_image` compiled for :meth:`Interlock.is_fresh` (numpy's array_equal on a frame
+#: costs more in its calls than the comparison).
+_repeats_image = njit(cache=True, nogil=True)(repeats_image)
 
 
 def hottest_pixel_c(frame: Any) -> float:
@@ -167,7 +173,7 @@ class Interlock:
         if frame is None:
             return False
         last = self.last_image
-        if last is not None and repeats_image(self.check_stale, True, frame.image_c, last):
+        if last is not None and self.check_stale and _repeats_image(True, True, frame.image_c, last):
             return False
         self.last_image = frame.image_c
         return True

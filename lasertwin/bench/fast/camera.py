@@ -36,6 +36,7 @@ import numpy as np
 from lasertwin.common import validate as check
 from .axisym import AxisymGrid, RadialSampler
 from lasertwin.physics.camera.radiometry import table_value
+from lasertwin.physics.camera.render import readout_value
 from lasertwin.physics.camera import DETECTOR_SHAPE_PX, LAPLACIAN_RADIUS_M, PEAK_RADIUS_M, CameraConfig, Frame, ThermalCamera
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.layout import TissuePlane
@@ -58,11 +59,12 @@ def _table_args(table: Any) -> tuple[np.ndarray, list[float]]:
 if _njit is not None:
 
     _lookup = table_value  # the camera's UniformTable law, one value
+    _readout = readout_value  # the camera's readout law, one pixel
 
     @_njit(cache=True, nogil=True)
     def _frame(scene, ring, bg, br, bc, to_tab, from_tab, prm, noise, r0, c0):  # pragma: no cover - compiled
         """The crop's reading: scene -> detector radiance (the camera's table) -> blur -> reading
-        (its inverse table), then noise, bias and quantisation in ThermalCamera.expose's order.
+        (its inverse table), then the camera's readout law (noise, bias, quantisation).
         ``prm``: the two tables' (x0, inv_dx, top, root4), netd, bias, quantisation step.
         Returns (image, the noise-free image's sum: NaN or inf if a value was not finite)."""
         n_src, k = scene.shape
@@ -71,19 +73,12 @@ if _njit is not None:
             rad[p] = _lookup(rad[p] + bg[p], prm[0], prm[1], to_tab[0], to_tab[1], prm[2], prm[3] != 0.0)
         out = (br @ rad.reshape((br.shape[1], bc.shape[0]))) @ bc
         netd, bias, quant = prm[8], prm[9], prm[10]
-        inv_q = 1.0 / quant if quant > 0.0 else 0.0
         total = 0.0
         for i in range(out.shape[0]):
             for j in range(out.shape[1]):
                 v = _lookup(out[i, j], prm[4], prm[5], from_tab[0], from_tab[1], prm[6], prm[7] != 0.0)
                 total += v
-                if netd > 0.0:
-                    v += noise[r0 + i, c0 + j] * netd
-                if bias != 0.0:
-                    v += bias
-                if quant > 0.0:
-                    v = np.rint(v * inv_q) * quant
-                out[i, j] = v
+                out[i, j] = _readout(v, noise[r0 + i, c0 + j] if netd > 0.0 else 0.0, netd, bias, quant)
         return out, total
 
 else:  # pragma: no cover
