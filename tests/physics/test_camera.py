@@ -459,21 +459,6 @@ def test_surface_probe_equals_sample_surface_and_follows_the_point():
         probe(field[:-1], [0.0, 0.0])
 
 
-def test_gather_kernel_is_scipy_csr_product_bit_for_bit():
-    # the exposure's direct csr_matvec call must equal the public sparse product exactly
-    from scipy import sparse as _sp
-
-    from lasertwin.physics.camera import sampling
-
-    rng = np.random.default_rng(3)
-    mat = _sp.random(300, 500, density=0.02, format="csr", random_state=rng, dtype=np.float64)
-    v = rng.standard_normal(500)
-    assert np.array_equal(sampling.csr_gather(mat, v), mat @ v)
-    assert np.array_equal(sampling.csr_gather(mat, v[::2].copy()[:250].repeat(2)), mat @ v[::2][:250].repeat(2))
-    with pytest.raises(ValueError):
-        sampling.csr_gather(mat, v[:499])  # wrong length: the public product's own error
-
-
 def test_hottest_pixel_is_the_frames_maximum_and_refuses_a_dropped_frame():
     from lasertwin.physics.camera import Frame, hottest_pixel
 

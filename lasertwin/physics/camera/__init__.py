@@ -13,6 +13,7 @@ One concept per module:
 * :mod:`lasertwin.physics.camera.blur`       - the optics' PSF integrated over the pixel aperture;
 * :mod:`lasertwin.physics.camera.model`      - :class:`ThermalCamera`: pose, rendering, noise,
   quantisation, latency, dropped frames;
+* :mod:`lasertwin.physics.camera.render`     - a frame's compiled passes: the gather, the readout law;
 * :mod:`lasertwin.physics.camera.lag`        - the microbolometer pixels' thermal lag (:class:`DetectorLag`);
 * :mod:`lasertwin.physics.camera.measure`    - T_peak and the surface Laplacian of Eq. 3 from a frame.
 

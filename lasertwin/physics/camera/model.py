@@ -39,8 +39,9 @@ the measurements of Eq. 3 on the frames in
 Speed
 -----
 The ray-plane intersections and interpolation weights (cubic by default) of every detector pixel
-are computed once per camera; the gather matrix and blur matrices of a region are cached, so a
-frame of the controller's small region costs far less than a full window (``lasertwin bench
+are computed once per camera; a region's gather stencils, blur matrices and render buffers are
+cached, and a frame is a few compiled passes over them (:mod:`lasertwin.physics.camera.render`),
+so a frame of the controller's small region costs far less than a full window (``lasertwin bench
 camera`` prints both; the README keeps the figures).
 """
 

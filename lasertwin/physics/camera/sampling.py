@@ -6,7 +6,7 @@ bilinear on the solver's 0.2 mm core cells reads a 4 mm spot 0.06 K low, the cub
 Held flat between the outer centres and the grid's extent (half a spacing beyond the outer
 centres).  :func:`interpolation_weights` gives the weights for many points at once (the
 camera's pixel map), :func:`sample_surface` values at points, :class:`SurfaceProbe` one moving
-point cheaply; :func:`csr_gather` is the camera's sparse gather product.
+point cheaply (a frame's gather of its pixels' weights is :func:`lasertwin.physics.camera.render.gather_pass`).
 """
 
 from __future__ import annotations
@@ -14,12 +14,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy import sparse
-
-try:  # the kernel behind csr_matrix @ vector, called without scipy's per-call dispatch
-    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
-except ImportError:  # pragma: no cover - a private name; fall back to the public product
-    _csr_matvec = None
 
 from numba import njit
 
@@ -29,7 +23,6 @@ from lasertwin.exceptions import ParameterError
 __all__ = [
     "INTERPOLATIONS",
     "grid_extent",
-    "csr_gather",
     "interpolation_weights",
     "check_grid",
     "sample_surface",
@@ -46,20 +39,6 @@ def grid_extent(centres: np.ndarray) -> tuple[float, float]:
 
 
 INTERPOLATIONS = ("cubic", "linear")
-
-
-def csr_gather(mat: sparse.csr_matrix, v: np.ndarray) -> np.ndarray:
-    """``mat @ v`` for a float64 CSR matrix and a contiguous float64 vector: the same kernel that
-    scipy's product calls (so the same numbers), without its dispatch (~10 us per frame)."""
-    m, n = mat.shape
-    if (
-        _csr_matvec is None or mat.format != "csr" or mat.dtype != np.float64 or v.dtype != np.float64
-        or v.shape != (n,) or not v.flags.c_contiguous
-    ):
-        return mat @ v
-    out = np.zeros(m)
-    _csr_matvec(m, n, mat.indptr, mat.indices, mat.data, v, out)
-    return out
 
 
 def _axis_weights(centres: np.ndarray, p: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
