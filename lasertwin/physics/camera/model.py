@@ -169,6 +169,8 @@ class ThermalCamera:
         self._noise: dict[tuple, np.ndarray] = {}  # a buffer per frame shape the noise is drawn into
         self._spot_key: tuple[float, float] | None = None
         self._spot_value: tuple[np.ndarray, float, float] = (np.zeros(2), 0.0, 0.0)
+        self._roi_uv: tuple[float, float] | None = None
+        self._roi_rc = (0, 0)
 
     def radiometry(self) -> tuple[Any, Any, Any, np.ndarray]:
         """The camera's own tables, for renderers of a few pixels (lasertwin.bench.fast.camera): (T [degC] -> detector radiance, detector radiance -> reading [degC], T -> reading without blur or None if the reading is T, the 1-D blur kernel)."""
@@ -241,10 +243,13 @@ class ThermalCamera:
         return self._roi_origin_px(u, v)
 
     def _roi_origin_px(self, u: float, v: float) -> tuple[int, int]:
+        if (u, v) == self._roi_uv:  # the spot rarely moves: the last origin
+            return self._roi_rc
         n = self.config.roi_size_px
         r_lo, r_hi = self.window_rows
         row0 = min(max(int(round(v)) - n // 2, r_lo), r_hi - n)
         col0 = min(max(int(round(u)) - n // 2, 0), DETECTOR_SHAPE_PX[1] - n)
+        self._roi_uv, self._roi_rc = (u, v), (row0, col0)
         return row0, col0
 
     # -- rendering -----------------------------------------------------------------------------
@@ -303,8 +308,8 @@ class ThermalCamera:
         # the PSF spreads radiance, not temperature
         if len(blur) == 4:
             br, bc, tmp, out = blur
-            np.matmul(br, scene, out=tmp)
-            np.matmul(tmp, bc, out=out)
+            np.dot(br, scene, out=tmp)  # BLAS, as br @ scene @ bc (bit for bit), with less overhead
+            np.dot(tmp, bc, out=out)
             return out, self._from_detector, views
         return convolve_separable(self._kernel, scene, *blur), self._from_detector, views
 
