@@ -271,7 +271,7 @@ class ThermalCamera:
         small = n_rows * n_cols <= 64 * 64
         # Each pixel's k stencil entries, pixel by pixel (a full 640 x 240 window with the cubic
         # rule: 2.5 M entries, 30 MB); render.gather_pass sums them as a CSR product would.
-        indices = np.ascontiguousarray(self._idx[:, ma:mb, ca:cb].reshape(k, -1).T, dtype=np.uintp).ravel()
+        indices = np.ascontiguousarray(self._idx[:, ma:mb, ca:cb].reshape(k, -1).T, dtype=np.uint32).ravel()
         weights = np.ascontiguousarray(self._w[:, ma:mb, ca:cb].reshape(k, -1).T, dtype=np.float64).ravel()
         bg = np.ascontiguousarray(self._bg_w[ma:mb, ca:cb].ravel())
         bg_term = bg * self.config.background_c if np.any(bg > 0) else _EMPTY
