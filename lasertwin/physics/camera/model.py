@@ -313,13 +313,6 @@ class ThermalCamera:
             return out, self._from_detector, views
         return convolve_separable(self._kernel, scene, *blur), self._from_detector, views
 
-    def _render(self, surf_flat: np.ndarray, row0: int, col0: int, n_rows: int, n_cols: int) -> np.ndarray:
-        """Noise-free, unquantised reading [degC] of a block (blur and radiometry applied; a new array)."""
-        values, table, _ = self._prepare(surf_flat, row0, col0, n_rows, n_cols)
-        image = np.empty((n_rows, n_cols))
-        readout_pass(values.reshape(-1), *_table_args(table), _EMPTY, 0.0, 0.0, 0.0, image.reshape(-1))
-        return image
-
     def apply_readout(self, image: np.ndarray, noise: np.ndarray | None) -> None:
         """The detector's readout on a noise-free reading [degC], in place: + NETD x ``noise``
         (standard normals of the image's shape; None when NETD is 0), + the bias, then the
