@@ -38,6 +38,7 @@ from typing import Any, Callable
 import numpy as np
 
 from lasertwin.common import validate as check
+from lasertwin.common.blas import one_blas_thread
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.bioheat import BioheatSolver, Boundary, Grid
 from lasertwin.physics.tissue import Tissue
@@ -354,6 +355,15 @@ def plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue
             alone is designed and given its rate (the choice made once, on another start, and
             the powers and rate made for this one); None: every candidate of ``config``.
     """
+    with one_blas_thread():  # small products by the thousand: threads only contend (half the CPU on 2 cores)
+        return _plan_scan(config, region, zones, tissue, n_intervals, boundary, profile, initial_c, max_power_w,
+                          transmission, h_w_per_m2_k, feasible, only)
+
+
+def _plan_scan(config: ScanPlanConfig, region: Region, zones: RegionZones, tissue: Tissue, n_intervals: int,
+               boundary: Boundary | None, profile: Profile, initial_c: float, max_power_w: float, transmission: float,
+               h_w_per_m2_k: float, feasible: Callable[[ScanPattern, float], bool],
+               only: tuple[str, float] | None) -> ScanPlan:
     t0 = time.perf_counter()
     c0 = time.process_time()
     if region.kind != "disc":
