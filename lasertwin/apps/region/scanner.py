@@ -67,7 +67,8 @@ def scanner_plan(config: Any, zones: RegionZones, n_intervals: int, scanner: Sca
         choice = _CHOICES.get(model)
         if choice is None:
             screen = plan(SCREEN_START_C, None)
-            choice = _CHOICES[model] = (screen.name, screen.spot_radius_m)
+            choice = (screen.name, screen.spot_radius_m)
+            _remember(_CHOICES, model, choice)
             _remember(_PLANS, repr((model, SCREEN_START_C)), screen)
             if specimen.initial_temperature_c == SCREEN_START_C:
                 return screen
@@ -78,10 +79,10 @@ def scanner_plan(config: Any, zones: RegionZones, n_intervals: int, scanner: Sca
 
 
 def _remember(cache: dict, key: str, value: Any) -> None:
+    """``cache[key] = value``, the oldest entry dropped past eight (a process meets few models)."""
     if len(cache) >= 8:
         cache.pop(next(iter(cache)))
     cache[key] = value
-
 
 
 class ScanFigures:

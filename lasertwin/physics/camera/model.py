@@ -317,12 +317,16 @@ class ThermalCamera:
         """The detector's readout on a noise-free reading [degC], in place: + NETD x ``noise``
         (standard normals of the image's shape; None when NETD is 0), + the bias, then the
         quantisation step (:func:`lasertwin.physics.camera.render.readout_value`)."""
-        cfg = self.config
         flat = image.reshape(-1)
-        if noise is not None and cfg.netd_k > 0.0:
-            readout_pass(flat, *_table_args(None), noise.reshape(-1), cfg.netd_k, self.bias_k, cfg.quantisation_k, flat)
-        else:
-            readout_pass(flat, *_table_args(None), _EMPTY, 0.0, self.bias_k, cfg.quantisation_k, flat)
+        self._readout(flat, None, noise, flat)
+
+    def _readout(self, values: np.ndarray, table: Any, noise: np.ndarray | None, out: np.ndarray) -> None:
+        """``values`` through ``table`` (None: as they are), then the readout with ``noise`` (None
+        or NETD 0: none), into ``out`` (flat arrays): the one call of the readout pass."""
+        cfg = self.config
+        noisy = noise is not None and cfg.netd_k > 0.0
+        readout_pass(values, *_table_args(table), noise.reshape(-1) if noisy else _EMPTY, cfg.netd_k if noisy else 0.0,
+                     self.bias_k, cfg.quantisation_k, out)
 
     def expose(
         self, time_s: float, surface_c: Any, spot_xy_m: Any = None, full: bool = False
@@ -361,16 +365,13 @@ class ThermalCamera:
         if cfg.drop_probability > 0.0 and rng.random() < cfg.drop_probability:
             return None
         image = np.empty((n_rows, n_cols))
+        noise = None
         if cfg.netd_k > 0.0:
             noise = self._noise.get(image.shape)
             if noise is None:
                 noise = self._noise[image.shape] = np.empty(image.shape)
             rng.standard_normal(out=noise)
-            readout_pass(values.reshape(-1), *_table_args(table), noise.reshape(-1), cfg.netd_k, self.bias_k,
-                         cfg.quantisation_k, image.reshape(-1))
-        else:
-            readout_pass(values.reshape(-1), *_table_args(table), _EMPTY, 0.0, self.bias_k, cfg.quantisation_k,
-                         image.reshape(-1))
+        self._readout(values.reshape(-1), table, noise, image.reshape(-1))
         image.flags.writeable = False
         frame = Frame(
             image_c=image,
