@@ -41,9 +41,10 @@ from lasertwin.exceptions import ParameterError
 
 __all__ = [
     "AIR_DENSITY_KG_PER_M3", "AIR_HEAT_CAPACITY_J_PER_KG_K", "LEWIS_NUMBER", "VAPOUR_GAS_CONSTANT_J_PER_KG_K",
-    "EvaporationConfig", "saturation_pressure_pa", "vapour_density_kg_per_m3", "latent_heat_j_per_kg",
-    "mass_transfer_m_per_s", "evaporation_flux_w_per_m2", "evaporation_coefficient_m_per_s",
-    "air_vapour_density_kg_per_m3", "evaporation_flux_from_air",
+    "EvaporationConfig", "buck_exponent", "saturation_pressure_from_exp_pa", "saturation_pressure_pa",
+    "vapour_density_kg_per_m3", "latent_heat_j_per_kg", "mass_transfer_m_per_s", "evaporation_flux_w_per_m2",
+    "evaporation_coefficient_m_per_s", "air_vapour_density_kg_per_m3", "evaporation_flux_from_air",
+    "evaporation_flux_from_exp",
 ]
 
 #: [kg/m^3] Dry air near 300 K and 1 atm (Incropera et al., Table A.4: 1.1614 at 300 K, 1.205 at 293 K).
@@ -85,9 +86,23 @@ class EvaporationConfig:
 
 
 @law
+def buck_exponent(t_c):
+    """The exponent of Buck's (1996) saturation pressure at ``t_c`` [degC]: p_sat = 611.21 Pa x
+    exp(this).  A law of its own so that a compiled pass over a map can take the exponentials
+    in a loop of their own, apart from the divisions (which then vectorise)."""
+    return (18.678 - t_c / 234.5) * (t_c / (257.14 + t_c))
+
+
+@law
+def saturation_pressure_from_exp_pa(exp_buck):
+    """Buck's saturation pressure [Pa] from ``exp_buck`` = exp(:func:`buck_exponent`)."""
+    return 611.21 * exp_buck
+
+
+@law
 def saturation_pressure_pa(t_c):
     """Buck's (1996) saturation vapour pressure over water [Pa] at ``t_c`` [degC] (floats or arrays)."""
-    return 611.21 * np.exp((18.678 - t_c / 234.5) * (t_c / (257.14 + t_c)))
+    return saturation_pressure_from_exp_pa(np.exp(buck_exponent(t_c)))
 
 
 @law
@@ -136,5 +151,14 @@ def evaporation_flux_from_air(surface_c, coefficient_m_per_s, air_vapour_kg_per_
     ``coefficient_m_per_s`` (:func:`evaporation_coefficient_m_per_s`) and
     ``air_vapour_kg_per_m3`` (:func:`air_vapour_density_kg_per_m3`): the same operations in the
     same order, so the same bits."""
-    rho_s = vapour_density_kg_per_m3(saturation_pressure_pa(surface_c), surface_c)
+    return evaporation_flux_from_exp(surface_c, np.exp(buck_exponent(surface_c)), coefficient_m_per_s,
+                                     air_vapour_kg_per_m3)
+
+
+@law
+def evaporation_flux_from_exp(surface_c, exp_buck, coefficient_m_per_s, air_vapour_kg_per_m3):
+    """q_evap [W/m^2] of :func:`evaporation_flux_from_air` given ``exp_buck`` =
+    exp(:func:`buck_exponent` (``surface_c``)): the rest of the same operations in the same order,
+    for a pass that takes a map's exponentials in a loop of their own."""
+    rho_s = vapour_density_kg_per_m3(saturation_pressure_from_exp_pa(exp_buck), surface_c)
     return coefficient_m_per_s * (rho_s - air_vapour_kg_per_m3) * latent_heat_j_per_kg(surface_c)

@@ -22,8 +22,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from lasertwin.physics.evaporation import (air_vapour_density_kg_per_m3, evaporation_coefficient_m_per_s,
-                                           evaporation_flux_from_air, evaporation_flux_w_per_m2)
+from lasertwin.physics.evaporation import (air_vapour_density_kg_per_m3, buck_exponent, evaporation_coefficient_m_per_s,
+                                           evaporation_flux_from_exp, evaporation_flux_w_per_m2)
 
 __all__ = ["exchange_cell_power_w", "exchange_flux_w_per_m2", "exchange_modal_source", "kirchhoff_modal_source", "kirchhoff_power_w"]
 
@@ -65,25 +65,39 @@ def kirchhoff_power_w(theta: np.ndarray, widths: tuple[np.ndarray, np.ndarray, n
     return power
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def exchange_cell_power_w(surface_c, exchange, dh_w_per_m2_k, cell_area_m2, out):  # pragma: no cover - compiled
     """The exchange's cell powers into the top cells, -(q_evap + q_air) x area [W], into ``out``
-    in one compiled pass over the top map [degC] (the laws of :func:`exchange_flux_w_per_m2`,
-    cell by cell); returns the (evaporation, fluctuating convection) power out [W]."""
+    over the top map [degC] (the laws of :func:`exchange_flux_w_per_m2`, cell by cell, the same
+    operations in the same order); returns the (evaporation, fluctuating convection) power out [W].
+
+    Compiled in passes over the map so that the loops without a call or a sum vectorise: Buck's
+    exponents, their exponentials (libm's, one call per cell), the flux's divisions, then the
+    sums and the powers in the cells' order (the numpy error model: a division by zero gives
+    inf, as numpy's, instead of raising; it keeps the divisions free of a branch)."""
     evap_on = exchange[0] != 0.0
     air_on = exchange[5] != 0.0
-    h = max(exchange[1] + dh_w_per_m2_k, 0.0)
-    # the flux's parts that do not vary over the surface, once per pass (the same bits)
-    coefficient = evaporation_coefficient_m_per_s(h, exchange[2])
-    rho_air = air_vapour_density_kg_per_m3(exchange[3], exchange[4])
+    nx, ny = surface_c.shape
+    if evap_on:
+        h = max(exchange[1] + dh_w_per_m2_k, 0.0)
+        # the flux's parts that do not vary over the surface, once per pass (the same bits)
+        coefficient = evaporation_coefficient_m_per_s(h, exchange[2])
+        rho_air = air_vapour_density_kg_per_m3(exchange[3], exchange[4])
+        for i in range(nx):
+            for j in range(ny):
+                out[i, j] = buck_exponent(surface_c[i, j])
+        for i in range(nx):
+            for j in range(ny):
+                out[i, j] = np.exp(out[i, j])
+        for i in range(nx):
+            for j in range(ny):
+                out[i, j] = evaporation_flux_from_exp(surface_c[i, j], out[i, j], coefficient, rho_air)
     evap_w = 0.0
     air_w = 0.0
-    nx, ny = surface_c.shape
     for i in range(nx):
         for j in range(ny):
-            t = surface_c[i, j]
-            evap = evaporation_flux_from_air(t, coefficient, rho_air) if evap_on else 0.0
-            air = dh_w_per_m2_k * (t - exchange[6]) if air_on else 0.0
+            evap = out[i, j] if evap_on else 0.0
+            air = dh_w_per_m2_k * (surface_c[i, j] - exchange[6]) if air_on else 0.0
             a = cell_area_m2[i, j]
             evap_w += evap * a
             air_w += air * a
