@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from lasertwin.common.vexp import exp_map_in_place
 from lasertwin.physics.evaporation import (air_vapour_density_kg_per_m3, buck_exponent, evaporation_coefficient_m_per_s,
                                            evaporation_flux_from_exp, evaporation_flux_w_per_m2)
 
@@ -72,9 +73,10 @@ def exchange_cell_power_w(surface_c, exchange, dh_w_per_m2_k, cell_area_m2, out)
     operations in the same order); returns the (evaporation, fluctuating convection) power out [W].
 
     Compiled in passes over the map so that the loops without a call or a sum vectorise: Buck's
-    exponents, their exponentials (libm's, one call per cell), the flux's divisions, then the
-    sums and the powers in the cells' order (the numpy error model: a division by zero gives
-    inf, as numpy's, instead of raising; it keeps the divisions free of a branch)."""
+    exponents, their exponentials (:func:`lasertwin.common.vexp.exp_map_in_place`: libm's
+    algorithm, vectorised), the flux's divisions, then the sums and the powers in the cells'
+    order.  numba's numpy error model: a division by zero gives inf, as numpy's, instead of
+    raising, which keeps the divisions free of a branch."""
     evap_on = exchange[0] != 0.0
     air_on = exchange[5] != 0.0
     nx, ny = surface_c.shape
@@ -86,9 +88,7 @@ def exchange_cell_power_w(surface_c, exchange, dh_w_per_m2_k, cell_area_m2, out)
         for i in range(nx):
             for j in range(ny):
                 out[i, j] = buck_exponent(surface_c[i, j])
-        for i in range(nx):
-            for j in range(ny):
-                out[i, j] = np.exp(out[i, j])
+        exp_map_in_place(out)
         for i in range(nx):
             for j in range(ny):
                 out[i, j] = evaporation_flux_from_exp(surface_c[i, j], out[i, j], coefficient, rho_air)
