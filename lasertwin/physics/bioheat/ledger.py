@@ -1,12 +1,31 @@
 """The solver's energy bookkeeping as it is read (:class:`EnergyLedger`); the solver
-(:class:`lasertwin.physics.bioheat.BioheatSolver`) keeps it exact in closed form."""
+(:class:`lasertwin.physics.bioheat.BioheatSolver`) keeps it exact in closed form, from running
+integrals of its sources over the steps (:func:`add_scaled`)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Mapping
 
-__all__ = ["EnergyLedger"]
+import numpy as np
+from numba import njit
+
+__all__ = ["EnergyLedger", "add_scaled"]
+
+
+def add_scaled(total: np.ndarray, dt: float, rate: np.ndarray) -> None:
+    """total <- total + dt x rate (2-D arrays, ``total`` float64) in one compiled pass: numpy's
+    ``total += dt * rate`` to the bit (the product in ``rate``'s precision, as numpy takes a
+    Python float, then the sum; no fused multiply-add) without its temporary array."""
+    _add_scaled(total, rate.dtype.type(dt), rate)
+
+
+@njit(cache=True, nogil=True)
+def _add_scaled(total, dt, rate):  # pragma: no cover - compiled
+    nx, ny = total.shape
+    for i in range(nx):
+        for j in range(ny):
+            total[i, j] += dt * rate[i, j]
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from lasertwin.physics.tissue import Tissue
 from .grid import FACE_NAMES, Boundary, Grid
 from .corrections import exchange_modal_source, kirchhoff_modal_source
 from .kernel import PRECISIONS, step_and_top, top_of
-from .ledger import EnergyLedger
+from .ledger import EnergyLedger, add_scaled
 from .moving import moving_sources
 from .modes import StepCoefficients, check_grid, modal_basis, step_coefficients
 from .path import PathKernel
@@ -217,9 +217,9 @@ class BioheatSolver:
         self._qm_last = qm
         self._me_last = self._zeros if me is None else me
         if me is not None:
-            self._mint += dt * me
+            add_scaled(self._mint, dt, me)
         self._step_other(co, extra, dt)
-        self._qint += dt * qm
+        add_scaled(self._qint, dt, qm)
         self._absorbed_j += dt * power_w * self._absorbed_fraction
         self._time_s += dt
         self._surface = None
