@@ -288,9 +288,9 @@ class BioheatSolver:
         self._top_slow = None
         self._qm_last, self._me_last = qm[-1], (self._zeros if me is None else me)
         if me is not None:
-            self._mint += dt * me
+            add_scaled(self._mint, dt, me)
         self._step_other(co_t, extra, dt)
-        self._qint += h * qm.sum(axis=0)
+        add_scaled(self._qint, h, qm.sum(axis=0))
         self._absorbed_j += h * power_w * self._absorbed_fraction
         self._time_s += dt
         self._surface = None
