@@ -44,7 +44,7 @@ __all__ = [
     "EvaporationConfig", "buck_exponent", "saturation_pressure_from_exp_pa", "saturation_pressure_pa",
     "vapour_density_kg_per_m3", "latent_heat_j_per_kg", "mass_transfer_m_per_s", "evaporation_flux_w_per_m2",
     "evaporation_coefficient_m_per_s", "air_vapour_density_kg_per_m3", "evaporation_flux_from_air",
-    "evaporation_flux_from_exp",
+    "evaporation_flux_from_pressure",
 ]
 
 #: [kg/m^3] Dry air near 300 K and 1 atm (Incropera et al., Table A.4: 1.1614 at 300 K, 1.205 at 293 K).
@@ -151,14 +151,14 @@ def evaporation_flux_from_air(surface_c, coefficient_m_per_s, air_vapour_kg_per_
     ``coefficient_m_per_s`` (:func:`evaporation_coefficient_m_per_s`) and
     ``air_vapour_kg_per_m3`` (:func:`air_vapour_density_kg_per_m3`): the same operations in the
     same order, so the same bits."""
-    return evaporation_flux_from_exp(surface_c, np.exp(buck_exponent(surface_c)), coefficient_m_per_s,
-                                     air_vapour_kg_per_m3)
+    return evaporation_flux_from_pressure(surface_c, saturation_pressure_pa(surface_c), coefficient_m_per_s,
+                                          air_vapour_kg_per_m3)
 
 
 @law
-def evaporation_flux_from_exp(surface_c, exp_buck, coefficient_m_per_s, air_vapour_kg_per_m3):
-    """q_evap [W/m^2] of :func:`evaporation_flux_from_air` given ``exp_buck`` =
-    exp(:func:`buck_exponent` (``surface_c``)): the rest of the same operations in the same order,
-    for a pass that takes a map's exponentials in a loop of their own."""
-    rho_s = vapour_density_kg_per_m3(saturation_pressure_from_exp_pa(exp_buck), surface_c)
+def evaporation_flux_from_pressure(surface_c, saturation_pa, coefficient_m_per_s, air_vapour_kg_per_m3):
+    """q_evap [W/m^2] of :func:`evaporation_flux_from_air` given ``saturation_pa`` =
+    :func:`saturation_pressure_pa` (``surface_c``): the rest of the same operations in the same
+    order, for a pass that takes a map's exponentials in a loop of their own."""
+    rho_s = vapour_density_kg_per_m3(saturation_pa, surface_c)
     return coefficient_m_per_s * (rho_s - air_vapour_kg_per_m3) * latent_heat_j_per_kg(surface_c)

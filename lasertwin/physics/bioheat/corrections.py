@@ -24,7 +24,8 @@ from numba import njit
 
 from lasertwin.common.vexp import exp_map_in_place
 from lasertwin.physics.evaporation import (air_vapour_density_kg_per_m3, buck_exponent, evaporation_coefficient_m_per_s,
-                                           evaporation_flux_from_exp, evaporation_flux_w_per_m2)
+                                           evaporation_flux_from_pressure, evaporation_flux_w_per_m2,
+                                           saturation_pressure_from_exp_pa)
 
 __all__ = ["exchange_cell_power_w", "exchange_flux_w_per_m2", "exchange_modal_source", "kirchhoff_modal_source", "kirchhoff_power_w"]
 
@@ -91,7 +92,8 @@ def exchange_cell_power_w(surface_c, exchange, dh_w_per_m2_k, cell_area_m2, out)
         exp_map_in_place(out)
         for i in range(nx):
             for j in range(ny):
-                out[i, j] = evaporation_flux_from_exp(surface_c[i, j], out[i, j], coefficient, rho_air)
+                out[i, j] = evaporation_flux_from_pressure(surface_c[i, j], saturation_pressure_from_exp_pa(out[i, j]),
+                                                           coefficient, rho_air)
     evap_w = 0.0
     air_w = 0.0
     for i in range(nx):
