@@ -24,6 +24,7 @@ from numba import njit
 
 from lasertwin.physics.evaporation import (air_vapour_density_kg_per_m3, evaporation_coefficient_m_per_s,
                                            evaporation_flux_from_air, evaporation_flux_w_per_m2)
+from .lateral import lateral_modes
 
 __all__ = ["exchange_cell_power_w", "exchange_flux_w_per_m2", "exchange_modal_source", "kirchhoff_modal_source", "kirchhoff_power_w"]
 
@@ -98,7 +99,7 @@ def exchange_modal_source(exchange: np.ndarray, dh_w_per_m2_k: float, surface_c:
     convection) power out [W]) at the top map ``surface_c`` [degC] (``px_t``: Phi_x^T)."""
     q = np.empty(surface_c.shape)
     energy_w = exchange_cell_power_w(surface_c, exchange, float(dh_w_per_m2_k), cell_area_m2, q)
-    return px_t @ q @ py, np.array(energy_w)
+    return lateral_modes(px_t, q, py), np.array(energy_w)
 
 
 def kirchhoff_modal_source(theta: np.ndarray, bases: tuple[np.ndarray, ...], widths: tuple[np.ndarray, np.ndarray, np.ndarray],

@@ -61,7 +61,9 @@ def face_conductance(face: Face, half_width_m: float, kappa: float, h_extra: flo
 
 
 def axis_modes(widths: np.ndarray, kappa: float, g_lo: float, g_hi: float) -> tuple[np.ndarray, np.ndarray]:
-    """Eigenpairs of K phi = lambda V phi for one axis (Phi^T V Phi = I), lambda in [W/(m^2 K) / m]."""
+    """Eigenpairs of K phi = lambda V phi for one axis (Phi^T V Phi = I), lambda in [W/(m^2 K) / m];
+    on a mirror-symmetric axis (widths their own mirror image, g_lo == g_hi) the modes are exactly
+    even or odd about the centre."""
     g_int = kappa / (0.5 * (widths[1:] + widths[:-1]))
     diag = np.zeros(widths.size)
     diag[:-1] += g_int
@@ -77,7 +79,14 @@ def axis_modes(widths: np.ndarray, kappa: float, g_lo: float, g_hi: float) -> tu
         # Both faces insulated: the constant field is an exact zero mode; remove round-off.
         lam[0] = 0.0
     lam = np.maximum(lam, 0.0)
-    return lam, u * s[:, None]
+    p = u * s[:, None]
+    if widths.size > 1 and g_lo == g_hi and np.array_equal(widths, widths[::-1]):
+        # A mirror-symmetric axis: each mode is even or odd about the centre, to rounding; made
+        # exactly so (the mean of the mode and its signed mirror), so that the lateral transforms
+        # may split (:mod:`.lateral`).  The parity is the mode's own, read from its overlap.
+        parity = np.where(np.einsum("ik,ik->k", p, p[::-1]) < 0.0, -1.0, 1.0)
+        p = 0.5 * (p + parity * p[::-1])
+    return lam, p
 
 
 def check_grid(tissue: Tissue, grid: Grid) -> None:

@@ -16,6 +16,7 @@ from lasertwin.physics.tissue import Tissue
 from .grid import FACE_NAMES, Boundary, Grid
 from .corrections import exchange_modal_source, kirchhoff_modal_source
 from .kernel import PRECISIONS, step_and_top, top_of
+from .lateral import LateralTransform
 from .ledger import EnergyLedger
 from .moving import moving_sources
 from .modes import StepCoefficients, check_grid, modal_basis, step_coefficients
@@ -63,9 +64,10 @@ class BioheatSolver:
         g, cv, px, py, pz, frac = self._grid, m.cv, m.px, m.py, m.pz, m.frac
         self._tissue, self._cv, self._lam, self._rates = tissue, cv, m.lam, m.rates
         self._px, self._py, self._pz = px, py, pz
-        self._pxT, self._pyT = np.ascontiguousarray(px.T), np.ascontiguousarray(py.T)
-        # the per-step transforms' bases (the source's, the top map's) in the state's precision
-        self._step_bases = tuple(a.astype(self._dtype, copy=False) for a in (self._pxT, py, px, self._pyT))
+        # the lateral transforms (split on a mirror-symmetric grid, .lateral); the per-step ones
+        # (the source's, the top map's) in the state's precision
+        self._lateral = LateralTransform(px, py)
+        self._step_lateral = self._lateral if self._dtype == np.float64 else LateralTransform(px, py, self._dtype)
         self._frac = frac
         self._absorbed_fraction = float(frac.sum())
         self._gz = (pz.T @ frac) / cv
@@ -139,7 +141,7 @@ class BioheatSolver:
         ex = self._exchange
         if ex[0] != 0.0 or ex[5] != 0.0:
             me, energy_w = exchange_modal_source(ex, self.dh_w_per_m2_k, self._surface_now(), self._cell_area,
-                                                 self._pxT, self._py)
+                                                 self._lateral.px_t, self._lateral.py)
             self._exchange_j += dt * energy_w
         if self._half_beta != 0.0:
             g = self._grid
@@ -199,7 +201,7 @@ class BioheatSolver:
             ParameterError: bad ``dt_s`` or ``irradiance``; the state is then unchanged.
         """
         dt = dt_s if type(dt_s) is float and 0.0 < dt_s < math.inf else check.positive("dt_s", dt_s, "s")
-        qm, power_w = modal_source(irradiance, self._grid, self._cell_area, *self._step_bases[:2])
+        qm, power_w = modal_source(irradiance, self._grid, self._cell_area, self._step_lateral)
         self._advance(dt, qm, power_w)
 
     def _advance(self, dt: float, qm: np.ndarray, power_w: float) -> None:
@@ -265,7 +267,7 @@ class BioheatSolver:
         """
         h = check.positive("substep_s", substep_s, "s")
         tau = check.non_negative("detector_time_constant_s", detector_time_constant_s, "s")
-        qm, power_w = modal_sources(sources, self._grid, self._cell_area, self._pxT, self._py)
+        qm, power_w = modal_sources(sources, self._grid, self._cell_area, self._lateral)
         n, path = qm.shape[0], self._path
         dt = n * h
         lag = None
@@ -284,7 +286,7 @@ class BioheatSolver:
             held = None if (self._bm is None and extra is None) else \
                 (0.0 if self._bm is None else self._bm) + (0.0 if extra is None else extra)
             top = path.lagged_top(w, start, laser, qm, me, held)
-            lag = self._px @ top @ self._pyT + self._t_ref_c * (1.0 - w.fade)
+            lag = self._lateral.to_cells(top) + self._t_ref_c * (1.0 - w.fade)
         self._top_slow = None
         self._qm_last, self._me_last = qm[-1], (self._zeros if me is None else me)
         if me is not None:
@@ -367,8 +369,7 @@ class BioheatSolver:
                 top += co.w_exchange_fast * self._me_last
         if self._ch is not None:
             top = top + self._ch @ self._pz_top
-        _, _, px, py_t = self._step_bases
-        self._surface = np.add(px @ top.astype(px.dtype, copy=False) @ py_t, self._t_ref_c, dtype=np.float64)
+        self._surface = np.add(self._step_lateral.to_cells(top), self._t_ref_c, dtype=np.float64)
         return self._surface
 
     def surface_coordinates_m(self) -> tuple[np.ndarray, np.ndarray]:

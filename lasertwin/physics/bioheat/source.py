@@ -13,17 +13,18 @@ from lasertwin.exceptions import ParameterError
 from lasertwin.physics.optics import SeparableIrradiance
 from lasertwin.physics.optics.separable import SeparableStack
 from .grid import Grid
+from .lateral import LateralTransform
 
 __all__ = ["modal_source", "modal_sources"]
 
 
-def modal_source(irradiance: Any, grid: Grid, cell_area_m2: np.ndarray, px_t: np.ndarray,
-                 py: np.ndarray) -> tuple[np.ndarray, float]:
-    """(Phi_x^T Q Phi_y, sum Q) [W] of the cell powers Q = irradiance x cell area (``px_t``:
-    Phi_x^T), for an (nx, ny) map [W/m^2] (>= 0, finite), an object with
+def modal_source(irradiance: Any, grid: Grid, cell_area_m2: np.ndarray,
+                 lateral: LateralTransform) -> tuple[np.ndarray, float]:
+    """(Phi_x^T Q Phi_y, sum Q) [W] of the cell powers Q = irradiance x cell area (``lateral``:
+    the transforms of Phi_x, Phi_y), for an (nx, ny) map [W/m^2] (>= 0, finite), an object with
     ``cell_average_w_per_m2(x_edges_m, y_edges_m)``, or a separable map (its factors transformed
     with products of (modes x k) size: the same numbers up to rounding).  ParameterError on a bad
-    irradiance.  ``px_t`` and ``py`` may be float32 (then so is the map's transform, returned as
+    irradiance.  ``lateral`` may be float32 (then so is the map's transform, returned as
     float64)."""
     a = irradiance
     shape = grid.shape[:2]
@@ -32,7 +33,7 @@ def modal_source(irradiance: Any, grid: Grid, cell_area_m2: np.ndarray, px_t: np
             raise ParameterError("irradiance", f"separable map of shape {a.shape}", f"shape {shape}")
         fx = a.x_factors * grid.dx_m  # cell powers Q = sum_k fx_k (x) fy_k [W]
         fy = a.y_factors * grid.dy_m
-        return (px_t @ fx.T) @ (fy @ py), float(fx.sum(axis=1) @ fy.sum(axis=1))
+        return (lateral.px_t @ fx.T) @ (fy @ lateral.py), float(fx.sum(axis=1) @ fy.sum(axis=1))
     if not (  # the loop's case: an (nx, ny) float64 map it built; min and max stand in for the
         # validating copy (NaN fails both), with the same arithmetic
         type(a) is np.ndarray and a.dtype == np.float64 and a.shape == shape
@@ -44,12 +45,12 @@ def modal_source(irradiance: Any, grid: Grid, cell_area_m2: np.ndarray, px_t: np
         a = check.array("irradiance", a, shape, min_value=0.0, unit="W/m^2")
     q = a * cell_area_m2
     # float32 bases (the solver's precision "float32") transform in float32; the sum stays exact
-    qm = px_t @ q.astype(px_t.dtype, copy=False) @ py
+    qm = lateral.to_modes(q)
     return qm.astype(np.float64, copy=False), float(q.sum())
 
 
-def modal_sources(sources: Any, grid: Grid, cell_area_m2: np.ndarray, px_t: np.ndarray,
-                  py: np.ndarray) -> tuple[np.ndarray, float]:
+def modal_sources(sources: Any, grid: Grid, cell_area_m2: np.ndarray,
+                  lateral: LateralTransform) -> tuple[np.ndarray, float]:
     """(the (n, nx, ny) stack of :func:`modal_source` of each of ``sources``, the sum of their
     powers [W]); a :class:`lasertwin.physics.optics.separable.SeparableStack`, or separable maps of
     one rank, are transformed together in batched products (the same numbers up to rounding).
@@ -65,9 +66,9 @@ def modal_sources(sources: Any, grid: Grid, cell_area_m2: np.ndarray, px_t: np.n
             raise ParameterError("sources", "none", "one source per sub-step, at least one")
         if not (all(type(a) is SeparableIrradiance and a.shape == shape for a in items)
                 and len({a.x_factors.shape[0] for a in items}) == 1):
-            out = [modal_source(a, grid, cell_area_m2, px_t, py) for a in items]
+            out = [modal_source(a, grid, cell_area_m2, lateral) for a in items]
             return np.stack([q for q, _ in out]), float(sum(p for _, p in out))
         fx = np.stack([a.x_factors for a in items]) * grid.dx_m  # (n, r, nx) cell powers' factors
         fy = np.stack([a.y_factors for a in items]) * grid.dy_m
-    qm = np.matmul(np.matmul(fx, px_t.T).transpose(0, 2, 1), np.matmul(fy, py))
+    qm = np.matmul(np.matmul(fx, lateral.px_t.T).transpose(0, 2, 1), np.matmul(fy, lateral.py))
     return qm, float(np.einsum("nr,nr->", fx.sum(axis=2), fy.sum(axis=2)))
