@@ -532,6 +532,25 @@ def test_fused_step_kernel_equals_the_numpy_reference():
     assert top[6, 4] == pytest.approx(float(w[6, 4] @ y[6, 4]), rel=1e-12)
 
 
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_laser_only_kernel_is_the_fused_kernel_without_exchange_bit_for_bit(dtype):
+    """The pass the solver takes while the exchange is off leaves out the exchange's zero source:
+    the same state and top map, bit for bit, over several steps."""
+    from lasertwin.physics.bioheat.kernel import step_and_top, step_and_top_laser
+
+    rng = np.random.default_rng(4)
+    y = rng.normal(size=(9, 8, 13)).astype(dtype)
+    w = rng.normal(size=(9, 8, 13)).astype(dtype)
+    decay_xy, decay_z, qm = rng.random((9, 8)), rng.random(13), 1e3 * rng.random((9, 8))
+    gz, ez = 1e-3 * rng.normal(size=13), rng.normal(size=13)
+    y2, top, top2 = y.copy(), np.empty((9, 8)), np.empty((9, 8))
+    for _ in range(4):
+        step_and_top(y, decay_xy, decay_z, qm, gz, np.zeros((9, 8)), ez, w, top)
+        step_and_top_laser(y2, decay_xy, decay_z, qm, gz, w, top2)
+    assert np.array_equal(y, y2) and np.array_equal(top, top2)
+    assert np.abs(top).max() > 0.0
+
+
 def test_separable_decay_is_exp_of_minus_lambda_dt():
     # The step's decay as the product of the axes' factors is exp(-Lambda dt) to rounding, for
     # every mode of the default grid (Lambda = (lx + ly + lz) / c_v), at a tick and at a long step.

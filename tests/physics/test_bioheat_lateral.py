@@ -89,3 +89,23 @@ def test_solver_on_a_mirrored_grid_splits_and_keeps_its_ledger():
     assert abs(led.residual_j) < 1e-9 * led.absorbed_j
     top = s.surface_temperature_c()
     assert _rel(top - s.reference_temperature_c, s.temperature_c()[:, :, 0] - s.reference_temperature_c) < 1e-11
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_separable_source_transform_equals_the_products(dtype):
+    """A rank-k separable map's modal source (one compiled pass) is the products of its factors
+    with the bases, and its power the sum of the cell powers, to rounding."""
+    from lasertwin.physics.bioheat.source import modal_source
+    from lasertwin.physics.optics import SeparableIrradiance
+
+    g = Grid.default()
+    s = BioheatSolver(get_tissue("gelatin"), precision="float32" if dtype == np.float32 else "float64")
+    t = s._step_lateral
+    rng = np.random.default_rng(11)
+    fx, fy = rng.random((3, g.shape[0])), rng.random((3, g.shape[1]))
+    qm, power = modal_source(SeparableIrradiance(fx, fy), g, s._cell_area, t)
+    cells = (fx * g.dx_m).T @ (fy * g.dy_m)
+    want = t.px_t.astype(np.float64) @ cells @ t.py.astype(np.float64)
+    assert qm.dtype == np.float64
+    assert _rel(qm, want) < 1e-14
+    assert power == pytest.approx(float(cells.sum()), rel=1e-14)

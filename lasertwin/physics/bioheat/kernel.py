@@ -20,7 +20,7 @@ try:  # numba fuses the per-step passes over the modes; numpy gives the same num
 except ImportError:  # pragma: no cover - numba is a declared dependency
     _njit = None
 
-__all__ = ["PRECISIONS", "step_and_top", "step_and_top_numpy", "top_of"]
+__all__ = ["PRECISIONS", "step_and_top", "step_and_top_laser", "step_and_top_numpy", "top_of"]
 
 #: The stored modal state's precision: "float64", or "float32" (half the bytes per step; the
 #: update and the sums are evaluated in float64, the per-step transforms of the source and of
@@ -65,6 +65,28 @@ if _njit is not None:
                     acc += np.float64(w_top[i, j, c]) * np.float64(y[i, j, c])
                 top[i, j] = acc
 
+    @_njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+    def step_and_top_laser_fused(y, decay_xy, decay_z, qm, gz, w_top, top):  # pragma: no cover - compiled
+        # step_and_top_fused without the exchange's source (me = 0 adds nothing): a fifth fewer
+        # operations per mode, the same bits (the + 0.0 stands for the exchange's zero term, so
+        # that the source is rounded before the decayed state is added, as there)
+        nx, ny, k = y.shape
+        for i in range(nx):
+            for j in range(ny):
+                q = qm[i, j]
+                d = decay_xy[i, j]
+                acc = 0.0
+                for c in range(k):
+                    s = q * gz[c] + 0.0
+                    v = y[i, j, c] * (d * decay_z[c]) + s
+                    y[i, j, c] = v
+                    acc += np.float64(w_top[i, j, c]) * np.float64(y[i, j, c])
+                top[i, j] = acc
+
     step_and_top = step_and_top_fused
+    step_and_top_laser = step_and_top_laser_fused
 else:  # pragma: no cover
     step_and_top = step_and_top_numpy
+
+    def step_and_top_laser(y, decay_xy, decay_z, qm, gz, w_top, top):
+        step_and_top_numpy(y, decay_xy, decay_z, qm, gz, np.zeros(qm.shape), np.zeros(gz.shape), w_top, top)

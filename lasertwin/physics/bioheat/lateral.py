@@ -96,7 +96,7 @@ class LateralTransform:
         self.dtype = np.dtype(dtype)
         bases = []
         for p in (px, py):
-            p = np.array(p, dtype=self.dtype)
+            p = np.array(p, dtype=self.dtype, order="C")
             p.setflags(write=False)
             bases.append(_Axis(p))
         self._x, self._y = bases

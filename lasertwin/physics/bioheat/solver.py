@@ -15,7 +15,7 @@ from lasertwin.physics.exchange import EXCHANGE_FIELDS
 from lasertwin.physics.tissue import Tissue
 from .grid import FACE_NAMES, Boundary, Grid
 from .corrections import exchange_modal_source, kirchhoff_modal_source
-from .kernel import PRECISIONS, step_and_top, top_of
+from .kernel import PRECISIONS, step_and_top, step_and_top_laser, top_of
 from .lateral import LateralTransform
 from .ledger import EnergyLedger
 from .moving import moving_sources
@@ -64,8 +64,7 @@ class BioheatSolver:
         g, cv, px, py, pz, frac = self._grid, m.cv, m.px, m.py, m.pz, m.frac
         self._tissue, self._cv, self._lam, self._rates = tissue, cv, m.lam, m.rates
         self._px, self._py, self._pz = px, py, pz
-        # the lateral transforms (split on a mirror-symmetric grid, .lateral); the per-step ones
-        # (the source's, the top map's) in the state's precision
+        # the lateral transforms (.lateral); the per-step ones (source, top map) in the state's precision
         self._lateral = LateralTransform(px, py)
         self._step_lateral = self._lateral if self._dtype == np.float64 else LateralTransform(px, py, self._dtype)
         self._frac = frac
@@ -76,7 +75,8 @@ class BioheatSolver:
         self._energy_w = (cv * m.vx, m.vy, m.vz)
         self._face_w, self._face_const, self._face_cond = m.face_w, m.face_const, m.face_cond
         self._bm = m.bm if np.any(m.bm != 0.0) else None
-        self._cell_area = np.outer(g.dx_m, g.dy_m)
+        self._widths = (g.dx_m, g.dy_m)
+        self._cell_area = np.outer(*self._widths)
         self._cache: dict[float, StepCoefficients] = {}
         # Per-face loss weights divided by Lambda (evaluated lazily, when the ledger is read).
         self._face_w_over_lam: dict[str, np.ndarray] | None = None
@@ -201,7 +201,7 @@ class BioheatSolver:
             ParameterError: bad ``dt_s`` or ``irradiance``; the state is then unchanged.
         """
         dt = dt_s if type(dt_s) is float and 0.0 < dt_s < math.inf else check.positive("dt_s", dt_s, "s")
-        qm, power_w = modal_source(irradiance, self._grid, self._cell_area, self._step_lateral)
+        qm, power_w = modal_source(irradiance, self._grid, self._cell_area, self._step_lateral, self._widths)
         self._advance(dt, qm, power_w)
 
     def _advance(self, dt: float, qm: np.ndarray, power_w: float) -> None:
@@ -211,10 +211,12 @@ class BioheatSolver:
         co = self._scaled_for(dt)
         k = co.n_slow
         top = np.empty(qm.shape)
-        # One pass updates the modes with both sources and contracts them to the top-cell map
-        # (read out every step by the camera), instead of two passes to step and one to read.
-        step_and_top(self._y, co.decay_xy, co.decay_z, qm, self._gz[:k], self._zeros if me is None else me, self._ez[:k],
-                     co.w_top_slow, top)
+        # One pass updates the modes with both sources (the laser's alone with no exchange) and
+        # contracts them to the top-cell map (read out every step by the camera).
+        if me is None:
+            step_and_top_laser(self._y, co.decay_xy, co.decay_z, qm, self._gz[:k], co.w_top_slow, top)
+        else:
+            step_and_top(self._y, co.decay_xy, co.decay_z, qm, self._gz[:k], me, self._ez[:k], co.w_top_slow, top)
         self._top_slow = top
         self._qm_last = qm
         self._me_last = self._zeros if me is None else me
