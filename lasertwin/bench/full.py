@@ -49,7 +49,7 @@ from lasertwin.exceptions import ParameterError
 from lasertwin.physics.faults import FaultInjector
 from lasertwin.physics.optics.focus import FocusMap
 from lasertwin.physics.laser import LaserSource, PowerNoise
-from lasertwin.physics.optics import CellEdges, footprint
+from lasertwin.physics.optics import CellEdges, PoseFootprints
 from lasertwin.physics.robot import CommandPath, PandaTwin
 from lasertwin.physics.safety import Interlock, hottest_pixel_c
 from .config import BenchConfig
@@ -158,7 +158,8 @@ class Bench:
         self._d_cmd = self._preposition(first)
         self._target_xy = self.aim_xy_m if first.tip_xy_m is None else np.array(first.tip_xy_m)
         self._tip_pos, rot = self.robot.fibre_tip_pose()
-        self._fp = footprint(cfg.beam, self._tip_pos, rot, self.plane)
+        self._footprints = PoseFootprints(cfg.beam, self.plane)
+        self._fp = self._footprints(self._tip_pos, rot)
         self._prev_scale = 1.0
         self._q_prev = self._fp.cell_average_on(self._edges, separable=True)
         self.laser = LaserSource(cfg.laser, cfg.beam.power_w)
@@ -307,7 +308,7 @@ class Bench:
         c2 = time.perf_counter()
         self.timings_s["robot"] += c2 - c1
         self._tip_pos, rot = robot.fibre_tip_pose()
-        fp_end = footprint(self.config.beam, self._tip_pos, rot, self.plane)
+        fp_end = self._footprints(self._tip_pos, rot)
         scale = faults.power_scale(t + dt) if self._laser_on else 0.0
         if self.laser_noise is not None:  # the tube fluctuates whether the shutter is open or not
             scale *= self.laser_noise.step()

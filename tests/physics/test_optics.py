@@ -715,3 +715,92 @@ def test_separable_irradiance_refuses_bad_factors():
         sep * -1.0
     with pytest.raises(ParameterError):
         sep + SeparableIrradiance(np.ones((1, 5)), np.ones((1, 3)))
+
+
+def test_pose_footprints_are_the_footprint_of_the_numpy_pose_transform():
+    # the loop's per-trial object works in floats; the reference transforms the pose with numpy
+    from lasertwin.physics.optics import PoseFootprints
+    from lasertwin.physics.optics.footprint import Footprint
+
+    plane = TissuePlane(np.array([0.5, 0.01, 0.02]), rot((0.2, -0.4, 1.0), 0.3))
+    beam = GaussianBeam(focal_distance_m=0.004)
+    make = PoseFootprints(beam, plane)
+    rng = np.random.default_rng(11)
+    for theta in (0.0, 1e-4, 0.02, 0.6):
+        r = plane.rotation @ rot(rng.normal(size=3), theta) @ DOWN
+        pos, r = pose_towards(plane, rng.normal(0.0, 3e-3, 2), 0.05, r)
+        p = plane.rotation.T @ (pos - plane.origin_m)
+        u = plane.rotation.T @ r[:, 2]
+        ref = Footprint.from_specimen_pose(beam, p, u / math.sqrt(float(u @ u)), "fresnel", WATER_REFRACTIVE_INDEX)
+        got = make(pos, r)
+        for name in ("tip_distance_m", "axial_distance_m", "spot_radius_m", "incidence_angle_rad",
+                     "peak_irradiance_w_per_m2", "transmitted_power_w", "reflectance"):
+            assert getattr(got, name) == pytest.approx(getattr(ref, name), rel=1e-14, abs=1e-18), name
+        for name in ("centre_m", "ellipse_centre_m", "major_axis_direction"):
+            np.testing.assert_allclose(getattr(got, name), getattr(ref, name), rtol=0.0, atol=1e-15)
+            assert not getattr(got, name).flags.writeable
+        assert got.uses_fast_path == ref.uses_fast_path == (theta < 1e-3)
+        assert got.centre_m == pytest.approx(plane.to_specimen(pos + 0.05 * r[:, 2])[:2], abs=1e-12)
+    # the pose is still checked on every call; the plane and the reflection model once
+    pos, r = pose_towards(plane, (0.0, 0.0), 0.05, plane.rotation @ DOWN)
+    with pytest.raises(ParameterError, match="tip_rotation"):
+        make(pos, r @ np.diag([1.0, 1.0, -1.0]))  # det -1
+    with pytest.raises(ParameterError, match="tip_rotation"):
+        make(pos, r * (1.0 + 1e-5))
+    with pytest.raises(ParameterError, match="tip_position_m"):
+        make(np.array([pos[0], np.inf, pos[2]]), r)
+    with pytest.raises(BeamMissError):
+        make(plane.origin_m - 0.001 * plane.normal, r)
+    with pytest.raises(ParameterError, match="plane"):
+        PoseFootprints(beam, "plane")
+    with pytest.raises(ParameterError, match="reflection"):
+        PoseFootprints(beam, plane, reflection="mirror")
+
+
+def test_separable_factors_are_the_numpy_expression_element_by_element():
+    from lasertwin.physics.optics.cells import separable_factors
+
+    def numpy_form(xe, ye, hx, hy, c, w, p):
+        s = math.sqrt(2.0) / w
+        fx, fy = erf(s * (xe - c[0])), erf(s * (ye - c[1]))
+        return (fx[..., 1:] - fx[..., :-1]) * (0.5 * p) / hx, (fy[..., 1:] - fy[..., :-1]) * 0.5 / hy
+
+    rng = np.random.default_rng(5)
+    xe = np.cumsum(rng.uniform(1e-4, 1e-3, 41)) - 0.01
+    ye = np.cumsum(rng.uniform(1e-4, 1e-3, 33)) - 0.008
+    hx, hy = np.diff(xe), np.diff(ye)
+    for _ in range(20):  # one spot: the same IEEE operations in the same order, so the same bits
+        c, w, p = rng.normal(0.0, 2e-3, 2), float(rng.uniform(2e-4, 5e-3)), float(rng.uniform(0.1, 2.0))
+        got, want = separable_factors(xe, ye, hx, hy, c, w, p), numpy_form(xe, ye, hx, hy, c, w, p)
+        assert got[0].shape == (40,) and got[1].shape == (32,)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
+    centres, radii, powers = rng.normal(0.0, 2e-3, (6, 2)), rng.uniform(2e-4, 5e-3, 6), rng.uniform(0.1, 2.0, 6)
+    cols = (centres[:, :1], centres[:, 1:2])
+    got = separable_factors(xe, ye, hx, hy, cols, radii[:, None], powers[:, None])
+    want = numpy_form(xe, ye, hx, hy, cols, radii[:, None], powers[:, None])
+    assert got[0].shape == (6, 40) and got[1].shape == (6, 32)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    # each strip's factor integrates the spot: the x factors carry the power, the y factors 1
+    inside = separable_factors(np.linspace(-0.05, 0.05, 201), np.linspace(-0.05, 0.05, 101), np.full(200, 5e-4),
+                               np.full(100, 1e-3), np.zeros(2), 1e-3, 0.8)
+    assert float(inside[0] @ np.full(200, 5e-4)) == pytest.approx(0.8, rel=1e-12)
+    assert float(inside[1] @ np.full(100, 1e-3)) == pytest.approx(1.0, rel=1e-12)
+
+
+def test_separable_stack_refuses_bad_factors_and_takes_any_layout():
+    from lasertwin.physics.optics import SeparableIrradiance
+    from lasertwin.physics.optics.separable import SeparableStack
+
+    x = np.asfortranarray(np.ones((2, 4)))[:, ::2]  # not contiguous: checked all the same
+    assert SeparableIrradiance(x, np.ones((2, 3))).shape == (2, 3)
+    bad = np.ones((2, 4))
+    bad[1, 3] = -1e-300
+    with pytest.raises(ParameterError, match="x_factors"):
+        SeparableIrradiance(bad, np.ones((2, 3)))
+    stack = np.ones((3, 2, 4))
+    assert len(SeparableStack(stack, np.ones((3, 2, 5)))) == 3
+    stack[2, 1, 0] = np.nan
+    with pytest.raises(ParameterError, match="x_factors"):
+        SeparableStack(stack, np.ones((3, 2, 5)))

@@ -60,8 +60,8 @@ import numpy as np
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError
 from lasertwin.physics.layout import TissuePlane, default_tissue_plane
-from .footprint import FAST_PATH_TOLERANCE, MAX_INCIDENCE_ANGLE_RAD, BeamMissError, Footprint
-from .fresnel import REFLECTION_MODES, WATER_REFRACTIVE_INDEX, index_arg
+from .footprint import FAST_PATH_TOLERANCE, MAX_INCIDENCE_ANGLE_RAD, BeamMissError, Footprint, PoseFootprints
+from .fresnel import WATER_REFRACTIVE_INDEX
 
 __all__ = [
     "WAVELENGTH_M",
@@ -255,36 +255,9 @@ class GaussianBeam:
             BeamMissError: the beam points away from or parallel to the tissue, the tip is inside
                 the tissue, or the incidence angle exceeds :data:`MAX_INCIDENCE_ANGLE_RAD`.
         """
-        if (  # the loop's case, a pose the twin produced: float64 arrays, no copy
-            type(tip_position_m) is np.ndarray and type(tip_rotation) is np.ndarray
-            and tip_position_m.dtype == np.float64 and tip_rotation.dtype == np.float64
-            and tip_position_m.shape == (3,) and tip_rotation.shape == (3, 3)
-            and math.isfinite(float(tip_position_m.sum()) + float(tip_rotation.sum()))  # NaN, inf propagate
-        ):
-            pos, rot = tip_position_m, tip_rotation
-        else:
-            pos = check.array("tip_position_m", tip_position_m, (3,), unit="m")
-            rot = check.array("tip_rotation", tip_rotation, (3, 3))
-        # Cheaper than np.allclose + det on the 10 ms hot path; same acceptance (1e-6).
-        gram = rot.T @ rot
-        gram[0, 0] -= 1.0
-        gram[1, 1] -= 1.0
-        gram[2, 2] -= 1.0
-        if max(map(abs, gram.ravel().tolist())) > 1e-6 or _det3(rot) < 0.0:
-            raise ParameterError("tip_rotation", rot.tolist(), "a proper rotation matrix (R^T R = I, det +1)")
         if plane is None:
             plane = default_tissue_plane()
-        elif not isinstance(plane, TissuePlane):
-            raise ParameterError("plane", plane, "a lasertwin.physics.layout.TissuePlane")
-        if reflection == "fresnel" and refractive_index is WATER_REFRACTIVE_INDEX:
-            index = WATER_REFRACTIVE_INDEX
-        else:
-            check.choice("reflection", reflection, REFLECTION_MODES)
-            index = index_arg(refractive_index)
-        p = plane.rotation.T @ (pos - plane.origin_m)
-        u = plane.rotation.T @ rot[:, 2]
-        u = u / math.sqrt(float(u @ u))
-        return Footprint.from_specimen_pose(self, p, u, reflection, index)
+        return PoseFootprints(self, plane, reflection, refractive_index)(tip_position_m, tip_rotation)
 
 
 def footprint(
@@ -306,11 +279,6 @@ def footprint(
 def default_beam() -> GaussianBeam:
     """The beam of the twin's defaults: 0.88 W, w0 = 168 um, 10.6 um, waist at the fibre tip."""
     return GaussianBeam()
-
-
-def _det3(m: np.ndarray) -> float:
-    (a, b, c), (d, e, f), (g, h, i) = m.tolist()
-    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
 
 
 def _distance_arg(name: str, value: Any) -> float | np.ndarray:

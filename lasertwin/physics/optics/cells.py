@@ -17,6 +17,7 @@ import math
 from typing import Any
 
 import numpy as np
+from numba import njit
 from scipy.special import erf
 
 from lasertwin.exceptions import ParameterError
@@ -66,13 +67,68 @@ def separable_factors(
     """The two factors of :func:`separable_average`: (power per x strip / strip width [W/m],
     fraction per y strip / strip width [1/m]); their outer product is the cell-averaged map.
     Also for n spots at once: ``centre_m`` a pair of (n, 1) columns, ``radius_m`` and
-    ``power_w`` (n, 1), giving (n, nx) and (n, ny) factors (the scan head's sub-steps)."""
+    ``power_w`` (n, 1), giving (n, nx) and (n, ny) factors (the scan head's sub-steps).
+
+    Per spot of radius w: erf(sqrt(2)/w (edge - centre)) at every edge, then each strip's
+    difference times P/2 (x) or 1/2 (y), divided by the strip width: two compiled passes around
+    one erf call over both axes' edges (the same operations, element by element, as the numpy
+    form, at a fraction of its calls: the loop builds one spot a tick)."""
     s = math.sqrt(2.0) / radius_m
-    fx = erf(s * (xe - centre_m[0]))
-    fy = erf(s * (ye - centre_m[1]))
-    px = (fx[..., 1:] - fx[..., :-1]) * (0.5 * power_w) / hx  # power per x strip / strip width
-    py = (fy[..., 1:] - fy[..., :-1]) * 0.5 / hy
+    half_power = 0.5 * power_w
+    cx, cy = centre_m[0], centre_m[1]
+    arrays = isinstance(cx, np.ndarray) or isinstance(cy, np.ndarray) or isinstance(s, np.ndarray)
+    if not (arrays or isinstance(half_power, np.ndarray)):  # one spot (the loop's)
+        f = np.empty(xe.size + ye.size)
+        _arguments_row(xe, ye, float(cx), float(cy), float(s), f)
+        erf(f, out=f)
+        px, py = np.empty(hx.size), np.empty(hy.size)
+        _strips_row(f, hx, hy, float(half_power), px, py)
+        return px, py
+    cols = [np.asarray(v, dtype=np.float64) for v in (cx, cy, s, half_power)]
+    spots = np.array(np.broadcast_arrays(*(c.reshape(-1) for c in cols)))
+    n = spots.shape[1]
+    f = np.empty((n, xe.size + ye.size))
+    _arguments(xe, ye, spots, f)
+    erf(f, out=f)
+    px, py = np.empty((n, hx.size)), np.empty((n, hy.size))
+    _strips(f, hx, hy, spots, px, py)
+    if max(c.ndim for c in cols) == 0:
+        return px[0], py[0]
     return px, py
+
+
+@njit(cache=True, nogil=True)
+def _arguments_row(xe, ye, cx, cy, s, out):  # pragma: no cover - compiled
+    """s (edge - centre) for the x edges, then the y edges, into ``out``."""
+    nxe = xe.size
+    for i in range(nxe):
+        out[i] = s * (xe[i] - cx)
+    for j in range(ye.size):
+        out[nxe + j] = s * (ye[j] - cy)
+
+
+@njit(cache=True, nogil=True)
+def _strips_row(f, hx, hy, half_power, px, py):  # pragma: no cover - compiled
+    """Each strip's erf difference times P/2 (x) or 1/2 (y), over its width."""
+    nxe = hx.size + 1
+    for i in range(hx.size):
+        px[i] = (f[i + 1] - f[i]) * half_power / hx[i]
+    for j in range(hy.size):
+        py[j] = (f[nxe + j + 1] - f[nxe + j]) * 0.5 / hy[j]
+
+
+@njit(cache=True, nogil=True)
+def _arguments(xe, ye, spots, out):  # pragma: no cover - compiled
+    """:func:`_arguments_row` for each spot (``spots``: rows centre x, centre y, s, P/2; a column per spot)."""
+    for k in range(spots.shape[1]):
+        _arguments_row(xe, ye, spots[0, k], spots[1, k], spots[2, k], out[k])
+
+
+@njit(cache=True, nogil=True)
+def _strips(f, hx, hy, spots, px, py):  # pragma: no cover - compiled
+    """:func:`_strips_row` for each spot."""
+    for k in range(spots.shape[1]):
+        _strips_row(f[k], hx, hy, spots[3, k], px[k], py[k])
 
 
 def separable_average(

@@ -24,10 +24,11 @@ import numpy as np
 from lasertwin.common import validate as check
 from lasertwin.exceptions import ParameterError, UnreachableError
 from .cells import CellEdges, clip_cells, panel_nodes, separable_average, separable_factors
-from .fresnel import fresnel, normal_reflectance
+from lasertwin.physics.layout import TissuePlane
+from .fresnel import REFLECTION_MODES, WATER_REFRACTIVE_INDEX, fresnel, index_arg, normal_reflectance
 from .separable import SeparableIrradiance
 
-__all__ = ["MAX_INCIDENCE_ANGLE_RAD", "FAST_PATH_TOLERANCE", "BeamMissError", "Footprint"]
+__all__ = ["MAX_INCIDENCE_ANGLE_RAD", "FAST_PATH_TOLERANCE", "BeamMissError", "Footprint", "PoseFootprints"]
 
 #: Largest accepted incidence angle [rad].  Beyond it the spot is > 5.8x elongated and the paraxial
 #: single-angle model degrades; at tan(theta) >= pi w0 / lambda part of the divergence cone misses
@@ -93,21 +94,29 @@ class Footprint:
 
     @classmethod
     def from_specimen_pose(
-        cls, beam: Any, p: np.ndarray, u: np.ndarray, reflection: str, index: complex
+        cls, beam: Any, p: Any, u: Any, reflection: str, index: complex
     ) -> Footprint:
+        """The footprint of a tip at ``p`` (3,) [m] whose beam runs along the unit vector ``u``
+        (3,), both in the specimen frame (arrays or sequences of floats); ``reflection`` and
+        ``index`` already checked (:meth:`GaussianBeam.footprint` checks them)."""
+        p_x, p_y, height = p.tolist() if isinstance(p, np.ndarray) else p
+        u_x, u_y, u_z = u.tolist() if isinstance(u, np.ndarray) else u
+        return cls._of_pose(beam, _beam_constants(beam), p_x, p_y, height, u_x, u_y, u_z, reflection, index)
+
+    @classmethod
+    def _of_pose(cls, beam: Any, constants: tuple, p_x: float, p_y: float, height: float, u_x: float, u_y: float,
+                 uz: float, reflection: str, index: complex) -> Footprint:
         # Python floats for the scalar arithmetic below (the same IEEE operations as numpy's
-        # scalars, without their per-operation dispatch)
-        p_x, p_y, height = p.tolist()
-        u_x, u_y, uz = u.tolist()
+        # scalars, without their per-operation dispatch); ``constants``: _beam_constants(beam)
         if height < 0.0:
             raise BeamMissError(
-                "tip_position_m", p.tolist(), "a point on the outer side of the tissue plane",
+                "tip_position_m", [p_x, p_y, height], "a point on the outer side of the tissue plane",
                 f"the tip is {-height:g} m inside the tissue (specimen frame z < 0)",
             )
         cos_t = -uz
         if cos_t <= 1e-12:
             raise BeamMissError(
-                "tip_rotation", u.tolist(), "a beam direction (z column) pointing into the tissue",
+                "tip_rotation", [u_x, u_y, uz], "a beam direction (z column) pointing into the tissue",
                 "the beam is parallel to the tissue plane" if abs(uz) <= 1e-12
                 else "the beam points away from the tissue",
             )
@@ -115,21 +124,19 @@ class Footprint:
         theta = math.atan2(sin_t, cos_t)
         if theta > MAX_INCIDENCE_ANGLE_RAD:
             raise BeamMissError(
-                "tip_rotation", u.tolist(),
+                "tip_rotation", [u_x, u_y, uz],
                 f"an incidence angle <= {math.degrees(MAX_INCIDENCE_ANGLE_RAD):g} deg",
                 f"got {math.degrees(theta):.4g} deg",
             )
+        focal, w0, z_r, k, power = constants
         t = height / cos_t
         self = object.__new__(cls)
         put = object.__setattr__
         put(self, "beam", beam)
-        centre = np.array([p_x + t * u_x, p_y + t * u_y])
-        centre.flags.writeable = False
-        put(self, "centre_m", centre)
+        c_x, c_y = p_x + t * u_x, p_y + t * u_y
         put(self, "tip_distance_m", t)
-        d = t - beam.focal_distance_m
+        d = t - focal
         put(self, "axial_distance_m", d)
-        w0, z_r, k = beam.waist_m, beam.rayleigh_range_m, beam.divergence_rad
         w = w0 * math.sqrt(1.0 + (d / z_r) ** 2)
         put(self, "spot_radius_m", w)
         put(self, "incidence_angle_rad", theta)
@@ -140,24 +147,27 @@ class Footprint:
         else:
             refl = fresnel(cos_t, sin_t, index)
         put(self, "reflectance", refl)
-        put(self, "transmitted_power_w", beam.power_w * (1.0 - refl))
-        put(self, "_coef", 2.0 * self.transmitted_power_w * cos_t / math.pi)
-        put(self, "peak_irradiance_w_per_m2", self._coef / (w * w))
-        put(self, "_u", u)
+        transmitted = power * (1.0 - refl)
+        put(self, "transmitted_power_w", transmitted)
+        coef = 2.0 * transmitted * cos_t / math.pi
+        put(self, "_coef", coef)
+        put(self, "peak_irradiance_w_per_m2", coef / (w * w))
+        put(self, "_u", (u_x, u_y, uz))
         put(self, "_cos", cos_t)
         put(self, "_sin", sin_t)
         if sin_t > 0.0:
-            e1 = np.array([u_x, u_y]) / math.hypot(u_x, u_y)
+            norm = math.hypot(u_x, u_y)
+            e_x, e_y = u_x / norm, u_y / norm
         else:
-            e1 = np.array([1.0, 0.0])
-        put(self, "major_axis_direction", e1)
+            e_x, e_y = 1.0, 0.0
         a0, semi_a, semi_b = _conic(1.0, w, d, k, cos_t, sin_t)
-        ecentre = self.centre_m + a0 * e1
-        ecentre.flags.writeable = False
-        e1.flags.writeable = False
-        put(self, "ellipse_centre_m", ecentre)
+        points = np.array([c_x, c_y, e_x, e_y, c_x + a0 * e_x, c_y + a0 * e_y])  # one read-only array, three views
+        points.flags.writeable = False
+        put(self, "centre_m", points[0:2])
+        put(self, "major_axis_direction", points[2:4])
+        put(self, "ellipse_centre_m", points[4:6])
         put(self, "ellipse_semi_axes_m", (semi_a, semi_b))
-        put(self, "uses_fast_path", self.fast_path_error_bound <= FAST_PATH_TOLERANCE)
+        put(self, "uses_fast_path", _fast_path_bound(k, sin_t) <= FAST_PATH_TOLERANCE)
         return self
 
     @property
@@ -171,7 +181,7 @@ class Footprint:
         ellipticity (factor cos^2 in the exponent) and the cos(theta) peak factor add at most
         (1/2 + 1/e) sin^2(theta).
         """
-        return _G_W_SLOPE * self.beam.divergence_rad * self._sin + _G_ELLIPSE * self._sin**2
+        return _fast_path_bound(self.beam.divergence_rad, self._sin)
 
     # ------------------------------------------------------------------ evaluation
     def irradiance_w_per_m2(self, x_m: Any, y_m: Any) -> np.ndarray:
@@ -276,6 +286,89 @@ class Footprint:
             f"d={self.axial_distance_m:.6g} m, w={self.spot_radius_m:.4g} m, "
             f"theta={math.degrees(self.incidence_angle_rad):.4g} deg, P_t={self.transmitted_power_w:.4g} W)"
         )
+
+
+class PoseFootprints:
+    """The footprints of one beam on one tissue plane, pose after pose (the loop's 10 ms path):
+    the beam's constants, the plane's frame and the reflection model are read once, here; each
+    call checks only its pose (float64 arrays of shapes (3,) and (3, 3), finite, a proper
+    rotation) and works in Python floats (the numpy form's products of 3-vectors, term by term in
+    the same order).
+
+    Args:
+        beam: the :class:`lasertwin.physics.optics.GaussianBeam`.
+        plane: the tissue surface (a :class:`lasertwin.physics.layout.TissuePlane`).
+        reflection: one of :data:`lasertwin.physics.optics.fresnel.REFLECTION_MODES`.
+        refractive_index: complex index n + ik of the surface.
+    """
+
+    __slots__ = ("beam", "plane", "reflection", "refractive_index", "_constants", "_origin", "_frame")
+
+    def __init__(self, beam: Any, plane: TissuePlane, reflection: str = "fresnel",
+                 refractive_index: complex = WATER_REFRACTIVE_INDEX) -> None:
+        if not isinstance(plane, TissuePlane):
+            raise ParameterError("plane", plane, "a lasertwin.physics.layout.TissuePlane")
+        if reflection == "fresnel" and refractive_index is WATER_REFRACTIVE_INDEX:
+            index = WATER_REFRACTIVE_INDEX
+        else:
+            check.choice("reflection", reflection, REFLECTION_MODES)
+            index = index_arg(refractive_index)
+        self.beam, self.plane, self.reflection, self.refractive_index = beam, plane, reflection, index
+        self._constants = _beam_constants(beam)
+        self._origin = tuple(plane.origin_m.tolist())
+        self._frame = tuple(plane.rotation.tolist())  # rows of the plane's rotation
+
+    def __call__(self, tip_position_m: Any, tip_rotation: Any) -> Footprint:
+        """The footprint of the tip pose (world frame: position (3,) [m], rotation (3, 3) whose z
+        column is the beam direction).
+
+        Raises:
+            ParameterError: malformed pose.
+            BeamMissError: the beam misses the tissue (:meth:`GaussianBeam.footprint`).
+        """
+        if (  # the loop's case, a pose the twin produced: float64 arrays
+            type(tip_position_m) is np.ndarray and type(tip_rotation) is np.ndarray
+            and tip_position_m.dtype == np.float64 and tip_rotation.dtype == np.float64
+            and tip_position_m.shape == (3,) and tip_rotation.shape == (3, 3)
+        ):
+            (x, y, z), rows = tip_position_m.tolist(), tip_rotation.tolist()
+        else:
+            (x, y, z), rows = _pose_lists(tip_position_m, tip_rotation)
+        (a, b, c), (d, e, f), (g, h, i) = rows
+        if not math.isfinite(x + y + z + a + b + c + d + e + f + g + h + i):  # NaN, inf propagate
+            (x, y, z), ((a, b, c), (d, e, f), (g, h, i)) = _pose_lists(tip_position_m, tip_rotation)
+        # R^T R = I to 1e-6 and det R > 0 (columns (a, d, g), (b, e, h), (c, f, i))
+        off = max(abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0), abs(c * c + f * f + i * i - 1.0),
+                  abs(a * b + d * e + g * h), abs(a * c + d * f + g * i), abs(b * c + e * f + h * i))
+        if off > 1e-6 or a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0.0:
+            raise ParameterError("tip_rotation", [list(r) for r in rows], "a proper rotation matrix (R^T R = I, det +1)")
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._frame
+        o_x, o_y, o_z = self._origin
+        x, y, z = x - o_x, y - o_y, z - o_z
+        # p = R_plane^T (pos - origin), u = R_plane^T (beam axis), u normalised
+        p_x, p_y, p_z = r00 * x + r10 * y + r20 * z, r01 * x + r11 * y + r21 * z, r02 * x + r12 * y + r22 * z
+        u_x, u_y, u_z = r00 * c + r10 * f + r20 * i, r01 * c + r11 * f + r21 * i, r02 * c + r12 * f + r22 * i
+        norm = math.sqrt(u_x * u_x + u_y * u_y + u_z * u_z)
+        return Footprint._of_pose(self.beam, self._constants, p_x, p_y, p_z, u_x / norm, u_y / norm, u_z / norm,
+                                  self.reflection, self.refractive_index)
+
+
+def _pose_lists(tip_position_m: Any, tip_rotation: Any) -> tuple[list, list]:
+    """The pose checked (shapes, finite) as nested lists of floats."""
+    pos = check.array("tip_position_m", tip_position_m, (3,), unit="m")
+    rot = check.array("tip_rotation", tip_rotation, (3, 3))
+    return pos.tolist(), rot.tolist()
+
+
+def _beam_constants(beam: Any) -> tuple[float, float, float, float, float]:
+    """What a footprint reads of its beam: (focal distance [m], waist [m], Rayleigh range [m],
+    divergence [rad], power [W])."""
+    return beam.focal_distance_m, beam.waist_m, beam.rayleigh_range_m, beam.divergence_rad, beam.power_w
+
+
+def _fast_path_bound(divergence_rad: float, sin_t: float) -> float:
+    """:attr:`Footprint.fast_path_error_bound` of a beam of ``divergence_rad`` at sin(theta) = ``sin_t``."""
+    return _G_W_SLOPE * divergence_rad * sin_t + _G_ELLIPSE * sin_t**2
 
 
 def _conic(

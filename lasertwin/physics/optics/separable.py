@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from numba import njit
+
 from lasertwin.exceptions import ParameterError
 
 __all__ = ["SeparableIrradiance", "SeparableStack"]
@@ -32,10 +34,7 @@ class SeparableIrradiance:
         y = np.asarray(y_factors, dtype=np.float64)
         if x.ndim != 2 or y.ndim != 2 or x.shape[0] != y.shape[0] or x.shape[0] < 1:
             raise ParameterError("factors", f"shapes {x.shape} and {y.shape}", "(k, nx) and (k, ny) with k >= 1")
-        for name, f in (("x_factors", x), ("y_factors", y)):
-            # min >= 0 and max < inf: NaN fails both
-            if not (float(f.min()) >= 0.0 and float(f.max()) < np.inf):
-                raise ParameterError(name, "factors with a negative or non-finite value", "finite values >= 0")
+        _check_factors(x, y)
         self.x_factors, self.y_factors = x, y
 
     @classmethod
@@ -92,9 +91,7 @@ class SeparableStack:
         y = np.asarray(y_factors, dtype=np.float64)
         if x.ndim != 3 or y.ndim != 3 or x.shape[:2] != y.shape[:2] or x.shape[0] < 1 or x.shape[1] < 1:
             raise ParameterError("factors", f"shapes {x.shape} and {y.shape}", "(n, r, nx) and (n, r, ny) with n, r >= 1")
-        for name, f in (("x_factors", x), ("y_factors", y)):
-            if not (float(f.min()) >= 0.0 and float(f.max()) < np.inf):
-                raise ParameterError(name, "factors with a negative or non-finite value", "finite values >= 0")
+        _check_factors(x, y)
         self.x_factors, self.y_factors = x, y
 
     @property
@@ -107,3 +104,20 @@ class SeparableStack:
 
     def __getitem__(self, k: int) -> SeparableIrradiance:
         return SeparableIrradiance._trusted(self.x_factors[k], self.y_factors[k])
+
+
+def _check_factors(x: np.ndarray, y: np.ndarray) -> None:
+    """Raise ParameterError unless every factor is finite and >= 0 (one compiled pass each: the
+    loop builds a map a tick)."""
+    for name, f in (("x_factors", x), ("y_factors", y)):
+        if not _finite_non_negative(f.reshape(-1)):
+            raise ParameterError(name, "factors with a negative or non-finite value", "finite values >= 0")
+
+
+@njit(cache=True, nogil=True)
+def _finite_non_negative(values):  # pragma: no cover - compiled
+    """True when every value is in [0, inf) (NaN is not)."""
+    for v in values:
+        if not (v >= 0.0 and v < np.inf):
+            return False
+    return True
