@@ -125,3 +125,45 @@ def test_is_fresh_judges_repeats_as_array_equal_does():
     nan[3, 3] = np.nan
     assert lock.is_fresh(frame(nan)) and lock.is_fresh(frame(nan.copy()))  # NaN never equals NaN
     assert lock.is_fresh(frame(img.astype(np.float32) + np.float32(0.1)))
+
+
+def test_gather_pass_widens_float32_weights_and_takes_16_bit_indices_to_the_same_sums():
+    rng = np.random.default_rng(8)
+    indices, weights, k, mat = _stencils(rng, n_cells=2000)
+    surface = 20.0 + 30.0 * rng.random(2000)
+    want = np.empty(300)
+    gather_pass(indices, weights, k, surface, EMPTY, *table_args(None), want)
+    got = np.empty(300)
+    gather_pass(indices.astype(np.uint16), weights.astype(np.float32), k, surface, EMPTY, *table_args(None), got)
+    assert np.array_equal(got, want) and np.array_equal(got, mat @ surface)
+
+
+def test_the_last_region_shortcut_follows_the_spot():
+    # frames around one spot, another, then the first again: each is the frame a fresh camera
+    # takes of that spot (the cached region is the one asked for, not the last one used)
+    config = CameraConfig.ideal(roi_size_px=24, blur_sigma_px=0.5)
+    cam, x = _camera(config)
+    xx, yy = np.meshgrid(x, x, indexing="ij")
+    surface = 30.0 + 10.0 * np.exp(-((xx - 0.002) ** 2 + yy**2) / 1e-5) + 100.0 * xx
+    spots = (np.array([0.0, 0.0]), np.array([0.006, -0.004]), np.array([0.0, 0.0]))
+    frames = [cam.expose(0.01 * i, surface, s) for i, s in enumerate(spots)]
+    assert (frames[0].row0, frames[0].col0) != (frames[1].row0, frames[1].col0)
+    for i, (frame, spot) in enumerate(zip(frames, spots)):
+        fresh = _camera(config)[0].expose(0.01 * i, surface, spot)
+        assert (frame.row0, frame.col0) == (fresh.row0, fresh.col0)
+        np.testing.assert_array_equal(frame.image_c, fresh.image_c)
+    np.testing.assert_array_equal(frames[0].image_c, frames[2].image_c)
+
+
+def test_the_lag_steps_a_state_that_was_replaced():
+    # the compiled loop puts a lag's state back by assigning new arrays: the next step reads those
+    lag = DetectorLag(0.01, 0.01)
+    lag.step(np.full((3, 4), 20.0))
+    lag.step(np.full((3, 4), 25.0))
+    reading, scene = np.full((3, 4), 40.0), np.full((3, 4), 50.0)
+    lag.reading, lag.scene = reading, scene
+    a, b0, b1 = lag.coefficients
+    out = lag.step(np.full((3, 4), 60.0))
+    assert out is reading
+    np.testing.assert_allclose(out, a * 40.0 + b0 * 50.0 + b1 * 60.0, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(lag.scene, 60.0)

@@ -15,6 +15,7 @@ One concept per module:
   quantisation, latency, dropped frames;
 * :mod:`lasertwin.physics.camera.render`     - a frame's compiled passes: the gather, the readout law;
 * :mod:`lasertwin.physics.camera.lag`        - the microbolometer pixels' thermal lag (:class:`DetectorLag`);
+* :mod:`lasertwin.physics.camera.fit`        - the local polynomial fit of Eq. 3 as pixel weights;
 * :mod:`lasertwin.physics.camera.measure`    - T_peak and the surface Laplacian of Eq. 3 from a frame.
 
 Every name of the former single module is re-exported here (``from lasertwin.physics.camera import X``).

@@ -58,6 +58,7 @@ from lasertwin.physics.layout import TissuePlane
 from .config import DETECTOR_SHAPE_PX, WINDOW_MODES, CameraConfig, Frame
 from .lag import DetectorLag
 from .blur import blur_kernel, blur_matrix, convolve_separable
+from .fit import fit_stencil
 from .pixelmap import PRINCIPAL_POINT_PX, shared_pixel_map
 from .radiometry import UniformTable, band_radiance, radiance_table
 from .render import EMPTY as _EMPTY, gather_pass, readout_pass, table_args as _table_args
@@ -163,7 +164,12 @@ class ThermalCamera:
         pm = shared_pixel_map(config, pos, rot, plane, x_c, y_c, self.window_rows, self._margin, s)
         self.plane_xy_m, self.on_specimen = pm.plane_xy_m, pm.on_specimen
         self._map_row0, self._idx, self._w, self._bg_w = pm.row0, pm.idx, pm.w, pm.bg_w
+        # the tables' fields as the passes take them (no blur: the gather passes T, the readout reads g(T))
+        self._gather_table = _table_args(self._to_detector if self._margin > 0 else None)
+        self._readout_table = _table_args(self._from_detector if self._margin > 0 else self._reading)
+        self._grid_shape = (x_c.size, y_c.size)
         self._roi_cache: OrderedDict[tuple, tuple] = OrderedDict()
+        self._last_block: tuple = ((), ())  # (key, entry) of the last block rendered
         self._fit_cache: OrderedDict[tuple, tuple] = OrderedDict()
         self._pending: list[Frame] = []
         self._noise: dict[tuple, np.ndarray] = {}  # a buffer per frame shape the noise is drawn into
@@ -258,9 +264,12 @@ class ThermalCamera:
         """Cached gather arrays of a block plus the blur margin (clipped to the detector), its
         blur and the buffers its frames are rendered in."""
         key = (row0, col0, n_rows, n_cols)
+        if key == self._last_block[0]:  # the loop's frames share one region
+            return self._last_block[1]
         hit = self._roi_cache.get(key)
         if hit is not None:
             self._roi_cache.move_to_end(key)
+            self._last_block = (key, hit)
             return hit
         m = self._margin
         rows, cols = DETECTOR_SHAPE_PX
@@ -270,9 +279,13 @@ class ThermalCamera:
         ma, mb = ra - self._map_row0, rb - self._map_row0
         small = n_rows * n_cols <= 64 * 64
         # Each pixel's k stencil entries, pixel by pixel (a full 640 x 240 window with the cubic
-        # rule: 2.5 M entries, 30 MB); render.gather_pass sums them as a CSR product would.
-        indices = np.ascontiguousarray(self._idx[:, ma:mb, ca:cb].reshape(k, -1).T, dtype=np.uint32).ravel()
-        weights = np.ascontiguousarray(self._w[:, ma:mb, ca:cb].reshape(k, -1).T, dtype=np.float64).ravel()
+        # rule: 2.5 M entries, 15 MB); render.gather_pass sums them as a CSR product would.  The
+        # map's float32 weights stay float32 (the pass widens each exactly) and the indices take
+        # 16 bits when the grid allows: half the bytes a frame reads, the same sums.
+        small_grid = self.x_centres_m.size * self.y_centres_m.size <= 1 << 16
+        indices = np.ascontiguousarray(self._idx[:, ma:mb, ca:cb].reshape(k, -1).T,
+                                       dtype=np.uint16 if small_grid else np.uint32).ravel()
+        weights = np.ascontiguousarray(self._w[:, ma:mb, ca:cb].reshape(k, -1).T, dtype=np.float32).ravel()
         bg = np.ascontiguousarray(self._bg_w[ma:mb, ca:cb].ravel())
         bg_term = bg * self.config.background_c if np.any(bg > 0) else _EMPTY
         shape = (rb - ra, cb - ca)
@@ -290,42 +303,43 @@ class ThermalCamera:
                  self.on_specimen[row0 : row0 + n_rows, col0 : col0 + n_cols])
         entry = (indices, weights, k, bg_term, scene, blur, views)
         self._roi_cache[key] = entry
+        self._last_block = (key, entry)
         if len(self._roi_cache) > 8:
             self._roi_cache.popitem(last=False)
         return entry
 
     def _prepare(self, surf_flat: np.ndarray, row0: int, col0: int, n_rows: int, n_cols: int) -> tuple:
         """A block's values before the last table and the readout: (values (n_rows, n_cols), the
-        table that turns them into the noise-free reading [degC] or None, the block's plane views).
-        The values may be a buffer the next frame overwrites."""
+        block's plane views); :attr:`_readout_table` turns the values into the noise-free reading
+        [degC].  The values may be a buffer the next frame overwrites."""
         indices, weights, k, bg_term, scene, blur, views = self._block(row0, col0, n_rows, n_cols)
-        table = self._to_detector if blur is not None else None
-        total = gather_pass(indices, weights, k, surf_flat, bg_term, *_table_args(table), scene.reshape(-1))
+        total = gather_pass(indices, weights, k, surf_flat, bg_term, *self._gather_table, scene.reshape(-1))
         if not math.isfinite(total):
             raise ParameterError("surface_c", "array with non-finite values in view", "finite values [degC]")
         if blur is None:
-            return scene, self._reading, views
+            return scene, views
         # the PSF spreads radiance, not temperature
         if len(blur) == 4:
             br, bc, tmp, out = blur
             np.dot(br, scene, out=tmp)  # BLAS, as br @ scene @ bc (bit for bit), with less overhead
             np.dot(tmp, bc, out=out)
-            return out, self._from_detector, views
-        return convolve_separable(self._kernel, scene, *blur), self._from_detector, views
+            return out, views
+        return convolve_separable(self._kernel, scene, *blur), views
 
     def apply_readout(self, image: np.ndarray, noise: np.ndarray | None) -> None:
         """The detector's readout on a noise-free reading [degC], in place: + NETD x ``noise``
         (standard normals of the image's shape; None when NETD is 0), + the bias, then the
         quantisation step (:func:`lasertwin.physics.camera.render.readout_value`)."""
         flat = image.reshape(-1)
-        self._readout(flat, None, noise, flat)
+        self._readout(flat, _table_args(None), noise, flat)
 
-    def _readout(self, values: np.ndarray, table: Any, noise: np.ndarray | None, out: np.ndarray) -> None:
-        """``values`` through ``table`` (None: as they are), then the readout with ``noise`` (None
-        or NETD 0: none), into ``out`` (flat arrays): the one call of the readout pass."""
+    def _readout(self, values: np.ndarray, table: tuple, noise: np.ndarray | None, out: np.ndarray) -> None:
+        """``values`` through the table of ``table`` (:func:`render.table_args`), then the readout
+        with ``noise`` (None or NETD 0: none), into ``out`` (flat arrays): the one call of the
+        readout pass."""
         cfg = self.config
         noisy = noise is not None and cfg.netd_k > 0.0
-        readout_pass(values, *_table_args(table), noise.reshape(-1) if noisy else _EMPTY, cfg.netd_k if noisy else 0.0,
+        readout_pass(values, *table, noise.reshape(-1) if noisy else _EMPTY, cfg.netd_k if noisy else 0.0,
                      self.bias_k, cfg.quantisation_k, out)
 
     def expose(
@@ -340,10 +354,9 @@ class ThermalCamera:
         Raises:
             CameraError: the spot is outside the field of view, the window or the specimen.
         """
-        t_s = check.finite("time_s", time_s, "s")
-        nx, ny = self.x_centres_m.size, self.y_centres_m.size
-        if not isinstance(surface_c, np.ndarray) or surface_c.shape != (nx, ny):
-            raise ParameterError("surface_c", f"array of shape {np.shape(surface_c)}", f"an ndarray of shape ({nx}, {ny})")
+        t_s = time_s if type(time_s) is float and math.isfinite(time_s) else check.finite("time_s", time_s, "s")
+        if not isinstance(surface_c, np.ndarray) or surface_c.shape != self._grid_shape:
+            raise ParameterError("surface_c", f"array of shape {np.shape(surface_c)}", f"an ndarray of shape {self._grid_shape}")
         if full:
             row0, col0 = self.window_rows[0], 0
             n_rows, n_cols = self.mode.height_px, DETECTOR_SHAPE_PX[1]
@@ -358,7 +371,7 @@ class ThermalCamera:
         if self.lag is not None:
             surface_c = self.lag.step(surface_c)
         surf_flat = np.ascontiguousarray(surface_c, dtype=np.float64).reshape(-1)
-        values, table, (plane_xy, on_specimen) = self._prepare(surf_flat, row0, col0, n_rows, n_cols)  # validates
+        values, (plane_xy, on_specimen) = self._prepare(surf_flat, row0, col0, n_rows, n_cols)  # validates
 
         cfg = self.config
         rng = self.rng
@@ -371,7 +384,7 @@ class ThermalCamera:
             if noise is None:
                 noise = self._noise[image.shape] = np.empty(image.shape)
             rng.standard_normal(out=noise)
-        self._readout(values.reshape(-1), table, noise, image.reshape(-1))
+        self._readout(values.reshape(-1), self._readout_table, noise, image.reshape(-1))
         image.flags.writeable = False
         frame = Frame(
             image_c=image,
@@ -426,22 +439,7 @@ class ThermalCamera:
         n_rows, n_cols = frame.image_c.shape
         if not (np.isfinite(u) and frame.row0 - 0.5 <= v <= frame.row0 + n_rows - 0.5 and frame.col0 - 0.5 <= u <= frame.col0 + n_cols - 0.5):
             raise CameraError(f"spot {spot.tolist()} m is not inside this frame")
-        d = frame.plane_xy_m - spot
-        sel = (np.hypot(d[..., 0], d[..., 1]) <= radius) & frame.on_specimen
-        flat = np.flatnonzero(sel)
-        terms = [(i, j) for total in range(degree + 1) for i in range(total + 1) for j in [total - i]]
-        if flat.size < 2 * len(terms):
-            raise CameraError(
-                f"only {flat.size} specimen pixels within {radius:g} m of the spot: need {2 * len(terms)} "
-                f"for a degree-{degree} fit"
-            )
-        xi = d[..., 0].ravel()[flat] / radius
-        eta = d[..., 1].ravel()[flat] / radius
-        a = np.column_stack([xi**i * eta**j for i, j in terms])
-        pinv = np.linalg.pinv(a)
-        w_t = pinv[terms.index((0, 0))]
-        w_lap = 2.0 * (pinv[terms.index((2, 0))] + pinv[terms.index((0, 2))]) / radius**2
-        entry = (flat, w_t, w_lap)
+        entry = fit_stencil(frame.plane_xy_m, frame.on_specimen, spot, radius, degree)
         if key is None:
             return entry
         self._fit_cache[key] = entry

@@ -54,7 +54,8 @@ def readout_value(value_c: float, noise: float, netd_k: float, bias_k: float, qu
 def gather_pass(indices, weights, k, surface, background, table, x0, inv_dx, slopes, top, root4, out):  # pragma: no cover - compiled
     """Each pixel's scene into ``out`` (n,): the sum of its ``k`` stencil weights times the
     ``surface`` cells they index (flat (n * k,) arrays, pixel by pixel; unsigned indices, which
-    spare a negative-index test per read), plus ``background`` (n,) (empty: none), then through
+    spare a negative-index test per read; weights float32 or float64, each widened exactly to
+    float64), plus ``background`` (n,) (empty: none), then through
     the :func:`table_value` table given (``table`` empty: the scene itself).  Returns the scenes'
     sum (NaN or inf when a value read was not finite)."""
     has_bg = background.size > 0

@@ -242,7 +242,7 @@ class Footprint:
         if self.uses_fast_path:
             if separable:
                 fx, fy = separable_factors(xe, ye, hx, hy, self.centre_m, self.spot_radius_m, self.transmitted_power_w)
-                return SeparableIrradiance(fx[None, :], fy[None, :])
+                return SeparableIrradiance.of_spot(fx, fy)
             return separable_average(xe, ye, hx, hy, self.centre_m, self.spot_radius_m, self.transmitted_power_w)
         return self._tilted_cell_average(xe, ye, hx, hy)
 

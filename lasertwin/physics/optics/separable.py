@@ -38,6 +38,14 @@ class SeparableIrradiance:
         self.x_factors, self.y_factors = x, y
 
     @classmethod
+    def of_spot(cls, x_factor: np.ndarray, y_factor: np.ndarray) -> "SeparableIrradiance":
+        """The one-term map of a spot from the (nx,) and (ny,) float64 factors that
+        :func:`lasertwin.physics.optics.cells.separable_factors` made for it: finite and >= 0 by
+        construction (erf differences of increasing edges, a power >= 0), so not checked again
+        (the loop builds one a tick)."""
+        return cls._trusted(x_factor[None, :], y_factor[None, :])
+
+    @classmethod
     def _trusted(cls, x: np.ndarray, y: np.ndarray) -> "SeparableIrradiance":
         out = cls.__new__(cls)
         out.x_factors, out.y_factors = x, y
