@@ -97,7 +97,7 @@ def separable_factors(
     return px, py
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _arguments_row(xe, ye, cx, cy, s, out):  # pragma: no cover - compiled
     """s (edge - centre) for the x edges, then the y edges, into ``out``."""
     nxe = xe.size
@@ -107,7 +107,7 @@ def _arguments_row(xe, ye, cx, cy, s, out):  # pragma: no cover - compiled
         out[nxe + j] = s * (ye[j] - cy)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _strips_row(f, hx, hy, half_power, px, py):  # pragma: no cover - compiled
     """Each strip's erf difference times P/2 (x) or 1/2 (y), over its width."""
     nxe = hx.size + 1
@@ -117,14 +117,14 @@ def _strips_row(f, hx, hy, half_power, px, py):  # pragma: no cover - compiled
         py[j] = (f[nxe + j + 1] - f[nxe + j]) * 0.5 / hy[j]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _arguments(xe, ye, spots, out):  # pragma: no cover - compiled
     """:func:`_arguments_row` for each spot (``spots``: rows centre x, centre y, s, P/2; a column per spot)."""
     for k in range(spots.shape[1]):
         _arguments_row(xe, ye, spots[0, k], spots[1, k], spots[2, k], out[k])
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _strips(f, hx, hy, spots, px, py):  # pragma: no cover - compiled
     """:func:`_strips_row` for each spot."""
     for k in range(spots.shape[1]):
