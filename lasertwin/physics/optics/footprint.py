@@ -12,6 +12,10 @@ Cell averages (what the solver consumes, every 10 ms): at normal incidence, and 
 first-order error bound is below :data:`FAST_PATH_TOLERANCE`, the exact separable erf form of a
 circular spot; otherwise tensor Gauss-Legendre panels over the cells near the spot
 (:mod:`lasertwin.physics.optics.cells` gives both and their accuracy).
+
+Pose after pose (the loop's 10 ms path): :class:`PoseFootprints` reads a beam, a plane and a
+reflection model once and then checks only each pose, in Python floats;
+:meth:`GaussianBeam.footprint` is one such call.
 """
 
 from __future__ import annotations
