@@ -65,10 +65,10 @@ class SeparableIrradiance:
 
     def __add__(self, other: Any) -> Any:
         if type(other) is SeparableIrradiance:
-            if other.shape != self.shape:
+            x, y, ox, oy = self.x_factors, self.y_factors, other.x_factors, other.y_factors
+            if ox.shape[1] != x.shape[1] or oy.shape[1] != y.shape[1]:
                 raise ParameterError("irradiance", f"shape {other.shape}", f"shape {self.shape}")
-            return SeparableIrradiance._trusted(np.concatenate((self.x_factors, other.x_factors)),
-                                                np.concatenate((self.y_factors, other.y_factors)))
+            return SeparableIrradiance._trusted(np.concatenate((x, ox)), np.concatenate((y, oy)))
         if isinstance(other, np.ndarray):
             return self.to_map() + other
         return NotImplemented
@@ -76,7 +76,7 @@ class SeparableIrradiance:
     __radd__ = __add__
 
     def __mul__(self, scale: Any) -> Any:
-        if isinstance(scale, (int, float)) and not isinstance(scale, bool):
+        if type(scale) is float or (isinstance(scale, (int, float)) and not isinstance(scale, bool)):
             s = float(scale)
             if not (s >= 0.0 and s < np.inf):
                 raise ParameterError("scale", scale, "a finite number >= 0")
