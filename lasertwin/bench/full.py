@@ -288,7 +288,8 @@ class Bench:
         fp = self._fp
         lateral = command.tip_xy_m is not None
         target = self._target_xy  # where the spot should be now: the aim, or the last lateral command
-        offset = float(np.hypot(*(fp.centre_m - target)))
+        centre = fp.centre_m
+        offset = float(np.hypot(centre[0] - target[0], centre[1] - target[1]))  # the ufunc on scalars
         d_cmd = command.d_f_m if self._laser_on else self._d_cmd
         t_meas = self._t_watch if self._fresh else None
         on_accept = functools.partial(self._accept_lateral, command) if lateral else None

@@ -49,6 +49,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from lasertwin.common import validate as check
 from lasertwin.common.jit import law, nan_if_none
@@ -149,6 +150,14 @@ def fixed_law(intensity_w_per_m2: float, t_peak_c: float, reference_c: float) ->
     return intensity_w_per_m2, t_peak_c - reference_c
 
 
+#: :func:`adaptive_law` and :func:`pi_law` compiled for the controllers' per-frame call (the
+#: compiled loop compiles the same functions; the numbers are the Python function's, bit for bit,
+#: tests/control/test_control.py), where the Python law's numpy calls on 3-vectors cost more
+#: than its arithmetic.  error_model "numpy": a division by zero gives inf or NaN, as numpy's.
+_adaptive_law = njit(cache=True, nogil=True, error_model="numpy")(adaptive_law)
+_pi_law = njit(cache=True, nogil=True, error_model="numpy")(pi_law)
+
+
 @dataclass(frozen=True)
 class AdaptiveConfig:
     """Settings of the adaptive controller; coefficient units as in the module docstring.
@@ -213,10 +222,10 @@ class AdaptiveController:
         _check_frame(m, self.last_time_s)
         c = self.config
         coefficients = self.coefficients.copy()
-        request, self.model_c, self.error_k = adaptive_law(
-            coefficients, self._gains, self._lo, self._hi, c.dead_zone_k, c.reference_time_constant_s,
-            nan_if_none(self.last_time_s), self.last_saturation, nan_if_none(self.model_c), m.time_s, m.t_peak_c,
-            m.laplacian_k_per_m2, m.reference_c)
+        request, self.model_c, self.error_k = _adaptive_law(  # floats: one compiled signature
+            coefficients, self._gains, self._lo, self._hi, float(c.dead_zone_k), float(c.reference_time_constant_s),
+            nan_if_none(self.last_time_s), int(self.last_saturation), nan_if_none(self.model_c), float(m.time_s),
+            float(m.t_peak_c), float(m.laplacian_k_per_m2), float(m.reference_c))
         self.coefficients = coefficients
         self.last_time_s = m.time_s
         request = float(request)
@@ -268,9 +277,10 @@ class PIController:
         m = measurement
         _check_frame(m, self.last_time_s)
         c = self.config
-        request, integral, self.error_k = pi_law(
-            self.integral_w_per_m2, nan_if_none(self.last_time_s), c.kp_w_per_m2_k, c.ki_w_per_m2_k_s, m.time_s,
-            m.t_peak_c, m.reference_c, limits.low_w_per_m2, limits.high_w_per_m2)
+        request, integral, self.error_k = _pi_law(  # floats: one compiled signature
+            float(self.integral_w_per_m2), nan_if_none(self.last_time_s), float(c.kp_w_per_m2_k),
+            float(c.ki_w_per_m2_k_s), float(m.time_s), float(m.t_peak_c), float(m.reference_c),
+            float(limits.low_w_per_m2), float(limits.high_w_per_m2))
         self.integral_w_per_m2 = float(integral)
         self.last_time_s = m.time_s
         return request

@@ -103,6 +103,10 @@ def repeats_image(check_stale: bool, have_last: bool, image_c: np.ndarray, last_
 #: :func:`repeats_image` compiled for :meth:`Interlock.is_fresh` (numpy's array_equal on a frame
 #: costs more in its calls than the comparison).
 _repeats_image = njit(cache=True, nogil=True)(repeats_image)
+#: :func:`interlock_check` compiled for :meth:`Interlock.check` (the Python law's indexing of the
+#: readings' numpy history costs more than its rules; error_model "numpy": a rate over readings
+#: of one time gives inf or NaN, as numpy's scalars do).
+_interlock_check = njit(cache=True, nogil=True, error_model="numpy")(interlock_check)
 
 
 def hottest_pixel_c(frame: Any) -> float:
@@ -192,9 +196,10 @@ class Interlock:
             return None
         c = self.config
         has = t_peak_c is not None
-        code, value, self.history_n, self.last_fresh_s = interlock_check(
-            c.enabled, c.max_temperature_c, c.frame_timeout_s, c.prediction_horizon_s, c.max_spot_offset_m, self.history,
-            self.history_n, self.last_fresh_s, t_s, fresh, t_peak_c if has else math.nan, has, spot_offset_m)
+        code, value, self.history_n, self.last_fresh_s = _interlock_check(  # floats: one compiled signature
+            c.enabled, float(c.max_temperature_c), float(c.frame_timeout_s), float(c.prediction_horizon_s),
+            float(c.max_spot_offset_m), self.history, int(self.history_n), float(self.last_fresh_s), float(t_s),
+            bool(fresh), float(t_peak_c) if has else math.nan, has, float(spot_offset_m))
         if code:
             self.event = InterlockEvent(t_s, REASONS[code - 1], float(value))
         return self.event

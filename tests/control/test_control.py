@@ -295,3 +295,35 @@ def test_pi_law_does_not_wind_into_high_saturation_on_a_small_error():
     # inside the limits the same error integrates by Ki e dt
     _, integral, _ = pi_law(5e4, 0.0, 2e3, 1e3, 0.01, 39.1, 40.0, 1e3, 1e5)
     assert integral == pytest.approx(5e4 + 1e3 * 0.9 * 0.01, rel=1e-12)
+
+
+def test_the_controllers_give_their_python_laws_numbers_bit_for_bit():
+    """The controllers call compiled copies of their laws: the same numbers as the Python
+    functions, frame by frame, through the dead zone, saturation on either side and the bounds."""
+    from lasertwin.common.jit import nan_if_none
+    from lasertwin.control.builtin import adaptive_law, pi_law
+    from lasertwin.physics.optics.focus import saturation_side
+
+    rng = np.random.default_rng(5)
+    limits = IntensityLimits(5e3, 4e4)
+    adaptive, pi = AdaptiveController(AdaptiveConfig(reference_time_constant_s=0.5)), PIController()
+    coefficients = np.array(adaptive.config.initial)
+    model, side, integral, last = math.nan, 0, pi.config.initial_w_per_m2, math.nan
+    sides = set()
+    c = adaptive.config
+    for k in range(400):
+        t = 0.01 * k
+        m = ControllerInput(t, float(rng.uniform(20.0, 60.0)), float(rng.normal(0.0, 3e5)), float(rng.uniform(20.0, 55.0)))
+        want, model, _ = adaptive_law(coefficients, np.array(c.gains), np.array(c.lower), np.array(c.upper), c.dead_zone_k,
+                                      c.reference_time_constant_s, last, side, model, m.time_s, m.t_peak_c,
+                                      m.laplacian_k_per_m2, m.reference_c)
+        got = adaptive.update(m, limits)
+        assert got == want
+        np.testing.assert_array_equal(adaptive.coefficients, coefficients)
+        side = saturation_side(float(want), limits.low_w_per_m2, limits.high_w_per_m2)
+        sides.add(side)
+        want_pi, integral, _ = pi_law(integral, last, pi.config.kp_w_per_m2_k, pi.config.ki_w_per_m2_k_s, m.time_s,
+                                      m.t_peak_c, m.reference_c, limits.low_w_per_m2, limits.high_w_per_m2)
+        assert pi.update(m, limits) == want_pi and pi.integral_w_per_m2 == integral
+        last = nan_if_none(m.time_s)
+    assert sides == {-1, 0, 1}

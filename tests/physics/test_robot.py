@@ -421,3 +421,78 @@ def test_the_ik_steps_q_is_next_q_and_its_errors_are_the_residual_at_q(twin):
     far = ik.next_q(q_home, p0 + np.array([2.0, 0.0, 0.0]), r_des, q_home, 0.0)
     assert np.all(far >= ik.lo) and np.all(far <= ik.hi)
     assert np.any((far == ik.lo) | (far == ik.hi))
+
+
+def _numpy_newton(ik, q, p_des, r_des, q_post, null_gain):
+    """The damped Newton step written with numpy and scipy's LAPACK (the reference the compiled
+    kernels must reproduce bit for bit); returns (q_new, err, damped)."""
+    from scipy.linalg.lapack import dpotrf, dpotrs
+
+    jac = pin.computeFrameJacobian(ik.model, ik.data, q, ik.fid, pin.LOCAL_WORLD_ALIGNED)
+    oMf = ik.data.oMf[ik.fid]
+    err = np.concatenate([p_des - oMf.translation, pin.log3(r_des @ oMf.rotation.T)])
+    jjt = jac @ jac.T
+    z = null_gain * (q_post - q)
+    rhs = err - jac @ z
+    chol, info = dpotrf(jjt, lower=1, clean=0)
+    w = float(np.prod(chol.diagonal())) if info == 0 else 0.0
+    damped = w < ik.w0
+    if damped:
+        jjt[np.diag_indices(6)] += ik.lam_max**2 * (1.0 - w / ik.w0) ** 2 + 1e-12
+        chol, info = dpotrf(jjt, lower=1, clean=0)
+    y, _ = dpotrs(chol, rhs, lower=1)
+    dq = z + jac.T @ y
+    dq += q
+    return np.minimum(np.maximum(dq, ik.lo), ik.hi), err, damped
+
+
+def test_the_compiled_ik_step_is_the_numpy_step_bit_for_bit(twin):
+    from lasertwin.physics.robot.ik import IK, beam_rotation
+
+    ik, q_home, r_des = IK(twin.config), twin.home_posture, beam_rotation()
+    p0, _ = ik.pose(q_home)
+    rng = np.random.default_rng(11)
+    straight = q_home.copy()
+    straight[3] = 0.0  # elbow stretched: J J^T near singular, the damped branch
+    cases = [(q_home + rng.normal(0.0, 0.3, 7), p0 + rng.normal(0.0, 0.05, 3)) for _ in range(200)]
+    cases += [(straight + rng.normal(0.0, 1e-3, 7), p0) for _ in range(5)]
+    damped = 0
+    for q, p_des in cases:
+        want, want_err, was_damped = _numpy_newton(ik, q, p_des, r_des, q_home, 0.02)
+        got, got_err = ik._newton(q, p_des, r_des, q_home, 0.02)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(got_err, want_err)
+        damped += was_damped
+    assert 0 < damped < len(cases)  # both branches of the damping were taken
+
+
+def test_the_segments_servo_and_damper_commands_are_the_numpy_formulas():
+    from lasertwin.physics.robot.panda import _damper_command, _servo_reference
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        q, q_prev, qdot_prev, act, tau, damping, kv = (rng.normal(size=7) for _ in range(7))
+        kv = np.abs(kv) + 0.5
+        period, armature = 0.01, float(rng.uniform(0.0, 1.0))
+        ctrl = np.full(14, np.nan)
+        qdot, qddot = _servo_reference(q, q_prev, qdot_prev, np.append(act, 9.0), period, ctrl)
+        np.testing.assert_array_equal(qdot, (q - q_prev) / period)
+        np.testing.assert_array_equal(qddot, ((q - q_prev) / period - qdot_prev) / period)
+        np.testing.assert_array_equal(ctrl[:7], (q - act) / period)
+        assert np.isnan(ctrl[7:]).all()  # the dampers' half is left alone
+        want_tau = tau + (damping * qdot + armature * qddot)
+        _damper_command(tau, qdot, qddot, damping, armature, kv, ctrl)
+        np.testing.assert_array_equal(tau, want_tau)
+        np.testing.assert_array_equal(ctrl[7:], qdot + want_tau / kv)
+
+
+def test_a_changed_step_duration_is_checked_again(twin):
+    twin.reset()
+    twin.step(0.01)
+    assert twin.time_s == pytest.approx(0.01, abs=1e-12)
+    with pytest.raises(ParameterError):
+        twin.step(0.0105)  # not a multiple of the timestep, after a valid tick
+    twin.step(0.02)
+    assert twin.time_s == pytest.approx(0.03, abs=1e-12)
+    twin.step(0.01)
+    assert twin.time_s == pytest.approx(0.04, abs=1e-12)

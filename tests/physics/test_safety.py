@@ -248,3 +248,37 @@ def test_the_prediction_keeps_using_the_last_four_readings_once_the_history_is_f
     lock = Interlock(SafetyConfig(max_temperature_c=55.0, prediction_horizon_s=0.5))
     for k in range(1, 12):
         assert lock.check(0.01 * k, True, 50.0 + 0.01 * k, 0.0) is None  # 1 K/s: 50.1 + 0.5 degC
+
+
+def test_the_interlock_gives_its_python_laws_verdicts_tick_for_tick():
+    """Interlock.check calls a compiled copy of interlock_check: the same history, the same
+    trips at the same tick with the same value as the Python function, over random readings
+    (missing ones, frame gaps, off-target spots and fast rises)."""
+    from lasertwin.physics.safety import HISTORY_FRAMES, REASONS, interlock_check
+
+    rng = np.random.default_rng(9)
+    cfg = SafetyConfig(max_temperature_c=60.0, frame_timeout_s=0.05, prediction_horizon_s=0.05, max_spot_offset_m=1e-3)
+    reasons = set()
+    for trial in range(60):
+        il = Interlock(cfg)
+        history, n, last_fresh = np.zeros((HISTORY_FRAMES, 2)), 0, 0.0
+        temp, drop = 40.0, float(rng.uniform(0.0, 0.7))  # some trials lose most frames
+        for k in range(300):
+            t = 0.01 * k
+            fresh = bool(rng.random() > drop)
+            temp += float(rng.normal(0.05, 0.4))
+            reading = temp if fresh and rng.random() > 0.1 else None
+            offset = float(abs(rng.normal(0.0, 3e-4)))
+            code, value, n, last_fresh = interlock_check(cfg.enabled, cfg.max_temperature_c, cfg.frame_timeout_s,
+                                                         cfg.prediction_horizon_s, cfg.max_spot_offset_m, history, n,
+                                                         last_fresh, t, fresh, math.nan if reading is None else reading,
+                                                         reading is not None, offset)
+            event = il.check(t, fresh, reading, offset)
+            np.testing.assert_array_equal(il.history, history)
+            assert (il.history_n, il.last_fresh_s) == (n, last_fresh)
+            if code:
+                assert event is not None and (event.time_s, event.reason, event.value) == (t, REASONS[code - 1], value)
+                reasons.add(event.reason)
+                break
+            assert event is None
+    assert reasons == set(REASONS[:3])  # each of the law's own rules tripped at least once

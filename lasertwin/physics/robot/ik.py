@@ -13,6 +13,7 @@ import math
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 from scipy.linalg.lapack import dpotrf as _dpotrf
 from scipy.linalg.lapack import dpotrs as _dpotrs
 
@@ -76,16 +77,18 @@ class IK:
     def _newton(self, q: np.ndarray, p_des: np.ndarray, r_des: np.ndarray, q_post: np.ndarray,
                 null_gain: float) -> tuple[np.ndarray, np.ndarray]:
         """The step's q_new and its 6-vector error (position, orientation) at q (a buffer of the
-        IK's, overwritten by the next step)."""
+        IK's, overwritten by the next step).
+
+        The vector arithmetic runs in two compiled kernels (:func:`_dls_system`,
+        :func:`_dls_update`) around Pinocchio and LAPACK: the same operations in the same order
+        as numpy's, with the same BLAS products (numba's np.dot), so the step is bit for bit the
+        numpy one, without a dozen numpy calls on 6- and 7-vectors."""
         pin = self.pin
         jac = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.LOCAL_WORLD_ALIGNED)
         oMf = self.data.oMf[self.fid]
         err = self._err
-        err[:3] = p_des - oMf.translation
-        err[3:] = pin.log3(r_des @ oMf.rotation.T)
-        jjt = jac @ jac.T
-        z = null_gain * (q_post - q)
-        rhs = err - jac @ z
+        jjt, z, rhs = _dls_system(jac, p_des, oMf.translation, pin.log3(r_des @ oMf.rotation.T), q, q_post,
+                                  null_gain, err)
         # Damping only near a singularity (Nakamura): lambda^2 grows as the manipulability
         # w = sqrt(det(J J^T)) (the product of the Cholesky diagonal) falls under w0; away from it
         # the step is the exact pseudo-inverse.
@@ -99,12 +102,7 @@ class IK:
             jjt[np.diag_indices(6)] += self.lam_max**2 * (1.0 - w / self.w0) ** 2 + 1e-12
             chol, info = _dpotrf(jjt, lower=1, clean=0)
         y, _ = _dpotrs(chol, rhs, lower=1)
-        dq = z + jac.T @ y
-        dq += q
-        # np.clip's law (max with lo, then min with hi) without its wrapper's dispatch
-        np.maximum(dq, self.lo, out=dq)
-        np.minimum(dq, self.hi, out=dq)
-        return dq, err
+        return _dls_update(jac, y, z, q, self.lo, self.hi), err
 
     def solve(
         self, q0: np.ndarray, p_des: np.ndarray, r_des: np.ndarray, q_post: np.ndarray,
@@ -119,6 +117,35 @@ class IK:
         p, r = self.pose(q)
         ok = np.linalg.norm(p - p_des) < 1e-7 and np.linalg.norm(self.pin.log3(r_des @ r.T)) < 1e-6
         return q, bool(ok)
+
+
+@njit(cache=True, nogil=True)
+def _dls_system(jac, p_des, p_now, rot_err, q, q_post, null_gain, err):  # pragma: no cover - compiled
+    """The damped Newton step's linear system: fills ``err`` (position p_des - p_now, then the
+    orientation error ``rot_err``) and returns (J J^T, the nullspace step z = null_gain (q_post -
+    q), the right-hand side err - J z)."""
+    for i in range(3):
+        err[i] = p_des[i] - p_now[i]
+        err[3 + i] = rot_err[i]
+    jjt = np.dot(jac, jac.T)
+    z = null_gain * (q_post - q)
+    rhs = err - np.dot(jac, z)
+    return jjt, z, rhs
+
+
+@njit(cache=True, nogil=True)
+def _dls_update(jac, y, z, q, lo, hi):  # pragma: no cover - compiled
+    """q + z + J^T y clipped into [lo, hi] (np.clip's law: max with lo, then min with hi; NaN
+    stays NaN)."""
+    dq = z + np.dot(jac.T, y)
+    for i in range(dq.size):
+        v = dq[i] + q[i]
+        if v < lo[i]:
+            v = lo[i]
+        if v > hi[i]:
+            v = hi[i]
+        dq[i] = v
+    return dq
 
 
 def beam_rotation() -> np.ndarray:

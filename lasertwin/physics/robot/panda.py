@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from lasertwin.common import validate as check
 from lasertwin.physics import layout
@@ -51,6 +52,27 @@ class LateralCommand:
     saturated: bool
 
 
+@njit(cache=True, nogil=True)
+def _servo_reference(q, q_prev, qdot_prev, act, period, ctrl):  # pragma: no cover - compiled
+    """A segment's reference: joint velocity qdot = (q - q_prev) / T and acceleration qddot =
+    (qdot - qdot_prev) / T to the IK target q; the servos' ctrl[:7] = (q - act[:7]) / T (their
+    interpolated reference reaches q at the segment's end).  Returns (qdot, qddot)."""
+    qdot = (q - q_prev) / period
+    qddot = (qdot - qdot_prev) / period
+    for i in range(7):
+        ctrl[i] = (q[i] - act[i]) / period
+    return qdot, qddot
+
+
+@njit(cache=True, nogil=True)
+def _damper_command(tau, qdot, qddot, damping, armature, kv, ctrl):  # pragma: no cover - compiled
+    """The dampers' ctrl[7:14] = qdot + tau_ff / kv, tau_ff = tau + (damping qdot + armature
+    qddot) (``tau``: the reference's inertial and Coriolis torque; updated in place)."""
+    for i in range(7):
+        tau[i] += damping[i] * qdot[i] + armature * qddot[i]
+        ctrl[7 + i] = qdot[i] + tau[i] / kv[i]
+
+
 class PandaTwin:
     """MuJoCo Panda holding the fibre, Cartesian-controlled along the beam axis.
 
@@ -77,6 +99,7 @@ class PandaTwin:
         plane_site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "tissue_plane")
         self._key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "home")
         self._seg_steps = int(round(config.ik_period_s / config.timestep_s))
+        self._last_duration_s, self._last_steps = math.nan, 0  # step's last checked duration [s], its steps
         self._plane_z = float(tip_target(config, 0.0)[2])
         self._normal = config.layout.tissue_plane().normal.copy()
         self._null_gain = config.nullspace_gain_per_s * config.ik_period_s
@@ -221,11 +244,15 @@ class PandaTwin:
 
     def step(self, duration_s: float) -> None:
         """Advance physics by ``duration_s`` (a multiple of the timestep) [s]."""
-        dur = check.non_negative("duration_s", duration_s, "s")
-        dt = self.config.timestep_s
-        n = int(round(dur / dt))
-        if abs(n * dt - dur) > 1e-9 * max(1.0, dur):
-            raise ParameterError("duration_s", duration_s, f"a multiple of timestep_s={dt:g} [s]")
+        if type(duration_s) is float and duration_s == self._last_duration_s:
+            n = self._last_steps  # a bench's tick: the duration checked at its first call
+        else:
+            dur = check.non_negative("duration_s", duration_s, "s")
+            dt = self.config.timestep_s
+            n = int(round(dur / dt))
+            if abs(n * dt - dur) > 1e-9 * max(1.0, dur):
+                raise ParameterError("duration_s", duration_s, f"a multiple of timestep_s={dt:g} [s]")
+            self._last_duration_s, self._last_steps = dur, n
         mj = self._mj
         while n > 0:
             if self._seg_left == 0:
@@ -259,16 +286,13 @@ class PandaTwin:
         # One Newton step per segment from the last solution: its residual is second order in the
         # 3 mm step and is corrected at the next segment, so it never accumulates.
         q = self._ik.next_q(q_prev, p_des, self._r_des, self._q_home, self._null_gain)
-        qdot = (q - q_prev) / period
-        qddot = (qdot - self._qdot_des) / period
+        data = self.data
+        qdot, qddot = _servo_reference(q, q_prev, self._qdot_des, data.act, period, data.ctrl)
         self._q_des, self._qdot_des = q, qdot
-        act = self.data.act[:7]
-        self.data.ctrl[:7] = (q - act) / period
         # Feedforward torque: the joint's own damping and the inertial and Coriolis torque of the
         # reference motion (gravity is compensated by gravcomp), passed through the damper.
         tau = self._pin.rnea(self._pin_model, self._pin_data, q, qdot, qddot)
-        tau += self._damping * qdot + self.config.armature_kg_m2 * qddot
-        self.data.ctrl[7:14] = qdot + tau / self._kv
+        _damper_command(tau, qdot, qddot, self._damping, self.config.armature_kg_m2, self._kv, data.ctrl)
         self._seg_left = self._seg_steps
 
     # -- measurements --------------------------------------------------------------------------
