@@ -12,10 +12,10 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
+import llvmlite.binding as _llvm
 import numpy as np
-from numba import njit
-from scipy.linalg.lapack import dpotrf as _dpotrf
-from scipy.linalg.lapack import dpotrs as _dpotrs
+from numba import njit, types
+from numba.extending import get_cython_function_address
 
 from lasertwin.physics import layout
 from lasertwin.exceptions import UnreachableError
@@ -79,30 +79,17 @@ class IK:
         """The step's q_new and its 6-vector error (position, orientation) at q (a buffer of the
         IK's, overwritten by the next step).
 
-        The vector arithmetic runs in two compiled kernels (:func:`_dls_system`,
-        :func:`_dls_update`) around Pinocchio and LAPACK: the same operations in the same order
-        as numpy's, with the same BLAS products (numba's np.dot), so the step is bit for bit the
-        numpy one, without a dozen numpy calls on 6- and 7-vectors."""
+        Damping only near a singularity (Nakamura): lambda^2 grows as the manipulability
+        w = sqrt(det(J J^T)) (the product of the Cholesky diagonal) falls under w0; away from it
+        the step is the exact pseudo-inverse.  The step's arithmetic is compiled
+        (:func:`_dls_step`, bit for bit numpy's with scipy's LAPACK) around Pinocchio's calls."""
         pin = self.pin
         jac = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.LOCAL_WORLD_ALIGNED)
         oMf = self.data.oMf[self.fid]
-        err = self._err
-        jjt, z, rhs = _dls_system(jac, p_des, oMf.translation, pin.log3(r_des @ oMf.rotation.T), q, q_post,
-                                  null_gain, err)
-        # Damping only near a singularity (Nakamura): lambda^2 grows as the manipulability
-        # w = sqrt(det(J J^T)) (the product of the Cholesky diagonal) falls under w0; away from it
-        # the step is the exact pseudo-inverse.
-        chol, info = _dpotrf(jjt, lower=1, clean=0)
-        if info == 0:
-            c0, c1, c2, c3, c4, c5 = chol.diagonal().tolist()
-            w = c0 * c1 * c2 * c3 * c4 * c5
-        else:
-            w = 0.0
-        if w < self.w0:
-            jjt[np.diag_indices(6)] += self.lam_max**2 * (1.0 - w / self.w0) ** 2 + 1e-12
-            chol, info = _dpotrf(jjt, lower=1, clean=0)
-        y, _ = _dpotrs(chol, rhs, lower=1)
-        return _dls_update(jac, y, z, q, self.lo, self.hi), err
+        rot_err = pin.log3(r_des @ oMf.rotation.T)
+        q_new = _dls_step(jac, p_des, oMf.translation, rot_err, q, q_post, float(null_gain), self.lo, self.hi, self.w0,
+                          self.lam_max, self._err)
+        return q_new, self._err
 
     def solve(
         self, q0: np.ndarray, p_des: np.ndarray, r_des: np.ndarray, q_post: np.ndarray,
@@ -119,26 +106,52 @@ class IK:
         return q, bool(ok)
 
 
+# scipy's LAPACK Cholesky (the routines scipy.linalg.lapack.dpotrf/dpotrs call) under names the
+# compiled step links by (a named symbol, unlike a function pointer, lets numba cache the step).
+_llvm.add_symbol("lasertwin_dpotrf", get_cython_function_address("scipy.linalg.cython_lapack", "dpotrf"))
+_llvm.add_symbol("lasertwin_dpotrs", get_cython_function_address("scipy.linalg.cython_lapack", "dpotrs"))
+_VP = types.voidptr
+_dpotrf = types.ExternalFunction("lasertwin_dpotrf", types.void(_VP, _VP, _VP, _VP, _VP))
+_dpotrs = types.ExternalFunction("lasertwin_dpotrs", types.void(_VP, _VP, _VP, _VP, _VP, _VP, _VP, _VP))
+_LOWER = ord("L")
+
+
 @njit(cache=True, nogil=True)
-def _dls_system(jac, p_des, p_now, rot_err, q, q_post, null_gain, err):  # pragma: no cover - compiled
-    """The damped Newton step's linear system: fills ``err`` (position p_des - p_now, then the
-    orientation error ``rot_err``) and returns (J J^T, the nullspace step z = null_gain (q_post -
-    q), the right-hand side err - J z)."""
+def _cholesky(jjt, ints, uplo):  # pragma: no cover - compiled
+    """LAPACK's lower Cholesky factor of the 6 x 6 ``jjt`` (Fortran order) and its info."""
+    chol = jjt.T.copy()  # C order of the transpose: jjt in Fortran order
+    _dpotrf(uplo.ctypes, ints.ctypes, chol.ctypes, ints.ctypes, ints[2:].ctypes)
+    return chol, ints[2]
+
+
+@njit(cache=True, nogil=True)
+def _dls_step(jac, p_des, p_now, rot_err, q, q_post, null_gain, lo, hi, w0, lam_max, err):  # pragma: no cover - compiled
+    """IK._newton's damped least-squares step from the Jacobian, the tip position and the
+    orientation error: fills ``err`` and returns q_new.  The operations and the order of
+    numpy's (numba's np.dot gives numpy's BLAS products), the same LAPACK routines as scipy's."""
     for i in range(3):
         err[i] = p_des[i] - p_now[i]
         err[3 + i] = rot_err[i]
     jjt = np.dot(jac, jac.T)
     z = null_gain * (q_post - q)
     rhs = err - np.dot(jac, z)
-    return jjt, z, rhs
-
-
-@njit(cache=True, nogil=True)
-def _dls_update(jac, y, z, q, lo, hi):  # pragma: no cover - compiled
-    """q + z + J^T y clipped into [lo, hi] (np.clip's law: max with lo, then min with hi; NaN
-    stays NaN)."""
+    ints = np.array([6, 1, 0, 0], dtype=np.int32)  # n (= lda = ldb), nrhs, potrf's info, potrs's info
+    uplo = np.array([_LOWER], dtype=np.uint8)
+    chol, info = _cholesky(jjt, ints, uplo)
+    w = 0.0
+    if info == 0:
+        w = chol[0, 0] * chol[1, 1]
+        for i in range(2, 6):
+            w = w * chol[i, i]
+    if w < w0:
+        damping = lam_max**2 * (1.0 - w / w0) ** 2 + 1e-12
+        for i in range(6):
+            jjt[i, i] += damping
+        chol, info = _cholesky(jjt, ints, uplo)
+    y = rhs.copy()
+    _dpotrs(uplo.ctypes, ints.ctypes, ints[1:].ctypes, chol.ctypes, ints.ctypes, y.ctypes, ints.ctypes, ints[3:].ctypes)
     dq = z + np.dot(jac.T, y)
-    for i in range(dq.size):
+    for i in range(dq.size):  # + q, then np.clip's law (max with lo, then min with hi; NaN stays NaN)
         v = dq[i] + q[i]
         if v < lo[i]:
             v = lo[i]
