@@ -109,3 +109,24 @@ def test_the_delays_are_checked():
     with pytest.raises(ParameterError, match="command_jitter_s"):
         RobotConfig(command_jitter_s=1.0)
     assert not RobotConfig().command_delayed
+
+
+def test_the_path_delivers_what_its_python_law_picks_command_for_command():
+    """CommandPath.deliver calls a compiled copy of newest_arrived: the same command, tick for tick,
+    as the Python function on the same arrivals, with jitter reordering the commands."""
+    from lasertwin.physics.robot.delay import newest_arrived
+
+    path = CommandPath(0.03, 0.04, 0.01, np.random.default_rng(4))
+    delivered = 0
+    for k in range(500):
+        t = 0.01 * k
+        path.send(t, 0.1 + 1e-4 * k)
+        arrivals, head, count = path.arrival_s.copy(), path.head, path.count
+        want = newest_arrived(arrivals, head, count, t)
+        got = path.deliver(t)
+        if want < 0:
+            assert math.isnan(got) and path.head == head
+        else:
+            assert got == path.d_f_m[want % path.d_f_m.size] and path.head == want + 1
+            delivered += 1
+    assert 0 < delivered < 500  # some ticks see no new command (the jitter holds them back)

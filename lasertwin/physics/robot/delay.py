@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from lasertwin.common.jit import law
 
@@ -46,6 +47,11 @@ def newest_arrived(arrivals_s: np.ndarray, head: int, count: int, t_s: float) ->
         if arrivals_s[j % cap] <= t_s + _TOLERANCE_S:
             best = j
     return best
+
+
+#: :func:`newest_arrived` compiled for :meth:`CommandPath.deliver` (its loop over the commands in
+#: flight indexes numpy arrays; the compiled loop compiles the same function).
+_newest_arrived = njit(cache=True, nogil=True)(newest_arrived)
 
 
 class CommandPath:
@@ -79,7 +85,7 @@ class CommandPath:
     def deliver(self, time_s: float) -> float:
         """The newest-sent command that has arrived by ``time_s`` [s] (NaN: none new); it and every
         command sent before it leave the path."""
-        best = newest_arrived(self.arrival_s, self.head, self.count, time_s)
+        best = _newest_arrived(self.arrival_s, int(self.head), int(self.count), float(time_s))
         if best < 0:
             return math.nan
         self.head = best + 1
