@@ -83,6 +83,10 @@ PAPER_INITIAL_COEFFICIENTS = (0.152, -0.288, 1.0)
 
 
 def _check_measurement(m: ControllerInput) -> None:
+    t, temp, lap, r = m.time_s, m.t_peak_c, m.laplacian_k_per_m2, m.reference_c
+    if isinstance(t, float) and isinstance(temp, float) and isinstance(lap, float) and isinstance(r, float) and \
+            math.isfinite(t + temp + lap + r):
+        return  # the loop's case: four finite floats (a sum of finite floats may overflow: then the checks below)
     check.finite("time_s", m.time_s, "s")
     check.finite("t_peak_c", m.t_peak_c, "degC")
     check.finite("laplacian_k_per_m2", m.laplacian_k_per_m2, "K/m^2")

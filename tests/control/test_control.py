@@ -327,3 +327,12 @@ def test_the_controllers_give_their_python_laws_numbers_bit_for_bit():
         assert pi.update(m, limits) == want_pi and pi.integral_w_per_m2 == integral
         last = nan_if_none(m.time_s)
     assert sides == {-1, 0, 1}
+
+
+def test_finite_readings_whose_sum_overflows_are_still_accepted_and_non_finite_ones_rejected():
+    fixed = FixedIntensityController(2e4)
+    assert fixed.update(ControllerInput(0.0, 1e308, 1e308, 1e308), WIDE) == 2e4  # finite, however large
+    assert fixed.update(ControllerInput(0.0, np.float64(30.0), -1e5, 31.0), WIDE) == 2e4  # numpy floats are floats
+    for bad in (math.inf, -math.inf, math.nan):
+        with pytest.raises(ParameterError):
+            fixed.update(ControllerInput(0.0, 30.0, bad, 31.0), WIDE)

@@ -186,7 +186,8 @@ class PandaTwin:
         Outside the range the command is clipped and flagged (``on_unreachable="saturate"``) or
         rejected with :class:`UnreachableError` (``"raise"``), never silently followed.
         """
-        command = FocusCommand.clipped(check.finite("d_f_m", d_f_m, "m"), self.focus_range_m, self.config.on_unreachable)
+        d = d_f_m if type(d_f_m) is float and math.isfinite(d_f_m) else check.finite("d_f_m", d_f_m, "m")
+        command = FocusCommand.clipped(d, self.focus_range_m, self.config.on_unreachable)
         self._target = command.accepted_m
         self._saturations += int(command.saturated)
         return command
