@@ -496,28 +496,3 @@ def test_a_changed_step_duration_is_checked_again(twin):
     assert twin.time_s == pytest.approx(0.03, abs=1e-12)
     twin.step(0.01)
     assert twin.time_s == pytest.approx(0.04, abs=1e-12)
-
-
-def test_without_mujocos_timer_callback_the_arm_moves_the_same_bits():
-    """PandaTwin unsets the bindings' mjcb_time (MjData.timer is never read): the physics must not
-    depend on it.  The same focus move with the bindings' clock on (MjData.timer counts time) and
-    unset (it counts none)."""
-    from lasertwin.physics.robot.panda import _mujoco_timers_off
-
-    def run():
-        twin = PandaTwin()
-        twin.command_focus_distance(0.25)
-        rows = []
-        for _ in range(30):
-            twin.step(0.01)
-            rows.append(np.concatenate([twin.data.qpos, twin.data.qvel, twin.data.ctrl, twin.data.act]))
-        return np.array(rows), twin.data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration
-
-    PandaTwin()  # the process's first twin has unset the clock (once per process)
-    mujoco.set_mjcb_time(None)  # the bindings put their own clock back
-    with_clock, clocked = run()
-    assert clocked > 0.0
-    assert _mujoco_timers_off.__wrapped__()
-    without, unclocked = run()
-    assert unclocked == 0.0
-    np.testing.assert_array_equal(without, with_clock)

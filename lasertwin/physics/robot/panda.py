@@ -3,11 +3,8 @@ commands (:class:`FocusCommand`, :class:`LateralCommand`); see :mod:`lasertwin.p
 
 from __future__ import annotations
 
-import ctypes
-import functools
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -55,26 +52,6 @@ class LateralCommand:
     saturated: bool
 
 
-@functools.cache
-def _mujoco_timers_off() -> bool:
-    """Unset MuJoCo's timer callback (``mjcb_time``) once per process, unless a Python callback
-    is set; True if it was unset.
-
-    MuJoCo's Python bindings install a wall clock as ``mjcb_time``, which ``mj_step`` reads at the
-    start and end of each of its stages to fill ``MjData.timer`` (the interactive viewer's
-    profiler shows it).  The twin never reads those timers, and the clock reads are a measurable
-    share of the arm's step; without them ``MjData.timer`` counts zero durations and every other
-    number is bit for bit the same (tests/physics/test_robot.py).  A caller that wants the timers
-    sets its own callback (``mujoco.set_mjcb_time``), which this leaves alone."""
-    import mujoco
-
-    libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*"))
-    if not libs or mujoco.get_mjcb_time() is not None:  # another platform's name, or the caller's clock
-        return False
-    ctypes.c_void_p.in_dll(ctypes.CDLL(str(libs[0])), "mjcb_time").value = None
-    return True
-
-
 @njit(cache=True, nogil=True)
 def _servo_reference(q, q_prev, qdot_prev, act, period, ctrl):  # pragma: no cover - compiled
     """A segment's reference: joint velocity qdot = (q - q_prev) / T and acceleration qddot =
@@ -109,7 +86,6 @@ class PandaTwin:
         if not isinstance(config, RobotConfig):
             raise ParameterError("config", config, "a RobotConfig")
         self._mj = mujoco
-        _mujoco_timers_off()
         self.config = config
         q_home, d_min, d_max = home_and_range(config)
         self._q_home = np.array(q_home)
