@@ -58,8 +58,7 @@ def _cpu(config: Any, **run: Any) -> tuple[float, Any]:
 
 def run_benchmark(quick: bool = False) -> dict[str, Any]:
     from lasertwin.bench.fast.arm import SERVO_LAG_S, identify_servo_lag
-    from lasertwin.tasks.spot import Profile
-    from lasertwin.apps.trial import SpotTaskConfig, TrialConfig, warm_up
+    from lasertwin.apps.trial import TrialConfig, warm_up
 
     figures: dict[str, Any] = {}
     ident = identify_servo_lag(hold_s=0.6 if quick else 1.5)
@@ -74,21 +73,19 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     fast_cfg = replace(cfg, bench=replace(cfg.bench, fidelity="fast"))
     fast_cpu, fast = _cpu(fast_cfg, compiled=True)
     python_cpu, _ = _cpu(fast_cfg, compiled=False)
-    duration_s = cfg.task.profile.duration_s
-    full_s = 10.0 if quick else duration_s
-    short = Profile(ramp_s=min(20.0, full_s / 2), hold_s=full_s - min(20.0, full_s / 2))
-    full_cpu = _cpu(replace(cfg, task=SpotTaskConfig(short)))[0] * duration_s / full_s
+    # The full level's trials run whole in both forms: a short trial scaled up to 90 s would count
+    # the trial's set-up (the camera's pixel map, the first frame's tables) once per 10 s.
+    full_cpu = _cpu(cfg)[0]
     # the study's default rig (evaporation and the air on, calibrated values): its first gelatin trial
     from lasertwin.apps.study import load_rig
     from lasertwin.apps.study.plan import plan_trials
 
     rig = plan_trials(load_rig().study_config(tissues=("gelatin",), trials=1))[0].config
-    rig_profile = replace(rig.task.profile, ramp_s=short.ramp_s, hold_s=short.hold_s)
-    rig_cpu = _cpu(replace(rig, task=replace(rig.task, profile=rig_profile)))[0] * duration_s / full_s
+    rig_cpu = _cpu(rig)[0]
     figures.update(fast_trial_cpu_s=fast_cpu, fast_python_loop_cpu_s=python_cpu, full_trial_cpu_s=full_cpu,
                    rig_full_trial_cpu_s=rig_cpu, ratio=full_cpu / fast_cpu, fast_timings_s=dict(fast.timings_s))
     print(f"  90 s trial, CPU: fast {fast_cpu:.3f} s (compiled loop; the Python loop {python_cpu:.2f} s), "
-          f"full {full_cpu:.1f} s{' (from a 10 s trial)' if quick else ''}: {full_cpu / fast_cpu:.0f}x "
+          f"full {full_cpu:.1f} s: {full_cpu / fast_cpu:.0f}x "
           f"(goal: >= 30x, fast <= 0.2 s); the default rig's full trial {rig_cpu:.1f} s (goal: <= 5 s)")
 
     imp, first = _python(_FIRST_TRIAL)
