@@ -109,3 +109,20 @@ def test_separable_source_transform_equals_the_products(dtype):
     assert qm.dtype == np.float64
     assert _rel(qm, want) < 1e-14
     assert power == pytest.approx(float(cells.sum()), rel=1e-14)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+@pytest.mark.parametrize("mirrored", [True, False])
+def test_to_cells_with_an_offset_is_the_map_plus_the_offset_to_the_bit(dtype, mirrored):
+    # the surface map's T_ref added as the map is stored: the bits of to_cells, then a float64 sum
+    rng = np.random.default_rng(11)
+    gy = 5.0 if mirrored else 9.0  # unequal faces: the y axis is not mirrored, the plain products
+    px = axis_modes(np.full(9, 1e-3), 0.5, 3.0, 3.0)[1]
+    py = axis_modes(np.full(12, 2e-3), 0.5, 5.0, gy)[1]
+    t = LateralTransform(px, py, dtype)
+    assert t.split == mirrored
+    c = rng.normal(size=(9, 12))
+    plus = t.to_cells(c, 21.5)
+    assert plus.dtype == np.float64
+    assert np.array_equal(plus, np.add(t.to_cells(c), 21.5, dtype=np.float64))
+    assert not np.array_equal(plus, t.to_cells(c))

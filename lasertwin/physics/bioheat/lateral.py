@@ -60,6 +60,19 @@ def _unfold_rows(even, odd, out_even, out_odd, interleaved):  # pragma: no cover
             t[n - 1 - j] = even[r, j] - odd[r, j]
 
 
+@njit(cache=True, nogil=True)
+def _unfold_rows_plus(even, odd, out, offset):  # pragma: no cover - compiled
+    """_unfold_rows (not interleaved) with ``offset`` added to each value as it is stored: the
+    bits of the unfold followed by an addition (a sum, then a sum; no product to fuse)."""
+    n = out.shape[1]
+    for r in range(even.shape[0]):
+        t = out[r]
+        for j in range(even.shape[1]):
+            t[j] = (even[r, j] + odd[r, j]) + offset
+        for j in range(n // 2):
+            t[n - 1 - j] = (even[r, j] - odd[r, j]) + offset
+
+
 class _Axis:
     """One axis's basis P (cells x modes) as the transforms read it: its transpose, and on an
     exactly mirrored axis its half rows split into the even and the odd modes."""
@@ -137,19 +150,27 @@ class LateralTransform:
         np.matmul(ax.odd_t, d.T, out=out[1::2])
         return out
 
-    def to_cells(self, c: np.ndarray) -> np.ndarray:
-        """Phi_x ``c`` Phi_y^T (``c``: (nx, ny) lateral modes; a new array in the transform's dtype)."""
+    def to_cells(self, c: np.ndarray, offset: float | None = None) -> np.ndarray:
+        """Phi_x ``c`` Phi_y^T (``c``: (nx, ny) lateral modes; a new array in the transform's
+        dtype); with ``offset``, Phi_x ``c`` Phi_y^T + ``offset`` in float64, the sum taken as the
+        map is stored (the bits of the map in the transform's dtype, then numpy's float64 sum)."""
         c = np.ascontiguousarray(c, dtype=self.dtype)
         ax, ay = self._x, self._y
         if not self._split:
-            return ax.p @ c @ ay.p_t
+            out = ax.p @ c @ ay.p_t
+            return out if offset is None else np.add(out, offset, dtype=np.float64)
         nx, ny = c.shape
         # W^T = (Phi_x c)^T by its even and its odd rows (the y modes)
         w_even, w_odd = np.empty((ay.h, nx), self.dtype), np.empty((ay.m, nx), self.dtype)
         _unfold_rows(c[0::2].T @ ax.even_t, c[1::2].T @ ax.odd_t, w_even, w_odd, True)
+        even, odd = w_even.T @ ay.even_t, w_odd.T @ ay.odd_t
+        if offset is not None and self.dtype == np.float64:
+            out = np.empty((nx, ny))
+            _unfold_rows_plus(even, odd, out, float(offset))
+            return out
         out = np.empty((nx, ny), self.dtype)
-        _unfold_rows(w_even.T @ ay.even_t, w_odd.T @ ay.odd_t, out, out, False)
-        return out
+        _unfold_rows(even, odd, out, out, False)
+        return out if offset is None else np.add(out, offset, dtype=np.float64)
 
 
 #: the last transforms built, keyed by the identities of their px_t and py (held, so an identity

@@ -197,10 +197,13 @@ def step_coefficients(lam: np.ndarray, pz_top: np.ndarray, gz: np.ndarray, ez: n
     decay_xy = np.outer(np.exp(-rx * dt), np.exp(-ry * dt))
     decay_z = np.exp(-rz * dt)
     decay = decay_xy[:, :, None] * decay_z[None, None, :]
-    gain = np.empty_like(x)
-    pos = lam > 0.0
-    gain[pos] = -np.expm1(-x[pos]) / lam[pos]
-    gain[~pos] = dt
+    # the whole array at once, then dt where Lambda = 0 (the masked form's values, without its
+    # gathers and scatters: the first step of a new dt waits on this)
+    gain = np.expm1(-x)
+    np.negative(gain, out=gain)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        np.divide(gain, lam, out=gain)
+    np.copyto(gain, dt, where=~(lam > 0.0))
     w_top = gain * pz_top[None, None, :]
     # z modes are sorted by lz; Lambda >= lz/c_v, so the fast ones form the tail.
     n_slow = int(np.count_nonzero(lam[0, 0, :] * dt <= MEMORYLESS))

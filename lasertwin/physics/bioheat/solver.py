@@ -22,6 +22,7 @@ from .moving import moving_sources
 from .modes import StepCoefficients, check_grid, modal_basis, step_coefficients
 from .path import PathKernel
 from .source import modal_source, modal_sources
+from .surface import top_modes
 
 __all__ = ["EnergyLedger", "BioheatSolver"]
 
@@ -360,18 +361,17 @@ class BioheatSolver:
         """The top map of the state now, evaluated once per state (not to be written to)."""
         if self._surface is not None:
             return self._surface
-        nx, ny, _ = self._lam.shape
-        top = np.zeros((nx, ny))
         if self._y_dt is not None:
             co = self._coeffs(self._y_dt)
             if self._top_slow is None:
                 self._top_slow = top_of(co.w_top_slow, self._y)
-            top = self._top_slow + co.w_laser_fast * self._qm_last
-            if self._me_last is not self._zeros:
-                top += co.w_exchange_fast * self._me_last
+            top = top_modes(self._top_slow, co.w_laser_fast, self._qm_last, co.w_exchange_fast,
+                            None if self._me_last is self._zeros else self._me_last)
+        else:
+            top = np.zeros(self._lam.shape[:2])
         if self._ch is not None:
             top = top + self._ch @ self._pz_top
-        self._surface = np.add(self._step_lateral.to_cells(top), self._t_ref_c, dtype=np.float64)
+        self._surface = self._step_lateral.to_cells(top, self._t_ref_c)
         return self._surface
 
     def surface_coordinates_m(self) -> tuple[np.ndarray, np.ndarray]:
