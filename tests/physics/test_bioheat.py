@@ -423,6 +423,7 @@ def test_benchmark_quick_runs(capsys: pytest.CaptureFixture[str]) -> None:
     assert figures["cells"] == Grid.default().n_cells and figures["ms_per_step"] > 0.0
     assert figures["energy_residual_rel"] < 1e-9
     assert figures["separable_ms_per_step"] > 0.0 and figures["rig_exchange_ms_per_step"] > 0.0
+    assert figures["separable_first_step_ms"] > 0.0 and figures["rig_exchange_first_step_ms"] > 0.0
     assert "ms per step" in capsys.readouterr().out
 
 

@@ -53,7 +53,7 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
                 s.surface_temperature_c()
             loops_s.append(time.process_time() - t0)
         loop_s = loops_s[0]
-        separable_ms, exchange_ms = _loop_forms(radii, power_w, dt)
+        (separable_ms, exchange_ms), (separable_first_ms, exchange_first_ms) = _loop_forms(radii, power_w, dt)
     ms, ms32 = 1e3 * loop_s / n, 1e3 * loops_s[1] / n
     peak32 = float(solver32.surface_temperature_c().max())
     rise_err32 = float(np.abs(solver32.surface_temperature_c() - solver.surface_temperature_c()).max()
@@ -78,6 +78,8 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
         "separable_real_time_factor": dt * 1e3 / separable_ms,
         "rig_exchange_ms_per_step": exchange_ms,
         "rig_exchange_real_time_factor": dt * 1e3 / exchange_ms,
+        "separable_first_step_ms": separable_first_ms,
+        "rig_exchange_first_step_ms": exchange_first_ms,
     }
     print(f"bioheat solver benchmark: {duration_s:g} s of heating, dt = {dt * 1e3:g} ms, "
           f"spot 1 -> 8 -> 1 mm, P = {power_w} W, gelatin")
@@ -91,15 +93,20 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
           f"energy residual {figures['energy_residual_rel']:.2e} of absorbed")
     print(f"  as the full bench steps it (CPU): the spot's separable form, the tick's trapezoid "
           f"{separable_ms:.3f} ms per step, {figures['separable_real_time_factor']:.1f}x real time; with the default "
-          f"rig's evaporation and fluctuating air {exchange_ms:.3f} ms, {figures['rig_exchange_real_time_factor']:.1f}x")
+          f"rig's evaporation and fluctuating air {exchange_ms:.3f} ms, {figures['rig_exchange_real_time_factor']:.1f}x "
+          f"(the steps after a new solver's first; that one {separable_first_ms:.1f} and {exchange_first_ms:.1f} ms)")
     return figures
 
 
-def _loop_forms(radii: np.ndarray, power_w: float, dt: float) -> tuple[float, float]:
+def _loop_forms(radii: np.ndarray, power_w: float, dt: float) -> tuple[tuple[float, float], tuple[float, float]]:
     """CPU ms per step of the same heating as the full bench steps it: the footprint's separable
     form, the trapezoid of the spots at a tick's two ends, the surface map read every step;
     without the top face's exchange (default tissue and boundary), and with the default rig's
-    (its first gelatin specimen and boundary, evaporation and the air's fluctuation on)."""
+    (its first gelatin specimen and boundary, evaporation and the air's fluctuation on).  Each
+    form on a new solver, whose first step builds the step's coefficients and loads the compiled
+    passes it has not run yet: a one-off, timed apart (a trial pays it once, a short benchmark
+    would spread it over a few steps).  Returns ((per step, without, with the exchange), (their
+    first steps)) [ms]."""
     from lasertwin.apps.study import load_rig
     from lasertwin.apps.study.plan import plan_trials
     from lasertwin.bench.exchange import air_process, set_exchange
@@ -123,11 +130,14 @@ def _loop_forms(radii: np.ndarray, power_w: float, dt: float) -> tuple[float, fl
         t0 = time.process_time()
         prev = spot(float(radii[0]))
         for k in range(radii.size):
+            if k == 1:
+                t1 = time.process_time()
             now = spot(float(radii[k]))
             if air is not None:
                 solver.dh_w_per_m2_k = air.value(k)
             solver.step(dt, 0.5 * (prev + now))
             solver.surface_temperature_c()
             prev = now
-        out.append(1e3 * (time.process_time() - t0) / radii.size)
-    return out[0], out[1]
+        t2 = time.process_time()
+        out.append((1e3 * (t2 - t1) / (radii.size - 1), 1e3 * (t1 - t0)))
+    return (out[0][0], out[1][0]), (out[0][1], out[1][1])
