@@ -50,8 +50,9 @@ making those passes few and short:
   source exactly (to double precision), and are neither stored nor stepped (7 of the 35 z modes
   of the default grid at 10 ms);
 * the top-cell map is one weighted reduction over the stored z modes plus precomputed
-  lateral weights times the last sources, followed by two small matmuls, evaluated once per
-  state (the exchange at a step's start reads the map the camera read at the last one);
+  lateral weights times the last sources (one compiled pass, :mod:`.surface`), followed by
+  the lateral transform back to the cells (:mod:`.lateral`), evaluated once per state (the
+  exchange at a step's start reads the map the camera read at the last one);
 * a second modal part c_h (the initial field after :meth:`BioheatSolver.set_tissue`, and the
   constant boundary forcing b when an ambient or face temperature differs from T_ref) is
   stepped only when non-zero; with the default boundary (ambient = face temperatures = the
