@@ -13,6 +13,11 @@ in flight at the break are known: if one job alone was in flight it killed its w
 several were, each is run again, and one that is in flight at a second break is run alone in a
 pool of its own, where a third break convicts it.  A convicted job's result is
 ``on_died(index)`` (without ``on_died``: :class:`WorkerDied`), and the other jobs all run.
+
+``more(value)`` (optional) gives the jobs a finished one makes possible (the study's recording
+of a tissue's median trial, once the tissue's trials are done): they join the queue at once, so
+they run beside the jobs still going instead of after them all, and are jobs like any other
+(their results come after the given jobs', in the order they were added).
 """
 
 from __future__ import annotations
@@ -35,22 +40,30 @@ class WorkerDied(RuntimeError):
 
 def run_pool(func: Callable[..., Any], jobs: list[tuple], workers: int,
              on_done: Callable[[Any], None] | None = None,
-             on_died: Callable[[int], Any] | None = None) -> list[Any]:
+             on_died: Callable[[int], Any] | None = None,
+             more: Callable[[Any], list[tuple]] | None = None) -> list[Any]:
     """``func(*job)`` for each job over ``workers`` processes (in this process for one worker or
     one job), returned in job order; ``on_done(value)`` is called as each finishes;
-    ``on_died(index)``: the value of a job whose worker died (module docstring)."""
+    ``on_died(index)``: the value of a job whose worker died; ``more(value)``: further jobs a
+    finished one makes possible, queued at once (module docstring)."""
     out: dict[int, Any] = {}
-    if workers == 1 or len(jobs) <= 1:
-        for i, job in enumerate(jobs):
-            out[i] = func(*job)
-            if on_done is not None:
-                on_done(out[i])
-        return [out[i] for i in range(len(jobs))]
+    jobs = list(jobs)
 
-    def finish(i: int, value: Any) -> None:
+    def finish(i: int, value: Any) -> list[int]:
+        """Keep job ``i``'s value; the indices of the jobs it adds."""
         out[i] = value
         if on_done is not None:
             on_done(value)
+        added = list(more(value)) if more is not None else []
+        jobs.extend(added)
+        return list(range(len(jobs) - len(added), len(jobs)))
+
+    if workers == 1 or (len(jobs) <= 1 and more is None):
+        i = 0
+        while i < len(jobs):
+            finish(i, func(*jobs[i]))
+            i += 1
+        return [out[i] for i in range(len(jobs))]
 
     strikes: dict[int, int] = {}
     while len(out) < len(jobs):
@@ -72,10 +85,11 @@ def _died(index: int, on_died: Callable[[int], Any] | None) -> Any:
 
 
 def _map(func: Callable[..., Any], jobs: list[tuple], indices: list[int], workers: int,
-         finish: Callable[[int, Any], None]) -> list[int]:
-    """Run ``jobs[indices]`` over a new pool of ``workers``; ``finish(i, value)`` as each ends.
-    Returns the jobs in flight when a worker died ([] if none died)."""
-    from concurrent.futures import as_completed
+         finish: Callable[[int, Any], list[int]]) -> list[int]:
+    """Run ``jobs[indices]`` over a new pool of ``workers``; ``finish(i, value)`` as each ends
+    (the jobs it adds to ``jobs`` run in the same pool).  Returns the jobs in flight when a
+    worker died ([] if none died)."""
+    from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
     from .processes import pool_context, stop_pool, tracked, worker_pool
@@ -84,16 +98,22 @@ def _map(func: Callable[..., Any], jobs: list[tuple], indices: list[int], worker
     pool = worker_pool(workers, started)
     finished = broken = False
     done: set[int] = set()
+    indices = list(indices)
     try:
-        futures = {pool.submit(tracked, i, func, jobs[i]): i for i in indices}
-        for fut in as_completed(futures):
-            try:
-                value = fut.result()
-            except BrokenProcessPool:
-                broken = True
-                break
-            done.add(futures[fut])
-            finish(futures[fut], value)
+        pending = {pool.submit(tracked, i, func, jobs[i]): i for i in indices}
+        while pending and not broken:
+            ended, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in ended:
+                i = pending.pop(fut)
+                try:
+                    value = fut.result()
+                except BrokenProcessPool:
+                    broken = True
+                    break
+                done.add(i)
+                for j in finish(i, value):
+                    indices.append(j)
+                    pending[pool.submit(tracked, j, func, jobs[j])] = j
         finished = not broken
     finally:
         stop_pool(pool, finished)

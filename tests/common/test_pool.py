@@ -41,3 +41,44 @@ def test_every_job_killing_its_worker_ends_with_every_job_convicted():
     out = run_pool(_always_die, [(0,), (1,), (2,)], 2, on_died=lambda i: f"died {i}")
     assert out == ["died 0", "died 1", "died 2"]
     assert multiprocessing.active_children() == []
+
+
+def _square_when(x, wait_for, touch):
+    """x * x, once the file ``wait_for`` exists (if given); then creates ``touch`` (if given)."""
+    import time
+    from pathlib import Path
+
+    for _ in range(6000):  # a minute at most: the test fails rather than hangs
+        if wait_for is None or Path(wait_for).exists():
+            break
+        time.sleep(0.01)
+    else:
+        return "never saw " + wait_for
+    if touch is not None:
+        Path(touch).touch()
+    return x * x
+
+
+def test_a_job_a_finished_job_adds_runs_beside_the_jobs_still_going(tmp_path):
+    # job 1 can end only after the job that job 0 adds has run: so it ran while job 1 was going
+    flag = str(tmp_path / "added ran")
+    ends = []
+    out = run_pool(_square_when, [(0, None, None), (1, flag, None)], 2, on_done=ends.append,
+                   more=lambda v: [(10, None, flag)] if v == 0 else [])
+    assert out == [0, 1, 100]  # the given jobs' results, then the added one's
+    assert ends == [0, 100, 1]
+    assert multiprocessing.active_children() == []
+
+
+def test_in_one_process_the_added_jobs_run_after_the_given_ones():
+    ends = []
+    out = run_pool(_square_when, [(0, None, None), (1, None, None)], 1, on_done=ends.append,
+                   more=lambda v: [(v + 10, None, None)] if v in (0, 1) else [])
+    assert out == [0, 1, 100, 121] and ends == [0, 1, 100, 121]
+
+
+def test_a_job_added_by_a_job_whose_worker_died_runs_too():
+    out = run_pool(_square_or_die, [(x, 2) for x in range(4)], 2, on_died=lambda i: "died",
+                   more=lambda v: [(7, -1)] if v == "died" else [])
+    assert out == [0, 1, "died", 9, 49]
+    assert multiprocessing.active_children() == []
