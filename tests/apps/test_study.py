@@ -85,6 +85,54 @@ def test_a_trial_reruns_exactly_from_its_recorded_metadata(tmp_path):
 TINY = TrialConfig(task=SpotTaskConfig(Profile(ramp_s=0.3, hold_s=0.2)))
 
 
+def test_spooled_snapshots_come_back_whole_and_leave_the_result_light(tmp_path):
+    from lasertwin.apps.study.record import load_snapshots, spool_snapshots
+    from lasertwin.apps.trial import Trial
+
+    result = Trial(TINY).run(snapshot_period_s=0.1, snapshot_frames=False)
+    snaps = list(result.snapshots)
+    assert len(snaps) >= 4
+    spool_snapshots(tmp_path / "t.pkl", result)
+    assert result.snapshots == [] and sorted(p.name for p in tmp_path.iterdir()) == ["t.pkl"]
+    back = load_snapshots(tmp_path / "t.pkl")
+    assert [b.time_s for b in back] == [a.time_s for a in snaps]
+    for a, b in zip(snaps, back):
+        for name in ("surface_c", "section_c", "qpos", "tip_position_m", "tip_rotation", "spot_centre_m"):
+            np.testing.assert_array_equal(getattr(b, name), getattr(a, name))
+
+
+def test_a_parallel_studys_recordings_come_from_its_spool_which_it_removes(tmp_path, monkeypatch):
+    import tempfile
+
+    import lasertwin.apps.study.run as study_run
+
+    made, calls = [], []
+    mkdtemp, run_trials = tempfile.mkdtemp, study_run.run_trials
+
+    def spool_here(prefix=None):
+        made.append(Path(mkdtemp(prefix=prefix, dir=tmp_path)))
+        return str(made[-1])
+
+    def counted(*args, **kwargs):
+        calls.append(args[0])
+        return run_trials(*args, **kwargs)
+
+    monkeypatch.setattr(study_run.tempfile, "mkdtemp", spool_here)
+    monkeypatch.setattr(study_run, "run_trials", counted)
+    template = TrialConfig(task=SpotTaskConfig(Profile(ramp_s=0.5, hold_s=0.5)))
+    study = StudyConfig(tissues=("muscle", "gelatin"), trials=2, template=template, seed=11)
+    outcome = run_study(study, tmp_path / "study", workers=2, progress=False, record="median")
+    assert len(calls) == 1  # the medians' snapshots came from the spool: no trial ran again for them
+    assert len(made) == 1 and not made[0].exists()
+    recordings = outcome.summary["recordings"]
+    assert list(recordings) == ["muscle", "gelatin"]  # the study's order, whichever was made first
+    for tissue in ("muscle", "gelatin"):
+        trials = [(s, r) for s, r in outcome.results if s.tissue == tissue]
+        lower = sorted(trials, key=lambda sr: sr[1].metrics["rmse_measured_k"])[0][0].label
+        assert recordings[tissue] == {"file": f"{tissue}_median.rrd", "trial": lower}  # the lower median of two
+        assert (tmp_path / "study" / f"{tissue}_median.rrd").stat().st_size > 10_000
+
+
 def test_a_study_resumes_what_is_done_and_refuses_another_studys_folder(tmp_path):
     from lasertwin.exceptions import OutputError
 

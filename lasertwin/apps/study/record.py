@@ -1,15 +1,25 @@
 """The study's Rerun recordings: one trial recorded live (:func:`run_recorded`), or a finished
-trial's recording made afterwards from its light snapshots (:func:`record_from_snapshots`)."""
+trial's recording made afterwards from its light snapshots (:func:`record_from_snapshots`).
+
+A study's worker keeps a trial's light snapshots in a file of a spool folder
+(:func:`spool_snapshots`) instead of sending them back with the result: only the median trials'
+are ever recorded, and twenty trials' snapshots through the pool's pipe held each worker up
+between trials and the caller's memory at over a gigabyte.  :func:`record_worker` reads the
+chosen ones back (:func:`load_snapshots`)."""
 
 from __future__ import annotations
 
+import os
+import pickle
 from pathlib import Path
 from typing import Any
 
+from lasertwin.common.blas import one_blas_thread
 from ..trial import Trial, TrialConfig, TrialResult
 from .plan import TrialSpec
 
-__all__ = ["STUDY_SNAPSHOT_PERIOD_S", "robot_for", "record_worker", "record_from_snapshots", "run_recorded"]
+__all__ = ["STUDY_SNAPSHOT_PERIOD_S", "robot_for", "record_worker", "record_from_snapshots", "run_recorded",
+           "spool_snapshots", "load_snapshots"]
 
 _ROBOT = None
 #: Snapshot period of the study's recordings [s]: 5 Hz.  The heat changes over seconds, so 5 Hz
@@ -31,9 +41,32 @@ def robot_for(config: TrialConfig) -> Any:
     return _ROBOT
 
 
-def record_worker(spec: TrialSpec, result: TrialResult, rrd_path: str) -> tuple[TrialSpec, str | None]:
-    """Write one trial's recording (in a worker of the pool); returns the spec and the path."""
-    path = record_from_snapshots(spec.config, result, Path(rrd_path), robot=robot_for(spec.config))
+def spool_snapshots(path: Path, result: TrialResult) -> None:
+    """Move ``result``'s snapshots into the file ``path`` (written whole, then renamed into place,
+    so a file there is complete); ``result.snapshots`` is left empty."""
+    tmp = path.with_name(path.name + ".part")
+    with open(tmp, "wb") as fh:
+        pickle.dump(result.snapshots, fh, protocol=pickle.HIGHEST_PROTOCOL)
+    os.replace(tmp, path)
+    result.snapshots = []
+
+
+def load_snapshots(path: Path) -> list:
+    """The snapshots :func:`spool_snapshots` wrote to ``path`` (a file of this run's own spool)."""
+    with open(path, "rb") as fh:
+        return pickle.load(fh)
+
+
+def record_worker(spec: TrialSpec, result: TrialResult, rrd_path: str,
+                  snapshots_path: str | None = None) -> tuple[TrialSpec, str | None]:
+    """Write one trial's recording (in a worker of the pool); ``snapshots_path``: its snapshots'
+    spool file (:func:`spool_snapshots`), else ``result``'s own.  Returns the spec and the path.
+    BLAS runs on one thread here as in a trial's loop: the pictures' products are as small, and
+    the pool's other worker has the other core."""
+    if snapshots_path is not None:
+        result.snapshots = load_snapshots(Path(snapshots_path))
+    with one_blas_thread():
+        path = record_from_snapshots(spec.config, result, Path(rrd_path), robot=robot_for(spec.config))
     return spec, None if path is None else str(path)
 
 
