@@ -87,8 +87,11 @@ def _died(index: int, on_died: Callable[[int], Any] | None) -> Any:
 def _map(func: Callable[..., Any], jobs: list[tuple], indices: list[int], workers: int,
          finish: Callable[[int, Any], list[int]]) -> list[int]:
     """Run ``jobs[indices]`` over a new pool of ``workers``; ``finish(i, value)`` as each ends
-    (the jobs it adds to ``jobs`` run in the same pool).  Returns the jobs in flight when a
+    (the jobs it adds to ``jobs`` run in the same pool, next: ahead of the given ones not yet
+    begun, so that what a finished job made possible runs beside those still going; only one job
+    a worker plus one waits in the executor, the rest here).  Returns the jobs in flight when a
     worker died ([] if none died)."""
+    from collections import deque
     from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
@@ -98,10 +101,15 @@ def _map(func: Callable[..., Any], jobs: list[tuple], indices: list[int], worker
     pool = worker_pool(workers, started)
     finished = broken = False
     done: set[int] = set()
-    indices = list(indices)
+    waiting = deque(indices)
+    submitted: list[int] = []
+    pending: dict[Any, int] = {}
     try:
-        pending = {pool.submit(tracked, i, func, jobs[i]): i for i in indices}
-        while pending and not broken:
+        while (waiting or pending) and not broken:
+            while waiting and len(pending) <= workers:  # each worker busy, one job queued behind
+                i = waiting.popleft()
+                submitted.append(i)
+                pending[pool.submit(tracked, i, func, jobs[i])] = i
             ended, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in ended:
                 i = pending.pop(fut)
@@ -111,9 +119,7 @@ def _map(func: Callable[..., Any], jobs: list[tuple], indices: list[int], worker
                     broken = True
                     break
                 done.add(i)
-                for j in finish(i, value):
-                    indices.append(j)
-                    pending[pool.submit(tracked, j, func, jobs[j])] = j
+                waiting.extendleft(reversed(finish(i, value)))
         finished = not broken
     finally:
         stop_pool(pool, finished)
@@ -124,4 +130,4 @@ def _map(func: Callable[..., Any], jobs: list[tuple], indices: list[int], worker
         begun.add(started.get())
     started.close()
     # a job that never said it started (its message lost with the worker) is a suspect too
-    return sorted(begun - done) or [i for i in indices if i not in done]
+    return sorted(begun - done) or [i for i in submitted if i not in done]

@@ -70,6 +70,18 @@ def test_a_job_a_finished_job_adds_runs_beside_the_jobs_still_going(tmp_path):
     assert multiprocessing.active_children() == []
 
 
+def test_an_added_job_goes_ahead_of_the_given_jobs_not_yet_begun(tmp_path):
+    # job 1 holds a worker until job 0's added job has run; in a first-come queue that one would
+    # wait for jobs 2..7 to end first
+    flag = str(tmp_path / "added ran")
+    ends = []
+    given = [(0, None, None), (1, flag, None)] + [(x, None, None) for x in range(2, 8)]
+    out = run_pool(_square_when, given, 2, on_done=ends.append, more=lambda v: [(10, None, flag)] if v == 0 else [])
+    assert out == [x * x for x in range(8)] + [100]
+    assert ends.index(100) < ends.index(25)
+    assert multiprocessing.active_children() == []
+
+
 def test_in_one_process_the_added_jobs_run_after_the_given_ones():
     ends = []
     out = run_pool(_square_when, [(0, None, None), (1, None, None)], 1, on_done=ends.append,
