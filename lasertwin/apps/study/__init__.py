@@ -12,10 +12,12 @@ alone), runs them in parallel over the cores, and writes to the output folder:
 * ``fig3.png``: for each tissue the trial with the median RMSE, T_peak and r against time with d_f
   below, in the manner of the paper's Fig. 3;
 * ``<tissue>_median.rrd`` (``record="median"``, the default) or ``trials/<label>.rrd``
-  (``record="all"``): Rerun recordings.  Median trials are known only once all have run, so every
-  trial keeps light snapshots (true surface, depth section, pose; 5 Hz) and the medians'
-  recordings are made from them afterwards, their camera pictures rendered then in the order a
-  live recorder would have rendered them (the same frames, without running the trial again);
+  (``record="all"``): Rerun recordings.  A tissue's median trial is known only once its trials
+  have all run, so every trial keeps light snapshots (true surface, depth section, pose; 5 Hz;
+  in a spool file of the worker's, not sent back) and a median's recording is made from them
+  as soon as its tissue's trials are done, in the same pool, ahead of the trials still waiting,
+  its camera pictures rendered then in the order a live recorder would have rendered them (the
+  same frames, without running the trial again);
 * ``study.json``: which study the folder holds.
 
 Each trial's CSV and JSON are written (atomically) as soon as it finishes, so an interrupted
