@@ -109,8 +109,8 @@ def test_a_parallel_studys_recordings_come_from_its_spool_which_it_removes(tmp_p
     made, calls = [], []
     mkdtemp, run_trials = tempfile.mkdtemp, study_run.run_trials
 
-    def spool_here(prefix=None):
-        made.append(Path(mkdtemp(prefix=prefix, dir=tmp_path)))
+    def spool_here(prefix=None, dir=None):
+        made.append(Path(mkdtemp(prefix=prefix, dir=dir)))
         return str(made[-1])
 
     def counted(*args, **kwargs):
@@ -124,6 +124,7 @@ def test_a_parallel_studys_recordings_come_from_its_spool_which_it_removes(tmp_p
     outcome = run_study(study, tmp_path / "study", workers=2, progress=False, record="median")
     assert len(calls) == 1  # the medians' snapshots came from the spool: no trial ran again for them
     assert len(made) == 1 and not made[0].exists()
+    assert made[0].parent == tmp_path / "study"  # in the study's folder, not the system's temporary one
     recordings = outcome.summary["recordings"]
     assert list(recordings) == ["muscle", "gelatin"]  # the study's order, whichever was made first
     for tissue in ("muscle", "gelatin"):
@@ -131,6 +132,18 @@ def test_a_parallel_studys_recordings_come_from_its_spool_which_it_removes(tmp_p
         lower = sorted(trials, key=lambda sr: sr[1].metrics["rmse_measured_k"])[0][0].label
         assert recordings[tissue] == {"file": f"{tissue}_median.rrd", "trial": lower}  # the lower median of two
         assert (tmp_path / "study" / f"{tissue}_median.rrd").stat().st_size > 10_000
+
+
+def test_a_spool_left_by_a_killed_study_is_removed_by_the_next_run_in_its_folder(tmp_path):
+    template = TrialConfig(task=SpotTaskConfig(Profile(ramp_s=0.3, hold_s=0.2)))
+    study = StudyConfig(tissues=("gelatin",), trials=1, template=template, seed=3)
+    stale = tmp_path / ".snapshots-killed"
+    stale.mkdir()
+    (stale / "gelatin_0.pkl").write_bytes(b"left by kill -9")
+    run_study(study, tmp_path, workers=1, progress=False, record="median")
+    assert not stale.exists()
+    assert not list(tmp_path.glob(".snapshots-*"))  # its own spool is gone too
+    assert (tmp_path / "gelatin_median.rrd").is_file()
 
 
 def test_a_study_resumes_what_is_done_and_refuses_another_studys_folder(tmp_path):

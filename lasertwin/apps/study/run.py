@@ -196,6 +196,10 @@ def run_study(study: StudyConfig, out_dir: str | os.PathLike | None = None, work
         return _run_study(study, specs, out, workers, progress, record, fresh, trial_timeout_s)
 
 
+#: The name's start of a study's snapshot spool folder, inside its output folder.
+_SPOOL_PREFIX = ".snapshots-"
+
+
 def _run_study(study: StudyConfig, specs: list[TrialSpec], out: Path | None, workers: int, progress: bool,
                record: str, fresh: bool, trial_timeout_s: float | None) -> StudyOutcome:
     wall0 = time.perf_counter()
@@ -212,7 +216,13 @@ def _run_study(study: StudyConfig, specs: list[TrialSpec], out: Path | None, wor
     # median trials would cost more than the snapshots); at the fast level the median trials run
     # again with them (20 trials' snapshots, ~36 MB each, cost more to send back than 4 reruns).
     light = out is not None and (record == "all" or (record == "median" and study.template.bench.fidelity == "full"))
-    spool = tempfile.mkdtemp(prefix="lasertwin-snapshots-") if light else None
+    spool = None
+    if light:
+        # in the study's own folder (its disk, under its lock): a spool left by a killed run is
+        # removed by the next run in the folder, never left in the system's temporary folder
+        for stale in out.glob(f"{_SPOOL_PREFIX}*"):
+            shutil.rmtree(stale, ignore_errors=True)
+        spool = tempfile.mkdtemp(prefix=_SPOOL_PREFIX, dir=out)
     queued: dict[str, TrialSpec] = {}  # tissue -> its median trial, recorded beside the trials still going
     early = _median_recordings(specs, done, out, spool, queued) if spool is not None and record == "median" else None
     try:
