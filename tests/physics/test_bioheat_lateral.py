@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from lasertwin.physics.bioheat import BioheatSolver, Boundary, Face, Grid
-from lasertwin.physics.bioheat.lateral import LateralTransform, lateral_modes, mirror_parity
+from lasertwin.physics.bioheat.lateral import LateralTransform, mirror_parity
 from lasertwin.physics.bioheat.modes import axis_modes
 from lasertwin.physics.tissue import get_tissue
 
@@ -63,15 +63,13 @@ def test_an_unmirrored_grid_keeps_the_plain_products():
     assert np.array_equal(t.to_modes(q), t.px_t @ q @ t.py)
 
 
-def test_lateral_modes_finds_the_transform_of_its_bases_only():
+def test_a_transform_holds_its_bases_read_only():
     px = axis_modes(np.full(9, 1e-3), 0.5, 3.0, 3.0)[1]
     t = LateralTransform(px, px)
-    q = np.random.default_rng(5).random((9, 9))
-    assert np.array_equal(lateral_modes(t.px_t, q, t.py), t.to_modes(q))
-    loose_t, loose = np.array(t.px_t), np.array(t.py)  # equal values, other arrays: the plain products
-    assert np.array_equal(lateral_modes(loose_t, q, loose), loose_t @ q @ loose)
     with pytest.raises(ValueError):
-        t.px_t[0, 0] = 1.0  # the bases it holds are read-only
+        t.px_t[0, 0] = 1.0
+    with pytest.raises(ValueError):
+        t.py[0, 0] = 1.0
 
 
 def test_solver_on_a_mirrored_grid_splits_and_keeps_its_ledger():

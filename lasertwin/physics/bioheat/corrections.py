@@ -26,7 +26,7 @@ from lasertwin.common.vexp import exp_map_in_place
 from lasertwin.physics.evaporation import (air_vapour_density_kg_per_m3, buck_exponent, evaporation_coefficient_m_per_s,
                                            evaporation_flux_from_pressure, evaporation_flux_w_per_m2,
                                            saturation_pressure_from_exp_pa)
-from .lateral import lateral_modes
+from .lateral import LateralTransform
 
 __all__ = ["exchange_cell_power_w", "exchange_flux_w_per_m2", "exchange_modal_source", "kirchhoff_modal_source", "kirchhoff_power_w"]
 
@@ -109,13 +109,14 @@ def exchange_cell_power_w(surface_c, exchange, dh_w_per_m2_k, cell_area_m2, out)
 
 
 def exchange_modal_source(exchange: np.ndarray, dh_w_per_m2_k: float, surface_c: np.ndarray, cell_area_m2: np.ndarray,
-                          px_t: np.ndarray, py: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                          lateral: LateralTransform) -> tuple[np.ndarray, np.ndarray]:
     """(the lateral modal transform Phi_x^T Q Phi_y [W] of the exchange's cell powers Q into the
     top cells, whose z profile in the modes is Phi_z(top) / c_v; the (evaporation, fluctuating
-    convection) power out [W]) at the top map ``surface_c`` [degC] (``px_t``: Phi_x^T)."""
+    convection) power out [W]) at the top map ``surface_c`` [degC] (``lateral``: the transforms
+    of Phi_x, Phi_y)."""
     q = np.empty(surface_c.shape)
     energy_w = exchange_cell_power_w(surface_c, exchange, float(dh_w_per_m2_k), cell_area_m2, q)
-    return lateral_modes(px_t, q, py), np.array(energy_w)
+    return lateral.to_modes(q), np.array(energy_w)
 
 
 def kirchhoff_modal_source(theta: np.ndarray, bases: tuple[np.ndarray, ...], widths: tuple[np.ndarray, np.ndarray, np.ndarray],

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["LateralTransform", "lateral_modes", "mirror_parity"]
+__all__ = ["LateralTransform", "mirror_parity"]
 
 
 def mirror_parity(p: np.ndarray) -> bool:
@@ -102,8 +102,7 @@ class _Axis:
 class LateralTransform:
     """The lateral transforms of the bases ``px``, ``py`` (cells x modes, Phi^T V Phi = I), in
     ``dtype`` (operands are cast to it; float32 is the solver's opt-in precision); split when both
-    axes are exactly mirrored, else the plain products.  It holds read-only copies of the bases,
-    and :func:`lateral_modes` of its :attr:`px_t` and :attr:`py` finds it."""
+    axes are exactly mirrored, else the plain products.  It holds read-only copies of the bases."""
 
     def __init__(self, px: np.ndarray, py: np.ndarray, dtype: np.dtype | type = np.float64) -> None:
         self.dtype = np.dtype(dtype)
@@ -114,7 +113,6 @@ class LateralTransform:
             bases.append(_Axis(p))
         self._x, self._y = bases
         self._split = self._x.split and self._y.split
-        _remember(self)
 
     @property
     def px_t(self) -> np.ndarray:
@@ -172,25 +170,3 @@ class LateralTransform:
         _unfold_rows(even, odd, out, out, False)
         return out if offset is None else np.add(out, offset, dtype=np.float64)
 
-
-#: the last transforms built, keyed by the identities of their px_t and py (held, so an identity
-#: cannot be reused while its entry stands); a few solvers' worth
-_BUILT: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, LateralTransform]] = {}
-_BUILT_MAX = 8
-
-
-def _remember(transform: LateralTransform) -> None:
-    if len(_BUILT) >= _BUILT_MAX:
-        _BUILT.pop(next(iter(_BUILT)))
-    _BUILT[(id(transform.px_t), id(transform.py))] = (transform.px_t, transform.py, transform)
-
-
-def lateral_modes(px_t: np.ndarray, q: np.ndarray, py: np.ndarray) -> np.ndarray:
-    """``px_t`` @ ``q`` @ ``py`` (Phi_x^T Q Phi_y): by the :class:`LateralTransform` whose bases
-    these are (:attr:`LateralTransform.px_t`, :attr:`LateralTransform.py`: read-only, so they
-    cannot have changed) when ``q`` is of their dtype and the transform is one of the last few
-    built, else by the plain products."""
-    hit = _BUILT.get((id(px_t), id(py)))
-    if hit is None or hit[0] is not px_t or hit[1] is not py or q.dtype != px_t.dtype:
-        return px_t @ q @ py
-    return hit[2].to_modes(q)

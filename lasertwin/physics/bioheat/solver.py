@@ -142,7 +142,7 @@ class BioheatSolver:
         ex = self._exchange
         if ex[0] != 0.0 or ex[5] != 0.0:
             me, energy_w = exchange_modal_source(ex, self.dh_w_per_m2_k, self._surface_now(), self._cell_area,
-                                                 self._lateral.px_t, self._lateral.py)
+                                                 self._lateral)
             self._exchange_j += dt * energy_w
         if self._half_beta != 0.0:
             g = self._grid
