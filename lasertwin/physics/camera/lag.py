@@ -62,7 +62,6 @@ class DetectorLag:
         self.coefficients = lag_coefficients(self.period_s, self.time_constant_s)
         self.reading: np.ndarray | None = None
         self.scene: np.ndarray | None = None
-        self._flat: tuple[np.ndarray, np.ndarray] = (np.empty(0), np.empty(0))
 
     def __call__(self, scene: np.ndarray) -> np.ndarray:
         """The lagged scene after one more frame period of ``scene`` (the first call: ``scene``); a new array."""
@@ -77,10 +76,7 @@ class DetectorLag:
             return self.reading
         if s is self.reading or s is self.scene:
             s = s.copy()  # the pass overwrites them
-        y, prev = self._flat
-        if y.base is not self.reading or prev.base is not self.scene:  # flat views of the state, remade when it is replaced
-            y, prev = self._flat = (self.reading.reshape(-1), self.scene.reshape(-1))
-        _lag_pass(y, prev, np.ascontiguousarray(s).reshape(-1), *self.coefficients)
+        _lag_pass(self.reading.reshape(-1), self.scene.reshape(-1), np.ascontiguousarray(s).reshape(-1), *self.coefficients)
         return self.reading
 
 
